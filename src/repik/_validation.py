@@ -1,0 +1,53 @@
+"""Boundary checks: coerce user arrays to float64 and verify their trailing shapes."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from repik.errors import InputError
+
+FloatArray = NDArray[np.float64]
+
+
+def as_float_array(value: ArrayLike, name: str) -> FloatArray:
+    """``value`` as a float64 array, or an :class:`InputError` naming ``name``."""
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be an array of numbers ({exc})") from None
+    if not np.all(np.isfinite(array)):
+        raise InputError(f"{name} contains NaN or infinite values")
+    return array
+
+
+def as_batch(value: ArrayLike, name: str, trailing: tuple[int, ...]) -> FloatArray:
+    """``value`` as an array of shape ``(..., *trailing)``."""
+    array = as_float_array(value, name)
+    k = len(trailing)
+    if array.ndim < k or array.shape[array.ndim - k :] != trailing:
+        expected = "(..., " + ", ".join(str(t) for t in trailing) + ")"
+        raise InputError(f"{name} must have shape {expected}, got {array.shape}")
+    return array
+
+
+def as_vector(value: ArrayLike, name: str, size: int | None = None) -> FloatArray:
+    """``value`` as a 1-D array, of length ``size`` when given."""
+    array = as_float_array(value, name)
+    if array.ndim != 1 or (size is not None and array.shape[0] != size):
+        expected = f"({size},)" if size is not None else "(k,)"
+        raise InputError(f"{name} must have shape {expected}, got {array.shape}")
+    return array
+
+
+def positive(value: Any, name: str) -> float:
+    """``value`` as a positive finite float."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number, got {value!r}") from None
+    if not np.isfinite(number) or number <= 0.0:
+        raise InputError(f"{name} must be positive and finite, got {value!r}")
+    return number

@@ -1,0 +1,105 @@
+"""A safe parser for joint-space expressions written in experiment and design files.
+
+The grammar is a whitelist over Python's own ``ast``: numbers, the joint symbols
+``q1 … qn``, the constants ``pi`` and ``e``, ``+ − * / **``, unary ``±``, parentheses
+and calls of the functions in :data:`FUNCTIONS`. Nothing is evaluated: the tree is
+translated node by node into SymPy, so ``eval`` and ``sympify`` never see the text.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+
+import sympy as sp
+
+from repik._symbolic import joint_symbols
+from repik.errors import InputError
+
+FUNCTIONS: dict[str, sp.Function] = {
+    "sin": sp.sin,
+    "cos": sp.cos,
+    "tan": sp.tan,
+    "asin": sp.asin,
+    "acos": sp.acos,
+    "atan": sp.atan,
+    "sinh": sp.sinh,
+    "cosh": sp.cosh,
+    "tanh": sp.tanh,
+    "exp": sp.exp,
+    "log": sp.log,
+    "sqrt": sp.sqrt,
+    "abs": sp.Abs,
+}
+CONSTANTS: dict[str, sp.Expr] = {"pi": sp.pi, "e": sp.E}
+MAX_LENGTH = 2000
+_BINARY = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow)
+_JOINT = re.compile(r"q([1-9][0-9]*)$")
+
+
+def parse_expression(text: str, n: int) -> sp.Expr:
+    """SymPy expression for ``text`` in the joints ``q1 … qn``; :class:`InputError` if unsafe."""
+    if not isinstance(text, str):
+        raise InputError(f"expression must be a string, got {type(text).__name__}")
+    if len(text) > MAX_LENGTH:
+        raise InputError(f"expression is longer than {MAX_LENGTH} characters")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise InputError(f"cannot parse expression {text!r}: {exc.msg}") from None
+    return _Translator(n, text).visit(tree.body)
+
+
+class _Translator:
+    def __init__(self, n: int, text: str) -> None:
+        self.q = joint_symbols(n)
+        self.text = text
+
+    def fail(self, what: str) -> InputError:
+        valid = f"numbers, q1..q{len(self.q)}, pi, e, + - * / **, {', '.join(FUNCTIONS)}"
+        return InputError(f"expression {self.text!r}: {what} is not allowed; valid: {valid}")
+
+    def visit(self, node: ast.AST) -> sp.Expr:
+        if isinstance(node, ast.Constant):
+            if isinstance(node.value, bool) or not isinstance(node.value, int | float):
+                raise self.fail(f"constant {node.value!r}")
+            return sp.nsimplify(node.value, rational=True) if isinstance(node.value, float) else sp.Integer(node.value)
+        if isinstance(node, ast.Name):
+            return self.name(node.id)
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.UAdd | ast.USub):
+            operand = self.visit(node.operand)
+            return -operand if isinstance(node.op, ast.USub) else operand
+        if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+            return self.binary(node)
+        if isinstance(node, ast.Call):
+            return self.call(node)
+        raise self.fail(f"syntax '{type(node).__name__}'")
+
+    def name(self, identifier: str) -> sp.Expr:
+        if identifier in CONSTANTS:
+            return CONSTANTS[identifier]
+        match = _JOINT.match(identifier)
+        if match and int(match.group(1)) <= len(self.q):
+            return self.q[int(match.group(1)) - 1]
+        raise self.fail(f"name {identifier!r}")
+
+    def binary(self, node: ast.BinOp) -> sp.Expr:
+        left, right = self.visit(node.left), self.visit(node.right)
+        if isinstance(node.op, ast.Add):
+            return left + right
+        if isinstance(node.op, ast.Sub):
+            return left - right
+        if isinstance(node.op, ast.Mult):
+            return left * right
+        if isinstance(node.op, ast.Div):
+            return left / right
+        if right.is_number and abs(float(right)) > 64:
+            raise self.fail(f"exponent {right}")
+        return left**right
+
+    def call(self, node: ast.Call) -> sp.Expr:
+        if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
+            raise self.fail("this function call")
+        if node.keywords or len(node.args) != 1:
+            raise self.fail(f"{node.func.id}() with other than one argument")
+        return FUNCTIONS[node.func.id](self.visit(node.args[0]))  # type: ignore[no-any-return]

@@ -1,0 +1,150 @@
+"""Augmented-Jacobian (repeatable) inverses, eqs. (12)–(15).
+
+Given ``r`` scalar functions ``h₁ … h_r`` with gradients ``V = [∇h₁ … ∇h_r]`` (n×r),
+``G_r`` is the first ``m`` columns of ``J_v⁻¹``, ``J_v = [J; Vᵀ]`` (eq. (12)). Then
+``J G_r = I`` and ``Vᵀ G_r = 0``: the level sets of ``h`` are the stable surfaces,
+so ``G_r`` is repeatable. For ``r = 1`` and any desired inverse ``G_d``,
+``G_r = G_d + n_J wᵀ`` with ``w = −G_dᵀv/(n_J·v)`` (eq. (15)).
+
+*Algorithmic singularities* are the regular configurations of ``J`` where ``J_v`` is
+singular, ``n_J·v = 0`` for ``r = 1``. The algorithmic margin is
+``σ_min(N_Jᵀ V̂)`` with ``V̂`` the column-normalised ``V`` (``|n_J·v|/‖v‖`` for ``r = 1``).
+The derivative is analytic: ``∂J_v⁻¹ = −J_v⁻¹ (∂J_v) J_v⁻¹`` with ``∂J_v`` from ``∂J``
+and the Hessians of ``h``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import ClassVar
+
+import numpy as np
+import sympy as sp
+from numpy.typing import ArrayLike
+
+from repik._symbolic import simplify_expr
+from repik._validation import FloatArray
+from repik.errors import InputError
+from repik.expressions import parse_expression
+from repik.inverses.base import GeneralizedInverse
+from repik.inverses.nullspace import null_space_basis
+from repik.manipulators.base import Manipulator
+from repik.scalar import ScalarFunction
+
+HLike = ScalarFunction | sp.Expr | str
+
+
+class AugmentedInverse(GeneralizedInverse):
+    """``G_r`` = first ``m`` columns of ``[J; ∇h₁ᵀ; …; ∇h_rᵀ]⁻¹`` (eqs. (12)–(13)).
+
+    Give either ``h`` (one function, or ``r`` of them: SymPy expressions in
+    ``q1 … qn`` or :class:`ScalarFunction`) or ``gradient`` (a constant ``v`` of shape
+    ``(n,)``, or ``(r, n)`` for several), not both.
+    """
+
+    name: ClassVar[str] = "augmented"
+
+    def __init__(
+        self,
+        manipulator: Manipulator,
+        h: HLike | Sequence[HLike] | None = None,
+        *,
+        gradient: ArrayLike | None = None,
+    ) -> None:
+        super().__init__(manipulator)
+        self.functions = _functions(manipulator, h, gradient)
+        self._linear = all(f.is_linear for f in self.functions)
+        self._rhs = np.eye(manipulator.n)[:, : manipulator.m]
+
+    @property
+    def h(self) -> tuple[ScalarFunction, ...]:
+        """The functions whose level sets are the stable surfaces."""
+        return self.functions
+
+    def h_value(self, q: ArrayLike) -> FloatArray:
+        """``(h₁(q), …, h_r(q))``: ``(..., n) → (..., r)`` (constant along every trajectory)."""
+        q = self.manipulator.check_q(q)
+        return np.stack([f.value(q) for f in self.functions], axis=-1)
+
+    def gradients(self, q: FloatArray) -> FloatArray:
+        """``V = [∇h₁ … ∇h_r]``: ``(..., n) → (..., n, r)``."""
+        return np.stack([f.gradient(q) for f in self.functions], axis=-1)
+
+    def augmented_jacobian(self, q: FloatArray) -> FloatArray:
+        """``J_v = [J; Vᵀ]``: ``(..., n) → (..., n, n)``."""
+        J = self.manipulator._jacobian(q)
+        return np.concatenate([J, np.swapaxes(self.gradients(q), -1, -2)], axis=-2)
+
+    def _evaluate(self, q: FloatArray) -> FloatArray:
+        J_v = self.augmented_jacobian(q)
+        return np.linalg.solve(J_v, np.broadcast_to(self._rhs, J_v.shape[:-1] + (self.m,)))
+
+    def algorithmic_margin(self, q: FloatArray) -> FloatArray:
+        V = self.gradients(q)
+        V_hat = V / np.linalg.norm(V, axis=-2, keepdims=True)
+        N = null_space_basis(self.manipulator._jacobian(q))
+        sigma = np.linalg.svd(np.swapaxes(N, -1, -2) @ V_hat, compute_uv=False)
+        return np.asarray(sigma[..., -1])
+
+    def derivative(self, q: ArrayLike) -> FloatArray:
+        q = self.manipulator.check_q(q)
+        J_v_inv = np.linalg.inv(self.augmented_jacobian(q))
+        G = J_v_inv[..., : self.m]
+        dJ = self.manipulator._jacobian_derivative(q)  # (..., m, n, n)
+        if self._linear:
+            dV_T = np.zeros((*q.shape[:-1], self.manipulator.r, self.n, self.n))
+        else:
+            dV_T = np.stack([f.hessian(q) for f in self.functions], axis=-3)
+        dJ_v = np.concatenate([dJ, dV_T], axis=-3)  # (..., n, n, n_q)
+        return np.asarray(-np.einsum("...ab,...bck,...cj->...ajk", J_v_inv, dJ_v, G))
+
+    def symbolic(self) -> sp.Matrix:
+        J = self.manipulator.symbolic().J
+        V_T = sp.Matrix.vstack(*[f.gradient_expr.T for f in self.functions])
+        J_v = sp.Matrix.vstack(J, V_T)
+        return J_v.inv()[:, : self.m].applyfunc(simplify_expr)
+
+    def symbolic_null_vector(self) -> sp.Matrix:
+        """``∇h``: orthogonal to ``span(G_r)`` since ``∇hᵀ G_r = 0``."""
+        if len(self.functions) != 1:
+            return super().symbolic_null_vector()
+        return self.functions[0].gradient_expr
+
+    def __repr__(self) -> str:
+        hs = ", ".join(str(f) for f in self.functions)
+        return f"<AugmentedInverse of {self.manipulator.name}: h = ({hs})>"
+
+
+def _functions(
+    manipulator: Manipulator,
+    h: HLike | Sequence[HLike] | None,
+    gradient: ArrayLike | None,
+) -> tuple[ScalarFunction, ...]:
+    r, n = manipulator.r, manipulator.n
+    if (h is None) == (gradient is None):
+        raise InputError("give exactly one of h (scalar functions) or gradient (constant v)")
+    if gradient is not None:
+        V = np.atleast_2d(np.asarray(gradient, dtype=np.float64))
+        if V.shape != (r, n):
+            raise InputError(f"gradient must have shape ({n},) or ({r}, {n}), got {np.shape(gradient)}")
+        functions = tuple(ScalarFunction.linear(v) for v in V)
+    elif isinstance(h, ScalarFunction | sp.Expr | str):
+        functions = (_as_function(h, n),)
+    else:
+        assert h is not None
+        functions = tuple(_as_function(item, n) for item in h)
+    if len(functions) != r:
+        raise InputError(
+            f"{manipulator.name} has r = {r} redundant degree(s): give {r} function(s) h, got {len(functions)}"
+        )
+    return functions
+
+
+def _as_function(item: HLike, n: int) -> ScalarFunction:
+    if isinstance(item, ScalarFunction):
+        if item.n != n:
+            raise InputError(f"h is a function of {item.n} joints, the arm has {n}")
+        return item
+    if isinstance(item, str):
+        return ScalarFunction(parse_expression(item, n), n)
+    return ScalarFunction(item, n)

@@ -1,0 +1,158 @@
+"""The generalized-inverse contract.
+
+A :class:`GeneralizedInverse` of a manipulator gives ``G(q)`` (n×m) for the control
+``q̇ = G(q) ẋ`` (eq. (3)). Subclasses promise:
+
+1. ``J(q) G(q) = I_m`` to round-off wherever ``G`` is defined (tested for every class).
+2. ``__call__(q)`` accepts ``q: (..., n)`` and returns ``(..., n, m)``; where ``G`` does
+   not exist (a kinematic or algorithmic singularity, i.e. ``margin(q)`` below
+   ``singularity_tol``) it raises a :class:`~repik.errors.SingularityError` naming the
+   configuration, never returning NaN.
+3. ``margin(q) → (...)`` is a continuous, scale-free measure, zero exactly where ``G``
+   fails: ``σ_min(J)/σ_max(J)`` for kinematic singularities and, for augmented
+   inverses, the smaller of that and the algorithmic margin ``|n_J·v|/‖v‖``.
+4. ``derivative(q) → (..., n, m, n)`` is ``∂G_ai/∂q_k`` at ``[..., a, i, k]``. The base
+   class uses central differences with step ``1e-5`` (truncation error ``O(1e-10)``
+   times the third derivative); subclasses override it with analytic forms.
+5. ``distribution_fields(q)`` returns vector fields spanning the same distribution as
+   the columns of ``G`` (default: ``G`` itself), for the Lie bracket test (eq. (4)).
+6. ``symbolic()`` gives ``G`` as a SymPy matrix in ``q1 … qn`` where a closed form
+   exists; ``symbolic_distribution()`` and ``symbolic_null_vector()`` give the
+   cheapest exact forms for the symbolic tests.
+
+``_evaluate`` is the unchecked kernel (used inside integrators, where solver events
+watch ``margin`` instead).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from functools import reduce
+from typing import ClassVar
+
+import numpy as np
+import sympy as sp
+from numpy.typing import ArrayLike
+
+from repik._symbolic import generalized_cross
+from repik._validation import FloatArray, as_batch
+from repik.errors import (
+    AlgorithmicSingularityError,
+    KinematicSingularityError,
+    SymbolicError,
+)
+from repik.manipulators.base import Manipulator
+
+FD_STEP = 1e-5
+SINGULARITY_TOL = 1e-9
+
+
+def kinematic_margin(J: FloatArray) -> FloatArray:
+    """``σ_min(J)/σ_max(J)``: zero exactly at kinematic singularities. ``(..., m, n) → (...)``."""
+    sigma = np.linalg.svd(J, compute_uv=False)
+    return np.asarray(sigma[..., -1] / sigma[..., 0])
+
+
+class GeneralizedInverse(ABC):
+    """A generalized inverse ``G(q)`` of a manipulator; see the module docstring."""
+
+    name: ClassVar[str]
+    singularity_tol: float = SINGULARITY_TOL
+
+    def __init__(self, manipulator: Manipulator) -> None:
+        self.manipulator = manipulator
+
+    @property
+    def n(self) -> int:
+        return self.manipulator.n
+
+    @property
+    def m(self) -> int:
+        return self.manipulator.m
+
+    def __call__(self, q: ArrayLike) -> FloatArray:
+        """``G(q)``: ``(..., n) → (..., n, m)``, raising at singular configurations."""
+        q = self.manipulator.check_q(q)
+        self.check_regular(q)
+        return self._evaluate(q)
+
+    def apply(self, q: ArrayLike, xdot: ArrayLike) -> FloatArray:
+        """Joint velocity ``q̇ = G(q) ẋ``: ``(..., n), (..., m) → (..., n)``."""
+        G = self(q)
+        xdot = as_batch(xdot, "xdot", (self.m,))
+        return np.einsum("...am,...m->...a", G, xdot)
+
+    def check_regular(self, q: FloatArray) -> None:
+        """Raise a :class:`SingularityError` if any configuration of the batch is singular."""
+        J = self.manipulator._jacobian(q)
+        kin = kinematic_margin(J)
+        if np.any(kin < self.singularity_tol):
+            bad = np.unravel_index(int(np.argmin(kin)), kin.shape)
+            where = q[bad]
+            raise KinematicSingularityError(
+                f"kinematic singularity at q = {np.array2string(where, precision=6)} "
+                f"(σ_min/σ_max = {kin[bad]:.2e}): J loses rank",
+                q=where,
+            )
+        alg = self.algorithmic_margin(q)
+        if alg is not None and np.any(alg < self.singularity_tol):
+            bad = np.unravel_index(int(np.argmin(alg)), alg.shape)
+            where = q[bad]
+            raise AlgorithmicSingularityError(
+                f"algorithmic singularity at q = {np.array2string(where, precision=6)} "
+                f"(|n_J·v|/‖v‖ = {alg[bad]:.2e}): the augmented Jacobian is singular",
+                q=where,
+            )
+
+    def margin(self, q: ArrayLike) -> FloatArray:
+        """Distance-to-failure measure, see contract item 3: ``(..., n) → (...)``."""
+        q = self.manipulator.check_q(q)
+        kin = kinematic_margin(self.manipulator._jacobian(q))
+        alg = self.algorithmic_margin(q)
+        return kin if alg is None else np.minimum(kin, alg)
+
+    def algorithmic_margin(self, q: FloatArray) -> FloatArray | None:
+        """``|n_J·v|/‖v‖`` style margin for inverses that have one; ``None`` otherwise."""
+        return None
+
+    def derivative(self, q: ArrayLike) -> FloatArray:
+        """``∂G/∂q_k`` as ``(..., n, m, n)``; central differences unless overridden."""
+        q = self.manipulator.check_q(q)
+        steps = FD_STEP * np.eye(self.n)
+        columns = [
+            (self._evaluate(q + steps[k]) - self._evaluate(q - steps[k])) / (2 * FD_STEP)
+            for k in range(self.n)
+        ]
+        return np.stack(columns, axis=-1)
+
+    def distribution_fields(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Fields spanning ``span(G)`` and their derivatives: ``(..., n, m)``, ``(..., n, m, n)``."""
+        return self._evaluate(q), self.derivative(q)
+
+    @abstractmethod
+    def _evaluate(self, q: FloatArray) -> FloatArray: ...
+
+    # --- symbolic forms -------------------------------------------------------------
+
+    def symbolic(self) -> sp.Matrix:
+        """``G`` as an n×m SymPy matrix in ``q1 … qn``."""
+        raise SymbolicError(f"{self.name}: no symbolic form is available")
+
+    def symbolic_distribution(self) -> sp.Matrix:
+        """An n×m SymPy matrix whose columns span ``span(G)`` (default: ``G``)."""
+        return self.symbolic()
+
+    def symbolic_null_vector(self) -> sp.Matrix:
+        """For ``r = 1``: a nonzero n×1 vector orthogonal to ``span(G)`` (a multiple of ``n_G``).
+
+        Only its direction matters for integrability (``ω ∧ dω`` scales by ``f²``), so
+        the default is the numerator of the generalized cross product of the columns.
+        """
+        if self.manipulator.r != 1:
+            raise SymbolicError(f"{self.name}: a single null vector exists only for r = 1")
+        c = generalized_cross(self.symbolic_distribution()).applyfunc(sp.together)
+        common = reduce(sp.lcm, [sp.fraction(e)[1] for e in c])
+        return (c * common).applyfunc(sp.cancel)
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} of {self.manipulator.name}>"

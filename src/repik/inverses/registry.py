@@ -1,0 +1,24 @@
+"""The names that experiment files and the CLI accept for generalized inverses."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from repik.errors import UnknownNameError
+from repik.inverses.augmented import AugmentedInverse
+from repik.inverses.base import GeneralizedInverse
+from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
+from repik.manipulators.base import Manipulator
+
+INVERSES: dict[str, type[GeneralizedInverse]] = {
+    cls.name: cls for cls in (Pseudoinverse, WeightedPseudoinverse, AugmentedInverse)
+}
+
+
+def make_inverse(name: str, manipulator: Manipulator, **parameters: Any) -> GeneralizedInverse:
+    """The registered inverse ``name`` of ``manipulator`` with its parameters."""
+    try:
+        cls = INVERSES[name]
+    except KeyError:
+        raise UnknownNameError("inverse", name, INVERSES) from None
+    return cls(manipulator, **parameters)

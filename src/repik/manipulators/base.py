@@ -1,0 +1,111 @@
+"""The manipulator contract.
+
+A :class:`Manipulator` maps joints ``q ∈ Rⁿ`` to task coordinates ``x = f(q) ∈ Rᵐ``
+(eq. (1)) with Jacobian ``J(q) = ∂f/∂q`` (eq. (2)). Subclasses promise:
+
+1. ``n > m`` (redundancy ``r = n − m ≥ 1``), fixed at construction.
+2. ``fk(q)``, ``jacobian(q)`` and ``jacobian_derivative(q)`` accept ``q: (..., n)``
+   and return ``(..., m)``, ``(..., m, n)`` and ``(..., m, n, n)`` in float64, where
+   ``jacobian_derivative(q)[..., i, j, k] = ∂J_ij/∂q_k``.
+3. ``symbolic()`` is built from the same definition as the numeric functions: its
+   ``J`` is the SymPy derivative of its ``f``, and the tests check that the numeric
+   functions equal the symbolic ones and finite differences.
+4. The first ``position_dim`` task coordinates are positions (m); the rest are
+   orientation coordinates (rad). A cyclic path moves the positions and holds the rest.
+
+Units: metres for prismatic joints and lengths, radians for revolute joints.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Literal
+
+import sympy as sp
+from numpy.typing import ArrayLike
+
+from repik._symbolic import joint_symbols
+from repik._validation import FloatArray, as_batch
+
+JointKind = Literal["R", "P"]
+
+
+@dataclass(frozen=True)
+class SymbolicKinematics:
+    """``f(q)`` (m×1) and ``J(q) = ∂f/∂q`` (m×n) as SymPy matrices in ``q = (q1 … qn)``."""
+
+    q: tuple[sp.Symbol, ...]
+    f: sp.Matrix
+    J: sp.Matrix
+
+
+class Manipulator(ABC):
+    """A serial manipulator with an ``m``-dimensional task; see the module docstring."""
+
+    name: str
+    joint_kinds: tuple[JointKind, ...]
+    joint_names: tuple[str, ...]
+    task_names: tuple[str, ...]
+    position_dim: int
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.joint_kinds)
+
+    @property
+    def m(self) -> int:
+        """Task dimension."""
+        return len(self.task_names)
+
+    @property
+    def r(self) -> int:
+        """Degree of redundancy ``n − m``."""
+        return self.n - self.m
+
+    def fk(self, q: ArrayLike) -> FloatArray:
+        """Task coordinates ``f(q)``, eq. (1): ``(..., n) → (..., m)``."""
+        return self._fk(self.check_q(q))
+
+    def jacobian(self, q: ArrayLike) -> FloatArray:
+        """``J(q) = ∂f/∂q``, eq. (2): ``(..., n) → (..., m, n)``."""
+        return self._jacobian(self.check_q(q))
+
+    def jacobian_derivative(self, q: ArrayLike) -> FloatArray:
+        """``∂J_ij/∂q_k`` as ``(..., m, n, n)`` indexed ``[..., i, j, k]``."""
+        return self._jacobian_derivative(self.check_q(q))
+
+    def check_q(self, q: ArrayLike, name: str = "q") -> FloatArray:
+        """``q`` validated as a float64 array of shape ``(..., n)``."""
+        return as_batch(q, name, (self.n,))
+
+    @cached_property
+    def symbols(self) -> tuple[sp.Symbol, ...]:
+        """The joint symbols ``q1 … qn``."""
+        return joint_symbols(self.n)
+
+    def symbolic(self) -> SymbolicKinematics:
+        """The kinematics as SymPy matrices, from the same definition as :meth:`fk`."""
+        return self._symbolic_kinematics
+
+    @cached_property
+    def _symbolic_kinematics(self) -> SymbolicKinematics:
+        f = self._symbolic_fk()
+        return SymbolicKinematics(q=self.symbols, f=f, J=f.jacobian(sp.Matrix(self.symbols)))
+
+    @abstractmethod
+    def _fk(self, q: FloatArray) -> FloatArray: ...
+
+    @abstractmethod
+    def _jacobian(self, q: FloatArray) -> FloatArray: ...
+
+    @abstractmethod
+    def _jacobian_derivative(self, q: FloatArray) -> FloatArray: ...
+
+    @abstractmethod
+    def _symbolic_fk(self) -> sp.Matrix: ...
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self.name!r}: n={self.n}, m={self.m}>"
