@@ -56,9 +56,8 @@ class AugmentedInverse(GeneralizedInverse):
         self._linear = all(f.is_linear for f in self.functions)
         self._rhs = np.eye(manipulator.n)[:, : manipulator.m]
 
-    @property
-    def h(self) -> tuple[ScalarFunction, ...]:
-        """The functions whose level sets are the stable surfaces."""
+    def stable_surface_functions(self) -> tuple[ScalarFunction, ...]:
+        """The functions ``h`` themselves: their level sets are the stable surfaces."""
         return self.functions
 
     def h_value(self, q: ArrayLike) -> FloatArray:

@@ -42,6 +42,7 @@ from repik.errors import (
     SymbolicError,
 )
 from repik.manipulators.base import Manipulator
+from repik.scalar import ScalarFunction
 
 FD_STEP = 1e-5
 SINGULARITY_TOL = 1e-9
@@ -113,6 +114,10 @@ class GeneralizedInverse(ABC):
 
     def algorithmic_margin(self, q: FloatArray) -> FloatArray | None:
         """``|n_J·v|/‖v‖`` style margin for inverses that have one; ``None`` otherwise."""
+        return None
+
+    def stable_surface_functions(self) -> tuple[ScalarFunction, ...] | None:
+        """Functions ``h`` whose level sets are the stable surfaces, where known."""
         return None
 
     def derivative(self, q: ArrayLike) -> FloatArray:

@@ -21,6 +21,7 @@ from repik.inverses.base import GeneralizedInverse
 from repik.inverses.nullspace import null_vector
 from repik.inverses.pseudoinverse import Pseudoinverse, pinv_full_row_rank
 from repik.manipulators.base import Manipulator
+from repik.scalar import ScalarFunction
 
 
 def w_of(inverse: GeneralizedInverse, q: FloatArray) -> FloatArray:
@@ -41,6 +42,8 @@ class NullSpaceInverse(GeneralizedInverse):
 
     ``w`` is a SymPy m×1 matrix in ``q1 … qn`` (compiled for batches), or a callable
     ``(..., n) → (..., m)`` when no closed form is wanted (then no symbolic form).
+    ``stable_surface`` optionally records a function whose level sets are the stable
+    surfaces (when ``G`` is repeatable and one is known).
     """
 
     name: ClassVar[str] = "null_space"
@@ -51,6 +54,7 @@ class NullSpaceInverse(GeneralizedInverse):
         w: sp.Matrix | Callable[[FloatArray], FloatArray],
         *,
         label: str | None = None,
+        stable_surface: ScalarFunction | None = None,
     ) -> None:
         super().__init__(manipulator)
         if manipulator.r != 1:
@@ -67,6 +71,11 @@ class NullSpaceInverse(GeneralizedInverse):
         else:
             raise InputError("w must be a SymPy matrix or a callable q -> (..., m)")
         self.label = label or "null-space inverse"
+        self._stable_surface = stable_surface
+
+    def stable_surface_functions(self) -> tuple[ScalarFunction, ...] | None:
+        """The stable-surface function given at construction (e.g. method 1's ``h``)."""
+        return None if self._stable_surface is None else (self._stable_surface,)
 
     def w(self, q: FloatArray) -> FloatArray:
         """``w(q)``: ``(..., n) → (..., m)``."""

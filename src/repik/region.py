@@ -1,0 +1,107 @@
+"""Joint-space regions: boxes of joint bounds, with sampling and quadrature.
+
+A :class:`Box` bounds every joint; a joint whose lower and upper bounds coincide is
+*fixed* and does not count in the measure (the paper's region is a box in ``θ₃``
+alone: the PPR arm's ``d₁, d₂`` leave ``J`` unchanged and integrate to a constant
+factor). Integrals over the box are ``∫ f dq_free``: tensor Gauss–Legendre over the
+free joints (:meth:`Box.gauss_legendre`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from repik._validation import FloatArray, as_vector
+from repik.errors import InputError
+
+
+@dataclass(frozen=True)
+class Box:
+    """``lower ≤ q ≤ upper`` componentwise; shapes ``(n,)``."""
+
+    lower: FloatArray
+    upper: FloatArray
+
+    def __post_init__(self) -> None:
+        lower = as_vector(self.lower, "lower")
+        upper = as_vector(self.upper, "upper", lower.shape[0])
+        if np.any(upper < lower):
+            raise InputError(f"region: upper bounds {upper} must not be below lower bounds {lower}")
+        object.__setattr__(self, "lower", lower)
+        object.__setattr__(self, "upper", upper)
+
+    @classmethod
+    def around(
+        cls, nominal: ArrayLike, intervals: Mapping[int, tuple[float, float]]
+    ) -> Box:
+        """Joints fixed at ``nominal`` except ``intervals[i] = (a, b)`` for joint index ``i``."""
+        q0 = as_vector(nominal, "nominal")
+        lower, upper = q0.copy(), q0.copy()
+        for index, (a, b) in intervals.items():
+            if not 0 <= index < q0.shape[0]:
+                raise InputError(f"region: joint index {index} outside 0..{q0.shape[0] - 1}")
+            lower[index], upper[index] = float(a), float(b)
+        return cls(lower, upper)
+
+    @property
+    def n(self) -> int:
+        return int(self.lower.shape[0])
+
+    @property
+    def free(self) -> tuple[int, ...]:
+        """Indices of the joints that vary in the box."""
+        return tuple(int(i) for i in np.flatnonzero(self.upper > self.lower))
+
+    @property
+    def measure(self) -> float:
+        """Volume over the free joints (1 for a point)."""
+        return float(np.prod((self.upper - self.lower)[list(self.free)]))
+
+    @property
+    def center(self) -> FloatArray:
+        return (self.lower + self.upper) / 2
+
+    def sample(self, count: int, seed: int | None = 0) -> FloatArray:
+        """``count`` uniform random configurations in the box: ``(count, n)``."""
+        rng = np.random.default_rng(seed)
+        return self.lower + rng.random((count, self.n)) * (self.upper - self.lower)
+
+    def grid(self, points_per_joint: int) -> FloatArray:
+        """A tensor grid including the bounds, over the free joints: ``(k, n)``."""
+        axes = [np.linspace(self.lower[i], self.upper[i], points_per_joint) for i in self.free]
+        return self._tensor(axes)
+
+    def gauss_legendre(self, points_per_joint: int) -> tuple[FloatArray, FloatArray]:
+        """Nodes ``(k, n)`` and weights ``(k,)`` of tensor Gauss–Legendre over the free joints.
+
+        Exact for polynomials of degree ``2·points_per_joint − 1`` in each free joint.
+        """
+        if points_per_joint < 1:
+            raise InputError("points_per_joint must be at least 1")
+        x, w = np.polynomial.legendre.leggauss(points_per_joint)
+        axes, weights = [], []
+        for i in self.free:
+            half = (self.upper[i] - self.lower[i]) / 2
+            axes.append(self.center[i] + half * x)
+            weights.append(half * w)
+        nodes = self._tensor(axes)
+        if not weights:
+            return nodes, np.ones(1)
+        tensor = np.ones(1)
+        for w_axis in weights:
+            tensor = np.multiply.outer(tensor, w_axis).ravel()
+        return nodes, tensor
+
+    def _tensor(self, axes: list[FloatArray]) -> FloatArray:
+        free = self.free
+        if not free:
+            return self.lower[None, :].copy()
+        mesh = np.meshgrid(*axes, indexing="ij")
+        points = np.tile(self.lower, (mesh[0].size, 1))
+        for index, values in zip(free, mesh, strict=True):
+            points[:, index] = values.ravel()
+        return points
