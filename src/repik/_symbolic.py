@@ -7,6 +7,7 @@ expressions in experiment files and in code read the same.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from fractions import Fraction
 from functools import cache
 
 import numpy as np
@@ -72,12 +73,11 @@ def simplify_expr(expr: sp.Expr) -> sp.Expr:
 
 
 def nice_constant(value: float) -> sp.Expr:
-    """``value`` as an exact multiple of π or a rational when it is one, else a Float."""
-    if value == 0:
-        return sp.Integer(0)
-    guess = sp.nsimplify(value, [sp.pi], tolerance=1e-13, rational=False)
-    if abs(float(guess) - value) <= 1e-13 * max(1.0, abs(value)) and guess.count_ops() < 8:
-        return guess
+    """``value`` as ``p/q`` or ``(p/q)·π`` (``q ≤ 1000``) when it is one to 1e-13, else a Float."""
+    for scale, factor in ((1.0, sp.Integer(1)), (np.pi, sp.pi)):
+        ratio = Fraction(value / scale).limit_denominator(1000)
+        if abs(float(ratio) * scale - value) <= 1e-13 * max(1.0, abs(value)):
+            return sp.Rational(ratio.numerator, ratio.denominator) * factor
     return sp.Float(value)
 
 

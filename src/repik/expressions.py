@@ -63,7 +63,11 @@ class _Translator:
         if isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, int | float):
                 raise self.fail(f"constant {node.value!r}")
-            return sp.nsimplify(node.value, rational=True) if isinstance(node.value, float) else sp.Integer(node.value)
+            return (
+                sp.nsimplify(node.value, rational=True)
+                if isinstance(node.value, float)
+                else sp.Integer(node.value)
+            )
         if isinstance(node, ast.Name):
             return self.name(node.id)
         if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.UAdd | ast.USub):
@@ -102,4 +106,5 @@ class _Translator:
             raise self.fail("this function call")
         if node.keywords or len(node.args) != 1:
             raise self.fail(f"{node.func.id}() with other than one argument")
-        return FUNCTIONS[node.func.id](self.visit(node.args[0]))  # type: ignore[no-any-return]
+        result: sp.Expr = FUNCTIONS[node.func.id](self.visit(node.args[0]))
+        return result

@@ -30,14 +30,14 @@ class Box:
         lower = as_vector(self.lower, "lower")
         upper = as_vector(self.upper, "upper", lower.shape[0])
         if np.any(upper < lower):
-            raise InputError(f"region: upper bounds {upper} must not be below lower bounds {lower}")
+            raise InputError(
+                f"region: upper bounds {upper} must not be below lower bounds {lower}"
+            )
         object.__setattr__(self, "lower", lower)
         object.__setattr__(self, "upper", upper)
 
     @classmethod
-    def around(
-        cls, nominal: ArrayLike, intervals: Mapping[int, tuple[float, float]]
-    ) -> Box:
+    def around(cls, nominal: ArrayLike, intervals: Mapping[int, tuple[float, float]]) -> Box:
         """Joints fixed at ``nominal`` except ``intervals[i] = (a, b)`` for joint index ``i``."""
         q0 = as_vector(nominal, "nominal")
         lower, upper = q0.copy(), q0.copy()

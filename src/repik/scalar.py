@@ -28,7 +28,9 @@ class ScalarFunction:
 
     expr: sp.Expr
     n: int
-    _compiled: dict[str, Callable[[FloatArray], FloatArray]] = field(default_factory=dict, repr=False, compare=False)
+    _compiled: dict[str, Callable[[FloatArray], FloatArray]] = field(
+        default_factory=dict, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         expr = sp.sympify(self.expr)

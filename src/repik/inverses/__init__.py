@@ -1,4 +1,4 @@
-"""Generalized inverses ``G(q)`` with ``J G = I``: the contract, the classic ones, repeatable ones."""
+"""Generalized inverses ``G(q)`` with ``J G = I``: the contract, classic and repeatable ones."""
 
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse, kinematic_margin

@@ -16,7 +16,7 @@ and the Hessians of ``h``.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import ClassVar
+from typing import ClassVar, TypeAlias
 
 import numpy as np
 import sympy as sp
@@ -31,7 +31,7 @@ from repik.inverses.nullspace import null_space_basis
 from repik.manipulators.base import Manipulator
 from repik.scalar import ScalarFunction
 
-HLike = ScalarFunction | sp.Expr | str
+HLike: TypeAlias = ScalarFunction | sp.Expr | str
 
 
 class AugmentedInverse(GeneralizedInverse):
@@ -76,14 +76,17 @@ class AugmentedInverse(GeneralizedInverse):
 
     def _evaluate(self, q: FloatArray) -> FloatArray:
         J_v = self.augmented_jacobian(q)
-        return np.linalg.solve(J_v, np.broadcast_to(self._rhs, J_v.shape[:-1] + (self.m,)))
+        rhs = np.broadcast_to(self._rhs, (*J_v.shape[:-1], self.m))
+        return np.asarray(np.linalg.solve(J_v, rhs), dtype=np.float64)
 
     def algorithmic_margin(self, q: FloatArray) -> FloatArray:
         V = self.gradients(q)
-        V_hat = V / np.linalg.norm(V, axis=-2, keepdims=True)
+        norms = np.linalg.norm(V, axis=-2, keepdims=True)
+        vanishing = np.any(norms == 0.0, axis=(-2, -1))  # ∇h = 0: J_v is singular there
+        V_hat = V / np.where(norms == 0.0, 1.0, norms)
         N = null_space_basis(self.manipulator._jacobian(q))
         sigma = np.linalg.svd(np.swapaxes(N, -1, -2) @ V_hat, compute_uv=False)
-        return np.asarray(sigma[..., -1])
+        return np.where(vanishing, 0.0, sigma[..., -1])
 
     def derivative(self, q: ArrayLike) -> FloatArray:
         q = self.manipulator.check_q(q)
@@ -125,7 +128,9 @@ def _functions(
     if gradient is not None:
         V = np.atleast_2d(np.asarray(gradient, dtype=np.float64))
         if V.shape != (r, n):
-            raise InputError(f"gradient must have shape ({n},) or ({r}, {n}), got {np.shape(gradient)}")
+            raise InputError(
+                f"gradient must have shape ({n},) or ({r}, {n}), got {np.shape(gradient)}"
+            )
         functions = tuple(ScalarFunction.linear(v) for v in V)
     elif isinstance(h, ScalarFunction | sp.Expr | str):
         functions = (_as_function(h, n),)
@@ -134,7 +139,8 @@ def _functions(
         functions = tuple(_as_function(item, n) for item in h)
     if len(functions) != r:
         raise InputError(
-            f"{manipulator.name} has r = {r} redundant degree(s): give {r} function(s) h, got {len(functions)}"
+            f"{manipulator.name} has r = {r} redundant degree(s): "
+            f"give {r} function(s) h, got {len(functions)}"
         )
     return functions
 

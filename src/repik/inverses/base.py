@@ -81,7 +81,8 @@ class GeneralizedInverse(ABC):
         """Joint velocity ``q̇ = G(q) ẋ``: ``(..., n), (..., m) → (..., n)``."""
         G = self(q)
         xdot = as_batch(xdot, "xdot", (self.m,))
-        return np.einsum("...am,...m->...a", G, xdot)
+        qdot: FloatArray = np.einsum("...am,...m->...a", G, xdot)
+        return qdot
 
     def check_regular(self, q: FloatArray) -> None:
         """Raise a :class:`SingularityError` if any configuration of the batch is singular."""
@@ -131,7 +132,7 @@ class GeneralizedInverse(ABC):
         return np.stack(columns, axis=-1)
 
     def distribution_fields(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Fields spanning ``span(G)`` and their derivatives: ``(..., n, m)``, ``(..., n, m, n)``."""
+        """Fields spanning ``span(G)`` (..., n, m) and their derivatives (..., n, m, n)."""
         return self._evaluate(q), self.derivative(q)
 
     @abstractmethod

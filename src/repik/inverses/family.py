@@ -27,7 +27,8 @@ from repik.scalar import ScalarFunction
 def w_of(inverse: GeneralizedInverse, q: FloatArray) -> FloatArray:
     """``w = Gᵀ n_J`` of any inverse of an ``r = 1`` arm: ``(..., n) → (..., m)``."""
     J = inverse.manipulator._jacobian(q)
-    return np.einsum("...am,...a->...m", inverse._evaluate(q), null_vector(J))
+    w: FloatArray = np.einsum("...am,...a->...m", inverse._evaluate(q), null_vector(J))
+    return w
 
 
 def symbolic_unit_null_vector(manipulator: Manipulator) -> sp.Matrix:
@@ -58,7 +59,9 @@ class NullSpaceInverse(GeneralizedInverse):
     ) -> None:
         super().__init__(manipulator)
         if manipulator.r != 1:
-            raise InputError(f"null-space inverses G = J⁺ + n_J wᵀ need r = 1, got r = {manipulator.r}")
+            raise InputError(
+                f"null-space inverses G = J⁺ + n_J wᵀ need r = 1, got r = {manipulator.r}"
+            )
         if isinstance(w, sp.MatrixBase):
             if w.shape != (manipulator.m, 1):
                 raise InputError(f"w must be an {manipulator.m}×1 matrix, got {w.shape}")

@@ -23,17 +23,21 @@ def cross_null_vector(J: FloatArray) -> FloatArray:
     m, n = J.shape[-2:]
     if n != m + 1:
         raise ValueError(f"cross_null_vector needs m×(m+1) Jacobians, got {J.shape}")
-    minors = np.stack(
-        [np.linalg.det(np.delete(J, k, axis=-1)) for k in range(n)], axis=-1
-    )
+    minors = np.stack([np.linalg.det(np.delete(J, k, axis=-1)) for k in range(n)], axis=-1)
     signs = np.array([(-1.0) ** (m + k) for k in range(n)])
-    return minors * signs
+    c: FloatArray = minors * signs
+    return c
 
 
 def null_vector(J: FloatArray) -> FloatArray:
-    """Unit null vector ``n_J`` of ``J: (..., m, m+1)`` with the sign convention above."""
+    """Unit null vector ``n_J`` of ``J: (..., m, m+1)`` with the sign convention above.
+
+    Where ``J`` loses rank the cofactors all vanish and the result is the zero vector.
+    """
     c = cross_null_vector(J)
-    return c / np.linalg.norm(c, axis=-1, keepdims=True)
+    norm = np.linalg.norm(c, axis=-1, keepdims=True)
+    unit: FloatArray = c / np.where(norm == 0.0, 1.0, norm)
+    return unit
 
 
 def null_space_basis(J: FloatArray) -> FloatArray:

@@ -106,9 +106,12 @@ class WeightedPseudoinverse(GeneralizedInverse):
     def derivative(self, q: ArrayLike) -> FloatArray:
         q = self.manipulator.check_q(q)
         A = self.manipulator._jacobian(q) @ self._L_inv_T
-        dA = np.einsum("...ijk,jb->...ibk", self.manipulator._jacobian_derivative(q), self._L_inv_T)
+        dA = np.einsum(
+            "...ijk,jb->...ibk", self.manipulator._jacobian_derivative(q), self._L_inv_T
+        )
         dA_pinv = pinv_derivative(A, dA, pinv_full_row_rank(A))
-        return np.einsum("ab,...bik->...aik", self._L_inv_T, dA_pinv)
+        dG: FloatArray = np.einsum("ab,...bik->...aik", self._L_inv_T, dA_pinv)
+        return dG
 
     def symbolic(self) -> sp.Matrix:
         J = self.manipulator.symbolic().J

@@ -68,8 +68,8 @@ class PlanarChain(Manipulator):
                 f"joints {joints!r}: a {task} task needs more than {len(self.task_names)} "
                 f"joints to be redundant, got {n}"
             )
-        names = tuple(joint_names) if joint_names is not None else tuple(
-            f"q{i + 1}" for i in range(n)
+        names = (
+            tuple(joint_names) if joint_names is not None else tuple(f"q{i + 1}" for i in range(n))
         )
         if len(names) != n or len(set(names)) != n:
             raise InputError(f"joint_names must be {n} distinct names, got {names!r}")
@@ -92,7 +92,7 @@ class PlanarChain(Manipulator):
 
     def _fk(self, q: FloatArray) -> FloatArray:
         phi, seg, e = self._geometry(q)
-        p = np.einsum("...i,...id->...d", seg, e)
+        p: FloatArray = np.einsum("...i,...id->...d", seg, e)
         if self.task == "pose":
             return np.concatenate([p, phi[..., -1:]], axis=-1)
         return p
