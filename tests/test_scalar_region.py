@@ -1,0 +1,65 @@
+"""Scalar functions (gradients, Hessians against finite differences) and joint-space boxes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import sympy as sp
+from scipy.integrate import quad
+
+from repik._symbolic import joint_symbols
+from repik.errors import InputError
+from repik.region import Box
+from repik.scalar import ScalarFunction
+
+q1, q2, q3 = joint_symbols(3)
+
+
+def test_gradient_and_hessian_equal_finite_differences() -> None:
+    h = ScalarFunction(q1 * sp.sin(q3) + sp.exp(q2) * q1**2, 3)
+    q = np.random.default_rng(4).normal(size=(5, 3))
+    step = 1e-6 * np.eye(3)
+    fd_grad = np.stack([(h.value(q + e) - h.value(q - e)) / 2e-6 for e in step], -1)
+    fd_hess = np.stack([(h.gradient(q + e) - h.gradient(q - e)) / 2e-6 for e in step], -1)
+    np.testing.assert_allclose(h.gradient(q), fd_grad, atol=1e-8)
+    np.testing.assert_allclose(h.hessian(q), fd_hess, atol=1e-8)
+    assert not h.is_linear
+
+
+def test_linear_function_broadcasts_constants() -> None:
+    h = ScalarFunction.linear([0.0, -0.9, 1.0])
+    q = np.zeros((4, 2, 3))
+    assert h.gradient(q).shape == (4, 2, 3) and h.hessian(q).shape == (4, 2, 3, 3)
+    np.testing.assert_array_equal(h.gradient(q)[1, 1], [0.0, -0.9, 1.0])
+    assert h.is_linear and h.expr == -sp.Rational(9, 10) * q2 + q3
+
+
+def test_bad_functions() -> None:
+    with pytest.raises(InputError, match="unknown symbol"):
+        ScalarFunction(sp.Symbol("x") + q1, 3)
+    with pytest.raises(InputError, match="zero vector"):
+        ScalarFunction.linear([0, 0, 0])
+
+
+def test_gauss_legendre_integrates_exactly_and_skips_fixed_joints() -> None:
+    box = Box.around([0.5, -1.0, 0.0], {2: (-np.pi / 12, np.pi / 12), 0: (0.0, 2.0)})
+    nodes, weights = box.gauss_legendre(12)
+    assert box.free == (0, 2) and nodes.shape == (144, 3)
+    np.testing.assert_array_equal(nodes[:, 1], -1.0)
+    f = nodes[:, 0] ** 3 * np.cos(nodes[:, 2])
+    reference = 4.0 * quad(np.cos, -np.pi / 12, np.pi / 12)[0]  # ∫₀² x³ dx = 4
+    assert abs(weights @ f - reference) < 1e-14
+    assert np.isclose(weights.sum(), box.measure)
+
+
+def test_box_sampling_and_validation() -> None:
+    box = Box([0.0, -1.0], [1.0, 1.0])
+    points = box.sample(1000, seed=1)
+    assert (
+        points.shape == (1000, 2) and np.all(points >= box.lower) and np.all(points <= box.upper)
+    )
+    np.testing.assert_array_equal(points, box.sample(1000, seed=1))
+    with pytest.raises(InputError, match="must not be below"):
+        Box([1.0, 0.0], [0.0, 1.0])
+    with pytest.raises(InputError, match="joint index 5"):
+        Box.around([0, 0, 0], {5: (0, 1)})
