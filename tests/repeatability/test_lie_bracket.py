@@ -53,7 +53,7 @@ def test_augmented_inverses_are_repeatable(arm: PlanarChain) -> None:
 
 
 def test_finite_difference_path_for_null_space_inverses() -> None:
-    """w = (sin θ₃/√2, 0) is method 1's optimum for [−π/12, π/12] (repeatable); w = (0, sin θ₃) is not."""
+    """w = (sin θ₃/√2, 0), method 1's optimum on [−π/12, π/12], is repeatable; (0, s₃) not."""
     arm = ppr_arm()
     s3 = sp.sin(arm.symbols[2])
     good = NullSpaceInverse(arm, sp.Matrix([s3 / sp.sqrt(2), 0]))
