@@ -1,0 +1,191 @@
+"""The ``repik`` command line: ``repik reproduce`` and ``repik run``.
+
+Every user error (a :class:`~repik.errors.RepikError`) ends the program with one line
+on standard error and exit status 2, with no traceback and no files written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from repik import __version__
+from repik.errors import RepikError
+
+EXIT_USAGE = 2
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``repik`` script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        handler: Callable[[argparse.Namespace], int] = args.handler
+        return handler(args)
+    except RepikError as exc:
+        print(f"repik: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("repik: interrupted", file=sys.stderr)
+        return 130
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="repik",
+        description=(
+            "Repeatable inverse kinematics for kinematically redundant arms: analyse, "
+            "design and simulate generalized inverses that bring the arm back to the "
+            "same joints every cycle."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"repik {__version__}")
+    commands = parser.add_subparsers(title="commands", required=True, metavar="COMMAND")
+    _add_reproduce(commands)
+    _add_run(commands)
+    return parser
+
+
+def _common(sub: argparse.ArgumentParser, default_out: str | None) -> None:
+    out_help = "output folder" + (f" (default: {default_out})" if default_out else "")
+    sub.add_argument("--out", metavar="DIR", default=default_out, help=out_help)
+    sub.add_argument(
+        "--force",
+        action="store_true",
+        help="write into a non-empty folder that repik did not create (never deletes files)",
+    )
+    sub.add_argument("--quiet", action="store_true", help="no progress or table output")
+    sub.add_argument("--json", action="store_true", help="print results.json to standard output")
+    sub.add_argument("--no-figures", action="store_true", help="skip the figures")
+
+
+def _add_reproduce(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    sub = commands.add_parser(
+        "reproduce",
+        help="reproduce the paper's example: designs, simulations, table, figures",
+        description=(
+            "Design the repeatable inverses nearest to the pseudoinverse for the PPR arm "
+            "by method 1 and the direct method, simulate them and the pseudoinverse on "
+            "the 3 m square from θ = 0, print a table, write results.json and figures."
+        ),
+    )
+    sub.add_argument("--cycles", type=int, default=5, metavar="N", help="cycles (default: 5)")
+    sub.add_argument(
+        "--orientation",
+        choices=("ccw", "cw"),
+        default="ccw",
+        help="square corner order: ccw A→B→C→D (default) or cw A→D→C→B",
+    )
+    sub.add_argument(
+        "--region",
+        nargs=2,
+        type=float,
+        metavar=("A", "B"),
+        default=None,
+        help="θ₃ design region in rad (default: −π/12 π/12)",
+    )
+    sub.add_argument(
+        "--r-max",
+        type=float,
+        default=0.9,
+        metavar="R",
+        help="direct-method bound √(α²+β²) ≤ R, below 1 (default: 0.9)",
+    )
+    _common(sub, "repik-paper")
+    sub.set_defaults(handler=_reproduce)
+
+
+def _add_run(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    sub = commands.add_parser(
+        "run",
+        help="simulate every control of an experiment file (TOML)",
+        description=(
+            "Simulate every control of EXPERIMENT.toml on its closed path, write "
+            "results.json (end of each cycle, drift, joint speed, tracking error, Lie "
+            "bracket residual near the start) and figures. See the README for the format."
+        ),
+    )
+    sub.add_argument("experiment", metavar="EXPERIMENT.toml", help="experiment file")
+    _common(sub, None)
+    sub.set_defaults(handler=_run)
+
+
+def _reporter(args: argparse.Namespace) -> Callable[[str], None]:
+    if args.quiet or args.json:
+        return lambda message: None
+    return lambda message: print(f"  … {message}", file=sys.stderr, flush=True)
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from repik.paper import PAPER_REGION, reproduce_paper
+    from repik.report.output import check_output_dir, prepare_output_dir
+    from repik.report.results import dumps, paper_results
+    from repik.report.table import paper_table
+
+    check_output_dir(args.out, force=args.force)
+    region = tuple(args.region) if args.region is not None else PAPER_REGION
+    repro = reproduce_paper(
+        region,
+        cycles=args.cycles,
+        orientation=args.orientation,
+        r_max=args.r_max,
+        progress=_reporter(args),
+    )
+    out = prepare_output_dir(args.out, force=args.force)
+    data = paper_results(repro)
+    (out / "results.json").write_text(dumps(data), encoding="utf-8")
+    written = [out / "results.json"]
+    if not args.no_figures:
+        from repik.report.figures_paper import paper_figures
+
+        _reporter(args)("drawing figures")
+        controls = {k: (run.label, run.simulation) for k, run in repro.controls.items()}
+        written += paper_figures(controls, out, region=repro.region)
+    _finish(args, data, paper_table(repro), written)
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from repik.experiment import load_experiment, run_experiment
+    from repik.report.output import check_output_dir, prepare_output_dir
+    from repik.report.results import dumps
+
+    experiment = load_experiment(args.experiment)
+    out_dir = args.out or Path(args.experiment).with_suffix("").name + "-results"
+    check_output_dir(out_dir, force=args.force)
+    result = run_experiment(experiment, progress=_reporter(args))
+    out = prepare_output_dir(out_dir, force=args.force)
+    data = result.results_dict()
+    (out / "results.json").write_text(dumps(data), encoding="utf-8")
+    written = [out / "results.json"]
+    if not args.no_figures:
+        from repik.report.figures_run import run_figures
+
+        controls = {c: (c, sim) for c, sim in result.simulations.items()}
+        arm = experiment.manipulator
+        written += run_figures(
+            controls, out, joint_names=arm.joint_names, task_names=arm.task_names
+        )
+    from repik.report.table import run_table
+
+    _finish(args, data, run_table(result), written)
+    return 0
+
+
+def _finish(
+    args: argparse.Namespace, data: dict[str, Any], table: str, written: list[Path]
+) -> None:
+    from repik.report.results import dumps
+
+    if args.json:
+        sys.stdout.write(dumps(data))
+    elif not args.quiet:
+        print(table)
+        print(f"wrote {len(written)} file(s) to {written[0].parent}/")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,119 @@
+"""The ``[[control]]`` tables of an experiment: named generalized inverses.
+
+:data:`PARAMETERS` maps each inverse name that experiment files accept (a name of
+:data:`repik.inverses.INVERSES`) to the keys it takes. The inverse is built through
+:func:`repik.inverses.make_inverse`; expressions ``h`` go through the safe parser
+(:mod:`repik.expressions`) inside :class:`~repik.inverses.AugmentedInverse`. Each
+control is checked to be regular at the start configuration.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from repik._validation import FloatArray
+from repik.experiment.fields import Table, describe
+from repik.inverses.base import GeneralizedInverse
+from repik.inverses.registry import make_inverse
+from repik.manipulators.base import Manipulator
+
+PARAMETERS: dict[str, tuple[str, ...]] = {
+    "pseudoinverse": (),
+    "weighted_pseudoinverse": ("weights",),
+    "augmented": ("h", "gradient"),
+}
+NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")
+
+
+@dataclass(frozen=True, eq=False)
+class ControlSpec:
+    """One control of an experiment: its unique name and its built inverse."""
+
+    name: str
+    inverse: GeneralizedInverse
+
+
+def read_controls(root: Table, arm: Manipulator, q0: FloatArray) -> tuple[ControlSpec, ...]:
+    """Every ``[[control]]`` of the file, in order, with unique names (at least one)."""
+    seen: dict[str, str] = {}
+    controls = []
+    for table in root.tables("control"):
+        control = read_control(table, arm, q0)
+        if control.name in seen:
+            raise table.error(
+                "name", f"duplicate control name {control.name!r} (also {seen[control.name]})"
+            )
+        seen[control.name] = table.label
+        controls.append(control)
+    return tuple(controls)
+
+
+def read_control(table: Table, arm: Manipulator, q0: FloatArray) -> ControlSpec:
+    """The control of one ``[[control]]`` table."""
+    name = table.text("name")
+    if not NAME.fullmatch(name):
+        raise table.error(
+            "name",
+            f"must be 1–64 letters, digits or _ . + - (not starting with a symbol), got {name!r}",
+        )
+    kind = table.choice("inverse", tuple(PARAMETERS))
+    table.only(("name", "inverse", *PARAMETERS[kind]), f" for inverse {kind!r}")
+    parameters = _parameters(table, kind, arm)
+    key = next(iter(parameters), "inverse")
+    with table.building(key):
+        inverse = make_inverse(kind, arm, **parameters)
+    _check_start(table, key, inverse, q0)
+    return ControlSpec(name, inverse)
+
+
+def _parameters(table: Table, kind: str, arm: Manipulator) -> dict[str, Any]:
+    if kind == "weighted_pseudoinverse":
+        return {"weights": table.numbers("weights")}
+    if kind != "augmented":
+        return {}
+    given = [key for key in ("h", "gradient") if key in table]
+    if len(given) != 1:
+        got = "both" if given else "neither"
+        raise table.error(
+            None, f"an augmented inverse needs exactly one of h or gradient, got {got}"
+        )
+    if given == ["gradient"]:
+        return {"gradient": table.numbers("gradient")}
+    return {"h": _expressions(table, arm)}
+
+
+def _expressions(table: Table, arm: Manipulator) -> str | list[str]:
+    value = table.get("h")
+    if isinstance(value, str) or (
+        isinstance(value, list) and value and all(isinstance(item, str) for item in value)
+    ):
+        return value
+    raise table.error(
+        "h",
+        f"must be an expression in q1..q{arm.n} or a list of {arm.r} of them, "
+        f"got {describe(value)}",
+    )
+
+
+def _check_start(table: Table, key: str, inverse: GeneralizedInverse, q0: FloatArray) -> None:
+    """``G(q0)`` must exist: clear of algorithmic singularities, and finite."""
+    tol = inverse.singularity_tol
+    G: FloatArray | None = None
+    with np.errstate(all="ignore"):  # an h undefined at q0 gives nan, reported below
+        try:
+            margin = float(inverse.margin(q0))
+            G = inverse._evaluate(q0) if margin >= tol else None
+        except np.linalg.LinAlgError:
+            margin = float("nan")
+    if margin < tol:
+        raise table.error(
+            key,
+            f"algorithmic singularity at the start configuration: margin {margin:.2e} < "
+            f"{tol:g} (∇h lies in the row space of J there)",
+        )
+    if G is None or not np.all(np.isfinite(G)):
+        raise table.error(key, "G(q0) is not finite: undefined at the start configuration")

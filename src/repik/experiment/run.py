@@ -1,0 +1,121 @@
+"""Running an experiment: :func:`run_experiment` and its :class:`ExperimentResult`.
+
+Every control is simulated around the path (:func:`repik.simulation.simulate`) and
+scored by the numeric Lie bracket test (:func:`repik.repeatability.check_lie_bracket`)
+over the neighbourhood of the start :func:`lbc_region`: the box ``q0 ± 0.1`` in every
+joint (rad for R joints, m for P joints), at :data:`LBC_SAMPLES` uniform random points
+drawn with seed :data:`LBC_SEED`. ``lbc_residual`` is the largest normalised bracket
+residual there: round-off (``≲ 1e-12``) for a repeatable inverse.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from repik import __version__
+from repik.errors import InputError, SingularityError
+from repik.experiment.controls import ControlSpec
+from repik.experiment.spec import Experiment, plain
+from repik.region import Box
+from repik.repeatability.lie_bracket import check_lie_bracket
+from repik.simulation.simulate import SimulationResult, simulate
+
+LBC_HALF_WIDTH = 0.1
+LBC_SAMPLES = 64
+LBC_SEED = 0
+
+
+@dataclass(frozen=True, eq=False)
+class ControlResult:
+    """One control's simulation and its Lie bracket residual near the start."""
+
+    name: str
+    simulation: SimulationResult
+    lbc_residual: float
+
+    def summary(self) -> dict[str, Any]:
+        """The control's entry of the results file, in plain JSON types."""
+        sim = self.simulation
+        return {
+            "end_of_cycle": sim.end_of_cycle.tolist(),
+            "drift": sim.drift.tolist(),
+            "max_joint_speed": float(sim.max_joint_speed),
+            "max_tracking_error": float(sim.max_tracking_error),
+            "lbc_residual": float(self.lbc_residual),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class ExperimentResult:
+    """Every control's :class:`ControlResult`, in the order of the file."""
+
+    experiment: Experiment
+    controls: tuple[ControlResult, ...]
+
+    @property
+    def simulations(self) -> dict[str, SimulationResult]:
+        """Each control's simulation by name, in the order of the file."""
+        return {result.name: result.simulation for result in self.controls}
+
+    def control(self, name: str) -> ControlResult:
+        """The result of the control called ``name``."""
+        for result in self.controls:
+            if result.name == name:
+                return result
+        names = ", ".join(r.name for r in self.controls)
+        raise InputError(f"no control named {name!r}; valid choices: {names}")
+
+    def results_dict(self) -> dict[str, Any]:
+        """The results file: version, the experiment as read, and each control's summary."""
+        return {
+            "repik_version": __version__,
+            "experiment": plain(self.experiment.raw),
+            "controls": {result.name: result.summary() for result in self.controls},
+        }
+
+
+def lbc_region(experiment: Experiment) -> Box:
+    """The box ``q0 ± LBC_HALF_WIDTH`` in which ``lbc_residual`` is measured."""
+    return Box(experiment.q0 - LBC_HALF_WIDTH, experiment.q0 + LBC_HALF_WIDTH)
+
+
+def run_experiment(
+    experiment: Experiment, *, progress: Callable[[str], None] | None = None
+) -> ExperimentResult:
+    """Simulate and test every control of ``experiment``; ``progress`` receives status lines.
+
+    A control that meets a singularity raises the simulator's
+    :class:`~repik.errors.SingularityError` with the control's name in front.
+    """
+    say = progress or _silent
+    results = tuple(_run_control(experiment, control, say) for control in experiment.controls)
+    return ExperimentResult(experiment, results)
+
+
+def _run_control(
+    experiment: Experiment, control: ControlSpec, say: Callable[[str], None]
+) -> ControlResult:
+    settings = experiment.integrator
+    say(f"{control.name}: simulating {experiment.cycles} cycle(s) of {experiment.path!r}")
+    try:
+        simulation = simulate(
+            control.inverse, experiment.path, experiment.q0, cycles=experiment.cycles,
+            speed=experiment.speed, method=settings.method, rtol=settings.rtol,
+            atol=settings.atol,
+        )  # fmt: skip
+        report = check_lie_bracket(
+            control.inverse, lbc_region(experiment), samples=LBC_SAMPLES, seed=LBC_SEED
+        )
+    except SingularityError as exc:
+        raise type(exc)(f"control {control.name!r}: {exc}", q=exc.q, s=exc.s) from exc
+    say(
+        f"{control.name}: drift after cycle {experiment.cycles} = {simulation.drift[-1]:.3e}, "
+        f"Lie bracket residual near q0 = {report.max_residual:.3e}"
+    )
+    return ControlResult(control.name, simulation, report.max_residual)
+
+
+def _silent(message: str) -> None:
+    """The default progress callback: say nothing."""

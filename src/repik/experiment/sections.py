@@ -1,0 +1,139 @@
+"""The ``[robot]``, ``[start]``, ``[path]`` and ``[integrator]`` sections of an experiment.
+
+Each reader validates its section and builds the object it describes; see
+:mod:`repik.experiment` for the schema.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from repik._validation import FloatArray
+from repik.experiment.fields import Table
+from repik.inverses.base import SINGULARITY_TOL, kinematic_margin
+from repik.manipulators.base import Manipulator
+from repik.manipulators.planar import TASKS, PlanarChain, ppr_arm
+from repik.simulation.paths import DIRECTIONS, REL_TOL, Circle, Path, Polygon
+from repik.simulation.simulate import METHODS
+
+ROBOT_KEYS: dict[str, tuple[str, ...]] = {
+    "planar": ("kind", "joints", "lengths", "offsets", "task"),
+    "ppr": ("kind",),
+}
+PATH_KEYS: dict[str, tuple[str, ...]] = {
+    "circle": ("kind", "center", "direction", "start", "speed", "cycles"),
+    "polygon": ("kind", "vertices", "start", "speed", "cycles"),
+}
+START_TOL = 1e-9  # m: the simulator's default start_tol
+
+
+@dataclass(frozen=True)
+class Integrator:
+    """The ``solve_ivp`` settings of every simulation of the experiment."""
+
+    method: str = "DOP853"
+    rtol: float = 1e-12
+    atol: float = 1e-12
+
+
+def read_robot(table: Table) -> Manipulator:
+    """The manipulator of ``[robot]``."""
+    kind = table.choice("kind", tuple(ROBOT_KEYS))
+    table.only(ROBOT_KEYS[kind], f" for a {kind} robot")
+    if kind == "ppr":
+        return ppr_arm()
+    joints = table.text("joints")
+    if not joints or set(joints) - {"R", "P"}:
+        raise table.error(
+            "joints", f"must be one letter per joint, 'R' or 'P' (e.g. 'RRR'), got {joints!r}"
+        )
+    n = len(joints)
+    lengths = table.vector("lengths", n, f"one link length in m per joint of {joints!r}")
+    if np.any(lengths < 0):
+        raise table.error("lengths", f"link lengths must be ≥ 0 m, got {lengths.tolist()}")
+    offsets = (
+        table.vector("offsets", n, "one heading offset in rad per joint").tolist()
+        if "offsets" in table
+        else None
+    )
+    task = table.choice("task", tuple(TASKS), "position")
+    with table.building("joints"):  # PlanarChain checks that the task is redundant
+        return PlanarChain(joints, lengths.tolist(), offsets, task)
+
+
+def read_start(table: Table, arm: Manipulator) -> FloatArray:
+    """``q0`` of ``[start]``, checked to be regular (``J(q0)`` of full rank)."""
+    table.only(("q",))
+    units = "rad for R joints, m for P joints"
+    q0 = table.vector("q", arm.n, f"one per joint of {arm.name}, {units}")
+    margin = float(kinematic_margin(arm.jacobian(q0)))
+    if margin < SINGULARITY_TOL:
+        raise table.error(
+            "q", f"kinematic singularity at the start: J loses rank (σ_min/σ_max = {margin:.2e})"
+        )
+    return q0
+
+
+def read_path(table: Table, arm: Manipulator, q0: FloatArray) -> tuple[Path, float, int]:
+    """The closed path of ``[path]`` through ``f(q0)``, the speed (m/s) and the cycles."""
+    kind = table.choice("kind", tuple(PATH_KEYS))
+    table.only(PATH_KEYS[kind], f" for a {kind} path")
+    start = arm.fk(q0)[: arm.position_dim]
+    if "start" in table:
+        _check_start(table, start)
+    path = _circle(table, start) if kind == "circle" else _polygon(table, start)
+    return path, table.number("speed", 1.0, positive=True), table.integer("cycles", 1, minimum=1)
+
+
+def read_integrator(table: Table) -> Integrator:
+    """The integrator settings of ``[integrator]`` (every key optional)."""
+    table.only(("method", "rtol", "atol"))
+    default = Integrator()
+    return Integrator(
+        method=table.choice("method", METHODS, default.method),
+        rtol=table.number("rtol", default.rtol, positive=True),
+        atol=table.number("atol", default.atol, positive=True),
+    )
+
+
+def _check_start(table: Table, start: FloatArray) -> None:
+    given = table.vector("start", start.shape[0], "the path's start point in m")
+    gap = float(np.linalg.norm(given - start))
+    if gap > START_TOL:
+        raise table.error(
+            "start",
+            f"[start].q maps to {_point(start)} but [path].start is {_point(given)} "
+            f"(distance {gap:.3g} m > {START_TOL:g} m)",
+        )
+
+
+def _circle(table: Table, start: FloatArray) -> Circle:
+    center = table.vector("center", start.shape[0], "the circle's centre in m")
+    direction = table.choice("direction", DIRECTIONS, "ccw")
+    if np.linalg.norm(start - center) <= START_TOL:
+        raise table.error(
+            "center", f"is the start point f(q0) = {_point(start)}: the radius is zero"
+        )
+    with table.building("center"):
+        return Circle(center, start, direction)
+
+
+def _polygon(table: Table, start: FloatArray) -> Polygon:
+    vertices = table.points("vertices", start.shape[0])
+    with table.building("vertices"):
+        polygon = Polygon.from_vertices(start, vertices)
+    spread = polygon.vertices - start
+    scale = max(1.0, float(np.abs(spread).max()))
+    if np.linalg.matrix_rank(spread, tol=REL_TOL * scale) < 2:
+        raise table.error(
+            "vertices",
+            "the start f(q0) and the vertices lie on one line: the polygon encloses no "
+            "area and every control retraces its way back",
+        )
+    return polygon
+
+
+def _point(p: FloatArray) -> str:
+    return "(" + ", ".join(f"{float(c):.10g}" for c in p) + ")"

@@ -1,0 +1,104 @@
+"""An experiment file parsed into built objects: :func:`load_experiment`, :func:`parse_experiment`.
+
+Parsing validates everything and builds the manipulator, the path and every inverse,
+so a file that parses runs (unless a control meets a singularity on the way).
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import Any
+
+from repik._validation import FloatArray
+from repik.errors import InputError
+from repik.experiment.controls import ControlSpec, read_controls
+from repik.experiment.fields import ExperimentError, Table
+from repik.experiment.sections import (
+    Integrator,
+    read_integrator,
+    read_path,
+    read_robot,
+    read_start,
+)
+from repik.manipulators.base import Manipulator
+from repik.simulation.paths import Path
+
+SECTIONS = ("robot", "start", "path", "integrator", "control")
+
+
+@dataclass(frozen=True, eq=False)
+class Experiment:
+    """A validated experiment: the file as read (``raw``) and the objects built from it."""
+
+    raw: dict[str, Any]  # the file as read, plain dicts and lists (for the results file)
+    manipulator: Manipulator
+    q0: FloatArray  # (n,)
+    path: Path
+    speed: float  # m/s
+    cycles: int
+    integrator: Integrator
+    controls: tuple[ControlSpec, ...]
+    source: str = "<dict>"
+
+    def __post_init__(self) -> None:
+        self.q0.setflags(write=False)
+
+    def control(self, name: str) -> ControlSpec:
+        """The control called ``name``."""
+        for control in self.controls:
+            if control.name == name:
+                return control
+        names = ", ".join(c.name for c in self.controls)
+        raise InputError(f"no control named {name!r}; valid choices: {names}")
+
+    def with_cycles(self, cycles: int) -> Experiment:
+        """The same experiment over ``cycles`` cycles, ``raw["path"]["cycles"]`` to match."""
+        if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 1:
+            raise InputError(f"cycles must be an integer ≥ 1, got {cycles!r}")
+        raw = plain(self.raw)
+        raw["path"]["cycles"] = cycles
+        return replace(self, raw=raw, cycles=cycles)
+
+
+def load_experiment(path: str | os.PathLike[str]) -> Experiment:
+    """Read and validate the TOML experiment file ``path``; see :mod:`repik.experiment`."""
+    source = os.fspath(path)
+    try:
+        with pathlib.Path(source).open("rb") as handle:
+            data = tomllib.load(handle)
+    except OSError as exc:
+        raise ExperimentError(
+            f"cannot read the file: {exc.strerror or exc}", source=source
+        ) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ExperimentError(f"invalid TOML: {exc}", source=source) from None
+    except UnicodeDecodeError:
+        raise ExperimentError("invalid TOML: the file is not UTF-8 text", source=source) from None
+    return parse_experiment(data, source)
+
+
+def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experiment:
+    """Validate the experiment ``data`` (a parsed TOML document) and build its objects."""
+    root = Table(data, "", source)
+    root.only(SECTIONS)
+    arm = read_robot(root.table("robot"))
+    q0 = read_start(root.table("start"), arm)
+    path, speed, cycles = read_path(root.table("path"), arm, q0)
+    integrator = (
+        read_integrator(root.table("integrator")) if "integrator" in root else Integrator()
+    )
+    controls = read_controls(root, arm, q0)
+    return Experiment(plain(data), arm, q0, path, speed, cycles, integrator, controls, source)
+
+
+def plain(value: Any) -> Any:
+    """A deep copy with mappings as ``dict`` and sequences as ``list`` (JSON-ready)."""
+    if isinstance(value, Mapping):
+        return {str(key): plain(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [plain(item) for item in value]
+    return value

@@ -1,0 +1,123 @@
+"""The paper's example end to end: both designs for a ``θ₃`` region, three controls on the square.
+
+:func:`reproduce_paper` is the front door behind ``repik reproduce``. It designs the
+optimal repeatable inverse by method 1 (eqs. (20)–(28)) and the approximate optimum by
+the direct method (eqs. (29)–(34)) for ``θ₃ ∈ [a, b]``, then simulates the
+pseudoinverse and both repeatable controls on the 3 m square from ``θ = 0`` at unit
+end-effector speed (Section IV), and scores each control by the integral of eq. (25),
+``∫_a^b ‖G − J⁺‖²_F dθ₃``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from repik.design.direct import PaperDirectResult, paper_direct_design, region_cost
+from repik.design.method1 import Method1Result, design_method1
+from repik.errors import InputError
+from repik.inverses.base import GeneralizedInverse
+from repik.inverses.pseudoinverse import Pseudoinverse
+from repik.manipulators.planar import ppr_arm
+from repik.region import Box
+from repik.simulation.paths import paper_square
+from repik.simulation.simulate import SimulationResult, simulate
+
+PAPER_REGION = (-np.pi / 12, np.pi / 12)
+COST_POINTS = 64  # Gauss–Legendre nodes in θ₃: the integrands are smooth, error ~1e-16
+LABELS = {
+    "pseudoinverse": "Pseudoinverse",
+    "optimal_repeatable": "Optimal repeatable (method 1)",
+    "direct": "Approximate optimal (direct method)",
+}
+
+
+@dataclass(frozen=True)
+class ControlRun:
+    """One control of the comparison: its inverse, its simulation and its cost (25)."""
+
+    key: str
+    label: str
+    inverse: GeneralizedInverse
+    simulation: SimulationResult
+    cost: float
+
+
+@dataclass(frozen=True)
+class PaperReproduction:
+    """Everything ``repik reproduce`` reports: designs, simulations, costs, timings (s)."""
+
+    region: tuple[float, float]
+    cycles: int
+    orientation: str
+    r_max: float
+    method1: Method1Result
+    direct: PaperDirectResult
+    controls: dict[str, ControlRun]
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def reproduce_paper(
+    region: tuple[float, float] = PAPER_REGION,
+    *,
+    cycles: int = 5,
+    orientation: str = "ccw",
+    r_max: float = 0.9,
+    progress: Callable[[str], None] | None = None,
+) -> PaperReproduction:
+    """Designs and simulations of the paper's Sections III–IV (see the module docstring)."""
+    a, b = _check(region, cycles, r_max)
+    say = progress or (lambda message: None)
+    path = paper_square(orientation)  # validates the orientation name
+    timings: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    say("method 1: solving the integrability condition (8) and optimising k (28)")
+    method1 = design_method1((a, b))
+    timings["method 1"], clock = _lap(clock)
+    say(f"direct method: optimising v = (α, β, 1) with r ≤ {r_max:g}")
+    direct = paper_direct_design((a, b), r_max=r_max)
+    timings["direct method"], clock = _lap(clock)
+
+    arm = ppr_arm()
+    pinv = Pseudoinverse(arm)
+    inverses = {
+        "pseudoinverse": pinv,
+        "optimal_repeatable": method1.inverse,
+        "direct": direct.inverse,
+    }
+    box = Box.around(np.zeros(3), {2: (a, b)})
+    controls: dict[str, ControlRun] = {}
+    for key, inverse in inverses.items():
+        say(f"simulating {LABELS[key].lower()} for {cycles} cycle(s)")
+        sim = simulate(inverse, path, np.zeros(3), cycles=cycles, speed=1.0)
+        cost = region_cost(inverse, pinv, box, COST_POINTS)
+        controls[key] = ControlRun(key, LABELS[key], inverse, sim, cost)
+        timings[f"simulate {key}"], clock = _lap(clock)
+    return PaperReproduction(
+        (a, b), cycles, orientation, r_max, method1, direct, controls, timings
+    )
+
+
+def _check(region: tuple[float, float], cycles: int, r_max: float) -> tuple[float, float]:
+    try:
+        a, b = (float(t) for t in region)
+    except (TypeError, ValueError):
+        raise InputError(f"region must be two numbers a < b, got {region!r}") from None
+    if not (np.isfinite(a) and np.isfinite(b) and 0 < b - a < 2 * np.pi):
+        raise InputError(f"region [a, b] must satisfy 0 < b − a < 2π, got [{a}, {b}]")
+    if not isinstance(cycles, int) or isinstance(cycles, bool) or cycles < 1:
+        raise InputError(f"cycles must be a positive integer, got {cycles!r}")
+    if not 0.0 <= r_max < 1.0:
+        raise InputError(
+            f"r_max must lie in [0, 1) to avoid algorithmic singularities, got {r_max}"
+        )
+    return a, b
+
+
+def _lap(start: float) -> tuple[float, float]:
+    now = time.perf_counter()
+    return now - start, now

@@ -1,0 +1,1 @@
+"""Reporting: results files and their schema, terminal tables, figures, output folders."""

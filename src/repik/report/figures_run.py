@@ -1,0 +1,192 @@
+"""Figures of a cyclic run of any arm (``repik run``), all cycles, all controls overlaid.
+
+:func:`run_figures` takes the controls as an ordered mapping
+``{key: (label, SimulationResult)}`` of simulations of the same arm and writes, as PNG
+and SVG:
+
+- ``joints_along_path``: every joint against the cumulative arclength over all cycles,
+  one panel per joint, the cycle boundaries marked;
+- ``drift_per_cycle``: ``‖q_end(k) − q₀‖`` per cycle ``k`` (log scale);
+- ``tracking_error``: ``‖f(q) − x_d‖`` along the path (log scale);
+- ``task_space_path``: the desired path and the end-effector traces in the first two
+  task-position coordinates.
+
+Values that are zero or below ``1e-16`` (the repeatable drifts, the exact start) are
+drawn at ``1e-16`` on the log axes, and the figures say so.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, NamedTuple
+
+from repik.errors import InputError
+from repik.report._style import (
+    Control,
+    by_cycle,
+    check_controls,
+    draw_path,
+    floor_legend,
+    floored,
+    joint_units,
+    mixed_unit,
+    new_figure,
+    output_dir,
+    plot_drift,
+    save,
+    unit_label,
+)
+from repik.simulation.simulate import SimulationResult
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+MAX_CYCLE_LABELS = 12
+
+
+def run_figures(
+    controls: Mapping[str, tuple[str, SimulationResult]],
+    out_dir: str | pathlib.Path,
+    *,
+    joint_names: Sequence[str],
+    task_names: Sequence[str],
+) -> list[pathlib.Path]:
+    """Write the run figures (see the module) to ``out_dir``; the files, PNG then SVG each.
+
+    ``joint_names`` (``n``) and ``task_names`` (``m``) label the axes. Raises
+    :class:`~repik.errors.InputError` for empty or malformed ``controls``, names of the
+    wrong length, or an ``out_dir`` that is not a directory.
+    """
+    entries = check_controls(controls)
+    names = _Names(*_check_names(entries[0].result, joint_names, task_names))
+    out = output_dir(out_dir)
+    files: list[pathlib.Path] = []
+    for name, draw in FIGURES.items():
+        files += save(draw(entries, names), out, name)
+    return files
+
+
+class _Names(NamedTuple):
+    joints: tuple[str, ...]
+    tasks: tuple[str, ...]
+
+
+def _check_names(
+    result: SimulationResult, joint_names: Sequence[str], task_names: Sequence[str]
+) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    arm = result.inverse.manipulator
+    checked = []
+    for what, names, size in (
+        ("joint_names", joint_names, arm.n),
+        ("task_names", task_names, arm.m),
+    ):
+        if isinstance(names, str) or not all(isinstance(s, str) for s in names):
+            raise InputError(f"{what} must be a sequence of strings, got {names!r}")
+        if len(names) != size:
+            raise InputError(f"{what} must have {size} entries for {arm.name}, got {len(names)}")
+        checked.append(tuple(names))
+    return checked[0], checked[1]
+
+
+def _task_units(result: SimulationResult) -> tuple[str, ...]:
+    arm = result.inverse.manipulator
+    return tuple("m" if i < arm.position_dim else "rad" for i in range(arm.m))
+
+
+def _cycle_marks(ax: Axes, result: SimulationResult, labels: bool) -> None:
+    """Lines at the cycle boundaries; on the top panel, cycle numbers above the axes."""
+    length, cycles = result.path.length, result.cycles
+    for k in range(1, cycles):
+        ax.axvline(k * length, color="0.6", linewidth=0.8, linestyle=(0, (3.0, 3.0)), zorder=0)
+    if labels:
+        step = math.ceil(cycles / MAX_CYCLE_LABELS)
+        shown = list(range(0, cycles, step))
+        top = ax.secondary_xaxis("top")
+        top.set_xticks([(k + 0.5) * length for k in shown], labels=[str(k + 1) for k in shown])
+        top.tick_params(length=0, pad=2)
+        top.set_xlabel("cycle")
+
+
+def _joints(controls: Sequence[Control], names: _Names) -> Figure:
+    first = controls[0].result
+    n = len(names.joints)
+    fig = new_figure(9.0, min(1.9 * n + 1.6, 16.0))
+    axes = [fig.add_subplot(n, 1, 1)]
+    axes += [fig.add_subplot(n, 1, i + 1, sharex=axes[0]) for i in range(1, n)]
+    for i, (ax, name, unit) in enumerate(zip(axes, names.joints, joint_units(first), strict=True)):
+        for c in controls:
+            ax.plot(c.result.s, c.result.q[:, i], label=c.label, **c.style.line())
+        _cycle_marks(ax, first, labels=i == 0)
+        ax.set_ylabel(unit_label(name, unit))
+        ax.grid(True, alpha=0.3)
+        if i < n - 1:
+            ax.tick_params(labelbottom=False)
+    axes[-1].set_xlabel("cumulative arclength s (m)")
+    axes[0].set_xlim(0.0, max(float(c.result.s[-1]) for c in controls))
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(handles), 3))
+    fig.suptitle("Joint coordinates along the path")
+    return fig
+
+
+def _drift(controls: Sequence[Control], names: _Names) -> Figure:
+    fig = new_figure(6.8, 4.4)
+    ax = fig.add_subplot()
+    clipped = plot_drift(ax, controls)
+    ax.set_title("Joint-space drift after each cycle")
+    floor_legend(ax, clipped)
+    return fig
+
+
+def _tracking(controls: Sequence[Control], names: _Names) -> Figure:
+    fig = new_figure(9.0, 4.4)
+    ax = fig.add_subplot()
+    clipped = False
+    for c in controls:
+        error, low = floored(c.result.tracking_error)
+        clipped |= low
+        ax.plot(c.result.s, error, label=c.label, **c.style.line())
+    ax.set_yscale("log")
+    _cycle_marks(ax, controls[0].result, labels=True)
+    ax.set_xlim(0.0, max(float(c.result.s[-1]) for c in controls))
+    unit = mixed_unit(_task_units(controls[0].result))
+    ax.set_ylabel(f"‖f(q) − x_d‖ ({unit})")
+    ax.set_xlabel("cumulative arclength s (m)")
+    ax.set_title(f"End-effector tracking error ({', '.join(names.tasks)})")
+    ax.grid(True, alpha=0.3)
+    floor_legend(ax, clipped, loc="lower right")
+    return fig
+
+
+def _task_path(controls: Sequence[Control], names: _Names) -> Figure:
+    first = controls[0].result
+    fig = new_figure(6.6, 5.8)
+    ax = fig.add_subplot()
+    draw_path(ax, first.path, label="desired path", color="0.8", linewidth=7)
+    for c in controls:
+        for k, part in enumerate(by_cycle(c.result)):
+            x = c.result.x[part]
+            label = None if k else f"{c.label} (all cycles)"
+            ax.plot(x[:, 0], x[:, 1], label=label, **c.style.line())
+    x0, y0 = first.x_desired[0, :2]
+    ax.scatter(x0, y0, marker="*", s=110, color="black", zorder=5, label="start")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.margins(0.1)
+    ax.set_xlabel(unit_label(names.tasks[0], "m"))
+    ax.set_ylabel(unit_label(names.tasks[1], "m"))
+    projection = "" if first.path.dim == 2 else f" (projection of {first.path.dim}-D)"
+    ax.set_title(f"Path in task space{projection}")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small", loc="best", framealpha=0.9)
+    return fig
+
+
+FIGURES: dict[str, Callable[[Sequence[Control], _Names], Figure]] = {
+    "joints_along_path": _joints,
+    "drift_per_cycle": _drift,
+    "tracking_error": _tracking,
+    "task_space_path": _task_path,
+}

@@ -1,0 +1,39 @@
+"""Output folders that never lose a user's files.
+
+A folder that repik creates gets a marker file, :data:`MARKER`. repik writes into a
+folder only if it is new, empty, or carries the marker (a previous repik run); any
+other non-empty folder is refused unless ``force`` is given. Even with ``force``,
+repik only writes its own file names and never deletes anything.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from repik.errors import InputError
+
+MARKER = ".repik-output"
+
+
+def prepare_output_dir(path: str | Path, *, force: bool = False) -> Path:
+    """Check that ``path`` may be written, create it if needed, and mark it as repik's."""
+    check_output_dir(path, force=force)
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / MARKER).write_text("This folder holds repik output; repik may overwrite it.\n")
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot write there ({exc.strerror})") from None
+    return out
+
+
+def check_output_dir(path: str | Path, *, force: bool = False) -> None:
+    """The checks of :func:`prepare_output_dir` without creating anything."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / MARKER).exists() and not force:
+        raise InputError(
+            f"--out {out}: folder is not empty and was not created by repik; "
+            "choose another folder or pass --force to write into it"
+        )
