@@ -1,0 +1,150 @@
+"""The command line: every subcommand, every class of bad input (exit 2, one line, no files)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from repik.cli import main
+from repik.report.output import MARKER
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "three_link_circle.toml"
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
+    """The installed entry point in a fresh interpreter, as a user would run it."""
+    return subprocess.run(
+        [sys.executable, "-m", "repik.cli", *args], capture_output=True, text=True, check=False
+    )
+
+
+def test_help_lists_the_commands() -> None:
+    result = run_cli("--help")
+    assert result.returncode == 0
+    assert "reproduce" in result.stdout and "run" in result.stdout
+    for command in ("reproduce", "run"):
+        sub = run_cli(command, "--help")
+        assert sub.returncode == 0 and "--out" in sub.stdout and "--json" in sub.stdout
+
+
+def test_reproduce_writes_results_and_figures(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "paper"
+    assert main(["reproduce", "--out", str(out), "--cycles", "2"]) == 0
+    table = capsys.readouterr().out
+    assert "k* = 0" in table and "α = 0, β = -0.9, γ = 1" in table
+    data = json.loads((out / "results.json").read_text())
+    assert set(data["controls"]) == {"pseudoinverse", "optimal_repeatable", "direct"}
+    for name in (
+        "fig2_path",
+        "fig3_joint_space_3d",
+        "fig4_orthogonal_views",
+        "fig5_theta3",
+        "fig6_joint_speed",
+        "fig7_drift_per_cycle",
+    ):
+        assert (out / f"{name}.png").stat().st_size > 0 and (out / f"{name}.svg").exists()
+    # A second run into its own folder is allowed (the marker says repik made it).
+    assert main(["reproduce", "--out", str(out), "--cycles", "1", "--quiet", "--no-figures"]) == 0
+    assert json.loads((out / "results.json").read_text())["cycles"] == 1
+
+
+def test_reproduce_json_to_stdout(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "j"
+    assert main(["reproduce", "--out", str(out), "--cycles", "1", "--json", "--no-figures"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed == json.loads((out / "results.json").read_text())
+
+
+def test_reproduce_cw_and_region(tmp_path: Path) -> None:
+    out = tmp_path / "cw"
+    args = ["reproduce", "--out", str(out), "--cycles", "1", "--orientation", "cw"]
+    assert (
+        main([*args, "--region", "-0.3", "0.2", "--r-max", "0.8", "--quiet", "--no-figures"]) == 0
+    )
+    data = json.loads((out / "results.json").read_text())
+    assert data["orientation"] == "cw" and data["region"] == [-0.3, 0.2]
+    assert data["direct"]["r_max"] == 0.8
+
+
+def test_run_example(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    assert main(["run", str(EXAMPLE), "--out", str(out)]) == 0
+    table = capsys.readouterr().out
+    assert "keep-orientation" in table
+    data = json.loads((out / "results.json").read_text())
+    assert data["experiment"]["robot"]["joints"] == "RRR"
+    controls = data["controls"]
+    assert (
+        controls["pinv"]["drift"][-1] > 1e-3 and controls["keep-orientation"]["drift"][-1] < 1e-9
+    )
+    assert (out / "joints_along_path.png").exists()
+
+
+def test_never_overwrites_a_users_folder(tmp_path: Path) -> None:
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("precious")
+    result = run_cli("reproduce", "--out", str(out), "--cycles", "1")
+    assert result.returncode == 2 and "not created by repik" in result.stderr
+    assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    assert (
+        main(
+            ["reproduce", "--out", str(out), "--cycles", "1", "--force", "--quiet", "--no-figures"]
+        )
+        == 0
+    )
+    assert (out / "notes.txt").read_text() == "precious" and (out / "results.json").exists()
+    assert (out / MARKER).exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["reproduce", "--cycles", "0"], "cycles must be a positive integer"),
+        (["reproduce", "--region", "1", "0"], "0 < b − a < 2π"),
+        (["reproduce", "--r-max", "1.5"], "r_max must lie in [0, 1)"),
+        (["reproduce", "--orientation", "up"], "invalid choice: 'up'"),
+        (["reproduce", "--cycles", "many"], "invalid int value"),
+        (["bogus"], "invalid choice: 'bogus'"),
+        (["run", "missing.toml"], "missing.toml"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(tmp_path: Path, args: list[str], message: str) -> None:
+    out = tmp_path / "never"
+    result = run_cli(*args, "--out", str(out)) if args[0] != "bogus" else run_cli(*args)
+    assert result.returncode == 2
+    assert message in result.stderr and "Traceback" not in result.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [
+        ("[robot]\nkind = 'scara'\n", "[robot].kind"),
+        ("not toml at all [", "TOML"),
+        (EXAMPLE.read_text().replace('h = "q1 + q2 + q3"', 'h = "__import__(1)"'), "control[3].h"),
+        (
+            EXAMPLE.read_text().replace("weights = [1.0, 2.0, 3.0]", "weights = [1.0]"),
+            "control[2].weights",
+        ),
+        (EXAMPLE.read_text().replace('kind = "circle"', 'kind = "spiral"'), "[path].kind"),
+        (EXAMPLE.read_text().replace("cycles = 3", "cycles = 3\nloops = 2"), "loops"),
+    ],
+)
+def test_bad_experiment_files(tmp_path: Path, text: str, key: str) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    out = tmp_path / "never"
+    result = run_cli("run", str(path), "--out", str(out))
+    assert result.returncode == 2, result.stderr
+    assert key in result.stderr and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert not out.exists()
