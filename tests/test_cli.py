@@ -102,7 +102,9 @@ def test_never_overwrites_a_users_folder(tmp_path: Path) -> None:
         == 0
     )
     assert (out / "notes.txt").read_text() == "precious" and (out / "results.json").exists()
-    assert (out / MARKER).exists()
+    assert not (out / MARKER).exists()  # still the user's folder: the next run needs --force
+    again = run_cli("reproduce", "--out", str(out), "--cycles", "1", "--no-figures")
+    assert again.returncode == 2
 
 
 @pytest.mark.parametrize(
@@ -110,7 +112,8 @@ def test_never_overwrites_a_users_folder(tmp_path: Path) -> None:
     [
         (["reproduce", "--cycles", "0"], "cycles must be a positive integer"),
         (["reproduce", "--region", "1", "0"], "0 < b − a < 2π"),
-        (["reproduce", "--r-max", "1.5"], "r_max must lie in [0, 1)"),
+        (["reproduce", "--r-max", "1.5"], "r_max must lie in (0, 1)"),
+        (["reproduce", "--r-max", "0"], "r_max must lie in (0, 1)"),
         (["reproduce", "--orientation", "up"], "invalid choice: 'up'"),
         (["reproduce", "--cycles", "many"], "invalid int value"),
         (["bogus"], "invalid choice: 'bogus'"),

@@ -59,3 +59,26 @@ def test_message_lists_valid_choices() -> None:
 def test_not_a_string() -> None:
     with pytest.raises(InputError, match="must be a string"):
         parse_expression(3, 3)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    "text", ["1/0", "q1/0", "log(0)", "sqrt(-1)*q1", "1e400*q1", "q1**sqrt(-1)", "q1**(1/0)"]
+)
+def test_refuses_infinite_or_complex_values(text: str) -> None:
+    with pytest.raises(InputError):
+        parse_expression(text, 3)
+
+
+def test_refuses_astronomical_powers() -> None:
+    with pytest.raises(InputError, match="power"):
+        parse_expression("((2**64)**64)**64", 3)
+
+
+def test_scalar_function_text_goes_through_the_parser(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from repik.scalar import ScalarFunction
+
+    marker = tmp_path / "pwned"
+    with pytest.raises(InputError):
+        ScalarFunction(f"__import__('pathlib').Path('{marker}').touch()", 3)
+    assert not marker.exists()
+    assert ScalarFunction("q1 + q2", 3).expr == q1 + q2

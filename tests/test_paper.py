@@ -83,6 +83,7 @@ def test_results_json_matches_the_schema(repro: PaperReproduction) -> None:
     assert data["method1"] == {
         "k_star": 0.0,
         "k_star_is_infinite": False,
+        "k_star_unique": True,
         "cost": repro.method1.cost,
     }
 
@@ -107,7 +108,8 @@ def test_infinite_k_star_is_null_in_json() -> None:
         ({"region": (0.3, 0.1)}, InputError, "0 < b − a < 2π"),
         ({"region": (0.0, 7.0)}, InputError, "0 < b − a < 2π"),
         ({"cycles": 0}, InputError, "cycles must be a positive integer"),
-        ({"r_max": 1.0}, InputError, r"r_max must lie in \[0, 1\)"),
+        ({"r_max": 1.0}, InputError, r"r_max must lie in \(0, 1\)"),
+        ({"r_max": 0.0}, InputError, r"r_max must lie in \(0, 1\)"),
         ({"orientation": "up"}, UnknownNameError, "valid choices: ccw, cw"),
     ],
 )

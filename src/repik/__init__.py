@@ -1,12 +1,95 @@
-"""repik: repeatable inverse kinematics for kinematically redundant robot arms."""
+"""repik: repeatable inverse kinematics for kinematically redundant robot arms.
+
+The pipeline, one front door per workflow:
+
+- models: :class:`PlanarChain`, :func:`ppr_arm` (``fk``, ``jacobian`` on ``(..., n)``);
+- inverses ``G(q)`` with ``J G = I``: :class:`Pseudoinverse`,
+  :class:`WeightedPseudoinverse`, :class:`NullSpaceInverse` (eq. (5)),
+  :class:`AugmentedInverse` (eqs. (12)–(15), repeatable by construction);
+- analysis: :func:`check_lie_bracket` (numeric, eq. (4)) and :func:`check_symbolic`
+  (exact brackets, eq. (8) and the general integrability condition);
+- design: :func:`design_method1` (the PDE method for the PPR arm, eqs. (20)–(28)) and
+  :func:`design_direct` / :func:`paper_direct_design` (eqs. (16), (29)–(34));
+- simulation: :func:`simulate` on closed :class:`Polygon` / :class:`Circle` paths;
+- the paper end to end: :func:`reproduce_paper`; experiment files:
+  :func:`load_experiment`, :func:`run_experiment`.
+"""
 
 from importlib.metadata import PackageNotFoundError, version
-
-from repik.errors import RepikError
 
 try:
     __version__ = version("repik")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0"
 
-__all__ = ["RepikError", "__version__"]
+from repik.design.direct import DirectResult, design_direct, paper_direct_design, region_cost
+from repik.design.method1 import Method1Result, design_method1
+from repik.errors import (
+    AlgorithmicSingularityError,
+    DesignError,
+    InputError,
+    KinematicSingularityError,
+    PathError,
+    RepikError,
+    SingularityError,
+)
+from repik.experiment import ExperimentResult, load_experiment, run_experiment
+from repik.inverses import (
+    AugmentedInverse,
+    GeneralizedInverse,
+    NullSpaceInverse,
+    Pseudoinverse,
+    WeightedPseudoinverse,
+    make_inverse,
+    null_vector,
+)
+from repik.manipulators import Manipulator, PlanarChain, ppr_arm
+from repik.paper import PaperReproduction, reproduce_paper
+from repik.region import Box
+from repik.repeatability.lie_bracket import LieBracketReport, check_lie_bracket
+from repik.repeatability.symbolic import SymbolicReport, check_symbolic
+from repik.scalar import ScalarFunction
+from repik.simulation import Circle, Polygon, SimulationResult, paper_square, simulate
+
+__all__ = [
+    "AlgorithmicSingularityError",
+    "AugmentedInverse",
+    "Box",
+    "Circle",
+    "DesignError",
+    "DirectResult",
+    "ExperimentResult",
+    "GeneralizedInverse",
+    "InputError",
+    "KinematicSingularityError",
+    "LieBracketReport",
+    "Manipulator",
+    "Method1Result",
+    "NullSpaceInverse",
+    "PaperReproduction",
+    "PathError",
+    "PlanarChain",
+    "Polygon",
+    "Pseudoinverse",
+    "RepikError",
+    "ScalarFunction",
+    "SimulationResult",
+    "SingularityError",
+    "SymbolicReport",
+    "WeightedPseudoinverse",
+    "__version__",
+    "check_lie_bracket",
+    "check_symbolic",
+    "design_direct",
+    "design_method1",
+    "load_experiment",
+    "make_inverse",
+    "null_vector",
+    "paper_direct_design",
+    "paper_square",
+    "ppr_arm",
+    "region_cost",
+    "reproduce_paper",
+    "run_experiment",
+    "simulate",
+]

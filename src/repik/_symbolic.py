@@ -6,7 +6,7 @@ expressions in experiment files and in code read the same.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from fractions import Fraction
 from functools import cache
 
@@ -79,8 +79,3 @@ def nice_constant(value: float) -> sp.Expr:
         if abs(float(ratio) * scale - value) <= 1e-13 * max(1.0, abs(value)):
             return sp.Rational(ratio.numerator, ratio.denominator) * factor
     return sp.Float(value)
-
-
-def as_sympy_vector(values: Sequence[sp.Expr]) -> sp.Matrix:
-    """A column vector from a sequence of expressions."""
-    return sp.Matrix(list(values))

@@ -51,3 +51,12 @@ def positive(value: Any, name: str) -> float:
     if not np.isfinite(number) or number <= 0.0:
         raise InputError(f"{name} must be positive and finite, got {value!r}")
     return number
+
+
+def count(value: Any, name: str, minimum: int = 1) -> int:
+    """``value`` as an integer ≥ ``minimum`` (Python or NumPy integers, not bools)."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise InputError(f"{name} must be an integer ≥ {minimum}, got {value!r}")
+    if value < minimum:
+        raise InputError(f"{name} must be an integer ≥ {minimum}, got {value}")
+    return int(value)

@@ -120,7 +120,8 @@ def _reporter(args: argparse.Namespace) -> Callable[[str], None]:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from repik.paper import PAPER_REGION, reproduce_paper
+    from repik.design.method1 import PAPER_REGION
+    from repik.paper import reproduce_paper
     from repik.report.output import check_output_dir, prepare_output_dir
     from repik.report.results import dumps, paper_results
     from repik.report.table import paper_table

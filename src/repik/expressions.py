@@ -47,7 +47,15 @@ def parse_expression(text: str, n: int) -> sp.Expr:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         raise InputError(f"cannot parse expression {text!r}: {exc.msg}") from None
-    return _Translator(n, text).visit(tree.body)
+    expr = _Translator(n, text).visit(tree.body)
+    check_finite_real(expr, f"expression {text!r}")
+    return expr
+
+
+def check_finite_real(expr: sp.Expr, what: str) -> None:
+    """Refuse expressions with infinities, NaN or imaginary constants (``1/0``, ``sqrt(-1)``)."""
+    if expr.has(sp.zoo, sp.oo, -sp.oo, sp.nan, sp.I):
+        raise InputError(f"{what}: evaluates to an infinite, undefined or complex value")
 
 
 class _Translator:
@@ -97,8 +105,14 @@ class _Translator:
             return left * right
         if isinstance(node.op, ast.Div):
             return left / right
+        if right.is_number and not (right.is_real and right.is_finite):
+            raise self.fail(f"exponent {right}")
         if right.is_number and abs(float(right)) > 64:
             raise self.fail(f"exponent {right}")
+        if left.is_number and right.is_number and left != 0:
+            magnitude = abs(float(right)) * abs(float(sp.log(abs(left), 2)))
+            if magnitude > 1024:  # e.g. ((2**64)**64)**64: an astronomically large number
+                raise self.fail(f"power {left}**{right}")
         return left**right
 
     def call(self, node: ast.Call) -> sp.Expr:

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from repik.design.direct import PaperDirectResult, paper_direct_design, region_cost
-from repik.design.method1 import Method1Result, design_method1
+from repik.design.method1 import PAPER_REGION, Method1Result, design_method1
 from repik.errors import InputError
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.pseudoinverse import Pseudoinverse
@@ -26,7 +26,6 @@ from repik.region import Box
 from repik.simulation.paths import paper_square
 from repik.simulation.simulate import SimulationResult, simulate
 
-PAPER_REGION = (-np.pi / 12, np.pi / 12)
 COST_POINTS = 64  # Gauss–Legendre nodes in θ₃: the integrands are smooth, error ~1e-16
 LABELS = {
     "pseudoinverse": "Pseudoinverse",
@@ -111,9 +110,9 @@ def _check(region: tuple[float, float], cycles: int, r_max: float) -> tuple[floa
         raise InputError(f"region [a, b] must satisfy 0 < b − a < 2π, got [{a}, {b}]")
     if not isinstance(cycles, int) or isinstance(cycles, bool) or cycles < 1:
         raise InputError(f"cycles must be a positive integer, got {cycles!r}")
-    if not 0.0 <= r_max < 1.0:
+    if not isinstance(r_max, int | float) or not 0.0 < r_max < 1.0:
         raise InputError(
-            f"r_max must lie in [0, 1) to avoid algorithmic singularities, got {r_max}"
+            f"r_max must lie in (0, 1) to avoid algorithmic singularities, got {r_max!r}"
         )
     return a, b
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from repik._validation import FloatArray, as_vector
+from repik._validation import FloatArray, as_vector, count
 from repik.errors import InputError
 
 
@@ -41,7 +41,10 @@ class Box:
         """Joints fixed at ``nominal`` except ``intervals[i] = (a, b)`` for joint index ``i``."""
         q0 = as_vector(nominal, "nominal")
         lower, upper = q0.copy(), q0.copy()
-        for index, (a, b) in intervals.items():
+        for index, interval in intervals.items():
+            a, b = as_vector(interval, f"interval of joint {index}", 2)
+            if isinstance(index, bool) or not isinstance(index, int | np.integer):
+                raise InputError(f"region: joint index {index!r} must be an integer")
             if not 0 <= index < q0.shape[0]:
                 raise InputError(f"region: joint index {index} outside 0..{q0.shape[0] - 1}")
             lower[index], upper[index] = float(a), float(b)
@@ -65,13 +68,15 @@ class Box:
     def center(self) -> FloatArray:
         return (self.lower + self.upper) / 2
 
-    def sample(self, count: int, seed: int | None = 0) -> FloatArray:
-        """``count`` uniform random configurations in the box: ``(count, n)``."""
+    def sample(self, size: int, seed: int | None = 0) -> FloatArray:
+        """``size`` uniform random configurations in the box: ``(size, n)``."""
+        size = count(size, "size")
         rng = np.random.default_rng(seed)
-        return self.lower + rng.random((count, self.n)) * (self.upper - self.lower)
+        return self.lower + rng.random((size, self.n)) * (self.upper - self.lower)
 
     def grid(self, points_per_joint: int) -> FloatArray:
         """A tensor grid including the bounds, over the free joints: ``(k, n)``."""
+        points_per_joint = count(points_per_joint, "points_per_joint", 2)
         axes = [np.linspace(self.lower[i], self.upper[i], points_per_joint) for i in self.free]
         return self._tensor(axes)
 
@@ -80,8 +85,7 @@ class Box:
 
         Exact for polynomials of degree ``2·points_per_joint − 1`` in each free joint.
         """
-        if points_per_joint < 1:
-            raise InputError("points_per_joint must be at least 1")
+        points_per_joint = count(points_per_joint, "points_per_joint")
         x, w = np.polynomial.legendre.leggauss(points_per_joint)
         axes, weights = [], []
         for i in self.free:

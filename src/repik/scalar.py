@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 from repik._symbolic import joint_symbols, lambdify_batch, nice_constant
 from repik._validation import FloatArray, as_batch, as_vector
 from repik.errors import InputError
+from repik.expressions import check_finite_real, parse_expression
 
 
 @dataclass(frozen=True)
@@ -33,9 +34,16 @@ class ScalarFunction:
     )
 
     def __post_init__(self) -> None:
-        expr = sp.sympify(self.expr)
+        if isinstance(self.expr, str):  # text goes through the safe grammar, never sympify
+            expr = parse_expression(self.expr, self.n)
+        else:
+            try:
+                expr = sp.sympify(self.expr, strict=True)
+            except sp.SympifyError:
+                raise InputError(f"h must be a SymPy expression, got {self.expr!r}") from None
         if not isinstance(expr, sp.Expr) or isinstance(expr, sp.MatrixBase):
             raise InputError(f"h must be a scalar expression, got {self.expr!r}")
+        check_finite_real(expr, "h")
         unknown = expr.free_symbols - set(joint_symbols(self.n))
         if unknown:
             names = ", ".join(sorted(str(s) for s in unknown))

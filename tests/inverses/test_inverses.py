@@ -115,6 +115,8 @@ def test_analytic_derivatives_equal_finite_differences(
 ) -> None:
     q = data.draw(configurations(arm.n, 2))
     for inverse in all_inverses(arm, np.random.default_rng(seed)):
+        if type(inverse).derivative is GeneralizedInverse.derivative:
+            continue  # no analytic form to check: the reference would be the code itself
         # Central differences (step 1e-5) lose accuracy like (step/distance)² near a
         # singularity, so the reference is trusted only at well-conditioned points.
         assume(regular(inverse, q, 0.1))
@@ -224,3 +226,23 @@ def test_registry_names_and_unknown_name() -> None:
         UnknownNameError, match="valid choices: augmented, pseudoinverse, weighted_pseudoinverse"
     ):
         make_inverse("transpose", arm)
+
+
+def test_nan_margins_count_as_singular() -> None:
+    """A chain of zero-length links has J ≡ 0: σ_min/σ_max would be 0/0."""
+    arm = PlanarChain("RRR", [0.0, 0.0, 0.0])
+    assert kinematic_margin(arm.jacobian(np.zeros(3))) == 0.0
+    with pytest.raises(KinematicSingularityError):
+        Pseudoinverse(arm)(np.zeros(3))
+    sqrt_h = AugmentedInverse(ppr_arm(), "sqrt(q3) + q3")  # ∇h is infinite at q3 = 0
+    with pytest.raises(AlgorithmicSingularityError):
+        sqrt_h(np.zeros(3))
+
+
+def test_parameter_errors_name_the_parameters() -> None:
+    with pytest.raises(InputError, match="parameters: weights"):
+        make_inverse("weighted_pseudoinverse", ppr_arm())
+    with pytest.raises(InputError, match="must be an expression"):
+        AugmentedInverse(ppr_arm(), 5)  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="do not broadcast"):
+        Pseudoinverse(ppr_arm()).apply(np.zeros((4, 3)), np.ones((3, 2)))

@@ -104,6 +104,9 @@ def _check_start(table: Table, key: str, inverse: GeneralizedInverse, q0: FloatA
     tol = inverse.singularity_tol
     G: FloatArray | None = None
     with np.errstate(all="ignore"):  # an h undefined at q0 gives nan, reported below
+        for h in inverse.stable_surface_functions() or ():
+            if not np.all(np.isfinite(h.gradient(q0))):
+                raise table.error(key, "∇h is not finite at the start configuration")
         try:
             margin = float(inverse.margin(q0))
             G = inverse._evaluate(q0) if margin >= tol else None
@@ -113,7 +116,7 @@ def _check_start(table: Table, key: str, inverse: GeneralizedInverse, q0: FloatA
         raise table.error(
             key,
             f"algorithmic singularity at the start configuration: margin {margin:.2e} < "
-            f"{tol:g} (∇h lies in the row space of J there)",
+            f"{tol:g} (∇h is zero or lies in the row space of J there)",
         )
     if G is None or not np.all(np.isfinite(G)):
         raise table.error(key, "G(q0) is not finite: undefined at the start configuration")

@@ -23,9 +23,8 @@ import sympy as sp
 from numpy.typing import ArrayLike
 
 from repik._symbolic import simplify_expr
-from repik._validation import FloatArray
+from repik._validation import FloatArray, as_float_array
 from repik.errors import InputError
-from repik.expressions import parse_expression
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.nullspace import null_space_basis
 from repik.manipulators.base import Manipulator
@@ -60,11 +59,6 @@ class AugmentedInverse(GeneralizedInverse):
         """The functions ``h`` themselves: their level sets are the stable surfaces."""
         return self.functions
 
-    def h_value(self, q: ArrayLike) -> FloatArray:
-        """``(h₁(q), …, h_r(q))``: ``(..., n) → (..., r)`` (constant along every trajectory)."""
-        q = self.manipulator.check_q(q)
-        return np.stack([f.value(q) for f in self.functions], axis=-1)
-
     def gradients(self, q: FloatArray) -> FloatArray:
         """``V = [∇h₁ … ∇h_r]``: ``(..., n) → (..., n, r)``."""
         return np.stack([f.gradient(q) for f in self.functions], axis=-1)
@@ -82,8 +76,10 @@ class AugmentedInverse(GeneralizedInverse):
     def algorithmic_margin(self, q: FloatArray) -> FloatArray:
         V = self.gradients(q)
         norms = np.linalg.norm(V, axis=-2, keepdims=True)
-        vanishing = np.any(norms == 0.0, axis=(-2, -1))  # ∇h = 0: J_v is singular there
-        V_hat = V / np.where(norms == 0.0, 1.0, norms)
+        # ∇h = 0 or not finite (e.g. sqrt at 0): J_v is singular or undefined there.
+        vanishing = np.any((norms == 0.0) | ~np.isfinite(norms), axis=(-2, -1))
+        V = np.where(np.isfinite(V), V, 0.0)
+        V_hat = V / np.where((norms == 0.0) | ~np.isfinite(norms), 1.0, norms)
         N = null_space_basis(self.manipulator._jacobian(q))
         sigma = np.linalg.svd(np.swapaxes(N, -1, -2) @ V_hat, compute_uv=False)
         return np.where(vanishing, 0.0, sigma[..., -1])
@@ -126,17 +122,19 @@ def _functions(
     if (h is None) == (gradient is None):
         raise InputError("give exactly one of h (scalar functions) or gradient (constant v)")
     if gradient is not None:
-        V = np.atleast_2d(np.asarray(gradient, dtype=np.float64))
+        V = np.atleast_2d(as_float_array(gradient, "gradient"))
         if V.shape != (r, n):
-            raise InputError(
-                f"gradient must have shape ({n},) or ({r}, {n}), got {np.shape(gradient)}"
-            )
+            shapes = f"({n},) or (1, {n})" if r == 1 else f"({r}, {n}): one row per h"
+            raise InputError(f"gradient must have shape {shapes}, got {np.shape(gradient)}")
         functions = tuple(ScalarFunction.linear(v) for v in V)
     elif isinstance(h, ScalarFunction | sp.Expr | str):
         functions = (_as_function(h, n),)
-    else:
-        assert h is not None
+    elif isinstance(h, Sequence):
         functions = tuple(_as_function(item, n) for item in h)
+    else:
+        raise InputError(
+            f"h must be an expression (text or SymPy) or a list of them, got {type(h).__name__}"
+        )
     if len(functions) != r:
         raise InputError(
             f"{manipulator.name} has r = {r} redundant degree(s): "
@@ -150,6 +148,4 @@ def _as_function(item: HLike, n: int) -> ScalarFunction:
         if item.n != n:
             raise InputError(f"h is a function of {item.n} joints, the arm has {n}")
         return item
-    if isinstance(item, str):
-        return ScalarFunction(parse_expression(item, n), n)
     return ScalarFunction(item, n)

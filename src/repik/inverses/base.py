@@ -38,6 +38,7 @@ from repik._symbolic import generalized_cross
 from repik._validation import FloatArray, as_batch
 from repik.errors import (
     AlgorithmicSingularityError,
+    InputError,
     KinematicSingularityError,
     SymbolicError,
 )
@@ -51,7 +52,9 @@ SINGULARITY_TOL = 1e-9
 def kinematic_margin(J: FloatArray) -> FloatArray:
     """``σ_min(J)/σ_max(J)``: zero exactly at kinematic singularities. ``(..., m, n) → (...)``."""
     sigma = np.linalg.svd(J, compute_uv=False)
-    return np.asarray(sigma[..., -1] / sigma[..., 0])
+    top = sigma[..., 0]
+    ratio = np.divide(sigma[..., -1], top, out=np.zeros_like(top), where=top > 0)
+    return np.asarray(ratio, dtype=np.float64)
 
 
 class GeneralizedInverse(ABC):
@@ -81,6 +84,12 @@ class GeneralizedInverse(ABC):
         """Joint velocity ``q̇ = G(q) ẋ``: ``(..., n), (..., m) → (..., n)``."""
         G = self(q)
         xdot = as_batch(xdot, "xdot", (self.m,))
+        try:
+            np.broadcast_shapes(G.shape[:-2], xdot.shape[:-1])
+        except ValueError:
+            raise InputError(
+                f"q batch {G.shape[:-2]} and xdot batch {xdot.shape[:-1]} do not broadcast"
+            ) from None
         qdot: FloatArray = np.einsum("...am,...m->...a", G, xdot)
         return qdot
 
@@ -88,7 +97,7 @@ class GeneralizedInverse(ABC):
         """Raise a :class:`SingularityError` if any configuration of the batch is singular."""
         J = self.manipulator._jacobian(q)
         kin = kinematic_margin(J)
-        if np.any(kin < self.singularity_tol):
+        if not np.all(kin >= self.singularity_tol):  # NaN counts as singular
             bad = np.unravel_index(int(np.argmin(kin)), kin.shape)
             where = q[bad]
             raise KinematicSingularityError(
@@ -97,7 +106,7 @@ class GeneralizedInverse(ABC):
                 q=where,
             )
         alg = self.algorithmic_margin(q)
-        if alg is not None and np.any(alg < self.singularity_tol):
+        if alg is not None and not np.all(alg >= self.singularity_tol):
             bad = np.unravel_index(int(np.argmin(alg)), alg.shape)
             where = q[bad]
             raise AlgorithmicSingularityError(

@@ -115,10 +115,10 @@ class WeightedPseudoinverse(GeneralizedInverse):
 
     def symbolic(self) -> sp.Matrix:
         J = self.manipulator.symbolic().J
-        W_inv = sp.Matrix(np.linalg.inv(self.W)).applyfunc(sp.nsimplify)
-        gram = (J * W_inv * J.T).applyfunc(simplify_expr)
-        return (W_inv * J.T * gram.inv()).applyfunc(simplify_expr)
+        gram = (J * self.symbolic_distribution()).applyfunc(simplify_expr)
+        return (self.symbolic_distribution() * gram.inv()).applyfunc(simplify_expr)
 
     def symbolic_distribution(self) -> sp.Matrix:
+        """``W⁻¹Jᵀ``, with ``W⁻¹`` as exact rationals."""
         W_inv = sp.Matrix(np.linalg.inv(self.W)).applyfunc(sp.nsimplify)
         return W_inv * self.manipulator.symbolic().J.T

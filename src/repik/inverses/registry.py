@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from repik.errors import UnknownNameError
+from repik.errors import InputError, UnknownNameError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
@@ -14,6 +14,12 @@ INVERSES: dict[str, type[GeneralizedInverse]] = {
     cls.name: cls for cls in (Pseudoinverse, WeightedPseudoinverse, AugmentedInverse)
 }
 
+PARAMETERS: dict[str, tuple[str, ...]] = {
+    "pseudoinverse": (),
+    "weighted_pseudoinverse": ("weights",),
+    "augmented": ("h", "gradient"),
+}
+
 
 def make_inverse(name: str, manipulator: Manipulator, **parameters: Any) -> GeneralizedInverse:
     """The registered inverse ``name`` of ``manipulator`` with its parameters."""
@@ -21,4 +27,8 @@ def make_inverse(name: str, manipulator: Manipulator, **parameters: Any) -> Gene
         cls = INVERSES[name]
     except KeyError:
         raise UnknownNameError("inverse", name, INVERSES) from None
-    return cls(manipulator, **parameters)
+    try:
+        return cls(manipulator, **parameters)
+    except TypeError as exc:  # a missing or unexpected keyword
+        accepted = ", ".join(PARAMETERS[name]) or "none"
+        raise InputError(f"inverse {name!r}: {exc}; parameters: {accepted}") from None

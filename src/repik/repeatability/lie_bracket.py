@@ -21,7 +21,7 @@ from itertools import combinations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from repik._validation import FloatArray
+from repik._validation import FloatArray, count
 from repik.errors import InputError
 from repik.inverses.base import GeneralizedInverse
 from repik.region import Box
@@ -92,12 +92,15 @@ def check_lie_bracket(
     Raises a :class:`~repik.errors.SingularityError` if a point is singular for ``G``.
     """
     if isinstance(where, Box):
+        samples = count(samples, "samples")
         if where.n != inverse.n:
             raise InputError(f"region has {where.n} joints, the arm has {inverse.n}")
         points = where.sample(samples, seed) if where.free else where.lower[None]
     else:
         points = np.atleast_2d(inverse.manipulator.check_q(where, "where"))
         points = points.reshape(-1, inverse.n)
+        if points.shape[0] == 0:
+            raise InputError("where: give at least one configuration")
     inverse.check_regular(points)
     analytic = type(inverse).derivative is not GeneralizedInverse.derivative
     if tol is None:

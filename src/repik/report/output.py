@@ -3,7 +3,8 @@
 A folder that repik creates gets a marker file, :data:`MARKER`. repik writes into a
 folder only if it is new, empty, or carries the marker (a previous repik run); any
 other non-empty folder is refused unless ``force`` is given. Even with ``force``,
-repik only writes its own file names and never deletes anything.
+repik only writes its own file names, never deletes anything, and does not mark the
+folder, so the next run needs ``--force`` again.
 """
 
 from __future__ import annotations
@@ -19,9 +20,11 @@ def prepare_output_dir(path: str | Path, *, force: bool = False) -> Path:
     """Check that ``path`` may be written, create it if needed, and mark it as repik's."""
     check_output_dir(path, force=force)
     out = Path(path)
+    ours = not out.exists() or not any(out.iterdir()) or (out / MARKER).exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
-        (out / MARKER).write_text("This folder holds repik output; repik may overwrite it.\n")
+        if ours:  # a user's folder written into with --force stays the user's
+            (out / MARKER).write_text("This folder holds repik output; repik may overwrite it.\n")
     except OSError as exc:
         raise InputError(f"--out {out}: cannot write there ({exc.strerror})") from None
     return out

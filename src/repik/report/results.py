@@ -37,6 +37,7 @@ def paper_results(repro: PaperReproduction) -> dict[str, Any]:
         "method1": {
             "k_star": None if m1.k_star_is_infinite else float(m1.k_star),
             "k_star_is_infinite": bool(m1.k_star_is_infinite),
+            "k_star_unique": bool(m1.k_star_unique),
             "cost": float(m1.cost),
         },
         "direct": {

@@ -17,12 +17,14 @@ def paper_table(repro: PaperReproduction) -> str:
     a, b = repro.region
     m1, d = repro.method1, repro.direct
     k = "±∞" if m1.k_star_is_infinite else f"{m1.k_star:.6g}"
+    if not m1.k_star_unique:
+        k += " (not unique: C(k) is constant when b − a = π)"
     lines = [
         f"PPR arm, 3 m square ({repro.orientation}) from θ = 0, θ₃ region "
         f"[{a:.6g}, {b:.6g}] rad, {repro.cycles} cycle(s)",
         "",
-        _row(["design", "parameters", "cost (25)"], [34, 40, 12]),
-        _row(["method 1 (optimal repeatable)", f"k* = {k}", f"{m1.cost:.6e}"], [34, 40, 12]),
+        _row(["design", "parameters", "cost (25)"], [34, 46, 12]),
+        _row(["method 1 (optimal repeatable)", f"k* = {k}", f"{m1.cost:.6e}"], [34, 46, 12]),
         _row(
             [
                 "direct method (approximate)",
@@ -30,7 +32,7 @@ def paper_table(repro: PaperReproduction) -> str:
                 f"  (r ≤ {repro.r_max:g})",
                 f"{d.cost:.6e}",
             ],
-            [34, 40, 12],
+            [34, 46, 12],
         ),
         f"{'':34}smallest |n_J·v|/‖v‖ on the region: {d.min_singularity_margin:.4f}",
         "",

@@ -1,0 +1,27 @@
+"""The curated public API: every exported name resolves, and the README's example runs."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import repik
+
+
+def test_every_exported_name_resolves() -> None:
+    for name in repik.__all__:
+        assert getattr(repik, name) is not None, name
+    assert sorted(repik.__all__) == sorted(set(repik.__all__))
+
+
+def test_readme_api_example() -> None:
+    arm = repik.PlanarChain("RRR", [1.0, 1.0, 1.0])
+    q0 = np.array([0.2, 1.0, 0.8])
+    pinv = repik.Pseudoinverse(arm)
+    keep = repik.AugmentedInverse(arm, "q1 + q2 + q3")
+    box = repik.Box(q0 - 0.1, q0 + 0.1)
+    assert not repik.check_lie_bracket(pinv, box).repeatable
+    assert repik.check_lie_bracket(keep, box).repeatable
+    p0 = arm.fk(q0)
+    circle = repik.Circle(center=p0 - [0.3, 0.3], start=p0)
+    drift = {g.name: repik.simulate(g, circle, q0, cycles=2).drift for g in (pinv, keep)}
+    assert drift["pseudoinverse"][-1] > 1e-3 and drift["augmented"][-1] < 1e-9
