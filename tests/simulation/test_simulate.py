@@ -322,3 +322,13 @@ def test_bad_arguments(kwargs: dict[str, object], match: str) -> None:
     arguments.update(kwargs)
     with pytest.raises(InputError, match=match):
         simulate(**arguments)  # type: ignore[arg-type]
+
+
+def test_stable_surface_values_are_none_on_a_singular_leaf() -> None:
+    """Method 1 for a region about π/2 has k* = ±∞; its h has a pole on θ₃ = 0, a leaf itself."""
+    from repik.design.method1 import design_method1
+
+    design = design_method1((np.pi / 2 - 0.2, np.pi / 2 + 0.2))
+    assert design.k_star_is_infinite
+    result = simulate(design.inverse, paper_square(), np.zeros(3), cycles=1)
+    assert result.h is None and result.drift[0] < 1e-9

@@ -66,7 +66,7 @@ class SimulationResult:
     joint_velocity: FloatArray  # (K, n) q̇ = G(q) ẋ
     x: FloatArray  # (K, m) f(q)
     x_desired: FloatArray  # (K, m)
-    h: FloatArray | None  # (K, r) stable-surface functions, where known
+    h: FloatArray | None  # (K, r) stable-surface functions, where known and finite at q0
     corners: FloatArray  # (breakpoints, n) q at the breakpoints of the first cycle
     end_of_cycle: FloatArray  # (cycles, n)
     nfev: int
@@ -271,7 +271,6 @@ def _result(
     xdot = np.zeros((len(s), m))
     xdot[:, :d] = setup.speed * path._tangent(piece, s_local)
     hold = np.broadcast_to(setup.hold, (len(s), m - d))
-    functions = inverse.stable_surface_functions()
     k = path.n_pieces
     return SimulationResult(
         inverse=inverse, path=path, q0=q0.copy(), speed=setup.speed, cycles=cycles,
@@ -280,11 +279,23 @@ def _result(
         joint_velocity=np.einsum("kam,km->ka", inverse._evaluate(q), xdot),
         x=inverse.manipulator._fk(q),
         x_desired=np.concatenate([path._position(piece, s_local), hold], axis=-1),
-        h=None if functions is None else np.stack([f.value(q) for f in functions], axis=-1),
+        h=_stable_surface_values(inverse, q),
         corners=np.stack([q0] + [p.q[-1] for p in pieces[:k]]),
         end_of_cycle=np.stack([p.q[-1] for p in pieces[k - 1 :: k]]),
         nfev=nfev,
     )  # fmt: skip
+
+
+def _stable_surface_values(inverse: GeneralizedInverse, q: FloatArray) -> FloatArray | None:
+    """``h(q)`` along the trajectory, or ``None`` where no ``h`` is known or ``h`` is
+    undefined at the start (the start on a singular leaf, e.g. method 1's ``k* = ±∞``
+    design started at ``θ₃ = 0``, where ``h`` has a logarithmic pole)."""
+    functions = inverse.stable_surface_functions()
+    if functions is None:
+        return None
+    with np.errstate(divide="ignore", invalid="ignore"):
+        values = np.stack([f.value(q) for f in functions], axis=-1)
+    return values if np.all(np.isfinite(values[0])) else None
 
 
 def _margins(inverse: GeneralizedInverse, q: FloatArray) -> tuple[float, ...]:
