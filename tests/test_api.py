@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 
 import repik
@@ -11,6 +14,18 @@ def test_every_exported_name_resolves() -> None:
     for name in repik.__all__:
         assert getattr(repik, name) is not None, name
     assert sorted(repik.__all__) == sorted(set(repik.__all__))
+
+
+def test_readme_python_example_runs(capsys) -> None:  # type: ignore[no-untyped-def]
+    """The README's Python block, executed as written: it must stay true."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    block = re.search(r"```python\n(.*?)```", readme, re.S)
+    assert block is not None
+    exec(compile(block.group(1), "README.md", "exec"), {})
+    printed = capsys.readouterr().out
+    assert "NOT repeatable" in printed and "identically zero" in printed
+    assert "0.0 0.0058996" in printed  # k* = 0 and C(k*) = π/24 − 1/8 for [−π/12, π/12]
+    assert abs(np.pi / 24 - 1 / 8 - 0.0058996939) < 1e-10
 
 
 def test_readme_api_example() -> None:

@@ -140,6 +140,19 @@ def test_bad_input_exits_2_with_one_line(tmp_path: Path, args: list[str], messag
         ),
         (EXAMPLE.read_text().replace('kind = "circle"', 'kind = "spiral"'), "[path].kind"),
         (EXAMPLE.read_text().replace("cycles = 3", "cycles = 3\nloops = 2"), "loops"),
+        (EXAMPLE.read_text().replace('h = "q1 + q2 + q3"', 'h = "q1 +* q2"'), "control[3].h"),
+        (
+            EXAMPLE.read_text().replace("cycles = 3", "cycles = 3\nstart = [1.0, 2.0]"),
+            "[path].start",
+        ),
+        (EXAMPLE.read_text().replace("q = [0.2, 1.0, 0.8]", "q = [0.2, 1.0]"), "[start].q"),
+        (
+            EXAMPLE.read_text()
+            .replace('kind = "circle"', 'kind = "polygon"\nvertices = [[1.0, 2.0], [1.0, 2.0]]')
+            .replace("center = [0.6, 1.7]         # m\n", "")
+            .replace('direction = "ccw"\n', ""),
+            "[path].vertices",
+        ),
     ],
 )
 def test_bad_experiment_files(tmp_path: Path, text: str, key: str) -> None:

@@ -70,3 +70,33 @@ def test_points_instead_of_a_region_and_singular_points() -> None:
     assert report.points.shape == (1, 3) and report.pairs == ((0, 1),)
     with pytest.raises(KinematicSingularityError):
         check_lie_bracket(Pseudoinverse(arm), [[0.3, 0.5, 0.7], [0.1, 0.0, 0.0]])
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda arm: Pseudoinverse(arm),
+        lambda arm: WeightedPseudoinverse(arm, [1.0, 2.0, 3.0]),
+        lambda arm: AugmentedInverse(
+            arm, arm.symbols[0] * sp.sin(arm.symbols[2]) + arm.symbols[1]
+        ),
+    ],
+)
+@pytest.mark.parametrize("arm", [ppr_arm(), PlanarChain("RRR", [1.0, 0.8, 0.6])])
+def test_numeric_residual_equals_the_symbolic_bracket(make, arm: PlanarChain) -> None:
+    """Independent route: SymPy differentiates the symbolic fields D; the part of b = [d₁, d₂]
+    outside span(D) has norm |det[D | b]|/√det(DᵀD) (a volume ratio), over ‖d₁‖‖d₂‖.
+    (The normalised residual is unchanged when all fields are scaled by one function, as
+    the augmented inverse's adjugate columns are.)"""
+    from repik._symbolic import lambdify_batch
+    from repik.repeatability.symbolic import lie_bracket
+
+    inverse = make(arm)
+    D = inverse.symbolic_distribution()
+    b = lie_bracket(D[:, 0], D[:, 1], arm.symbols)
+    volume = lambdify_batch(sp.Matrix.hstack(D, b).det(), 3)
+    gram = lambdify_batch((D.T * D).det(), 3)
+    norms = lambdify_batch(sp.sqrt((D[:, 0].T * D[:, 0])[0] * (D[:, 1].T * D[:, 1])[0]), 3)
+    q = np.random.default_rng(7).uniform(0.2, 1.2, size=(20, 3))
+    expected = np.abs(volume(q)) / np.sqrt(gram(q)) / norms(q)
+    np.testing.assert_allclose(bracket_residuals(inverse, q)[:, 0], expected, atol=1e-12)

@@ -164,10 +164,7 @@ def test_pseudoinverse_is_not_repeatable(arm, test):
 @pytest.mark.parametrize("arm", [ppr_arm(), planar_3r()], ids=["ppr", "3R"])
 def test_augmented_inverses_are_identically_zero(arm, h):
     inverse = AugmentedInverse(arm, h)
-    tests = ["integrability", "curl"]
-    if arm.name == "ppr" or h == q1 + q2 + q3:  # the 3R nonlinear G is slow in SymPy
-        tests.append("bracket")
-    for test in tests:
+    for test in ("integrability", "curl", "bracket"):
         report = check_symbolic(inverse, test)
         assert report.status == "identically zero", test
         assert report.repeatable is True and report.counterexample is None

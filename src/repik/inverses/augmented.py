@@ -102,6 +102,12 @@ class AugmentedInverse(GeneralizedInverse):
         J_v = sp.Matrix.vstack(J, V_T)
         return J_v.inv()[:, : self.m].applyfunc(simplify_expr)
 
+    def symbolic_distribution(self) -> sp.Matrix:
+        """The first ``m`` columns of ``adj(J_v) = det(J_v) J_v⁻¹``: polynomial, same span."""
+        J = self.manipulator.symbolic().J
+        V_T = sp.Matrix.vstack(*[f.gradient_expr.T for f in self.functions])
+        return sp.Matrix.vstack(J, V_T).adjugate()[:, : self.m].applyfunc(sp.expand)
+
     def symbolic_null_vector(self) -> sp.Matrix:
         """``∇h``: orthogonal to ``span(G_r)`` since ``∇hᵀ G_r = 0``."""
         if len(self.functions) != 1:

@@ -113,6 +113,13 @@ class WeightedPseudoinverse(GeneralizedInverse):
         dG: FloatArray = np.einsum("ab,...bik->...aik", self._L_inv_T, dA_pinv)
         return dG
 
+    def distribution_fields(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``W⁻¹Jᵀ`` (same span as ``G``) and its exact derivative ``W⁻¹ ∂Jᵀ``."""
+        W_inv = self._L_inv_T @ self._L_inv_T.T
+        F = W_inv @ np.swapaxes(self.manipulator._jacobian(q), -1, -2)
+        dF = np.einsum("ab,...ibk->...aik", W_inv, self.manipulator._jacobian_derivative(q))
+        return F, dF
+
     def symbolic(self) -> sp.Matrix:
         J = self.manipulator.symbolic().J
         gram = (J * self.symbolic_distribution()).applyfunc(simplify_expr)
