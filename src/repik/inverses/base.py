@@ -40,6 +40,7 @@ from repik.errors import (
     AlgorithmicSingularityError,
     InputError,
     KinematicSingularityError,
+    SingularityError,
     SymbolicError,
 )
 from repik.manipulators.base import Manipulator
@@ -55,6 +56,27 @@ def kinematic_margin(J: FloatArray) -> FloatArray:
     top = sigma[..., 0]
     ratio = np.divide(sigma[..., -1], top, out=np.zeros_like(top), where=top > 0)
     return np.asarray(ratio, dtype=np.float64)
+
+
+def _raise_below(
+    margin: FloatArray,
+    tol: float,
+    q: FloatArray,
+    error: type[SingularityError],
+    what: str,
+    measure: str,
+    reason: str,
+) -> None:
+    """Raise ``error`` at the worst configuration if a margin is below ``tol`` or NaN."""
+    if np.all(margin >= tol):
+        return
+    bad = np.unravel_index(int(np.argmin(np.nan_to_num(margin, nan=-1.0))), margin.shape)
+    where = q[bad]
+    raise error(
+        f"{what} at q = {np.array2string(where, precision=6)} ({measure} = {margin[bad]:.2e}): "
+        f"{reason}",
+        q=where,
+    )
 
 
 class GeneralizedInverse(ABC):
@@ -95,25 +117,14 @@ class GeneralizedInverse(ABC):
 
     def check_regular(self, q: FloatArray) -> None:
         """Raise a :class:`SingularityError` if any configuration of the batch is singular."""
-        J = self.manipulator._jacobian(q)
-        kin = kinematic_margin(J)
-        if not np.all(kin >= self.singularity_tol):  # NaN counts as singular
-            bad = np.unravel_index(int(np.argmin(kin)), kin.shape)
-            where = q[bad]
-            raise KinematicSingularityError(
-                f"kinematic singularity at q = {np.array2string(where, precision=6)} "
-                f"(σ_min/σ_max = {kin[bad]:.2e}): J loses rank",
-                q=where,
-            )
+        kin = kinematic_margin(self.manipulator._jacobian(q))
+        _raise_below(kin, self.singularity_tol, q, KinematicSingularityError,
+                     "kinematic singularity", "σ_min/σ_max", "J loses rank")  # fmt: skip
         alg = self.algorithmic_margin(q)
-        if alg is not None and not np.all(alg >= self.singularity_tol):
-            bad = np.unravel_index(int(np.argmin(alg)), alg.shape)
-            where = q[bad]
-            raise AlgorithmicSingularityError(
-                f"algorithmic singularity at q = {np.array2string(where, precision=6)} "
-                f"(|n_J·v|/‖v‖ = {alg[bad]:.2e}): the augmented Jacobian is singular",
-                q=where,
-            )
+        if alg is not None:
+            _raise_below(alg, self.singularity_tol, q, AlgorithmicSingularityError,
+                         "algorithmic singularity", "|n_J·v|/‖v‖",
+                         "the augmented Jacobian is singular")  # fmt: skip
 
     def margin(self, q: ArrayLike) -> FloatArray:
         """Distance-to-failure measure, see contract item 3: ``(..., n) → (...)``."""
