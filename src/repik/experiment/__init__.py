@@ -10,8 +10,9 @@ Schema
 Every key not listed is an error; so are wrong types and lengths. Units: m, rad, s.
 
 ``[robot]`` (required)
-    ``kind``: ``"planar"`` or ``"ppr"``. ``"ppr"`` is the paper's arm (eqs. (17)–(18))
-    and takes no other key. ``"planar"`` takes
+    ``kind``: ``"planar"``, ``"ppr"``, ``"urdf"``, ``"dh"``, ``"panda"`` or ``"iiwa14"``.
+    ``"ppr"`` is the paper's arm (eqs. (17)–(18)) and takes no other key. ``"planar"``
+    takes
 
     - ``joints`` (string, required): one letter per joint, ``R`` (revolute) or ``P``
       (prismatic);
@@ -20,21 +21,46 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
     - ``task`` (``"position"`` for ``(x, y)``, default, or ``"pose"`` for ``(x, y, φ)``);
       the task must be redundant (more joints than task coordinates).
 
+    The spatial kinds (:class:`~repik.manipulators.spatial.SerialChain`) take a
+    ``task`` (default ``"pose"``): ``"pose"`` (``x, y, z`` and the orientation, m = 6),
+    ``"position"`` (``x, y, z``) or a list of components from ``x, y, z, wx, wy, wz``
+    in that order, at least two of them positions (the path runs in those); it must be
+    redundant. A pose task's orientation components are held where the path starts.
+
+    - ``"panda"`` (Franka Panda, flange frame) and ``"iiwa14"`` (KUKA LBR iiwa 14 R820):
+      built in (:mod:`repik.manipulators.builtin`), joints ``q1 … q7`` with their
+      limits; no other key.
+    - ``"urdf"``: ``file`` (string, required): the URDF file, relative to the folder of
+      the TOML file (of the working directory for :func:`parse_experiment` without
+      ``folder``); ``base`` and ``tip`` (strings, required): the links the chain runs
+      between; ``lock`` (table ``{joint = value}``, default none): joints held at a
+      value (rad or m) within their limits, e.g. gripper fingers (see
+      :func:`~repik.manipulators.urdf.load_urdf` for the rules; hostile XML is refused).
+    - ``"dh"``: ``convention`` (``"standard"`` or ``"modified"``, required), ``joints``
+      (string of ``R``/``P``, required), ``table`` (n rows ``[a, alpha, d, theta]`` in
+      m and rad, required), ``offsets`` (n numbers added to the joint variables,
+      default zeros); see :mod:`repik.manipulators.dh`. Joints are unlimited.
+
 ``[start]`` (required)
     ``q`` (n numbers, required): the start configuration, rad for R and m for P
-    joints; ``J(q)`` must have full rank.
+    joints; ``J(q)`` must have full rank, and for spatial arms every joint must lie
+    within its limits.
 
 ``[path]`` (required)
     ``kind``: ``"circle"`` or ``"polygon"``. The path starts and ends at the start
-    point ``p₀``, the position part of ``f(q)``; a pose task holds ``φ`` at its start
-    value.
+    point ``p₀``, the position part of ``f(q)`` (2-D for planar arms, 2- or 3-D for
+    spatial ones); the other task coordinates are held at their start values.
 
-    - circle: ``center`` (``[x, y]``, required, ≠ ``p₀``), the circle about it through
-      ``p₀``; ``direction`` (``"ccw"``, default, or ``"cw"``).
-    - polygon: ``vertices`` (list of ``[x, y]``, required): the corners after ``p₀``,
+    - circle: ``center`` (a point, required, ≠ ``p₀``), the circle about it through
+      ``p₀``; ``direction`` (``"ccw"``, default, or ``"cw"``). A 3-D circle also needs
+      ``normal`` (3 numbers, nonzero): the normal of its plane, which must hold both
+      ``p₀`` and the centre (``normal ⊥ p₀ − center``, to 1e-9 in the cosine; the
+      error proposes the centre moved into that plane); ``"ccw"`` is counterclockwise
+      seen from the tip of the normal. ``normal`` is an error for 2-D paths.
+    - polygon: ``vertices`` (list of points, required): the corners after ``p₀``,
       not repeating it (the polygon closes back to ``p₀`` by itself); no zero-length
       edge, and ``p₀`` with the vertices must not all lie on one line.
-    - ``start`` (``[x, y]``, optional): ``p₀`` written out as a check; it must equal
+    - ``start`` (a point, optional): ``p₀`` written out as a check; it must equal
       the position part of ``f(q)`` within 1e-9 m.
     - ``speed`` (number > 0, default 1.0): m/s along the path.
     - ``cycles`` (integer ≥ 1, default 1).

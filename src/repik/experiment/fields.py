@@ -147,7 +147,7 @@ class Table:
     def points(self, name: str, dim: int) -> FloatArray:
         """A non-empty list of points with ``dim`` coordinates each: ``(k, dim)``."""
         array = as_array(self.get(name))
-        coordinates = "[x, y]" if dim == 2 else f"[{dim} coordinates]"
+        coordinates = {2: "[x, y]", 3: "[x, y, z]"}.get(dim, f"[{dim} coordinates]")
         if array is None or array.ndim != 2 or array.shape[1] != dim:
             raise self.error(name, f"must be a non-empty list of {coordinates} points (m)")
         if not np.all(np.isfinite(array)):

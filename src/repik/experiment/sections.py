@@ -1,4 +1,4 @@
-"""The ``[robot]``, ``[start]``, ``[path]`` and ``[integrator]`` sections of an experiment.
+"""The ``[start]``, ``[path]`` and ``[integrator]`` sections of an experiment.
 
 Each reader validates its section and builds the object it describes; see
 :mod:`repik.experiment` for the schema.
@@ -12,21 +12,18 @@ import numpy as np
 
 from repik._validation import FloatArray
 from repik.experiment.fields import Table
+from repik.experiment.robots import joint_limits
 from repik.inverses.base import SINGULARITY_TOL, kinematic_margin
 from repik.manipulators.base import Manipulator
-from repik.manipulators.planar import TASKS, PlanarChain, ppr_arm
 from repik.simulation.paths import DIRECTIONS, REL_TOL, Circle, Path, Polygon
 from repik.simulation.simulate import METHODS
 
-ROBOT_KEYS: dict[str, tuple[str, ...]] = {
-    "planar": ("kind", "joints", "lengths", "offsets", "task"),
-    "ppr": ("kind",),
-}
 PATH_KEYS: dict[str, tuple[str, ...]] = {
-    "circle": ("kind", "center", "direction", "start", "speed", "cycles"),
+    "circle": ("kind", "center", "normal", "direction", "start", "speed", "cycles"),
     "polygon": ("kind", "vertices", "start", "speed", "cycles"),
 }
 START_TOL = 1e-9  # m: the simulator's default start_tol
+PLANE_TOL = 1e-9  # |cos| of the angle between normal and start − centre: Circle's test
 
 
 @dataclass(frozen=True)
@@ -38,36 +35,16 @@ class Integrator:
     atol: float = 1e-12
 
 
-def read_robot(table: Table) -> Manipulator:
-    """The manipulator of ``[robot]``."""
-    kind = table.choice("kind", tuple(ROBOT_KEYS))
-    table.only(ROBOT_KEYS[kind], f" for a {kind} robot")
-    if kind == "ppr":
-        return ppr_arm()
-    joints = table.text("joints")
-    if not joints or set(joints) - {"R", "P"}:
-        raise table.error(
-            "joints", f"must be one letter per joint, 'R' or 'P' (e.g. 'RRR'), got {joints!r}"
-        )
-    n = len(joints)
-    lengths = table.vector("lengths", n, f"one link length in m per joint of {joints!r}")
-    if np.any(lengths < 0):
-        raise table.error("lengths", f"link lengths must be ≥ 0 m, got {lengths.tolist()}")
-    offsets = (
-        table.vector("offsets", n, "one heading offset in rad per joint").tolist()
-        if "offsets" in table
-        else None
-    )
-    task = table.choice("task", tuple(TASKS), "position")
-    with table.building("joints"):  # PlanarChain checks that the task is redundant
-        return PlanarChain(joints, lengths.tolist(), offsets, task)
-
-
 def read_start(table: Table, arm: Manipulator) -> FloatArray:
     """``q0`` of ``[start]``, checked to be regular (``J(q0)`` of full rank)."""
     table.only(("q",))
     units = "rad for R joints, m for P joints"
     q0 = table.vector("q", arm.n, f"one per joint of {arm.name}, {units}")
+    for (name, lower, upper), value in zip(joint_limits(arm), q0, strict=False):
+        if not lower <= value <= upper:
+            raise table.error(
+                "q", f"{name} = {value:g} is outside its joint limits [{lower:g}, {upper:g}]"
+            )
     margin = float(kinematic_margin(arm.jacobian(q0)))
     if margin < SINGULARITY_TOL:
         raise table.error(
@@ -110,14 +87,43 @@ def _check_start(table: Table, start: FloatArray) -> None:
 
 
 def _circle(table: Table, start: FloatArray) -> Circle:
-    center = table.vector("center", start.shape[0], "the circle's centre in m")
+    d = start.shape[0]
+    center = table.vector("center", d, "the circle's centre in m")
     direction = table.choice("direction", DIRECTIONS, "ccw")
     if np.linalg.norm(start - center) <= START_TOL:
         raise table.error(
             "center", f"is the start point f(q0) = {_point(start)}: the radius is zero"
         )
+    normal = _normal(table, start, center) if d == 3 else None
+    if d == 2 and "normal" in table:
+        raise table.error("normal", "is only for 3-D paths; a 2-D circle lies in its plane")
     with table.building("center"):
-        return Circle(center, start, direction)
+        return Circle(center, start, direction, normal=normal)
+
+
+def _normal(table: Table, start: FloatArray, center: FloatArray) -> FloatArray:
+    """The 3-D circle's plane normal, ⊥ ``start − center`` (the plane holds both points)."""
+    normal = table.vector("normal", 3, "the normal of the circle's plane")
+    size = float(np.linalg.norm(normal))
+    if size == 0.0:
+        raise table.error("normal", "must be a nonzero vector")
+    unit = normal / size
+    offset = start - center
+    cosine = float(unit @ offset) / float(np.linalg.norm(offset))
+    if abs(cosine) > PLANE_TOL:
+        height = float(unit @ offset)
+        fixed = center + height * unit  # the centre moved into the plane through the start
+        hint = (
+            f"e.g. center = {_point(fixed, 12)}"
+            if np.linalg.norm(start - fixed) > START_TOL
+            else "the normal points along start − centre"
+        )
+        raise table.error(
+            "normal",
+            f"is not ⊥ start − centre: f(q0) = {_point(start)} lies {height:.3g} m off the "
+            f"plane through the centre; the circle's plane must hold both points ({hint})",
+        )
+    return unit
 
 
 def _polygon(table: Table, start: FloatArray) -> Polygon:
@@ -135,5 +141,5 @@ def _polygon(table: Table, start: FloatArray) -> Polygon:
     return polygon
 
 
-def _point(p: FloatArray) -> str:
-    return "(" + ", ".join(f"{float(c):.10g}" for c in p) + ")"
+def _point(p: FloatArray, digits: int = 10) -> str:
+    return "(" + ", ".join(f"{float(c):.{digits}g}" for c in p) + ")"

@@ -17,13 +17,8 @@ from repik._validation import FloatArray
 from repik.errors import InputError
 from repik.experiment.controls import ControlSpec, read_controls
 from repik.experiment.fields import ExperimentError, Table
-from repik.experiment.sections import (
-    Integrator,
-    read_integrator,
-    read_path,
-    read_robot,
-    read_start,
-)
+from repik.experiment.robots import read_robot
+from repik.experiment.sections import Integrator, read_integrator, read_path, read_start
 from repik.manipulators.base import Manipulator
 from repik.simulation.paths import Path
 
@@ -78,14 +73,24 @@ def load_experiment(path: str | os.PathLike[str]) -> Experiment:
         raise ExperimentError(f"invalid TOML: {exc}", source=source) from None
     except UnicodeDecodeError:
         raise ExperimentError("invalid TOML: the file is not UTF-8 text", source=source) from None
-    return parse_experiment(data, source)
+    return parse_experiment(data, source, folder=pathlib.Path(source).parent)
 
 
-def parse_experiment(data: Mapping[str, Any], source: str = "<dict>") -> Experiment:
-    """Validate the experiment ``data`` (a parsed TOML document) and build its objects."""
+def parse_experiment(
+    data: Mapping[str, Any],
+    source: str = "<dict>",
+    *,
+    folder: str | os.PathLike[str] | None = None,
+) -> Experiment:
+    """Validate the experiment ``data`` (a parsed TOML document) and build its objects.
+
+    Files the experiment names (a URDF ``file``) are relative to ``folder``, the TOML
+    file's folder for :func:`load_experiment`; ``None`` means the working directory.
+    """
     root = Table(data, "", source)
     root.only(SECTIONS)
-    arm = read_robot(root.table("robot"))
+    where = None if folder is None else pathlib.Path(folder)
+    arm = read_robot(root.table("robot"), where)
     q0 = read_start(root.table("start"), arm)
     path, speed, cycles = read_path(root.table("path"), arm, q0)
     integrator = (

@@ -7,11 +7,18 @@ A :class:`Manipulator` maps joints ``q ∈ Rⁿ`` to task coordinates ``x = f(q)
 2. ``fk(q)``, ``jacobian(q)`` and ``jacobian_derivative(q)`` accept ``q: (..., n)``
    and return ``(..., m)``, ``(..., m, n)`` and ``(..., m, n, n)`` in float64, where
    ``jacobian_derivative(q)[..., i, j, k] = ∂J_ij/∂q_k``.
-3. ``symbolic()`` is built from the same definition as the numeric functions: its
-   ``J`` is the SymPy derivative of its ``f``, and the tests check that the numeric
-   functions equal the symbolic ones and finite differences.
+3. ``J`` is the derivative of ``f`` in its position rows. Orientation rows are
+   either derivatives of their coordinates too (a planar pose's ``φ``) or, for spatial
+   chains, angular velocities, which are the derivative of no coordinates on SO(3)
+   (see :mod:`repik.manipulators.tasks`). ``symbolic()`` is built from the same
+   definition as the numeric functions, and the tests check that the numeric ``f``
+   and ``J`` equal the symbolic ones and finite differences; its ``J`` is the SymPy
+   derivative of its ``f`` in the rows where ``J = ∂f/∂q``.
 4. The first ``position_dim`` task coordinates are positions (m); the rest are
-   orientation coordinates (rad). A cyclic path moves the positions and holds the rest.
+   orientation coordinates (rad). A cyclic path moves the positions and holds the
+   rest (zero task velocity in those rows). ``task_error(q, x_d)`` measures the
+   distance of the task from ``x_d``: ``‖f(q) − x_d‖`` by default; spatial chains
+   measure the orientation by the angle between orientations.
 
 Units: metres for prismatic joints and lengths, radians for revolute joints.
 """
@@ -23,6 +30,7 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Literal
 
+import numpy as np
 import sympy as sp
 from numpy.typing import ArrayLike
 
@@ -77,6 +85,11 @@ class Manipulator(ABC):
         """``∂J_ij/∂q_k`` as ``(..., m, n, n)`` indexed ``[..., i, j, k]``."""
         return self._jacobian_derivative(self.check_q(q))
 
+    def task_error(self, q: ArrayLike, x_desired: ArrayLike) -> FloatArray:
+        """Distance of the task at ``q`` from ``x_desired`` (contract item 4):
+        ``(..., n), (..., m) → (...)``; ``‖f(q) − x_desired‖`` unless overridden."""
+        return self._task_error(self.check_q(q), as_batch(x_desired, "x_desired", (self.m,)))
+
     def check_q(self, q: ArrayLike, name: str = "q") -> FloatArray:
         """``q`` validated as a float64 array of shape ``(..., n)``."""
         return as_batch(q, name, (self.n,))
@@ -94,6 +107,9 @@ class Manipulator(ABC):
     def _symbolic_kinematics(self) -> SymbolicKinematics:
         f = self._symbolic_fk()
         return SymbolicKinematics(q=self.symbols, f=f, J=f.jacobian(sp.Matrix(self.symbols)))
+
+    def _task_error(self, q: FloatArray, x_desired: FloatArray) -> FloatArray:
+        return np.asarray(np.linalg.norm(self._fk(q) - x_desired, axis=-1))
 
     @abstractmethod
     def _fk(self, q: FloatArray) -> FloatArray: ...

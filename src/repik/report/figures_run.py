@@ -6,10 +6,14 @@ and SVG:
 
 - ``joints_along_path``: every joint against the cumulative arclength over all cycles,
   one panel per joint, the cycle boundaries marked;
-- ``drift_per_cycle``: ``‖q_end(k) − q₀‖`` per cycle ``k`` (log scale);
+- ``drift_per_cycle``: ``‖q_end(k) − q₀‖`` per cycle ``k`` (log scale), and beside it
+  each joint's ``|q_end,i − q₀,i|`` after the last cycle, one bar per control (which
+  joints drift);
 - ``tracking_error``: ``‖f(q) − x_d‖`` along the path (log scale);
-- ``task_space_path``: the desired path and the end-effector traces in the first two
-  task-position coordinates.
+- ``task_space_path``: the desired path and the end-effector traces in two
+  task-position coordinates: a planar path's own two, or for a 3-D path the two in
+  which it spreads most (the coordinate it varies least along is dropped, so a
+  horizontal circle is drawn in x–y and a vertical one in x–z or y–z).
 
 Values that are zero or below ``1e-16`` (the repeatable drifts, the exact start) are
 drawn at ``1e-16`` on the log axes, and the figures say so.
@@ -22,8 +26,12 @@ import pathlib
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
+import numpy as np
+
+from repik._validation import FloatArray
 from repik.errors import InputError
 from repik.report._style import (
+    FLOOR,
     Control,
     by_cycle,
     check_controls,
@@ -35,9 +43,11 @@ from repik.report._style import (
     new_figure,
     output_dir,
     plot_drift,
+    pretty,
     save,
     unit_label,
 )
+from repik.simulation.paths import IntArray, Path
 from repik.simulation.simulate import SimulationResult
 
 if TYPE_CHECKING:
@@ -133,12 +143,33 @@ def _joints(controls: Sequence[Control], names: _Names) -> Figure:
 
 
 def _drift(controls: Sequence[Control], names: _Names) -> Figure:
-    fig = new_figure(6.8, 4.4)
-    ax = fig.add_subplot()
+    fig = new_figure(12.0, 4.6)
+    ax, bars = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     clipped = plot_drift(ax, controls)
     ax.set_title("Joint-space drift after each cycle")
     floor_legend(ax, clipped)
+    _joint_drift(bars, controls, names)
     return fig
+
+
+def _joint_drift(ax: Axes, controls: Sequence[Control], names: _Names) -> None:
+    """Grouped bars: ``|q_end,i − q₀,i|`` after the last cycle, per joint and control."""
+    n, k = len(names.joints), len(controls)
+    width = 0.8 / k
+    clipped, top = False, FLOOR
+    for j, c in enumerate(controls):
+        gap, low = floored(np.abs(c.result.end_of_cycle[-1] - c.result.q0))
+        clipped, top = clipped or low, max(top, float(gap.max()))
+        x = np.arange(n) + (j - (k - 1) / 2) * width
+        ax.bar(x, gap, width, label=c.label, color=c.style.color, bottom=FLOOR)
+    ax.set_yscale("log")
+    ax.set_ylim(FLOOR, top * 1e4)  # headroom for the legend above the bars
+    ax.set_xticks(np.arange(n), labels=[pretty(name) for name in names.joints])
+    unit = mixed_unit(joint_units(controls[0].result))
+    ax.set_ylabel(f"|q_end − q₀| per joint ({unit})")
+    ax.set_title(f"Drift of each joint after cycle {controls[0].result.cycles}")
+    ax.grid(True, axis="y", alpha=0.3)
+    floor_legend(ax, clipped, loc="upper center", ncol=min(k, 4))
 
 
 def _tracking(controls: Sequence[Control], names: _Names) -> Figure:
@@ -163,25 +194,52 @@ def _tracking(controls: Sequence[Control], names: _Names) -> Figure:
 
 def _task_path(controls: Sequence[Control], names: _Names) -> Figure:
     first = controls[0].result
+    a, b = _plane(first.path)
     fig = new_figure(6.6, 5.8)
     ax = fig.add_subplot()
-    draw_path(ax, first.path, label="desired path", color="0.8", linewidth=7)
+    draw_path(ax, _Projection(first.path, (a, b)), label="desired path", color="0.8", linewidth=7)
     for c in controls:
         for k, part in enumerate(by_cycle(c.result)):
             x = c.result.x[part]
             label = None if k else f"{c.label} (all cycles)"
-            ax.plot(x[:, 0], x[:, 1], label=label, **c.style.line())
-    x0, y0 = first.x_desired[0, :2]
+            ax.plot(x[:, a], x[:, b], label=label, **c.style.line())
+    x0, y0 = first.x_desired[0, [a, b]]
     ax.scatter(x0, y0, marker="*", s=110, color="black", zorder=5, label="start")
     ax.set_aspect("equal", adjustable="datalim")
     ax.margins(0.1)
-    ax.set_xlabel(unit_label(names.tasks[0], "m"))
-    ax.set_ylabel(unit_label(names.tasks[1], "m"))
-    projection = "" if first.path.dim == 2 else f" (projection of {first.path.dim}-D)"
+    ax.set_xlabel(unit_label(names.tasks[a], "m"))
+    ax.set_ylabel(unit_label(names.tasks[b], "m"))
+    dropped = [names.tasks[i] for i in range(first.path.dim) if i not in (a, b)]
+    projection = f" (3-D path seen along {', '.join(dropped)})" if dropped else ""
     ax.set_title(f"Path in task space{projection}")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small", loc="best", framealpha=0.9)
     return fig
+
+
+def _plane(path: Path) -> tuple[int, int]:
+    """The two coordinates in which ``path`` spreads most, in their order."""
+    points = path.position(np.linspace(0.0, path.length, 400))
+    keep = sorted(np.argsort(np.ptp(points, axis=0))[::-1][:2].tolist())
+    return keep[0], keep[1]
+
+
+class _Projection(Path):
+    """``path`` in two of its coordinates, for :func:`draw_path` (which draws the first two)."""
+
+    def __init__(self, path: Path, axes: tuple[int, int]) -> None:
+        self.path, self.axes = path, list(axes)
+        self.breakpoints, self.corner_labels = path.breakpoints, path.corner_labels
+
+    @property
+    def dim(self) -> int:
+        return 2
+
+    def _position(self, piece: IntArray, s: FloatArray) -> FloatArray:
+        return self.path._position(piece, s)[..., self.axes]
+
+    def _tangent(self, piece: IntArray, s: FloatArray) -> FloatArray:
+        return self.path._tangent(piece, s)[..., self.axes]
 
 
 FIGURES: dict[str, Callable[[Sequence[Control], _Names], Figure]] = {

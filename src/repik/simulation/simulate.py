@@ -78,8 +78,9 @@ class SimulationResult:
 
     @property
     def tracking_error(self) -> FloatArray:
-        """``‖f(q) − x_desired‖``: ``(K,)``."""
-        return np.asarray(np.linalg.norm(self.x - self.x_desired, axis=-1))
+        """The manipulator's ``task_error(q, x_desired)`` (``‖f(q) − x_desired‖`` unless the
+        model measures orientations by angle, as spatial chains do): ``(K,)``."""
+        return self.inverse.manipulator.task_error(self.q, self.x_desired)
 
     @property
     def joint_speed(self) -> FloatArray:

@@ -1,0 +1,222 @@
+"""Spatial serial chains of revolute and prismatic joints with URDF semantics.
+
+Frames. The world frame is the chain's base frame moved by ``base``. Joint ``i``
+(a :class:`~repik.manipulators.joints.JointSpec`) sits at ``F_i = T_{i−1} origin_i``
+and moves about (revolute, rad) or along (prismatic, m) its ``axis`` given in
+``F_i``: ``T_i = F_i M_i(q_i)``, ``T_0 = base``. The tip is ``T = T_n tip``.
+
+Jacobian. With world axes ``a_j = R(F_j) axis_j``, joint origins ``o_j`` and tip
+position ``p``, column ``j`` of the geometric Jacobian is the world-aligned twist
+``[v; ω]`` of the tip origin: ``[a_j × (p − o_j); a_j]`` (revolute) or ``[a_j; 0]``
+(prismatic). Its derivative follows from ``∂a_j/∂q_k = [R_k][k < j] a_k × a_j``,
+``∂o_j/∂q_k = [k < j] ([R_k] a_k × (o_j − o_k) + [P_k] a_k)`` and ``∂p/∂q_k = v_k``;
+by the Jacobi identity these reduce to
+
+- ``k < j``: ``∂J_j/∂q_k = [R_k] a_k × J_j`` (joint ``k`` turns column ``j`` rigidly);
+- ``k ≥ j``: ``∂v_j/∂q_k = [R_j] a_j × v_k``, ``∂ω_j/∂q_k = 0``.
+
+The task (:mod:`repik.manipulators.tasks`) selects rows; angular rows are angular
+velocities, not derivatives of the angular coordinates of ``fk``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from functools import cached_property
+
+import numpy as np
+import sympy as sp
+from numpy.typing import ArrayLike
+
+from repik._symbolic import nice_constant
+from repik._validation import FloatArray
+from repik.errors import InputError
+from repik.manipulators.base import Manipulator, SymbolicKinematics
+from repik.manipulators.joints import JointSpec, as_transform
+from repik.manipulators.tasks import TaskSelection, skew, symbolic_rotation_vector
+
+_Frames = tuple[FloatArray, FloatArray, FloatArray]
+
+
+class SerialChain(Manipulator):
+    """A spatial chain of ``n`` moving joints; see the module docstring for frames.
+
+    Parameters
+    ----------
+    joints:
+        The moving joints from base to tip (fixed joints folded into their origins).
+    tip, base:
+        Fixed 4×4 transforms after the last joint and before the first one.
+    task:
+        ``"pose"``, ``"position"`` or a selection of ``x, y, z, wx, wy, wz``.
+    """
+
+    def __init__(
+        self,
+        joints: Sequence[JointSpec],
+        *,
+        tip: ArrayLike | None = None,
+        base: ArrayLike | None = None,
+        task: str | Sequence[str] = "pose",
+        name: str = "chain",
+    ) -> None:
+        if isinstance(joints, JointSpec) or not all(isinstance(j, JointSpec) for j in joints):
+            raise InputError("joints must be a sequence of JointSpec")
+        self.joints = tuple(joints)
+        names = tuple(j.name for j in self.joints)
+        if len(set(names)) != len(names):
+            raise InputError(f"joint names must be distinct, got {list(names)!r}")
+        self.tip = as_transform(np.eye(4) if tip is None else tip, "tip")
+        self.base = as_transform(np.eye(4) if base is None else base, "base")
+        self.task = TaskSelection.parse(task)
+        self.name = name
+        self.joint_names = names
+        self.joint_kinds = tuple(j.kind for j in self.joints)
+        self.task_names = self.task.names
+        self.position_dim = self.task.position_dim
+        if self.n <= self.m:
+            raise InputError(
+                f"{name}: a {self.m}-D task ({self.task.label}) needs more than {self.m} "
+                f"joints to be redundant, got {self.n}"
+            )
+        self.lower = np.array([j.lower for j in self.joints])
+        self.upper = np.array([j.upper for j in self.joints])
+        self._revolute = np.array([k == "R" for k in self.joint_kinds])
+
+    # --- numeric kinematics ----------------------------------------------------------
+
+    def pose(self, q: ArrayLike) -> FloatArray:
+        """Tip pose ``base ∏ origin_i M_i(q_i) tip``: ``(..., n) → (..., 4, 4)``."""
+        return self._frames(self.check_q(q))[2]
+
+    def geometric_jacobian(self, q: ArrayLike) -> FloatArray:
+        """All six twist rows ``[v; ω]``: ``(..., n) → (..., 6, n)``."""
+        return self._full_jacobian(self.check_q(q))
+
+    def geometric_jacobian_derivative(self, q: ArrayLike) -> FloatArray:
+        """``∂J_ij/∂q_k`` of all six rows: ``(..., n) → (..., 6, n, n)``."""
+        return self._full_jacobian_derivative(self.check_q(q))
+
+    def _frames(self, q: FloatArray) -> _Frames:
+        """World axes ``a`` (..., n, 3), joint origins ``o`` (..., n, 3), tip pose (..., 4, 4)."""
+        T = np.broadcast_to(self.base, (*q.shape[:-1], 4, 4))
+        axes, origins = [], []
+        for i, joint in enumerate(self.joints):
+            F = T @ joint.origin
+            axes.append(F[..., :3, :3] @ joint.axis)
+            origins.append(F[..., :3, 3])
+            T = F @ _motion(joint, q[..., i])
+        return np.stack(axes, axis=-2), np.stack(origins, axis=-2), T @ self.tip
+
+    def _columns(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Axes ``a`` and the twist columns ``v``, ``ω``, each ``(..., n, 3)``."""
+        a, o, T = self._frames(q)
+        rev = self._revolute[:, None]
+        v = np.where(rev, np.cross(a, T[..., None, :3, 3] - o), a)
+        w = np.where(rev, a, 0.0)
+        return a, v, w
+
+    def _full_jacobian(self, q: FloatArray) -> FloatArray:
+        _, v, w = self._columns(q)
+        return np.swapaxes(np.concatenate([v, w], axis=-1), -1, -2)
+
+    def _full_jacobian_derivative(self, q: FloatArray) -> FloatArray:
+        a, v, w = self._columns(q)
+        n = self.n
+        Cv = np.cross(a[..., :, None, :], v[..., None, :, :])  # [x, y] = a_x × v_y
+        Cw = np.cross(a[..., :, None, :], w[..., None, :, :])
+        j, k = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+        before = ((k < j) & self._revolute[k])[..., None]  # joint k turns column j
+        after = ((k >= j) & self._revolute[j])[..., None]  # column j sees p move
+        dv = np.where(before, np.swapaxes(Cv, -2, -3), 0.0) + np.where(after, Cv, 0.0)
+        dw = np.where(before, np.swapaxes(Cw, -2, -3), 0.0)
+        return np.moveaxis(np.concatenate([dv, dw], axis=-1), -1, -3)  # (..., 6, j, k)
+
+    def _fk(self, q: FloatArray) -> FloatArray:
+        return self.task.coordinates(self._frames(q)[2])
+
+    def _jacobian(self, q: FloatArray) -> FloatArray:
+        return self._full_jacobian(q)[..., list(self.task.rows), :]
+
+    def _jacobian_derivative(self, q: FloatArray) -> FloatArray:
+        return self._full_jacobian_derivative(q)[..., list(self.task.rows), :, :]
+
+    def _task_error(self, q: FloatArray, x_desired: FloatArray) -> FloatArray:
+        return self.task.error(self._frames(q)[2], x_desired)
+
+    # --- symbolic kinematics ---------------------------------------------------------
+
+    def symbolic(self) -> SymbolicKinematics:
+        """``f`` and ``J`` as SymPy matrices from the same joint specs (built lazily).
+
+        ``f``'s angular entries are the rotation vector on its ``0 < θ < π`` branch.
+        ``J`` is the symbolic *geometric* Jacobian (the module's formula), whose
+        angular rows are angular velocities: for them ``J ≠ ∂f/∂q``. No
+        simplification is attempted; keep symbolic work to short chains.
+        """
+        return self._symbolic_kinematics
+
+    @cached_property
+    def _symbolic_kinematics(self) -> SymbolicKinematics:
+        J = self._symbolic_chain[1][list(self.task.rows), :]
+        return SymbolicKinematics(q=self.symbols, f=self._symbolic_fk(), J=J)
+
+    def _symbolic_fk(self) -> sp.Matrix:
+        T, _ = self._symbolic_chain
+        coordinates = T[:3, 3]
+        if self.m > self.position_dim:
+            coordinates = coordinates.col_join(symbolic_rotation_vector(T[:3, :3]))
+        return sp.Matrix([coordinates[i] for i in self.task.rows])
+
+    @cached_property
+    def _symbolic_chain(self) -> tuple[sp.Matrix, sp.Matrix]:
+        """The tip pose (4×4) and the 6×n geometric Jacobian in ``q1 … qn``."""
+        T = _exact(self.base)
+        axes, origins = [], []
+        for joint, q in zip(self.joints, self.symbols, strict=True):
+            F = T * _exact(joint.origin)
+            axes.append(F[:3, :3] * _exact(joint.axis))
+            origins.append(F[:3, 3])
+            T = F * _symbolic_motion(joint, q)
+        T = T * _exact(self.tip)
+        p = T[:3, 3]
+        columns = [
+            a.cross(p - o).col_join(a) if kind == "R" else a.col_join(sp.zeros(3, 1))
+            for a, o, kind in zip(axes, origins, self.joint_kinds, strict=True)
+        ]
+        return T, sp.Matrix.hstack(*columns)
+
+    def __repr__(self) -> str:
+        kinds, task = "".join(self.joint_kinds), self.task.label
+        return f"<SerialChain {self.name!r}: {kinds}, task={task}, n={self.n}, m={self.m}>"
+
+
+def _motion(joint: JointSpec, q: FloatArray) -> FloatArray:
+    """``M(q)``, rotation about (R) or translation along (P) the axis: ``(...) → (..., 4, 4)``."""
+    M = np.broadcast_to(np.eye(4), (*q.shape, 4, 4)).copy()
+    if joint.kind == "P":
+        M[..., :3, 3] = q[..., None] * joint.axis
+        return M
+    c, s = np.cos(q)[..., None, None], np.sin(q)[..., None, None]
+    K = skew(joint.axis)
+    M[..., :3, :3] = c * np.eye(3) + s * K + (1.0 - c) * np.outer(joint.axis, joint.axis)
+    return M
+
+
+def _symbolic_motion(joint: JointSpec, q: sp.Symbol) -> sp.Matrix:
+    """:func:`_motion` in SymPy, with the axis as exact constants where possible."""
+    a = _exact(joint.axis)
+    M = sp.eye(4)
+    if joint.kind == "P":
+        M[:3, 3] = q * a
+        return M
+    K = sp.Matrix([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    M[:3, :3] = sp.cos(q) * sp.eye(3) + sp.sin(q) * K + (1 - sp.cos(q)) * (a * a.T)
+    return M
+
+
+def _exact(values: FloatArray) -> sp.Matrix:
+    """A numeric vector or matrix as SymPy constants (rationals and π-multiples where exact)."""
+    array = np.atleast_2d(values)
+    matrix = sp.Matrix([[nice_constant(float(x)) for x in row] for row in array])
+    return matrix.T if np.ndim(values) == 1 else matrix

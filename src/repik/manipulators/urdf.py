@@ -1,0 +1,361 @@
+"""Serial chains from URDF robot descriptions: :func:`load_urdf`.
+
+The file is parsed by yourdfpy (a maintained URDF parser) after it has passed a
+hardening step: at most :data:`MAX_BYTES` bytes, well-formed XML, and no document type
+declaration at all (so no entity, no billion laughs, no external DTD or entity) as
+checked by defusedxml with ``forbid_dtd``; a document that passes has nothing for any
+XML parser to expand or fetch. yourdfpy is asked for no scene graph and no meshes, and
+its file-name handler is the null one, so no file the URDF names is ever opened.
+
+The chain is the unique path of joints from the ``base`` link down to the ``tip`` link;
+links and joints off that path are ignored. Along the path
+
+- ``revolute`` and ``continuous`` joints become ``R`` joints and ``prismatic`` joints
+  ``P`` joints, with the URDF's ``<origin>``, ``<axis>`` and ``<limit>`` (continuous
+  joints have limits ``±inf``; a missing ``lower``/``upper`` attribute is 0, as in the
+  URDF specification);
+- ``fixed`` joints are folded into the origin of the next moving joint, or into the
+  chain's tip transform after the last one;
+- a joint named in ``lock`` is treated as fixed at its locked value: its motion
+  ``origin · motion(axis, value)`` is folded in like a fixed joint, so every lock on
+  the path lowers ``n`` by one;
+- ``floating`` and ``planar`` joints, and ``mimic`` joints, are errors.
+
+``lock`` may also name moving joints off the path (e.g. the Panda's fingers, which are
+not between ``panda_link0`` and ``panda_link8``): they have no effect on the chain, but
+the name must exist and the value must lie within the joint's limits, so one lock table
+serves every choice of tip and a misspelt name is never silently ignored.
+
+The chain's world frame is the ``base`` link's frame.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import pathlib
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from repik._validation import FloatArray
+from repik.errors import InputError
+from repik.manipulators.base import JointKind
+from repik.manipulators.joints import JointSpec
+from repik.manipulators.spatial import SerialChain
+
+__all__ = ["MAX_BYTES", "RobotDescriptionError", "load_urdf"]
+
+MAX_BYTES = 8 * 2**20  # far above any arm's URDF (the Panda's is 13 kB)
+MOVING: dict[str, JointKind] = {"revolute": "R", "continuous": "R", "prismatic": "P"}
+SUPPORTED = ("revolute", "continuous", "prismatic", "fixed")
+SHOWN = 8  # names listed in an error message
+
+
+class RobotDescriptionError(InputError):
+    """A robot description is unreadable, unsafe, malformed or not a usable chain.
+
+    ``argument`` names the argument of :func:`load_urdf` to fix: ``"source"`` (the file
+    itself), ``"base"``, ``"tip"`` or ``"lock"``.
+    """
+
+    def __init__(self, message: str, argument: str = "source") -> None:
+        self.argument = argument
+        super().__init__(message)
+
+
+@dataclass(frozen=True)
+class _Joint:
+    """The parts of a URDF joint that the chain needs."""
+
+    name: str
+    type: str
+    parent: str
+    child: str
+    origin: FloatArray  # (4, 4)
+    axis: FloatArray  # (3,)
+    lower: float
+    upper: float
+    mimic: str | None
+
+
+def load_urdf(
+    source: str | bytes | os.PathLike[str],
+    *,
+    base: str,
+    tip: str,
+    lock: Mapping[str, float] | None = None,
+    task: str | Sequence[str] = "pose",
+    name: str | None = None,
+) -> SerialChain:
+    """The :class:`SerialChain` from link ``base`` to link ``tip`` of a URDF.
+
+    ``source`` is a path (``str`` or path-like) or the URDF text itself (``bytes``, or a
+    ``str`` whose first non-blank character is ``<``). ``lock`` maps joint names to the
+    values (rad or m) they are held at; ``task`` is passed to :class:`SerialChain`;
+    ``name`` defaults to the ``<robot name>``. See the module docstring for the rules.
+    Raises :class:`RobotDescriptionError` with one line for every bad description.
+    """
+    data, label = _read(source)
+    robot, joints = _parse(data, label)
+    links = _link_names(robot)
+    path = _chain(joints, links, base, tip, label)
+    locks = _check_locks(lock or {}, {j.name: j for j in joints}, label)
+    specs, tip_transform = _fold(path, locks, label)
+    return SerialChain(specs, tip=tip_transform, task=task, name=name or robot.name)
+
+
+# --- reading and parsing -------------------------------------------------------------------------
+
+
+def _read(source: str | bytes | os.PathLike[str]) -> tuple[bytes, str]:
+    """The document's bytes, and a label for messages (the path or ``<urdf text>``)."""
+    if isinstance(source, bytes):
+        data, label = source, "<urdf text>"
+    elif isinstance(source, str) and source.lstrip().startswith("<"):
+        data, label = source.encode("utf-8"), "<urdf text>"
+    elif isinstance(source, str | os.PathLike):
+        label = os.fspath(source)
+        try:
+            with pathlib.Path(label).open("rb") as handle:
+                data = handle.read(MAX_BYTES + 1)
+        except OSError as exc:
+            raise RobotDescriptionError(
+                f"{label}: cannot read the URDF file: {exc.strerror or exc}"
+            ) from None
+    else:
+        raise RobotDescriptionError(
+            f"source must be a path or URDF text, got {type(source).__name__}"
+        )
+    if len(data) > MAX_BYTES:
+        raise RobotDescriptionError(f"{label}: larger than {MAX_BYTES} bytes; refused")
+    return data, label
+
+
+def _check_xml(data: bytes, label: str) -> None:
+    """Well-formed XML without DTD, entities or external references, rooted at ``<robot>``."""
+    import defusedxml
+    import defusedxml.ElementTree as SafeET
+
+    try:
+        root = SafeET.fromstring(data, forbid_dtd=True, forbid_entities=True, forbid_external=True)
+    except defusedxml.DefusedXmlException as exc:
+        raise RobotDescriptionError(
+            f"{label}: refused: the document declares a DTD, entities or external references "
+            f"({type(exc).__name__}); URDF needs none"
+        ) from None
+    except SafeET.ParseError as exc:
+        raise RobotDescriptionError(f"{label}: malformed XML: {exc}") from None
+    if root.tag != "robot":
+        raise RobotDescriptionError(
+            f"{label}: not a URDF: the root element is <{root.tag}>, expected <robot>"
+        )
+    _check_structure(root, label)
+
+
+def _check_structure(root: Any, label: str) -> None:
+    """The attributes that yourdfpy reads without checking: names, types, parent, child."""
+    if not root.get("name"):
+        raise RobotDescriptionError(f"{label}: malformed URDF: <robot> has no name")
+    for index, link in enumerate(root.findall("link"), 1):
+        if not link.get("name"):
+            raise RobotDescriptionError(f"{label}: malformed URDF: <link> {index} has no name")
+    for index, joint in enumerate(root.findall("joint"), 1):
+        name = joint.get("name")
+        what = f"joint {name!r}" if name else f"<joint> {index}"
+        missing = [] if name else ["a name"]
+        missing += [] if joint.get("type") else ["a type"]
+        missing += [
+            f"<{tag} link=...>"
+            for tag in ("parent", "child")
+            if joint.find(tag) is None or not joint.find(tag).get("link")
+        ]
+        if missing:
+            raise RobotDescriptionError(
+                f"{label}: malformed URDF: {what} lacks {', '.join(missing)}"
+            )
+
+
+def _parse(data: bytes, label: str) -> tuple[Any, list[_Joint]]:
+    """yourdfpy's robot model of the (checked) document, and its joints."""
+    _check_xml(data, label)
+    import yourdfpy
+
+    try:
+        urdf = yourdfpy.URDF.load(
+            io.BytesIO(data), build_scene_graph=False, build_collision_scene_graph=False,
+            load_meshes=False, load_collision_meshes=False,
+            filename_handler=yourdfpy.filename_handler_null,
+        )  # fmt: skip
+        robot, joints = urdf.robot, [_joint(j) for j in urdf.robot.joints]
+    except (AttributeError, KeyError, TypeError, ValueError, IndexError) as exc:
+        # what _check_structure leaves to the parser: numbers, e.g. xyz="0 0 one"
+        raise RobotDescriptionError(f"{label}: malformed URDF: {exc}") from None
+    for what, names in (("links", _link_names(robot)), ("joints", [j.name for j in joints])):
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise RobotDescriptionError(f"{label}: malformed URDF: two {what} named {twice[0]!r}")
+    return robot, joints
+
+
+def _joint(joint: Any) -> _Joint:
+    limit = joint.limit
+    lower = 0.0 if limit is None or limit.lower is None else float(limit.lower)
+    upper = 0.0 if limit is None or limit.upper is None else float(limit.upper)
+    if joint.type == "continuous":
+        lower, upper = -np.inf, np.inf
+    origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=np.float64)
+    return _Joint(
+        name=str(joint.name), type=str(joint.type), parent=str(joint.parent),
+        child=str(joint.child), origin=origin, axis=np.asarray(joint.axis, dtype=np.float64),
+        lower=lower, upper=upper, mimic=None if joint.mimic is None else str(joint.mimic.joint),
+    )  # fmt: skip
+
+
+def _link_names(robot: Any) -> tuple[str, ...]:
+    return tuple(str(link.name) for link in robot.links)
+
+
+# --- the chain -----------------------------------------------------------------------------------
+
+
+def _chain(
+    joints: Sequence[_Joint], links: Sequence[str], base: str, tip: str, label: str
+) -> list[_Joint]:
+    """The joints from ``base`` down to ``tip``, in that order."""
+    for role, link in (("base", base), ("tip", tip)):
+        if link not in links:
+            raise RobotDescriptionError(
+                f"{label}: no {role} link {link!r}; links: {_listing(links)}", role
+            )
+    if base == tip:
+        raise RobotDescriptionError(f"{label}: base and tip are the same link {base!r}", "tip")
+    parent_joint: dict[str, _Joint] = {}
+    for joint in joints:
+        if joint.child in parent_joint:
+            other = parent_joint[joint.child].name
+            raise RobotDescriptionError(
+                f"{label}: link {joint.child!r} is the child of two joints "
+                f"({other!r}, {joint.name!r}): not a tree"
+            )
+        parent_joint[joint.child] = joint
+    path: list[_Joint] = []
+    link = tip
+    while link != base:
+        above = parent_joint.get(link)
+        if above is None or len(path) > len(joints):  # a root, or a loop
+            raise RobotDescriptionError(
+                f"{label}: tip {tip!r} is not below base {base!r}: not a chain from base to tip",
+                "tip",
+            )
+        path.append(above)
+        link = above.parent
+    return path[::-1]
+
+
+def _check_locks(
+    lock: Mapping[str, float], joints: Mapping[str, _Joint], label: str
+) -> dict[str, float]:
+    if not isinstance(lock, Mapping):
+        raise RobotDescriptionError(
+            f"lock must be a mapping {{joint: value}}, got {type(lock).__name__}", "lock"
+        )
+    checked = {}
+    for joint_name, value in lock.items():
+        joint = joints.get(joint_name)
+        if joint is None:
+            raise RobotDescriptionError(
+                f"{label}: lock: no joint {joint_name!r}; joints: {_listing(list(joints))}",
+                "lock",
+            )
+        if joint.type not in MOVING:
+            raise RobotDescriptionError(
+                f"{label}: lock: joint {joint_name!r} is {joint.type}; only revolute, "
+                "continuous and prismatic joints can be locked",
+                "lock",
+            )
+        number = _lock_value(value, joint, label)
+        checked[joint_name] = number
+    return checked
+
+
+def _lock_value(value: object, joint: _Joint, label: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise RobotDescriptionError(
+            f"{label}: lock: the value for joint {joint.name!r} must be a number, got {value!r}",
+            "lock",
+        )
+    number = float(value)
+    if not (np.isfinite(number) and joint.lower <= number <= joint.upper):
+        raise RobotDescriptionError(
+            f"{label}: lock: value {number:g} for joint {joint.name!r} is outside its limits "
+            f"[{joint.lower:g}, {joint.upper:g}]",
+            "lock",
+        )
+    return number
+
+
+def _fold(
+    path: Sequence[_Joint], locks: Mapping[str, float], label: str
+) -> tuple[list[JointSpec], FloatArray]:
+    """Moving joints with the fixed (and locked) transforms before them; the tip transform."""
+    specs: list[JointSpec] = []
+    pending = np.eye(4)
+    for joint in path:
+        if joint.type not in SUPPORTED:
+            raise RobotDescriptionError(
+                f"{label}: joint {joint.name!r} has unsupported joint type {joint.type!r}; "
+                f"supported: {', '.join(SUPPORTED)}"
+            )
+        if joint.mimic is not None:
+            raise RobotDescriptionError(
+                f"{label}: joint {joint.name!r} on the chain mimics {joint.mimic!r}: "
+                "mimic joints are not supported"
+            )
+        if joint.type == "fixed" or joint.name in locks:
+            motion = _motion(joint, locks.get(joint.name, 0.0), label)
+            pending = pending @ joint.origin @ motion
+            continue
+        with _context(label):
+            specs.append(JointSpec(
+                joint.name, MOVING[joint.type], pending @ joint.origin, joint.axis,
+                joint.lower, joint.upper,
+            ))  # fmt: skip
+        pending = np.eye(4)
+    return specs, pending
+
+
+def _motion(joint: _Joint, value: float, label: str) -> FloatArray:
+    """The joint's own motion at ``value``: a rotation about, or a shift along, its axis."""
+    T = np.eye(4)
+    if joint.type == "fixed" or value == 0.0:
+        return T
+    norm = float(np.linalg.norm(joint.axis))
+    if not norm > 0.0:
+        raise RobotDescriptionError(f"{label}: joint {joint.name!r}: axis must be nonzero")
+    u = joint.axis / norm
+    if joint.type == "prismatic":
+        T[:3, 3] = value * u
+        return T
+    K = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+    T[:3, :3] = np.eye(3) + np.sin(value) * K + (1.0 - np.cos(value)) * (K @ K)
+    return T
+
+
+@contextmanager
+def _context(label: str) -> Iterator[None]:
+    """Re-raise an :class:`InputError` of :class:`JointSpec` with the source in front."""
+    try:
+        yield
+    except RobotDescriptionError:
+        raise
+    except InputError as exc:
+        raise RobotDescriptionError(f"{label}: {exc}") from exc
+
+
+def _listing(names: Sequence[str]) -> str:
+    shown = ", ".join(list(names)[:SHOWN])
+    return shown + (f", … ({len(names)} in all)" if len(names) > SHOWN else "")
