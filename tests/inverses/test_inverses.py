@@ -246,3 +246,58 @@ def test_parameter_errors_name_the_parameters() -> None:
         AugmentedInverse(ppr_arm(), 5)  # type: ignore[arg-type]
     with pytest.raises(InputError, match="do not broadcast"):
         Pseudoinverse(ppr_arm()).apply(np.zeros((4, 3)), np.ones((3, 2)))
+
+
+def test_family_for_more_than_one_redundant_degree() -> None:
+    """r = 2 (planar 4R position) and r = 4 (Panda position): G = J⁺ + N_J Wᵀ."""
+    from repik.manipulators import panda
+
+    rng = np.random.default_rng(11)
+    for arm in (PlanarChain("RRRR", [1.0, 0.8, 0.6, 0.4]), panda(task="position")):
+        q = rng.uniform(-1.0, 1.0, size=(6, arm.n)) + (
+            0 if arm.n == 4 else [0, 0, 0, -1.5, 0, 1.5, 0]
+        )
+        W = rng.normal(size=(arm.m, arm.r))
+        E = null_space_basis(arm.jacobian(q[0]))  # reference: N_J at a nominal configuration
+        inverse = NullSpaceInverse(
+            arm, lambda p, W=W: np.broadcast_to(W, (*p.shape[:-1], *W.shape)), reference=E
+        )
+        G, J = inverse(q), arm.jacobian(q)
+        np.testing.assert_allclose(
+            J @ G, np.broadcast_to(np.eye(arm.m), (6, arm.m, arm.m)), atol=1e-12
+        )
+        N = inverse.basis(q)
+        np.testing.assert_allclose(J @ N, 0, atol=1e-12)
+        np.testing.assert_allclose(
+            np.swapaxes(N, -1, -2) @ N,
+            np.broadcast_to(np.eye(arm.r), (6, arm.r, arm.r)),
+            atol=1e-12,
+        )
+        np.testing.assert_allclose(G - Pseudoinverse(arm)(q), N @ W.T, atol=1e-12)
+
+
+def test_loewdin_basis_is_smooth_and_closest_to_the_projected_reference() -> None:
+    arm = PlanarChain("RRRR", [1.0, 0.8, 0.6, 0.4])
+    E = np.eye(4)[:, 2:]
+    q = np.array([0.3, 0.7, -0.4, 0.9])
+    N = null_space_basis(arm.jacobian(q), E)
+    PE = E - np.linalg.pinv(arm.jacobian(q)) @ arm.jacobian(q) @ E
+    M = N.T @ PE  # the closest orthonormal basis makes NᵀPE symmetric positive definite
+    np.testing.assert_allclose(M, M.T, atol=1e-14)
+    assert np.all(np.linalg.eigvalsh(M) > 0)
+    direction = np.random.default_rng(0).normal(size=4)
+    steps = [null_space_basis(arm.jacobian(q + t * direction), E) - N for t in (1e-4, 2e-4)]
+    ratio = np.linalg.norm(steps[1]) / np.linalg.norm(steps[0])
+    assert abs(ratio - 2.0) < 1e-2  # changes linearly: no jumps or sign flips
+
+
+def test_family_reference_errors() -> None:
+    arm = PlanarChain("RRRR", [1.0, 0.8, 0.6, 0.4])
+    with pytest.raises(InputError, match=r"reference must have shape \(4, 2\)"):
+        NullSpaceInverse(arm, sp.zeros(2, 2), reference=np.eye(4))
+    with pytest.raises(InputError, match="w must be an 2×2 matrix"):
+        NullSpaceInverse(arm, sp.zeros(2, 1), reference=np.eye(4)[:, :2])
+    with pytest.raises(InputError, match="give reference"):
+        NullSpaceInverse(arm, sp.zeros(2, 2))
+    with pytest.raises(InputError, match="reference applies to r > 1"):
+        NullSpaceInverse(ppr_arm(), sp.zeros(2, 1), reference=np.eye(3)[:, :1])

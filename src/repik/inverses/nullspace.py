@@ -40,14 +40,27 @@ def null_vector(J: FloatArray) -> FloatArray:
     return unit
 
 
-def null_space_basis(J: FloatArray) -> FloatArray:
+def null_space_basis(J: FloatArray, reference: FloatArray | None = None) -> FloatArray:
     """Orthonormal basis ``N_J: (..., n, r)`` of the null space of ``J: (..., m, n)``.
 
-    For ``r = 1`` this is ``n_J[..., None]`` (smooth sign convention); for ``r > 1``
-    it comes from a complete QR of ``Jᵀ``.
+    - ``r = 1``: ``n_J[..., None]`` (smooth sign convention above).
+    - ``r > 1`` with a constant ``reference`` ``E`` (n×r): the symmetric (Löwdin)
+      orthonormalisation ``N_J = P E (Eᵀ P E)^(−1/2)`` of the projection of ``E`` onto
+      the null space (``P = I − J⁺J``). It is smooth in ``q`` wherever ``P E`` has full
+      rank and it is the orthonormal basis closest to ``P E``; use it when ``N_J`` must
+      vary smoothly (the family ``G = J⁺ + N_J Wᵀ``).
+    - ``r > 1`` without ``reference``: the last ``r`` columns of a complete QR of ``Jᵀ``.
+      They span the null space exactly, but only the projector ``N_J N_Jᵀ`` is smooth.
     """
     m, n = J.shape[-2:]
-    if n - m == 1:
+    if n - m == 1 and reference is None:
         return null_vector(J)[..., None]
-    Q, _ = np.linalg.qr(np.swapaxes(J, -1, -2), mode="complete")
-    return Q[..., m:]
+    if reference is None:
+        Q, _ = np.linalg.qr(np.swapaxes(J, -1, -2), mode="complete")
+        return Q[..., m:]
+    Q, _ = np.linalg.qr(np.swapaxes(J, -1, -2))  # orthonormal basis of the row space
+    PE = reference - Q @ (np.swapaxes(Q, -1, -2) @ reference)
+    values, vectors = np.linalg.eigh(np.swapaxes(PE, -1, -2) @ PE)
+    inv_sqrt = vectors @ (vectors / np.sqrt(np.maximum(values, 1e-300))[..., None, :]).mT
+    N: FloatArray = PE @ inv_sqrt
+    return N
