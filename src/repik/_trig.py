@@ -25,7 +25,7 @@ _RECIPROCAL = (
 
 
 def trig_reduce(expr: sp.Expr, q: Sequence[sp.Symbol]) -> sp.Expr | None:
-    """Canonical form of ``expr``: 0 iff it vanishes identically; ``None`` if not applicable.
+    """A reduced form of ``expr``: 0 only if it vanishes identically; ``None`` if not applicable.
 
     After expanding sums and multiples of angles, ``expr`` is a ratio of polynomials
     over ``QQ`` in ``q_i, s_i = sin q_i, c_i = cos q_i`` and constant atoms (``sin κ,

@@ -30,7 +30,7 @@ import sympy as sp
 from repik._symbolic import joint_symbols, nice_constant, simplify_expr
 from repik._trig import trig_reduce
 from repik._validation import FloatArray
-from repik.errors import InputError, SymbolicError
+from repik.errors import DesignError, InputError, SymbolicError
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.family import NullSpaceInverse, symbolic_unit_null_vector, w_of
 from repik.inverses.pseudoinverse import Pseudoinverse
@@ -40,7 +40,8 @@ from repik.repeatability.symbolic import curl_condition
 from repik.scalar import ScalarFunction
 
 PAPER_REGION = (-math.pi / 12, math.pi / 12)
-QUADRATURE_POINTS = 64  # Gauss–Legendre nodes in θ₃ for the cost of a desired inverse
+QUADRATURE_POINTS = 64  # first Gauss–Legendre node count in θ₃ for a desired inverse
+MAX_QUADRATURE_POINTS = 4096
 ANGLE_TOL = 1e-12  # |φ − π/2| below this is k = ±∞; |b − a − π| below this is non-unique
 NONUNIQUE_RTOL = 1e-9  # relative eigenvalue gap of M below which φ* is not unique
 _SQRT2 = sp.sqrt(2)
@@ -234,18 +235,39 @@ def _inverse(
 
 
 def _numeric_optimum(desired: GeneralizedInverse, a: float, b: float) -> tuple[OptimalK, float]:
-    """The smallest eigenpair of ``M`` (module docstring) by Gauss–Legendre in ``θ₃``."""
-    nodes, weights = Box.around(np.zeros(3), {2: (a, b)}).gauss_legendre(QUADRATURE_POINTS)
+    """The smallest eigenpair of ``M`` (module docstring) by Gauss–Legendre in ``θ₃``.
+
+    The node count doubles from :data:`QUADRATURE_POINTS` until ``M`` changes by less
+    than ``1e-12`` relative (at most 4096 nodes; beyond that a :class:`DesignError`).
+    """
+    points, previous = QUADRATURE_POINTS, None
+    while True:
+        M = _moment_matrix(desired, a, b, points)
+        if previous is not None and np.abs(M - previous).max() <= 1e-12 * np.abs(M).max():
+            break
+        if points >= MAX_QUADRATURE_POINTS:
+            raise DesignError(
+                f"method 1: the cost integral of the desired inverse did not converge with "
+                f"{points} Gauss–Legendre nodes on [{a}, {b}] (is w_d smooth there?)"
+            )
+        previous, points = M, 2 * points
+    eigenvalues, eigenvectors = np.linalg.eigh(M)
+    unique = eigenvalues[1] - eigenvalues[0] > NONUNIQUE_RTOL * max(eigenvalues[1], 1e-300)
+    v = eigenvectors[:, 0]
+    return _from_angle(math.atan2(v[1], v[0]), bool(unique)), max(float(eigenvalues[0]), 0.0)
+
+
+def _moment_matrix(desired: GeneralizedInverse, a: float, b: float, points: int) -> FloatArray:
+    """``M = ∫ XYᵀXY dθ₃`` with Gauss–Legendre on ``points`` nodes (module docstring)."""
+    nodes, weights = Box.around(np.zeros(3), {2: (a, b)}).gauss_legendre(points)
     w_d = _checked_w_d(desired, nodes)
     theta = nodes[:, 2]
     XY = np.stack(
         [np.sin(theta) / math.sqrt(2) - w_d[:, 0], np.cos(theta) / math.sqrt(2) + w_d[:, 1]],
         axis=1,
     )
-    eigenvalues, eigenvectors = np.linalg.eigh(XY.T @ (weights[:, None] * XY))
-    unique = eigenvalues[1] - eigenvalues[0] > NONUNIQUE_RTOL * max(eigenvalues[1], 1e-300)
-    v = eigenvectors[:, 0]
-    return _from_angle(math.atan2(v[1], v[0]), bool(unique)), max(float(eigenvalues[0]), 0.0)
+    M: FloatArray = XY.T @ (weights[:, None] * XY)
+    return M
 
 
 def _checked_w_d(desired: GeneralizedInverse, q: FloatArray) -> FloatArray:

@@ -32,14 +32,14 @@ import sympy as sp
 
 from repik._symbolic import lambdify_batch, simplify_expr
 from repik._trig import trig_reduce
-from repik._validation import FloatArray, positive
+from repik._validation import FloatArray, count, positive
 from repik.errors import InputError, UnknownNameError
 from repik.inverses.base import GeneralizedInverse
 from repik.region import Box
 
 Test = Literal["integrability", "bracket", "curl"]
 Status = Literal["identically zero", "not zero", "undecided"]
-SIMPLIFY_MAX_OPS = 400  # above this, report the canonical trig-reduced form instead
+SIMPLIFY_MAX_OPS = 400  # above this, an expression trig_reduce cannot read is reported as is
 
 
 def lie_bracket(u: sp.Matrix, v: sp.Matrix, q: Sequence[sp.Symbol]) -> sp.Matrix:
@@ -149,14 +149,16 @@ def check_symbolic(
     ``samples`` configurations drawn uniformly from ``region`` (default
     ``[−π, π]ⁿ``) with ``seed`` are searched for a normalised value above ``tol``.
     """
-    if test not in _TESTS:
+    if not isinstance(test, str) or test not in _TESTS:
         raise UnknownNameError("symbolic test", test, _TESTS)
     if not isinstance(inverse, GeneralizedInverse):
         raise InputError(f"inverse must be a GeneralizedInverse, got {type(inverse).__name__}")
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise InputError(f"samples must be a positive integer, got {samples!r}")
+    samples = count(samples, "samples")
+    seed = count(seed, "seed", 0)
     tol = positive(tol, "tol")
     n = inverse.n
+    if region is not None and not isinstance(region, Box):
+        raise InputError(f"region must be a repik.Box, got {type(region).__name__}")
     if region is not None and region.n != n:
         raise InputError(f"region has {region.n} joints, the arm has {n}")
     condition = _TESTS[test](inverse)

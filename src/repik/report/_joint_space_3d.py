@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from repik._validation import FloatArray
+from repik.errors import InputError
 from repik.report._level_set import level_set
 from repik.report._style import Control, by_cycle, joint_labels, new_figure, start_marker
 from repik.simulation.simulate import SimulationResult
@@ -81,7 +82,11 @@ def _surfaces(
     proxies: list[Artist] = []
     for c in controls:
         for h in c.result.inverse.stable_surface_functions() or ():
-            _draw_surface(ax, level_set(h, c.result.q0, lower, upper).points, c.style.color)
+            try:
+                points = level_set(h, c.result.q0, lower, upper).points
+            except InputError:  # q0 on a singular leaf of h (e.g. method 1 with k* = ±∞)
+                continue
+            _draw_surface(ax, points, c.style.color)
             label = f"stable surface h = h(q₀): {c.label}"
             proxies.append(Patch(color=c.style.color, alpha=0.3, label=label))
     return proxies

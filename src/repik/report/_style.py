@@ -119,8 +119,11 @@ def new_figure(width: float, height: float) -> Figure:
 def save(fig: Figure, out_dir: pathlib.Path, name: str) -> list[pathlib.Path]:
     """Write ``name.png`` (``DPI``) and ``name.svg``; reproducible (no timestamps)."""
     png, svg = out_dir / f"{name}.png", out_dir / f"{name}.svg"
+    import matplotlib
+
     fig.savefig(png, dpi=DPI, metadata={"Software": None})
-    fig.savefig(svg, metadata={"Date": None})
+    with matplotlib.rc_context({"svg.hashsalt": "repik"}):  # stable element ids in the SVG
+        fig.savefig(svg, metadata={"Date": None})
     return [png, svg]
 
 

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from repik.errors import InputError
+from repik.manipulators.planar import ppr_arm
 from repik.report._joint_space_3d import joint_space_3d
 from repik.report._style import (
     Control,
@@ -78,11 +79,14 @@ def paper_figures(
     return files
 
 
+_PAPER_ARM = ppr_arm()
+
+
 def _check_paper(controls: Sequence[Control]) -> None:
     first = controls[0].result
     for c in controls:
         arm = c.result.inverse.manipulator
-        if arm.joint_kinds != ("P", "P", "R") or arm.m != 2:
+        if repr(arm) != repr(_PAPER_ARM):  # Figs. 2–3 draw the paper's geometry
             raise InputError(f"paper figures need the PPR arm; controls[{c.key!r}] drives {arm}")
         same_path = np.allclose(c.result.path.corners, first.path.corners, rtol=0, atol=1e-12)
         if not same_path or not np.array_equal(c.result.q0, first.q0):
