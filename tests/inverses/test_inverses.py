@@ -228,6 +228,7 @@ def test_registry_names_and_unknown_name() -> None:
         make_inverse("transpose", arm)
 
 
+@pytest.mark.filterwarnings("ignore:divide by zero:RuntimeWarning")  # ∇√q₃ at q₃ = 0, on purpose
 def test_nan_margins_count_as_singular() -> None:
     """A chain of zero-length links has J ≡ 0: σ_min/σ_max would be 0/0."""
     arm = PlanarChain("RRR", [0.0, 0.0, 0.0])
