@@ -24,8 +24,9 @@ def test_readme_python_example_runs(capsys) -> None:  # type: ignore[no-untyped-
     exec(compile(block.group(1), "README.md", "exec"), {})
     printed = capsys.readouterr().out
     assert "NOT repeatable" in printed and "identically zero" in printed
-    assert "0.0 0.0058996" in printed  # k* = 0 and C(k*) = π/24 − 1/8 for [−π/12, π/12]
-    assert abs(np.pi / 24 - 1 / 8 - 0.0058996939) < 1e-10
+    k_star, cost = (float(x) for x in printed.strip().splitlines()[-1].split())
+    assert k_star == 0.0  # eq. (28) for [−π/12, π/12]: −tan(0)
+    assert abs(cost - (np.pi / 24 - 1 / 8)) < 1e-15  # C(0) = ½∫ sin² over the region
 
 
 def test_readme_api_example() -> None:

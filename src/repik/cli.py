@@ -122,8 +122,8 @@ def _reporter(args: argparse.Namespace) -> Callable[[str], None]:
 def _reproduce(args: argparse.Namespace) -> int:
     from repik.design.method1 import PAPER_REGION
     from repik.paper import reproduce_paper
-    from repik.report.output import check_output_dir, prepare_output_dir
-    from repik.report.results import dumps, paper_results
+    from repik.report.output import check_output_dir
+    from repik.report.results import paper_results
     from repik.report.table import paper_table
 
     check_output_dir(args.out, force=args.force)
@@ -135,57 +135,60 @@ def _reproduce(args: argparse.Namespace) -> int:
         r_max=args.r_max,
         progress=_reporter(args),
     )
-    out = prepare_output_dir(args.out, force=args.force)
-    data = paper_results(repro)
-    (out / "results.json").write_text(dumps(data), encoding="utf-8")
-    written = [out / "results.json"]
-    if not args.no_figures:
+
+    def figures(out: Path) -> list[Path]:
         from repik.report.figures_paper import paper_figures
 
-        _reporter(args)("drawing figures")
         controls = {k: (run.label, run.simulation) for k, run in repro.controls.items()}
-        written += paper_figures(controls, out, region=repro.region)
-    _finish(args, data, paper_table(repro), written)
+        return paper_figures(controls, out, region=repro.region)
+
+    _write(args, args.out, paper_results(repro), figures, paper_table(repro))
     return 0
 
 
 def _run(args: argparse.Namespace) -> int:
     from repik.experiment import load_experiment, run_experiment
-    from repik.report.output import check_output_dir, prepare_output_dir
-    from repik.report.results import dumps
+    from repik.report.output import check_output_dir
+    from repik.report.table import run_table
 
     experiment = load_experiment(args.experiment)
     out_dir = args.out or Path(args.experiment).with_suffix("").name + "-results"
     check_output_dir(out_dir, force=args.force)
     result = run_experiment(experiment, progress=_reporter(args))
-    out = prepare_output_dir(out_dir, force=args.force)
-    data = result.results_dict()
-    (out / "results.json").write_text(dumps(data), encoding="utf-8")
-    written = [out / "results.json"]
-    if not args.no_figures:
+
+    def figures(out: Path) -> list[Path]:
         from repik.report.figures_run import run_figures
 
         controls = {c: (c, sim) for c, sim in result.simulations.items()}
         arm = experiment.manipulator
-        written += run_figures(
-            controls, out, joint_names=arm.joint_names, task_names=arm.task_names
-        )
-    from repik.report.table import run_table
+        return run_figures(controls, out, joint_names=arm.joint_names, task_names=arm.task_names)
 
-    _finish(args, data, run_table(result), written)
+    _write(args, out_dir, result.results_dict(), figures, run_table(result))
     return 0
 
 
-def _finish(
-    args: argparse.Namespace, data: dict[str, Any], table: str, written: list[Path]
+def _write(
+    args: argparse.Namespace,
+    out_dir: str | Path,
+    data: dict[str, Any],
+    figures: Callable[[Path], list[Path]],
+    table: str,
 ) -> None:
+    """Write ``results.json`` and the figures into ``out_dir``, then print what was asked."""
+    from repik.report.output import prepare_output_dir
     from repik.report.results import dumps
 
+    out = prepare_output_dir(out_dir, force=args.force)
+    (out / "results.json").write_text(dumps(data), encoding="utf-8")
+    written = [out / "results.json"]
+    if not args.no_figures:
+        _reporter(args)("drawing figures")
+        written += figures(out)
     if args.json:
         sys.stdout.write(dumps(data))
     elif not args.quiet:
         print(table)
-        print(f"wrote {len(written)} file(s) to {written[0].parent}/")
+        print(f"wrote {len(written)} file(s) to {out}/")
 
 
 if __name__ == "__main__":  # pragma: no cover
