@@ -4,7 +4,9 @@ A :class:`Box` bounds every joint; a joint whose lower and upper bounds coincide
 *fixed* and does not count in the measure (the paper's region is a box in ``θ₃``
 alone: the PPR arm's ``d₁, d₂`` leave ``J`` unchanged and integrate to a constant
 factor). Integrals over the box are ``∫ f dq_free``: tensor Gauss–Legendre over the
-free joints (:meth:`Box.gauss_legendre`).
+free joints (:meth:`Box.gauss_legendre`) for few free joints, scrambled Sobol points
+(:meth:`Box.sobol`, equal weights ``|Ω|/P``) for many; :meth:`Box.quadrature` picks by
+name and returns a :class:`Quadrature`.
 """
 
 from __future__ import annotations
@@ -16,7 +18,35 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from repik._validation import FloatArray, as_vector, count
-from repik.errors import InputError
+from repik.errors import InputError, UnknownNameError
+
+RULES = ("gauss-legendre", "sobol")
+# Free joints up to which rule = "auto" uses the tensor Gauss–Legendre product.
+TENSOR_MAX_DIM = 3
+
+
+@dataclass(frozen=True, eq=False)
+class Quadrature:
+    """Nodes ``(P, n)`` and weights ``(P,)`` of a rule over a :class:`Box`.
+
+    ``rule`` is ``"gauss-legendre"`` (``points`` per free joint) or ``"sobol"``
+    (``points`` in all, a power of two, scrambled with ``seed``).
+    """
+
+    nodes: FloatArray
+    weights: FloatArray
+    rule: str
+    points: int
+    seed: int | None = None
+
+    @property
+    def size(self) -> int:
+        """``P``, the number of nodes."""
+        return int(self.weights.shape[0])
+
+    def integrate(self, values: FloatArray) -> float:
+        """``Σ_p w_p f(q_p)`` for ``values = f(nodes)`` of shape ``(P,)``."""
+        return float(self.weights @ values)
 
 
 @dataclass(frozen=True)
@@ -99,6 +129,45 @@ class Box:
         for w_axis in weights:
             tensor = np.multiply.outer(tensor, w_axis).ravel()
         return nodes, tensor
+
+    def sobol(self, points: int, seed: int = 0) -> tuple[FloatArray, FloatArray]:
+        """``points`` (rounded up to a power of two) scrambled Sobol nodes, weights ``|Ω|/P``.
+
+        Quasi-Monte Carlo (SciPy ``qmc.Sobol``) over the free joints; the error falls
+        like ``O(P⁻¹ (log P)^d)`` for smooth integrands, against ``O(P^{-1/2})`` for
+        random points.
+        """
+        from scipy.stats import qmc
+
+        points = count(points, "points")
+        free = list(self.free)
+        exponent = max(int(np.ceil(np.log2(points))), 0)
+        size = 2**exponent
+        if not free:
+            return self.lower[None, :].copy(), np.ones(1)
+        unit = qmc.Sobol(len(free), scramble=True, seed=seed).random_base2(exponent)
+        nodes = np.tile(self.lower, (size, 1))
+        nodes[:, free] = self.lower[free] + unit * (self.upper - self.lower)[free]
+        return nodes, np.full(size, self.measure / size)
+
+    def quadrature(
+        self, rule: str = "auto", points: int | None = None, seed: int = 0
+    ) -> Quadrature:
+        """The rule ``"gauss-legendre"``, ``"sobol"`` or ``"auto"`` (Gauss–Legendre for up to
+        ``TENSOR_MAX_DIM`` free joints, Sobol beyond). ``points``: per free joint for
+        Gauss–Legendre (default 32), in all for Sobol (default 4096).
+        """
+        if rule == "auto":
+            rule = "gauss-legendre" if len(self.free) <= TENSOR_MAX_DIM else "sobol"
+        if rule not in RULES:
+            raise UnknownNameError("quadrature rule", rule, ("auto", *RULES))
+        if rule == "gauss-legendre":
+            points = 32 if points is None else count(points, "points")
+            nodes, weights = self.gauss_legendre(points)
+            return Quadrature(nodes, weights, rule, points)
+        points = 4096 if points is None else count(points, "points")
+        nodes, weights = self.sobol(points, seed)
+        return Quadrature(nodes, weights, rule, int(weights.shape[0]), seed)
 
     def _tensor(self, axes: list[FloatArray]) -> FloatArray:
         free = self.free

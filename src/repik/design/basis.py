@@ -10,8 +10,17 @@ nodes ``q_p`` and weights ``w_p`` over a box Ω, :class:`GradientSpan` precomput
     C(a) = Σ_p w_p aᵀA_p a/(b_p·a)²,
     ∇C(a) = Σ_p w_p [2A_p a/(b_p·a)² − 2(aᵀA_p a) b_p/(b_p·a)³],
 
-a ratio of quadratics, invariant to scaling ``a``. :class:`SpanConstraints` is the
-feasible set of ``a`` (normalisation, norm bounds, algorithmic-singularity margin).
+a ratio of quadratics, invariant to scaling ``a``. For ``r > 1`` redundant degrees,
+``V = B A`` (``A``: N×r) and ``G_r = G_d + N_J Wᵀ`` with ``Wᵀ = −(VᵀN_J)⁻¹VᵀG_d``, so
+
+    C(A) = Σ_p w_p ‖X_p‖²_F,   X_p = M_p⁻¹AᵀK_pᵀ,   M_p = VᵀN_J = (N_JᵀB_p A)ᵀ,
+    ∇C(A) = 2 Σ_p w_p (K_pᵀ − B_pᵀN_J X_p) X_pᵀ M_p⁻¹,
+
+invariant under ``A → AR`` for any invertible ``R`` (the same span, the same control).
+(The transpose matters: ``(N_JᵀV)⁻¹VᵀG_d`` is not invariant and is not ``Wᵀ``.)
+Nodes and weights come from any :class:`~repik.region.Quadrature`.
+:class:`SpanConstraints` is the feasible set of ``a`` for ``r = 1`` (normalisation,
+norm bounds, algorithmic-singularity margin).
 """
 
 from __future__ import annotations
@@ -24,21 +33,21 @@ import numpy as np
 import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
-from repik._validation import FloatArray, as_vector
+from repik._validation import FloatArray, as_float_array, as_vector
+from repik.design.bases import GradientBasis, check_span, from_functions
+from repik.design.designed import DesignedInverse
 from repik.errors import DesignError, InputError
-from repik.expressions import parse_expression
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse, kinematic_margin
-from repik.inverses.nullspace import null_vector
+from repik.inverses.nullspace import null_space_basis, null_vector
 from repik.inverses.pseudoinverse import Pseudoinverse
 from repik.manipulators.base import Manipulator
-from repik.region import Box
+from repik.region import Box, Quadrature
 from repik.scalar import ScalarFunction
 
-BasisLike = Sequence[ScalarFunction | sp.Expr | str]
+BasisLike = Sequence[ScalarFunction | sp.Expr | str] | GradientBasis
 NormBound = tuple[Sequence[int], float]
 IntArray = NDArray[np.intp]
-DEGENERATE_TOL = 1e-10
 
 
 def linear_basis(n: int) -> tuple[ScalarFunction, ...]:
@@ -46,44 +55,33 @@ def linear_basis(n: int) -> tuple[ScalarFunction, ...]:
     return tuple(ScalarFunction.linear(np.eye(n)[i]) for i in range(n))
 
 
-def as_basis(basis: BasisLike, n: int) -> tuple[ScalarFunction, ...]:
-    """``basis`` as ScalarFunctions of ``q1 … qn`` (strings and SymPy expressions parsed)."""
-    if isinstance(basis, str | ScalarFunction) or len(basis) == 0:
-        raise InputError("basis must be a non-empty sequence of scalar functions h_i(q)")
-    functions = []
-    for i, item in enumerate(basis):
-        if isinstance(item, str):
-            item = ScalarFunction(parse_expression(item, n), n)
-        elif not isinstance(item, ScalarFunction):
-            item = ScalarFunction(item, n)
-        if item.n != n:
-            raise InputError(f"basis[{i}] is a function of {item.n} joints, the arm has {n}")
-        functions.append(item)
-    return tuple(functions)
+def as_basis(basis: BasisLike, n: int) -> GradientBasis:
+    """``basis`` as a :class:`GradientBasis` of ``q1 … qn`` (strings and SymPy parsed)."""
+    if isinstance(basis, GradientBasis):
+        if basis.n != n:
+            raise InputError(f"basis is a basis in {basis.n} joints, the arm has {n}")
+        return basis
+    return from_functions(basis, n)
 
 
-def gradient_matrix(basis: Sequence[ScalarFunction], q: FloatArray) -> FloatArray:
-    """``B(q) = [∇h_1 … ∇h_N]``: ``(..., n) → (..., n, N)``."""
-    return np.stack([f.gradient(q) for f in basis], axis=-1)
-
-
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class GradientSpan:
-    """The cost (16) over ``v = B(q) a`` at the quadrature nodes; see the module docstring.
+    """The cost over ``V = B(q) A`` at the quadrature nodes; see the module docstring.
 
-    Shapes: ``nodes (P, n)``, ``weights (P,)``, ``B (P, n, N)``, ``K (P, m, N)``, ``b (P, N)``.
+    Shapes: ``nodes (P, n)``, ``weights (P,)``, ``B (P, n, N)``, ``K (P, m, N)``,
+    ``Nb (P, r, N)`` (``N_JᵀB``, ``N_J`` the null-space basis: ``n_J`` for ``r = 1``, the
+    Löwdin basis of :func:`~repik.inverses.nullspace.null_space_basis` from the region's
+    centre for ``r > 1``). For ``r = 1`` the coefficients are ``a (N,)`` and ``b = Nb[:, 0]``.
     """
 
     manipulator: Manipulator
-    basis: tuple[ScalarFunction, ...]
+    basis: GradientBasis
     desired: GeneralizedInverse
     region: Box
-    quadrature_points: int
-    nodes: FloatArray
-    weights: FloatArray
+    quadrature: Quadrature
     B: FloatArray
     K: FloatArray
-    b: FloatArray
+    Nb: FloatArray
 
     @classmethod
     def build(
@@ -93,82 +91,145 @@ class GradientSpan:
         region: Box,
         desired: GeneralizedInverse | None = None,
         quadrature_points: int = 64,
+        *,
+        quadrature: Quadrature | None = None,
     ) -> GradientSpan:
-        """Validate the inputs and precompute the node arrays (see the class docstring)."""
+        """Validate the inputs and precompute the node arrays (see the class docstring).
+
+        ``quadrature`` (any rule over ``region``) overrides ``quadrature_points``
+        (Gauss–Legendre points per free joint).
+        """
         _check_setting(manipulator, region, desired, quadrature_points)
         functions = as_basis(basis, manipulator.n)
         G_d = Pseudoinverse(manipulator) if desired is None else desired
-        nodes, weights = region.gauss_legendre(quadrature_points)
+        if quadrature is None:
+            nodes, weights = region.gauss_legendre(quadrature_points)
+            quadrature = Quadrature(nodes, weights, "gauss-legendre", quadrature_points)
+        nodes = quadrature.nodes
         J = manipulator._jacobian(nodes)
         kin = kinematic_margin(J)
         if np.any(kin < G_d.singularity_tol):
             where = np.array2string(nodes[int(np.argmin(kin))], precision=4)
             raise DesignError(f"region: J is singular at the quadrature node q = {where}")
-        B = gradient_matrix(functions, nodes)
+        B = functions.gradients(nodes)
         K = np.swapaxes(G_d(nodes), -1, -2) @ B
-        b = np.einsum("pnk,pn->pk", B, null_vector(J))
-        span = cls(manipulator, functions, G_d, region, quadrature_points, nodes, weights, B, K, b)
-        span._check_degenerate()
-        return span
+        N_J = null_space_basis_for(manipulator, region, nodes)
+        Nb = np.swapaxes(N_J, -1, -2) @ B
+        check_span(B, Nb, functions.labels)
+        return cls(manipulator, functions, G_d, region, quadrature, B, K, Nb)
+
+    @property
+    def nodes(self) -> FloatArray:
+        return self.quadrature.nodes
+
+    @property
+    def weights(self) -> FloatArray:
+        return self.quadrature.weights
+
+    @property
+    def quadrature_points(self) -> int:
+        """Points per free joint (Gauss–Legendre) or in all (Sobol)."""
+        return self.quadrature.points
+
+    @property
+    def r(self) -> int:
+        return self.manipulator.r
+
+    @property
+    def b(self) -> FloatArray:
+        """``b_p = B_pᵀ n_J`` for ``r = 1``: ``(P, N)``."""
+        return self.Nb[:, 0, :]
 
     @property
     def size(self) -> int:
         """``N``, the number of basis functions."""
-        return len(self.basis)
+        return self.basis.size
 
     def check_coefficients(self, a: ArrayLike) -> FloatArray:
-        """``a`` as a float vector of shape ``(N,)``."""
-        return as_vector(a, "coefficients", self.size)
+        """``a (N,)`` for ``r = 1``, ``A (N, r)`` for any ``r`` (a vector is ``(N, 1)``)."""
+        if self.r == 1 and np.ndim(a) == 1:
+            return as_vector(a, "coefficients", self.size)
+        A = as_float_array(a, "coefficients")
+        if A.shape != (self.size, self.r):
+            raise InputError(
+                f"coefficients must have shape ({self.size}, {self.r}), got {A.shape}"
+            )
+        return A
 
     def integrand(self, a: ArrayLike) -> FloatArray:
-        """``‖G_dᵀv‖²/(n_J·v)²`` at the nodes (eq. (16)): ``(N,) → (P,)``."""
+        """``‖G_r − G_d‖²_F`` at the nodes (eq. (16)): ``(P,)``."""
         a = self.check_coefficients(a)
-        return np.asarray(np.sum((self.K @ a) ** 2, axis=-1) / (self.b @ a) ** 2)
+        if a.ndim == 1:
+            return np.asarray(np.sum((self.K @ a) ** 2, axis=-1) / (self.b @ a) ** 2)
+        X, _ = self._subspace(a)
+        return np.asarray(np.sum(X**2, axis=(-2, -1)))
 
     def cost(self, a: ArrayLike) -> float:
-        """``C(a) = ∫_Ω ‖G_r − G_d‖²_F dq`` by the quadrature (eq. (16))."""
-        return float(self.weights @ self.integrand(a))
+        """``C = ∫_Ω ‖G_r − G_d‖²_F dq`` by the quadrature (eq. (16); for ``r > 1``
+        ``C(A) = ∫ ‖(VᵀN_J)⁻¹VᵀG_d‖²_F``)."""
+        return self.quadrature.integrate(self.integrand(a))
 
     def cost_and_gradient(self, a: ArrayLike) -> tuple[float, FloatArray]:
-        """``C(a)`` and its exact gradient ``∇C(a)`` of shape ``(N,)``."""
+        """``C`` and its exact gradient, of the shape of the coefficients."""
         a = self.check_coefficients(a)
-        Ka = self.K @ a  # (P, m)
-        num = np.sum(Ka**2, axis=-1)
-        den = self.b @ a
-        terms = 2 * np.einsum("pmk,pm->pk", self.K, Ka) / den[:, None] ** 2
-        terms -= 2 * (num / den**3)[:, None] * self.b
-        return float(self.weights @ (num / den**2)), np.asarray(self.weights @ terms)
+        if a.ndim == 1:
+            Ka = self.K @ a  # (P, m)
+            num = np.sum(Ka**2, axis=-1)
+            den = self.b @ a
+            terms = 2 * np.einsum("pmk,pm->pk", self.K, Ka) / den[:, None] ** 2
+            terms -= 2 * (num / den**3)[:, None] * self.b
+            return float(self.weights @ (num / den**2)), np.asarray(self.weights @ terms)
+        X, M = self._subspace(a)
+        # dC = 2 Σ w ⟨(Kᵀ − NbᵀX) Xᵀ M⁻¹, dA⟩ with M = VᵀN_J = (Nb A)ᵀ.
+        Y = np.swapaxes(np.linalg.solve(np.swapaxes(M, -1, -2), X), -1, -2)  # (P, m, r)
+        grad = np.einsum("pmk,pms->pks", self.K, Y) - np.einsum("prk,prs->pks", self.Nb, X @ Y)
+        value = float(self.weights @ np.sum(X**2, axis=(-2, -1)))
+        return value, np.asarray(2 * np.einsum("p,pks->ks", self.weights, grad))
+
+    def _subspace(self, A: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``X_p = M_p⁻¹ AᵀK_pᵀ (P, r, m)`` and ``M_p = VᵀN_J (P, r, r)``."""
+        M = np.swapaxes(self.Nb @ A, -1, -2)
+        KA_T = np.swapaxes(self.K @ A, -1, -2)
+        X = np.asarray(np.linalg.solve(M, KA_T), dtype=np.float64)
+        return X, M
 
     def margins(self, a: ArrayLike) -> FloatArray:
-        """Signed algorithmic margin ``n_J·v/‖v‖`` at the nodes: ``(N,) → (P,)``."""
-        a = self.check_coefficients(a)
-        return _ratio(self.b @ a, np.linalg.norm(self.B @ a, axis=-1))
+        """Signed algorithmic margin at the nodes: ``n_J·v/‖v‖`` for ``r = 1``; for
+        ``r > 1`` ``det(N_JᵀV)/√det(VᵀV)`` (the product of the principal cosines, a lower
+        bound on ``σ_min(N_Jᵀ V̂)`` of the same sign): ``(P,)``."""
+        return self._margins(self.check_coefficients(a), self.B, self.Nb)
 
     def margins_at(self, a: ArrayLike, q: FloatArray) -> FloatArray:
-        """``n_J·v/‖v‖`` at any configurations ``q (k, n) → (k,)``."""
+        """The signed margin of :meth:`margins` at any configurations ``q (k, n) → (k,)``."""
         a = self.check_coefficients(a)
-        v = gradient_matrix(self.basis, q) @ a
-        n_J = null_vector(self.manipulator._jacobian(q))
-        return _ratio(np.sum(n_J * v, axis=-1), np.linalg.norm(v, axis=-1))
+        B = self.basis.gradients(q)
+        N_J = null_space_basis_for(self.manipulator, self.region, q)
+        return self._margins(a, B, np.swapaxes(N_J, -1, -2) @ B)
+
+    def _margins(self, a: FloatArray, B: FloatArray, Nb: FloatArray) -> FloatArray:
+        if a.ndim == 1:
+            return _ratio(Nb[:, 0, :] @ a, np.linalg.norm(B @ a, axis=-1))
+        V = B @ a
+        gram = np.linalg.det(np.swapaxes(V, -1, -2) @ V)
+        return _ratio(np.linalg.det(Nb @ a), np.sqrt(np.maximum(gram, 0.0)))
 
     def inverse(self, a: ArrayLike) -> AugmentedInverse:
-        """``G_r`` for ``v = Σ a_i ∇h_i`` (a constant gradient when every ``h_i`` is linear)."""
+        """``G_r`` for ``V = B A`` (a constant gradient when every ``h_i`` is linear)."""
         a = self.check_coefficients(a)
-        if all(f.is_linear for f in self.basis):
-            return AugmentedInverse(self.manipulator, gradient=self.B[0] @ a)
-        return AugmentedInverse(self.manipulator, ScalarFunction.combination(list(a), self.basis))
+        A = a.reshape(self.size, -1)
+        if self.basis.is_linear:
+            return AugmentedInverse(self.manipulator, gradient=(self.B[0] @ A).T)
+        return DesignedInverse(self.manipulator, self.basis, A)
 
-    def _check_degenerate(self) -> None:
-        scale = np.linalg.norm(self.B, axis=1).max(axis=0)  # (N,)
-        for i, f in enumerate(self.basis):
-            if scale[i] == 0 or np.abs(self.b[:, i]).max() <= DEGENERATE_TOL * scale[i]:
-                raise InputError(
-                    f"basis[{i}] = {f}: its gradient lies in the row space of J at every node "
-                    "(n_J·∇h ≡ 0), so it makes [J; vᵀ] singular; drop it from the basis"
-                )
-        stacked = self.B.reshape(-1, self.size)
-        if np.linalg.matrix_rank(stacked, tol=DEGENERATE_TOL * scale.max()) < self.size:
-            raise InputError("basis: the gradients are linearly dependent on the region")
+
+def null_space_basis_for(manipulator: Manipulator, region: Box, q: FloatArray) -> FloatArray:
+    """``N_J (..., n, r)`` at ``q``: ``n_J`` for ``r = 1``, else the Löwdin basis smooth over
+    ``region`` (reference: the null space at the region's centre)."""
+    J = manipulator._jacobian(q)
+    if manipulator.r == 1:
+        return null_vector(J)[..., None]
+    reference = null_space_basis(manipulator._jacobian(region.center))
+    return null_space_basis(J, reference)
 
 
 def _check_setting(
@@ -177,11 +238,8 @@ def _check_setting(
     desired: GeneralizedInverse | None,
     quadrature_points: int,
 ) -> None:
-    if manipulator.r != 1:
-        raise InputError(
-            f"the direct method needs r = 1 (one redundant degree), {manipulator.name} has "
-            f"r = {manipulator.r}"
-        )
+    if manipulator.r < 1:
+        raise InputError(f"{manipulator.name} is not redundant (r = {manipulator.r})")
     if region.n != manipulator.n:
         raise InputError(
             f"region bounds {region.n} joints, {manipulator.name} has {manipulator.n}"

@@ -27,6 +27,7 @@ import numpy as np
 from scipy.optimize import OptimizeResult, minimize
 
 from repik._validation import FloatArray
+from repik.design.bases import GradientBasis
 from repik.design.basis import (
     BasisLike,
     GradientSpan,
@@ -41,7 +42,6 @@ from repik.inverses.nullspace import null_vector
 from repik.manipulators.base import Manipulator
 from repik.manipulators.planar import ppr_arm
 from repik.region import Box
-from repik.scalar import ScalarFunction
 
 FEASIBILITY_TOL = 1e-7
 DENSE_GRID = 4096  # about this many grid points in the dense check, plus DENSE_RANDOM
@@ -64,7 +64,7 @@ class DirectResult:
     """
 
     coefficients: FloatArray
-    basis: tuple[ScalarFunction, ...]
+    basis: GradientBasis
     cost: float
     inverse: AugmentedInverse
     sign: int
@@ -148,6 +148,11 @@ def design_direct(
     :class:`~repik.errors.DesignError` when no start converges to a feasible design or
     the design has an algorithmic singularity between the nodes.
     """
+    if manipulator.r != 1:
+        raise InputError(
+            f"the direct method needs r = 1 (one redundant degree), {manipulator.name} has "
+            f"r = {manipulator.r}; repik.design.design handles any r"
+        )
     span = GradientSpan.build(manipulator, basis, region, desired, quadrature_points)
     cons = SpanConstraints.build(span, fixed, norm_bounds, margin)
     if not isinstance(starts, int) or starts < 1:

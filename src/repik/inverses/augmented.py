@@ -51,9 +51,14 @@ class AugmentedInverse(GeneralizedInverse):
         gradient: ArrayLike | None = None,
     ) -> None:
         super().__init__(manipulator)
-        self.functions = _functions(manipulator, h, gradient)
-        self._linear = all(f.is_linear for f in self.functions)
+        self._h = _functions(manipulator, h, gradient)
+        self._linear = all(f.is_linear for f in self._h)
         self._rhs = np.eye(manipulator.n)[:, : manipulator.m]
+
+    @property
+    def functions(self) -> tuple[ScalarFunction, ...]:
+        """``h₁ … h_r`` as :class:`ScalarFunction`."""
+        return self._h
 
     def stable_surface_functions(self) -> tuple[ScalarFunction, ...]:
         """The functions ``h`` themselves: their level sets are the stable surfaces."""
@@ -62,6 +67,10 @@ class AugmentedInverse(GeneralizedInverse):
     def gradients(self, q: FloatArray) -> FloatArray:
         """``V = [∇h₁ … ∇h_r]``: ``(..., n) → (..., n, r)``."""
         return np.stack([f.gradient(q) for f in self.functions], axis=-1)
+
+    def hessians(self, q: FloatArray) -> FloatArray:
+        """``∇²h_j``: ``(..., n) → (..., r, n, n)``."""
+        return np.stack([f.hessian(q) for f in self.functions], axis=-3)
 
     def augmented_jacobian(self, q: FloatArray) -> FloatArray:
         """``J_v = [J; Vᵀ]``: ``(..., n) → (..., n, n)``."""
@@ -92,7 +101,7 @@ class AugmentedInverse(GeneralizedInverse):
         if self._linear:
             dV_T = np.zeros((*q.shape[:-1], self.manipulator.r, self.n, self.n))
         else:
-            dV_T = np.stack([f.hessian(q) for f in self.functions], axis=-3)
+            dV_T = self.hessians(q)
         dJ_v = np.concatenate([dJ, dV_T], axis=-3)  # (..., n, n, n_q)
         return np.asarray(-np.einsum("...ab,...bck,...cj->...ajk", J_v_inv, dJ_v, G))
 

@@ -1,0 +1,90 @@
+"""The designed repeatable inverse: augmenting ``J`` with ``V(q) = B(q) A`` (eqs. (12)–(15)).
+
+A design (:mod:`repik.design.engine`) is a basis of gradient functions ``h_i`` and
+coefficients ``A`` (N×r): the stable-surface functions are ``h̃_j = Σ_i A_ij h_i`` and
+``G_r`` is the first ``m`` columns of ``[J; Vᵀ]⁻¹`` with ``V = B A``. Gradients and
+Hessians come from the basis directly (no SymPy at run time); the SymPy form of
+``h̃`` is built only when asked for (symbolic checks, stable-surface figures).
+When the basis is made of product terms only, ``gradient_field = (terms, A)`` lets
+the compiled kernels of :mod:`repik.fast` evaluate ``V(q)``.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+from typing import ClassVar
+
+import numpy as np
+import sympy as sp
+from numpy.typing import ArrayLike
+
+from repik._validation import FloatArray, as_float_array
+from repik.design.bases import GradientBasis
+from repik.design.terms import ProductTerms
+from repik.errors import InputError
+from repik.inverses.augmented import AugmentedInverse
+from repik.inverses.base import GeneralizedInverse
+from repik.manipulators.base import Manipulator
+from repik.scalar import ScalarFunction
+
+
+class DesignedInverse(AugmentedInverse):
+    """``G_r`` from ``V = B(q) A``: ``basis`` of ``N`` functions, ``coefficients (N, r)``."""
+
+    name: ClassVar[str] = "design"
+
+    def __init__(
+        self, manipulator: Manipulator, basis: GradientBasis, coefficients: ArrayLike
+    ) -> None:
+        GeneralizedInverse.__init__(self, manipulator)
+        A = as_float_array(coefficients, "coefficients")
+        if A.ndim == 1:
+            A = A[:, None]
+        if basis.n != manipulator.n:
+            raise InputError(f"the basis is in {basis.n} joints, {manipulator.name} has "
+                             f"{manipulator.n}")  # fmt: skip
+        if A.shape != (basis.size, manipulator.r) or not np.all(np.isfinite(A)):
+            raise InputError(
+                f"coefficients must be finite with shape ({basis.size}, {manipulator.r}), "
+                f"got {A.shape}"
+            )
+        A = A.copy()
+        A.setflags(write=False)
+        self.basis = basis
+        self.coefficients = A
+        self._linear = basis.is_linear
+        self._rhs = np.eye(manipulator.n)[:, : manipulator.m]
+        self.gradient_field: tuple[ProductTerms, FloatArray] | None = (
+            (basis.terms, A) if basis.terms is not None and not basis.functions else None
+        )
+
+    @cached_property
+    def functions(self) -> tuple[ScalarFunction, ...]:
+        """``h̃_j = Σ_i A_ij h_i`` as SymPy-backed functions (built on first use)."""
+        exprs = self.basis.expressions()
+        out = []
+        for column in self.coefficients.T:
+            terms = (sp.Float(float(c)) * e for c, e in zip(column, exprs, strict=True))
+            out.append(ScalarFunction(sum(terms, sp.Integer(0)), self.n))
+        return tuple(out)
+
+    def gradients(self, q: FloatArray) -> FloatArray:
+        """``V = B(q) A``: ``(..., n) → (..., n, r)``."""
+        return np.asarray(self.basis.gradients(q) @ self.coefficients)
+
+    def hessians(self, q: FloatArray) -> FloatArray:
+        """``∇²h̃_j = Σ_i A_ij ∇²h_i``: ``(..., n) → (..., r, n, n)``."""
+        return np.asarray(
+            np.einsum("...abk,kj->...jab", self.basis.hessians(q), self.coefficients)
+        )
+
+    def stable_values(self, q: ArrayLike) -> FloatArray:
+        """``h̃(q)``: ``(..., n) → (..., r)`` (product terms evaluated directly)."""
+        q = self.manipulator.check_q(q)
+        if self.gradient_field is not None:
+            return np.asarray(self.gradient_field[0].values(q) @ self.coefficients)
+        return np.stack([f.value(q) for f in self.functions], axis=-1)
+
+    def __repr__(self) -> str:
+        return (f"<DesignedInverse of {self.manipulator.name}: {self.basis.size} basis "
+                f"functions, r = {self.manipulator.r}>")  # fmt: skip
