@@ -82,6 +82,9 @@ class GradientSpan:
     B: FloatArray
     K: FloatArray
     Nb: FloatArray
+    constraint_points: FloatArray
+    C_B: FloatArray
+    C_Nb: FloatArray
 
     @classmethod
     def build(
@@ -93,11 +96,15 @@ class GradientSpan:
         quadrature_points: int = 64,
         *,
         quadrature: Quadrature | None = None,
+        check: bool = True,
+        extra_constraint_points: FloatArray | None = None,
     ) -> GradientSpan:
         """Validate the inputs and precompute the node arrays (see the class docstring).
 
         ``quadrature`` (any rule over ``region``) overrides ``quadrature_points``
-        (Gauss–Legendre points per free joint).
+        (Gauss–Legendre points per free joint); ``check=False`` skips refusing
+        gradients in the row space of ``J`` (for scoring fixed baselines). The margin
+        constraints hold at the nodes and at ``extra_constraint_points (Q, n)``.
         """
         _check_setting(manipulator, region, desired, quadrature_points)
         functions = as_basis(basis, manipulator.n)
@@ -115,8 +122,17 @@ class GradientSpan:
         K = np.swapaxes(G_d(nodes), -1, -2) @ B
         N_J = null_space_basis_for(manipulator, region, nodes)
         Nb = np.swapaxes(N_J, -1, -2) @ B
-        check_span(B, Nb, functions.labels)
-        return cls(manipulator, functions, G_d, region, quadrature, B, K, Nb)
+        if check:
+            check_span(B, Nb, functions.labels)
+        points, C_B, C_Nb = nodes, B, Nb
+        if extra_constraint_points is not None:
+            extra = as_float_array(extra_constraint_points, "extra_constraint_points")
+            E_B = functions.gradients(extra)
+            E_N = null_space_basis_for(manipulator, region, extra)
+            points = np.concatenate([nodes, extra])
+            C_B = np.concatenate([B, E_B])
+            C_Nb = np.concatenate([Nb, np.swapaxes(E_N, -1, -2) @ E_B])
+        return cls(manipulator, functions, G_d, region, quadrature, B, K, Nb, points, C_B, C_Nb)
 
     @property
     def nodes(self) -> FloatArray:
@@ -316,12 +332,13 @@ class SpanConstraints:
         return np.asarray((scale * a)[self.free])
 
     def margin_values(self, a: FloatArray, sign: int) -> tuple[FloatArray, FloatArray]:
-        """``σ(b_p·a) − ε‖B_p a‖`` at the nodes ``(P,)`` and its gradient in ``a``, ``(P, N)``."""
-        Ba = self.span.B @ a
+        """``σ(b_p·a) − ε‖B_p a‖`` at the constraint points ``(Q,)``, its gradient ``(Q, N)``."""
+        B, b = self.span.C_B, self.span.C_Nb[:, 0, :]
+        Ba = B @ a
         norm = np.maximum(np.linalg.norm(Ba, axis=-1), np.finfo(float).tiny)
-        values = sign * (self.span.b @ a) - self.margin * norm
-        BtBa = np.einsum("pnk,pn->pk", self.span.B, Ba)
-        return values, sign * self.span.b - self.margin * BtBa / norm[:, None]
+        values = sign * (b @ a) - self.margin * norm
+        BtBa = np.einsum("pnk,pn->pk", B, Ba)
+        return values, sign * b - self.margin * BtBa / norm[:, None]
 
     def slsqp(self, sign: int, nodes: IntArray) -> list[dict[str, Any]]:
         """SciPy ``minimize`` constraints (margins at ``nodes`` only), exact Jacobians in ``x``."""
