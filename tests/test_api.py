@@ -41,3 +41,9 @@ def test_readme_api_example() -> None:
     circle = repik.Circle(center=p0 - [0.3, 0.3], start=p0)
     drift = {g.name: repik.simulate(g, circle, q0, cycles=2).drift for g in (pinv, keep)}
     assert drift["pseudoinverse"][-1] > 1e-3 and drift["augmented"][-1] < 1e-9
+
+
+def test_the_batched_engine_is_exported() -> None:
+    for name in ("BatchResult", "DriftMap", "drift_map", "integrate_batch", "simulate_fixed"):
+        assert name in repik.__all__, name
+    assert repik.integrate_batch is repik.simulation.integrate_batch

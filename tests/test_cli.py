@@ -164,3 +164,87 @@ def test_bad_experiment_files(tmp_path: Path, text: str, key: str) -> None:
     assert key in result.stderr and "Traceback" not in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+# --- repik drift -------------------------------------------------------------------------
+
+
+def small_drift_example(tmp_path: Path) -> Path:
+    """The three-link example at 60 fixed steps per cycle and two cycles."""
+    text = EXAMPLE.read_text()
+    text = text[: text.index("[integrator]")] + text[text.index("[[control]]") :]
+    text = text.replace("cycles = 3", "cycles = 2").replace(
+        "[[control]]", '[integrator]\nmethod = "rk4"\nsteps_per_cycle = 60\n\n[[control]]', 1
+    )
+    path = tmp_path / "small.toml"
+    path.write_text(text)
+    return path
+
+
+def test_drift_writes_arrays_results_and_figures(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import numpy as np
+
+    out = tmp_path / "drift"
+    args = ["drift", str(small_drift_example(tmp_path)), "--starts", "8", "--out", str(out)]
+    assert main([*args, "--box", "0.1", "0.2", "0.1", "--seed", "4", "--joints", "1", "3"]) == 0
+    captured = capsys.readouterr()
+    assert "keep-orientation" in captured.out and "8/8 start(s)" in captured.err
+    data = json.loads((out / "results.json").read_text())
+    assert data["drift_map"]["half_width"] == [0.1, 0.2, 0.1] and data["drift_map"]["seed"] == 4
+    assert data["controls"]["pinv"]["completed"] == 8
+    with np.load(out / "drift.npz") as arrays:
+        assert arrays["drift"].shape == (3, 8, 2) and arrays["starts"].shape == (8, 3)
+        assert list(arrays["controls"]) == ["pinv", "wpinv", "keep-orientation"]
+        np.save(tmp_path / "starts.npy", arrays["samples"][:3])
+    for name in ("drift_histogram", "drift_map"):
+        assert (out / f"{name}.png").stat().st_size > 0 and (out / f"{name}.svg").exists()
+    again = tmp_path / "again"
+    starts = str(tmp_path / "starts.npy")
+    more = ["--json", "--no-figures", "--mode", "relative", "--control", "pinv", "--cycles", "1"]
+    assert main(["drift", args[1], "--from-file", starts, "--out", str(again), *more]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed == json.loads((again / "results.json").read_text())
+    assert list(printed["controls"]) == ["pinv"] and printed["drift_map"]["source"] == "given"
+    assert sorted(p.name for p in again.iterdir()) == [MARKER, "drift.npz", "results.json"]
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--starts", "4", "--control", "nope"], "unknown control 'nope'"),
+        (["--starts", "4", "--box", "-0.1"], "half_width must be"),
+        (["--starts", "4", "--box", "0.1", "0.2"], "one per joint"),
+        (["--starts", "0"], "--starts must be at least 1"),
+        (["--starts", "4", "--joints", "1", "4"], "--joints 1 4"),
+        (["--starts", "4", "--mode", "sideways"], "invalid choice: 'sideways'"),
+        (["--from-file", "STARTS", "--box", "0.1"], "--box sets the box"),
+        (["--from-file", "STARTS"], "one row of 3 joint values per start, got shape (2, 2)"),
+        ([], "one of the arguments --starts --from-file is required"),
+    ],
+)
+def test_bad_drift_input_exits_2_and_writes_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], extra: list[str], message: str
+) -> None:
+    import numpy as np
+
+    np.save(tmp_path / "starts.npy", np.zeros((2, 2)))
+    extra = [str(tmp_path / "starts.npy") if e == "STARTS" else e for e in extra]
+    out = tmp_path / "never"
+    try:  # in-process (argparse's own errors exit through SystemExit)
+        status = main(["drift", str(small_drift_example(tmp_path)), *extra, "--out", str(out)])
+    except SystemExit as exit_:
+        status = int(exit_.code or 0)
+    stderr = capsys.readouterr().err
+    assert status == 2, stderr
+    assert message in stderr and "Traceback" not in stderr
+    assert not out.exists()
+
+
+def test_drift_errors_are_one_line_from_the_command_line(tmp_path: Path) -> None:
+    out = tmp_path / "never"
+    path = str(small_drift_example(tmp_path))
+    result = run_cli("drift", path, "--starts", "4", "--control", "nope", "--out", str(out))
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    assert "unknown control 'nope'" in result.stderr and not out.exists()

@@ -10,9 +10,11 @@ The pipeline, one front door per workflow:
   (exact brackets, eq. (8) and the general integrability condition);
 - design: :func:`design_method1` (the PDE method for the PPR arm, eqs. (20)–(28)) and
   :func:`design_direct` / :func:`paper_direct_design` (eqs. (16), (29)–(34));
-- simulation: :func:`simulate` on closed :class:`Polygon` / :class:`Circle` paths;
+- simulation: :func:`simulate` on closed :class:`Polygon` / :class:`Circle` paths,
+  :func:`simulate_fixed` and the batched :func:`integrate_batch` at fixed steps;
 - the paper end to end: :func:`reproduce_paper`; experiment files:
-  :func:`load_experiment`, :func:`run_experiment`.
+  :func:`load_experiment`, :func:`run_experiment`, and drift maps from many starts,
+  :func:`drift_map`.
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -34,6 +36,7 @@ from repik.errors import (
     SingularityError,
 )
 from repik.experiment import ExperimentResult, load_experiment, run_experiment
+from repik.experiment.drift import DriftMap, drift_map
 from repik.inverses import (
     AugmentedInverse,
     GeneralizedInverse,
@@ -49,15 +52,26 @@ from repik.region import Box
 from repik.repeatability.lie_bracket import LieBracketReport, check_lie_bracket
 from repik.repeatability.symbolic import SymbolicReport, check_symbolic
 from repik.scalar import ScalarFunction
-from repik.simulation import Circle, Polygon, SimulationResult, paper_square, simulate
+from repik.simulation import (
+    BatchResult,
+    Circle,
+    Polygon,
+    SimulationResult,
+    integrate_batch,
+    paper_square,
+    simulate,
+    simulate_fixed,
+)
 
 __all__ = [
     "AlgorithmicSingularityError",
     "AugmentedInverse",
+    "BatchResult",
     "Box",
     "Circle",
     "DesignError",
     "DirectResult",
+    "DriftMap",
     "ExperimentResult",
     "GeneralizedInverse",
     "InputError",
@@ -82,6 +96,8 @@ __all__ = [
     "check_symbolic",
     "design_direct",
     "design_method1",
+    "drift_map",
+    "integrate_batch",
     "load_experiment",
     "make_inverse",
     "null_vector",
@@ -92,4 +108,5 @@ __all__ = [
     "reproduce_paper",
     "run_experiment",
     "simulate",
+    "simulate_fixed",
 ]

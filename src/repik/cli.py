@@ -1,4 +1,4 @@
-"""The ``repik`` command line: ``repik reproduce`` and ``repik run``.
+"""The ``repik`` command line: ``repik reproduce``, ``repik run`` and ``repik drift``.
 
 Every user error (a :class:`~repik.errors.RepikError`) ends the program with one line
 on standard error and exit status 2, with no traceback and no files written.
@@ -46,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(title="commands", required=True, metavar="COMMAND")
     _add_reproduce(commands)
     _add_run(commands)
+    _add_drift(commands)
     return parser
 
 
@@ -113,6 +114,55 @@ def _add_run(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     sub.set_defaults(handler=_run)
 
 
+def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    sub = commands.add_parser(
+        "drift",
+        help="drift map: every control of an experiment file from many starts",
+        description=(
+            "Drive every control of EXPERIMENT.toml around its path from many starts near "
+            "[start].q (drawn in a box, or read from a file) with the batched fixed-step "
+            "integrator; write drift.npz (every start's end of each cycle and drift), "
+            "results.json (drift quantiles, worst starts, singular counts) and figures."
+        ),
+    )
+    sub.add_argument("experiment", metavar="EXPERIMENT.toml", help="experiment file")
+    source = sub.add_mutually_exclusive_group(required=True)
+    source.add_argument("--starts", type=int, metavar="N", help="draw N starts in the box")
+    source.add_argument(
+        "--from-file", metavar="FILE", help="read the starts from FILE (.npy or .csv, a row each)"
+    )
+    sub.add_argument(
+        "--box",
+        type=float,
+        nargs="+",
+        metavar="HALF_WIDTH",
+        help="half-width of the box about [start].q, one number or one per joint, rad or m "
+        "(default: 0.2); clipped to the joint limits",
+    )
+    sub.add_argument("--seed", type=int, default=0, help="seed of the drawn starts (default: 0)")
+    sub.add_argument(
+        "--mode",
+        choices=("project", "relative"),
+        default="project",
+        help="project each start onto the path's start pose (default), or follow the path "
+        "translated to each start's own tip",
+    )
+    sub.add_argument("--cycles", type=int, metavar="K", help="cycles (default: the file's)")
+    sub.add_argument(
+        "--control", action="append", metavar="NAME", help="only this control (repeatable)"
+    )
+    sub.add_argument(
+        "--joints",
+        type=int,
+        nargs=2,
+        default=(1, 2),
+        metavar=("I", "J"),
+        help="the two joints (1…n) of the drift map figure (default: 1 2)",
+    )
+    _common(sub, None)
+    sub.set_defaults(handler=_drift)
+
+
 def _reporter(args: argparse.Namespace) -> Callable[[str], None]:
     if args.quiet or args.json:
         return lambda message: None
@@ -164,6 +214,52 @@ def _run(args: argparse.Namespace) -> int:
         return run_figures(controls, out, joint_names=arm.joint_names, task_names=arm.task_names)
 
     _write(args, out_dir, result.results_dict(), figures, run_table(result))
+    return 0
+
+
+def _drift(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from repik.errors import InputError
+    from repik.experiment import load_experiment
+    from repik.experiment.drift import HALF_WIDTH, drift_map, drift_table, load_starts
+    from repik.report.output import check_output_dir, prepare_output_dir
+    from repik.report.results import dumps
+
+    experiment = load_experiment(args.experiment)
+    if args.cycles is not None:
+        experiment = experiment.with_cycles(args.cycles)
+    n = experiment.manipulator.n
+    if len(set(args.joints)) != 2 or not all(1 <= j <= n for j in args.joints):
+        raise InputError(f"--joints {args.joints[0]} {args.joints[1]}: need two joints of 1…{n}")
+    if args.starts is not None and args.starts < 1:
+        raise InputError(f"--starts must be at least 1, got {args.starts}")
+    if args.from_file is not None and args.box is not None:
+        raise InputError("--box sets the box of drawn starts (--starts), not of --from-file")
+    starts = None if args.from_file is None else load_starts(args.from_file, n)
+    out_dir = args.out or Path(args.experiment).with_suffix("").name + "-drift"
+    check_output_dir(out_dir, force=args.force)
+    result = drift_map(
+        experiment, starts, count=args.starts or 1, seed=args.seed, mode=args.mode,
+        half_width=HALF_WIDTH if args.box is None else args.box, controls=args.control,
+        progress=_reporter(args),
+    )  # fmt: skip
+    data = result.results_dict()
+    out = prepare_output_dir(out_dir, force=args.force)
+    with (out / "drift.npz").open("wb") as handle:
+        np.savez_compressed(handle, allow_pickle=False, **result.arrays())
+    (out / "results.json").write_text(dumps(data), encoding="utf-8")
+    written = [out / "drift.npz", out / "results.json"]
+    if not args.no_figures:
+        from repik.report.figures_drift import drift_figures
+
+        _reporter(args)("drawing figures")
+        written += drift_figures(result, out, joints=[j - 1 for j in args.joints])
+    if args.json:
+        sys.stdout.write(dumps(data))
+    elif not args.quiet:
+        print(drift_table(result))
+        print(f"wrote {len(written)} file(s) to {out}/")
     return 0
 
 

@@ -67,7 +67,7 @@ class GradientBasis:
         if self.functions and not all(f.is_linear for f in self.functions):
             return False
         t = self.terms
-        return t is None or bool(np.all((t.kinds == LEGENDRE) & (t.degrees <= 1)))
+        return t is None or bool(np.all(t.kinds == LEGENDRE) and np.all(t.degrees <= 1))
 
     def gradients(self, q: ArrayLike) -> FloatArray:
         """``B(q) = [∇h_1 … ∇h_N]``: ``(..., n) → (..., n, N)``."""

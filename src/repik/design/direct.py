@@ -233,15 +233,19 @@ def region_cost(
     return float(weights @ np.sum(D**2, axis=(-2, -1)))
 
 
-def _starts(cons: SpanConstraints, count: int) -> list[tuple[FloatArray, int]]:
+def _starts(
+    cons: SpanConstraints, count: int, spread: float = 0.5
+) -> list[tuple[FloatArray, int]]:
     """Least-squares fit of ``v`` to ``n_J − Jᵀw_d`` (the null direction of ``G_dᵀ``) and
-    seeded perturbations of it, each on its own sign branch (and the other under ``fixed``)."""
+    seeded perturbations of it (relative size ``spread``), each on its own sign branch
+    (and the other under ``fixed``)."""
     span = cons.span
     fit = _least_squares_direction(span)
     rng = np.random.default_rng(0)
     scale = np.linalg.norm(fit)
     candidates = [fit] + [
-        fit + 0.5 * scale * rng.standard_normal(span.size) for _ in range(count - 1)
+        fit + spread * scale * rng.standard_normal(span.size) / np.sqrt(span.size)
+        for _ in range(count - 1)
     ]
     starts = []
     for a in candidates:

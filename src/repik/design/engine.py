@@ -53,6 +53,7 @@ CERTIFY_POINTS = 2**14  # dense independent sample for the margin (Sobol, other 
 CERTIFY_SEED = 7919
 CONSTRAINT_POINTS = 2**12  # where the margin is imposed besides the nodes (another seed)
 CONSTRAINT_SEED = 104729
+START_SPREAD = 0.05  # relative size of the perturbed starts around the least-squares fit
 
 
 @dataclass(frozen=True)
@@ -160,7 +161,7 @@ def design(
     rule: str = "auto",
     points: int | None = None,
     seed: int = 0,
-    starts: int = 4,
+    starts: int = 2,
     verify: VerifyOptions | None = VerifyOptions(),
     progress: Callable[[str], None] | None = None,
 ) -> DesignResult:
@@ -234,7 +235,7 @@ def _optimise(
         A, sign, message, iterations, tried, converged = solve_subspace(span, epsilon, starts)
         return A, OptimiserReport(message, iterations, tried, converged, sign, 0.0)
     cons = SpanConstraints.build(span, None, (), epsilon)
-    runs = [_solve(cons, sign, x0) for x0, sign in _starts(cons, starts)]
+    runs = [_solve(cons, sign, x0) for x0, sign in _starts(cons, starts, START_SPREAD)]
     best = _best(runs, cons)
     converged = sum(bool(run.result.success) for run in runs)
     a = best.a / np.linalg.norm(best.a)

@@ -67,7 +67,11 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
 
 ``[integrator]`` (optional)
     ``method`` (one of ``BDF, DOP853, LSODA, RK23, RK45, Radau``, default ``"DOP853"``),
-    ``rtol`` and ``atol`` (numbers > 0, default 1e-12), passed to ``solve_ivp``.
+    ``rtol`` and ``atol`` (numbers > 0, default 1e-12), passed to ``solve_ivp``; or a
+    fixed-step method, ``"rk4"`` (classical, order 4) or ``"rk8"`` (DOP853's order-8
+    formula), with ``steps_per_cycle`` (integer, at least one per piece of the path,
+    default 1000) in place of ``rtol`` and ``atol``: the steps are split over the
+    path's pieces by length (:mod:`repik.simulation.batch`).
 
 ``[[control]]`` (one or more)
     - ``name`` (string, required, unique): 1–64 letters, digits and ``_ . + -``,

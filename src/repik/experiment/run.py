@@ -1,6 +1,7 @@
 """Running an experiment: :func:`run_experiment` and its :class:`ExperimentResult`.
 
-Every control is simulated around the path (:func:`repik.simulation.simulate`) and
+Every control is simulated around the path (:func:`repik.simulation.simulate`, or
+:func:`repik.simulation.fixed.simulate_fixed` for a fixed-step ``[integrator]``) and
 scored by the numeric Lie bracket test (:func:`repik.repeatability.check_lie_bracket`)
 over the neighbourhood of the start :func:`lbc_region`: the box ``q0 ± 0.1`` in every
 joint (rad for R joints, m for P joints), at :data:`LBC_SAMPLES` uniform random points
@@ -20,6 +21,7 @@ from repik.experiment.controls import ControlSpec
 from repik.experiment.spec import Experiment, plain
 from repik.region import Box
 from repik.repeatability.lie_bracket import check_lie_bracket
+from repik.simulation.fixed import simulate_fixed
 from repik.simulation.simulate import SimulationResult, simulate
 
 LBC_HALF_WIDTH = 0.1
@@ -97,14 +99,9 @@ def run_experiment(
 def _run_control(
     experiment: Experiment, control: ControlSpec, say: Callable[[str], None]
 ) -> ControlResult:
-    settings = experiment.integrator
     say(f"{control.name}: simulating {experiment.cycles} cycle(s) of {experiment.path!r}")
     try:
-        simulation = simulate(
-            control.inverse, experiment.path, experiment.q0, cycles=experiment.cycles,
-            speed=experiment.speed, method=settings.method, rtol=settings.rtol,
-            atol=settings.atol,
-        )  # fmt: skip
+        simulation = _simulate(experiment, control)
         report = check_lie_bracket(
             control.inverse, lbc_region(experiment), samples=LBC_SAMPLES, seed=LBC_SEED
         )
@@ -115,6 +112,21 @@ def _run_control(
         f"Lie bracket residual near q0 = {report.max_residual:.3e}"
     )
     return ControlResult(control.name, simulation, report.max_residual)
+
+
+def _simulate(experiment: Experiment, control: ControlSpec) -> SimulationResult:
+    """The control's simulation by the experiment's adaptive or fixed-step integrator."""
+    settings = experiment.integrator
+    if settings.fixed_step:
+        return simulate_fixed(
+            control.inverse, experiment.path, experiment.q0, cycles=experiment.cycles,
+            speed=experiment.speed, method=settings.method,
+            steps_per_cycle=settings.steps_per_cycle,
+        )  # fmt: skip
+    return simulate(
+        control.inverse, experiment.path, experiment.q0, cycles=experiment.cycles,
+        speed=experiment.speed, method=settings.method, rtol=settings.rtol, atol=settings.atol,
+    )  # fmt: skip
 
 
 def _silent(message: str) -> None:

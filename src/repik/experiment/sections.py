@@ -17,22 +17,32 @@ from repik.inverses.base import SINGULARITY_TOL, kinematic_margin
 from repik.manipulators.base import Manipulator
 from repik.simulation.paths import DIRECTIONS, REL_TOL, Circle, Path, Polygon
 from repik.simulation.simulate import METHODS
+from repik.simulation.tableaus import FIXED_METHODS
 
 PATH_KEYS: dict[str, tuple[str, ...]] = {
     "circle": ("kind", "center", "normal", "direction", "start", "speed", "cycles"),
     "polygon": ("kind", "vertices", "start", "speed", "cycles"),
 }
+INTEGRATOR_KEYS = {"adaptive": ("method", "rtol", "atol"), "fixed": ("method", "steps_per_cycle")}
 START_TOL = 1e-9  # m: the simulator's default start_tol
 PLANE_TOL = 1e-9  # |cos| of the angle between normal and start − centre: Circle's test
 
 
 @dataclass(frozen=True)
 class Integrator:
-    """The ``solve_ivp`` settings of every simulation of the experiment."""
+    """The integrator of every simulation of the experiment: an adaptive ``solve_ivp``
+    method with ``rtol`` and ``atol``, or a fixed-step one (``"rk4"``, ``"rk8"``, see
+    :mod:`repik.simulation.tableaus`) with ``steps_per_cycle``."""
 
     method: str = "DOP853"
     rtol: float = 1e-12
     atol: float = 1e-12
+    steps_per_cycle: int = 1000
+
+    @property
+    def fixed_step(self) -> bool:
+        """Whether ``method`` is a fixed-step method."""
+        return self.method in FIXED_METHODS
 
 
 def read_start(table: Table, arm: Manipulator) -> FloatArray:
@@ -64,12 +74,23 @@ def read_path(table: Table, arm: Manipulator, q0: FloatArray) -> tuple[Path, flo
     return path, table.number("speed", 1.0, positive=True), table.integer("cycles", 1, minimum=1)
 
 
-def read_integrator(table: Table) -> Integrator:
-    """The integrator settings of ``[integrator]`` (every key optional)."""
-    table.only(("method", "rtol", "atol"))
+def read_integrator(table: Table, pieces: int = 1) -> Integrator:
+    """The integrator settings of ``[integrator]`` (every key optional); a fixed-step
+    method needs at least one step per piece of the path (``pieces``)."""
     default = Integrator()
+    method = table.choice("method", METHODS + FIXED_METHODS, default.method)
+    kind = "fixed" if method in FIXED_METHODS else "adaptive"
+    table.only(INTEGRATOR_KEYS[kind], f" for the {kind}-step method {method}")
+    if kind == "fixed":
+        steps = table.integer("steps_per_cycle", default.steps_per_cycle, minimum=1)
+        if steps < pieces:
+            raise table.error(
+                "steps_per_cycle",
+                f"must be at least one step per piece of the path: ≥ {pieces}, got {steps}",
+            )
+        return Integrator(method=method, steps_per_cycle=steps)
     return Integrator(
-        method=table.choice("method", METHODS, default.method),
+        method=method,
         rtol=table.number("rtol", default.rtol, positive=True),
         atol=table.number("atol", default.atol, positive=True),
     )

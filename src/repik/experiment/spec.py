@@ -94,7 +94,9 @@ def parse_experiment(
     q0 = read_start(root.table("start"), arm)
     path, speed, cycles = read_path(root.table("path"), arm, q0)
     integrator = (
-        read_integrator(root.table("integrator")) if "integrator" in root else Integrator()
+        read_integrator(root.table("integrator"), path.n_pieces)
+        if "integrator" in root
+        else Integrator()
     )
     controls = read_controls(root, arm, q0)
     return Experiment(plain(data), arm, q0, path, speed, cycles, integrator, controls, source)

@@ -1,0 +1,342 @@
+"""Drift maps: how far every control drifts from many starts near an experiment's start.
+
+:func:`drift_map` takes an :class:`~repik.experiment.spec.Experiment` and ``N`` start
+configurations (drawn by :func:`~repik.simulation.starts.sample_box` in a box about
+``[start].q``, clipped to the joint limits, or given) and, in one of two
+:data:`MODES`,
+
+- ``"project"``: projects every start onto the path's start pose
+  (:func:`~repik.simulation.starts.project_starts`, to ``1e-12``); starts that do not
+  converge are reported and left out;
+- ``"relative"``: lets every start follow the path translated to its own tip
+  (``ẋ`` is unchanged, only the start pose differs);
+
+then drives every control ``cycles`` times around with the batched fixed-step
+integrator (:func:`~repik.simulation.batch.integrate_batch`, the experiment's
+``[integrator]`` when it is fixed-step, else ``"rk4"`` at 1000 steps per cycle), in
+chunks of :data:`CHUNK` starts. Singular starts are flagged, not fatal.
+:meth:`DriftMap.results_dict` is the ``results.json`` summary and
+:meth:`DriftMap.arrays` the arrays of ``drift.npz``.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from repik import __version__
+from repik._validation import FloatArray, as_batch
+from repik.errors import InputError, UnknownNameError
+from repik.experiment.controls import ControlSpec
+from repik.experiment.robots import joint_limits
+from repik.experiment.spec import Experiment, plain
+from repik.simulation.batch import BatchResult, integrate_batch
+from repik.simulation.starts import project_starts, sample_box
+from repik.simulation.tableaus import FIXED_METHODS
+
+MODES = ("project", "relative")
+HALF_WIDTH = 0.2  # rad or m: the default half-width of the box of starts
+DEFAULT_METHOD, DEFAULT_STEPS = "rk4", 1000
+CHUNK = 256
+QUANTILES = (5, 25, 50, 75, 95)
+WORST = 5
+
+
+@dataclass(frozen=True, eq=False)
+class ControlDrift:
+    """One control's drift from every start (NaN where it did not run or stopped)."""
+
+    name: str
+    end_of_cycle: FloatArray  # (N, cycles, n)
+    drift: FloatArray  # (N, cycles)
+    singular: NDArray[np.bool_]  # (N,)
+    s_stop: FloatArray  # (N,) arclength of the stop, NaN where none
+    first_error: str | None  # the message of the first singular start
+
+    def __post_init__(self) -> None:
+        for value in (self.end_of_cycle, self.drift, self.singular, self.s_stop):
+            value.setflags(write=False)
+
+    @property
+    def completed(self) -> NDArray[np.bool_]:
+        """The starts that ran every cycle: ``(N,)``."""
+        return np.asarray(np.all(np.isfinite(self.drift), axis=-1))
+
+
+@dataclass(frozen=True, eq=False)
+class DriftMap:
+    """The drift of every control from every start; see the module docstring."""
+
+    experiment: Experiment
+    mode: str
+    samples: FloatArray  # (N, n) the starts drawn or given
+    starts: FloatArray  # (N, n) the starts integrated (projected in "project" mode)
+    valid: NDArray[np.bool_]  # (N,) projection converged (all True in "relative" mode)
+    residual: FloatArray  # (N,) the projection's final ‖e‖ (0 in "relative" mode)
+    half_width: FloatArray | None  # (n,) the box, None for given starts
+    seed: int | None
+    cycles: int
+    method: str
+    steps_per_cycle: int
+    backend: str
+    controls: tuple[ControlDrift, ...]
+    seconds: float
+
+    def __post_init__(self) -> None:
+        for value in (self.samples, self.starts, self.valid, self.residual, self.half_width):
+            if value is not None:
+                value.setflags(write=False)
+
+    def control(self, name: str) -> ControlDrift:
+        """The drift of the control called ``name``."""
+        for result in self.controls:
+            if result.name == name:
+                return result
+        raise UnknownNameError("control", name, [c.name for c in self.controls])
+
+    def arrays(self) -> dict[str, NDArray[Any]]:
+        """The contents of ``drift.npz`` (the control axis first where there is one)."""
+        return {
+            "controls": np.array([c.name for c in self.controls]),
+            "samples": np.asarray(self.samples),
+            "starts": np.asarray(self.starts),
+            "valid": np.asarray(self.valid),
+            "projection_residual": np.asarray(self.residual),
+            "end_of_cycle": np.stack([c.end_of_cycle for c in self.controls]),
+            "drift": np.stack([c.drift for c in self.controls]),
+            "singular": np.stack([c.singular for c in self.controls]),
+            "s_stop": np.stack([c.s_stop for c in self.controls]),
+        }
+
+    def results_dict(self) -> dict[str, Any]:
+        """The summary: settings, projection failures, and each control's statistics."""
+        invalid = ~self.valid
+        settings = {
+            "mode": self.mode,
+            "starts": len(self.samples),
+            "source": "box" if self.half_width is not None else "given",
+            "half_width": None if self.half_width is None else self.half_width.tolist(),
+            "seed": self.seed,
+            "cycles": self.cycles,
+            "method": self.method,
+            "steps_per_cycle": self.steps_per_cycle,
+            "backend": self.backend,
+            "failed_projections": int(invalid.sum()),
+            "max_projection_residual": _finite_max(self.residual[self.valid]),
+            "seconds": self.seconds,
+        }
+        return {
+            "repik_version": __version__,
+            "experiment": plain(self.experiment.raw),
+            "drift_map": settings,
+            "controls": {c.name: _summary(c, self.starts) for c in self.controls},
+        }
+
+
+def drift_map(
+    experiment: Experiment,
+    starts: ArrayLike | None = None,
+    *,
+    count: int = 100,
+    half_width: float | ArrayLike = HALF_WIDTH,
+    seed: int | None = 0,
+    mode: str = "project",
+    controls: Sequence[str] | None = None,
+    backend: str = "auto",
+    chunk: int = CHUNK,
+    progress: Callable[[str], None] | None = None,
+) -> DriftMap:
+    """Drift of every control (or the named ``controls``) of ``experiment`` from many
+    starts: ``starts: (N, n)`` if given, else ``count`` drawn in ``q0 ± half_width``
+    with ``seed``; see the module docstring. The cycles are the experiment's."""
+    say = progress or (lambda message: None)
+    if mode not in MODES:
+        raise UnknownNameError("drift-map mode", mode, MODES)
+    chosen = _controls(experiment, controls)
+    arm = experiment.manipulator
+    width: FloatArray | None = None
+    if starts is None:
+        width = _half_width(half_width, arm.n)
+        limits = joint_limits(arm)
+        lower = [low for _, low, _ in limits] if limits else None
+        upper = [high for _, _, high in limits] if limits else None
+        samples = sample_box(experiment.q0, width, count, seed=seed, lower=lower, upper=upper)
+    else:
+        samples = _given(starts, arm.n)
+    clock = time.perf_counter()
+    if mode == "project":
+        say(f"projecting {len(samples)} start(s) onto the path's start pose")
+        projection = project_starts(arm, samples, experiment.q0)
+        q, valid, residual = projection.q, projection.converged, projection.residual
+    else:
+        q, valid, residual = samples, np.ones(len(samples), bool), np.zeros(len(samples))
+    method, steps = _method(experiment)
+    runs, used = [], "numpy"
+    for control in chosen:
+        run, used = _run(experiment, control, q, valid, mode, (method, steps, backend), chunk, say)
+        runs.append(run)
+    return DriftMap(
+        experiment, mode, samples, np.array(q), np.array(valid), np.array(residual), width,
+        seed if starts is None else None, experiment.cycles, method, steps, used, tuple(runs),
+        time.perf_counter() - clock,
+    )  # fmt: skip
+
+
+def load_starts(file: str | os.PathLike[str], n: int) -> FloatArray:
+    """Starts from a ``.npy`` file (an ``(N, n)`` array) or a ``.csv`` file (``N`` rows of
+    ``n`` comma-separated numbers, ``#`` comments): ``(N, n)``, or an :class:`InputError`
+    naming the file."""
+    path = pathlib.Path(file)
+    suffix = path.suffix.lower()
+    if suffix not in (".npy", ".csv"):
+        raise InputError(f"starts file {path}: must be a .npy or .csv file, got {suffix!r}")
+    try:
+        if suffix == ".npy":
+            data = np.load(path, allow_pickle=False)
+        else:
+            data = np.loadtxt(path, delimiter=",", ndmin=2, dtype=np.float64)
+        q = np.asarray(data, dtype=np.float64)
+    except OSError as exc:
+        raise InputError(f"starts file {path}: cannot read it ({exc.strerror or exc})") from None
+    except ValueError as exc:
+        reason = " ".join(str(exc).split())
+        raise InputError(f"starts file {path}: not an array of numbers ({reason})") from None
+    if q.ndim == 1 and q.shape[0] == n:
+        q = q[None]
+    if q.ndim != 2 or q.shape[1] != n or len(q) == 0:
+        raise InputError(
+            f"starts file {path}: must hold one row of {n} joint values per start, "
+            f"got shape {q.shape}"
+        )
+    if not np.all(np.isfinite(q)):
+        raise InputError(f"starts file {path}: contains NaN or infinite values")
+    return q
+
+
+def _controls(experiment: Experiment, names: Sequence[str] | None) -> list[ControlSpec]:
+    if names is None:
+        return list(experiment.controls)
+    known = [c.name for c in experiment.controls]
+    for name in names:
+        if name not in known:
+            raise UnknownNameError("control", name, known)
+    return [c for c in experiment.controls if c.name in names]
+
+
+def _half_width(value: float | ArrayLike, n: int) -> FloatArray:
+    width = np.asarray(value, dtype=np.float64)
+    if width.ndim == 0:
+        width = np.full(n, float(width))
+    if width.shape != (n,) or not np.all(np.isfinite(width)) or np.any(width <= 0):
+        raise InputError(
+            f"half_width must be one positive number or {n} of them (one per joint), "
+            f"got {np.asarray(value).tolist()}"
+        )
+    return width
+
+
+def _given(starts: ArrayLike, n: int) -> FloatArray:
+    q = as_batch(starts, "starts", (n,))
+    if q.ndim != 2 or len(q) == 0:
+        raise InputError(f"starts must have shape (N, {n}) with N ≥ 1, got {q.shape}")
+    return np.array(q, dtype=np.float64)
+
+
+def _method(experiment: Experiment) -> tuple[str, int]:
+    settings = experiment.integrator
+    if settings.method in FIXED_METHODS:
+        return settings.method, settings.steps_per_cycle
+    return DEFAULT_METHOD, max(DEFAULT_STEPS, experiment.path.n_pieces)
+
+
+def _run(
+    experiment: Experiment,
+    control: ControlSpec,
+    q: FloatArray,
+    valid: NDArray[np.bool_],
+    mode: str,
+    integrator: tuple[str, int, str],
+    chunk: int,
+    say: Callable[[str], None],
+) -> tuple[ControlDrift, str]:
+    """Every valid start of one control, ``chunk`` at a time, progress after each."""
+    method, steps, backend = integrator
+    N, K, n = len(q), experiment.cycles, experiment.manipulator.n
+    end = np.full((N, K, n), np.nan)
+    singular, s_stop = np.zeros(N, dtype=bool), np.full(N, np.nan)
+    rows, first, used, clock = np.flatnonzero(valid), None, "numpy", time.perf_counter()
+    for begin in range(0, len(rows), max(1, chunk)):
+        part = rows[begin : begin + chunk]
+        batch: BatchResult = integrate_batch(
+            control.inverse, experiment.path, q[part], cycles=K, speed=experiment.speed,
+            steps_per_cycle=steps, method=method, backend=backend, relative=mode == "relative",
+        )  # fmt: skip
+        end[part], singular[part], s_stop[part], used = (
+            batch.end_of_cycle,
+            batch.singular,
+            batch.s_stop,
+            batch.backend,
+        )
+        first = first or next((str(e) for e in batch.errors if e is not None), None)
+        done = begin + len(part)
+        say(
+            f"{control.name}: {done}/{len(rows)} start(s), {K} cycle(s) of {method} at "
+            f"{steps} steps ({time.perf_counter() - clock:.1f} s)"
+        )
+    drift = np.linalg.norm(end - q[:, None], axis=-1)
+    return ControlDrift(control.name, end, drift, singular, s_stop, first), used
+
+
+def _summary(control: ControlDrift, starts: FloatArray) -> dict[str, Any]:
+    """Statistics of the drift per cycle over the completed starts, and the worst ones."""
+    done = np.flatnonzero(control.completed)
+    drift = control.drift[done]
+    stats: dict[str, Any] = {"completed": len(done), "singular": int(control.singular.sum())}
+    for p in QUANTILES:
+        key = "median" if p == 50 else f"q{p:02d}"
+        stats[key] = np.percentile(drift, p, axis=0).tolist() if len(done) else None
+    stats["max"] = drift.max(axis=0).tolist() if len(done) else None
+    order = done[np.argsort(-control.drift[done, -1], kind="stable")][:WORST]
+    stats["worst"] = [
+        {"index": int(i), "q0": starts[i].tolist(), "drift": control.drift[i].tolist()}
+        for i in order
+    ]
+    stats["first_singularity"] = control.first_error
+    return stats
+
+
+def _finite_max(values: FloatArray) -> float | None:
+    return float(values.max()) if values.size else None
+
+
+def drift_table(result: DriftMap) -> str:
+    """Per-control completed and singular counts and first-cycle drift quantiles, as text."""
+    widths = [20, 10, 9, 13, 11, 11]
+    head = ["control", "completed", "singular", "median drift", "q95", "max"]
+    lines = [
+        f"drift ‖q_end(1) − q₀‖ after the first cycle, {result.mode} mode",
+        _row(head, widths),
+    ]
+    for name, block in result.results_dict()["controls"].items():
+        cells = [name, str(block["completed"]), str(block["singular"])]
+        cells += [_num(block[key]) for key in ("median", "q95", "max")]
+        lines.append(_row(cells, widths))
+    failed = int((~result.valid).sum())
+    if result.mode == "project" and failed:
+        lines.append(f"{failed} start(s) did not project onto the path's start and were left out")
+    return "\n".join(lines)
+
+
+def _num(values: list[float] | None) -> str:
+    return "—" if values is None else f"{values[0]:.3e}"
+
+
+def _row(cells: Sequence[str], widths: Sequence[int]) -> str:
+    return "".join(f"{c:<{w}} " for c, w in zip(cells, widths, strict=False)).rstrip()

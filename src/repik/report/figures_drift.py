@@ -1,0 +1,143 @@
+"""Figures of a drift map (``repik drift``): the drift from many starts, every control.
+
+:func:`drift_figures` takes a :class:`~repik.experiment.drift.DriftMap` and writes, as
+PNG and SVG:
+
+- ``drift_histogram``: the first-cycle drift ``‖q_end(1) − q₀‖`` of the completed
+  starts, one step histogram per control on a log axis (log-spaced bins);
+- ``drift_map``: the starts over two chosen joints, coloured by their first-cycle
+  drift (log scale, one panel and colour bar per control), singular starts as
+  crosses, starts whose projection failed as grey pluses, the experiment's start as
+  a star.
+
+Drifts below ``1e-16`` (a repeatable control's round-off, an exact zero) are drawn at
+``1e-16``, and the figures say so.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from repik._validation import FloatArray
+from repik.errors import InputError
+from repik.report._style import (
+    EXTRA_STYLES,
+    FLOOR,
+    PAPER_STYLES,
+    Style,
+    floored,
+    mixed_unit,
+    new_figure,
+    output_dir,
+    save,
+    start_marker,
+    unit_label,
+)
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from repik.experiment.drift import DriftMap
+
+BINS_PER_DECADE = 4
+
+
+def drift_figures(
+    result: DriftMap, out_dir: str | pathlib.Path, *, joints: Sequence[int] = (0, 1)
+) -> list[pathlib.Path]:
+    """Write the drift-map figures (see the module) to ``out_dir``; the files written.
+
+    ``joints`` are the two joint indices (from 0) of the map's axes. Raises
+    :class:`~repik.errors.InputError` for a bad pair or an ``out_dir`` that is not a
+    directory.
+    """
+    pair = check_joints(joints, result.experiment.manipulator.n)
+    out = output_dir(out_dir)
+    files = save(_histogram(result), out, "drift_histogram")
+    return files + save(_map(result, pair), out, "drift_map")
+
+
+def check_joints(joints: Sequence[int], n: int) -> tuple[int, int]:
+    """Two distinct joint indices in ``[0, n)``."""
+    values = tuple(joints)
+    ints = all(isinstance(j, int | np.integer) and not isinstance(j, bool) for j in values)
+    if (
+        len(values) != 2
+        or not ints
+        or len(set(values)) != 2
+        or not all(0 <= j < n for j in values)
+    ):
+        raise InputError(f"joints must be two distinct joints of 1…{n}, got {list(values)!r}")
+    return int(values[0]), int(values[1])
+
+
+def _styles(result: DriftMap) -> list[Style]:
+    extra = iter(EXTRA_STYLES * (1 + len(result.controls) // len(EXTRA_STYLES)))
+    return [PAPER_STYLES.get(c.name) or next(extra) for c in result.controls]
+
+
+def _first_cycle(result: DriftMap) -> list[FloatArray]:
+    """Each control's first-cycle drift over its completed starts, floored."""
+    return [floored(c.drift[c.completed, 0])[0] for c in result.controls]
+
+
+def _unit(result: DriftMap) -> str:
+    kinds = result.experiment.manipulator.joint_kinds
+    return mixed_unit(["m" if k == "P" else "rad" for k in kinds])
+
+
+def _histogram(result: DriftMap) -> Figure:
+    fig = new_figure(6.4, 4.0)
+    ax = fig.add_subplot()
+    drifts = _first_cycle(result)
+    values = np.concatenate([d for d in drifts if d.size] or [np.ones(1)])
+    low, high = np.floor(np.log10(values.min())), np.ceil(np.log10(values.max()))
+    edges = np.logspace(low, max(high, low + 1), int(BINS_PER_DECADE * max(high - low, 1)) + 1)
+    bins = [float(edge) for edge in edges]
+    for control, drift, style in zip(result.controls, drifts, _styles(result), strict=True):
+        label = f"{control.name} ({drift.size} of {len(control.drift)})"
+        ax.hist(drift, bins=bins, histtype="step", color=style.color, linewidth=1.6,
+                linestyle=style.linestyle, label=label)  # fmt: skip
+    ax.set_xscale("log")
+    ax.set_xlabel(f"drift after one cycle ‖q_end(1) − q₀‖ ({_unit(result)})")
+    ax.set_ylabel("starts")
+    ax.set_title(f"{len(result.samples)} starts, {result.mode} mode", fontsize="medium")
+    clipped = any(np.any(d <= FLOOR) for d in drifts)
+    title = f"values below {FLOOR:.0e} drawn at {FLOOR:.0e}" if clipped else None
+    ax.legend(title=title, title_fontsize="x-small", fontsize="small")
+    ax.grid(True, which="major", alpha=0.3)
+    return fig
+
+
+def _map(result: DriftMap, pair: tuple[int, int]) -> Figure:
+    i, j = pair
+    arm = result.experiment.manipulator
+    units = ["m" if k == "P" else "rad" for k in arm.joint_kinds]
+    k = len(result.controls)
+    fig = new_figure(4.6 * k + 0.6, 4.2)
+    where = np.where(result.valid[:, None], result.starts, result.samples)
+    for index, control in enumerate(result.controls):
+        ax = fig.add_subplot(1, k, index + 1)
+        done = control.completed
+        drift = floored(np.where(done, control.drift[:, 0], 1.0))[0]
+        points = ax.scatter(where[done, i], where[done, j], c=np.log10(drift[done]), s=14,
+                            cmap="viridis", label="start")  # fmt: skip
+        if done.any():
+            fig.colorbar(points, ax=ax, label="log₁₀ drift after one cycle")
+        if control.singular.any():
+            ax.scatter(where[control.singular, i], where[control.singular, j], marker="x",
+                       color="black", s=22, label="singular")  # fmt: skip
+        failed = ~result.valid
+        if failed.any():
+            ax.scatter(where[failed, i], where[failed, j], marker="+", color="0.6", s=22,
+                       label="not projected")  # fmt: skip
+        start_marker(ax, float(result.experiment.q0[i]), float(result.experiment.q0[j]))
+        ax.set_xlabel(unit_label(arm.joint_names[i], units[i]))
+        ax.set_ylabel(unit_label(arm.joint_names[j], units[j]))
+        ax.set_title(control.name, fontsize="medium")
+        ax.legend(fontsize="x-small", loc="best")
+    return fig

@@ -1,0 +1,348 @@
+"""Batched fixed-step cyclic simulation: ``B`` starts driven around a closed path at once.
+
+The ODE is that of :mod:`repik.simulation.simulate`, ``q̇ = G(q) ẋ`` (eq. (3)) with
+``ẋ = speed·(p'(s), 0)``, integrated by an explicit Runge–Kutta method with a
+:class:`~repik.simulation.tableaus.Tableau` (``"rk4"``, ``"rk8"``) at fixed steps.
+
+Grid. Every cycle takes ``steps_per_cycle`` steps, split over the path's pieces in
+proportion to their lengths (at least one each, rounded by largest remainders) and
+equal within a piece, so every breakpoint is a step boundary: no step straddles a
+polygon corner where ``ẋ`` jumps, and the stages of a step evaluate its own piece's
+tangent at ``s + c_i Δs``.
+
+Singularities. Each start is checked at ``q0`` and after every step (``margin(q)``
+below ``singularity_tol``, or a non-finite state, as the adaptive simulator's event),
+and a stage whose ``G`` raises :class:`numpy.linalg.LinAlgError` or gives a non-finite
+``q̇`` fails its step. A failing start is *flagged* and frozen at the last regular
+state, its error (a :class:`~repik.errors.KinematicSingularityError` or
+:class:`~repik.errors.AlgorithmicSingularityError`, by the smaller margin there)
+recorded; it is evaluated no further, so the other starts run exactly as they would
+alone (the batch of one gives the same numbers, to the bit).
+
+Backends. ``"numpy"`` evaluates ``inverse._evaluate`` on the whole batch, so it
+serves every :class:`~repik.inverses.base.GeneralizedInverse`; ``"compiled"`` calls the
+kernel of :func:`repik.fast.compiled` (Numba) with the same contract as
+:func:`explicit_rk_numpy`; ``"auto"`` takes the compiled kernel where one exists.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from repik._validation import FloatArray, as_batch, positive
+from repik.errors import (
+    AlgorithmicSingularityError,
+    InputError,
+    KinematicSingularityError,
+    PathError,
+    SingularityError,
+    UnknownNameError,
+)
+from repik.inverses.base import GeneralizedInverse
+from repik.simulation.explicit_rk import explicit_rk_numpy, regular
+from repik.simulation.paths import IntArray, Path
+from repik.simulation.simulate import _check_pair, _count, _margins
+from repik.simulation.tableaus import TABLEAUS, Tableau
+
+BACKENDS = ("auto", "numpy", "compiled")
+TRACK_TOL = 1e-4  # m (and rad): the tracking error at a cycle's end that means lost
+Kernel = Callable[..., tuple[FloatArray, NDArray[np.int64]]]
+
+
+@dataclass(frozen=True, eq=False)
+class BatchResult:
+    """Ends of cycles of ``B`` starts, batch-first float64 (read-only).
+
+    A flagged start's entries from the cycle of its stop on are NaN; ``q_final`` is
+    where it stopped (the end of the last cycle for the others).
+    """
+
+    inverse: GeneralizedInverse
+    path: Path
+    q0: FloatArray  # (B, n)
+    speed: float
+    cycles: int
+    method: str
+    steps_per_cycle: int
+    backend: str  # the one that ran: "numpy" or "compiled"
+    end_of_cycle: FloatArray  # (B, cycles, n)
+    q_final: FloatArray  # (B, n)
+    singular: NDArray[np.bool_]  # (B,)
+    s_stop: FloatArray  # (B,) cumulative arclength of the last regular state, NaN if none
+    errors: tuple[SingularityError | None, ...]  # (B,)
+    q_steps: FloatArray | None  # (B, cycles·steps_per_cycle + 1, n) with record_steps
+
+    def __post_init__(self) -> None:
+        for value in vars(self).values():
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+
+    @property
+    def drift(self) -> FloatArray:
+        """``‖q_end(k) − q0‖`` after each cycle ``k``: ``(B, cycles)``, NaN after a stop."""
+        return np.asarray(np.linalg.norm(self.end_of_cycle - self.q0[:, None], axis=-1))
+
+    @property
+    def steps(self) -> int:
+        """Number of steps over all cycles."""
+        return self.cycles * self.steps_per_cycle
+
+    @property
+    def kinds(self) -> tuple[str | None, ...]:
+        """``"kinematic"``, ``"algorithmic"`` or ``"lost"`` (the path, see
+        :func:`integrate_batch`) per flagged start, ``None`` for the others."""
+        return tuple(_kind(e) for e in self.errors)
+
+
+def _kind(error: SingularityError | None) -> str | None:
+    if error is None:
+        return None
+    if isinstance(error, AlgorithmicSingularityError):
+        return "algorithmic"
+    return "kinematic" if isinstance(error, KinematicSingularityError) else "lost"
+
+
+class Grid(NamedTuple):
+    """The corner-aligned steps of one cycle (``S₁ = steps_per_cycle``)."""
+
+    piece: IntArray  # (S₁,) the piece of each step
+    s: FloatArray  # (S₁,) arclength within the cycle at the start of each step
+    ds: FloatArray  # (S₁,) arclength of each step
+    offsets: IntArray  # (pieces + 1,) the index of the first step of each piece
+
+
+def step_grid(path: Path, steps_per_cycle: int) -> Grid:
+    """Split ``steps_per_cycle`` steps over ``path``'s pieces (see the module docstring)."""
+    lengths = np.diff(path.breakpoints)
+    counts = _allocate(lengths, _count(steps_per_cycle, "steps_per_cycle", path.n_pieces))
+    pieces, starts, widths = [], [], []
+    for index, count in enumerate(counts):
+        a, b = path.breakpoints[index], path.breakpoints[index + 1]
+        nodes = a + (b - a) * np.arange(count + 1) / count
+        nodes[-1] = b
+        pieces.append(np.full(count, index, dtype=np.intp))
+        starts.append(nodes[:-1])
+        widths.append(np.diff(nodes))
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
+    return Grid(np.concatenate(pieces), np.concatenate(starts), np.concatenate(widths), offsets)
+
+
+def _allocate(lengths: FloatArray, total: int) -> IntArray:
+    """``total`` steps in proportion to ``lengths``, at least one each (largest remainders)."""
+    share = total * lengths / lengths.sum()
+    counts: IntArray = np.maximum(1, np.floor(share)).astype(np.intp)
+    while counts.sum() < total:
+        counts[int(np.argmax(share - counts))] += 1
+    while counts.sum() > total:
+        spare = np.where(counts > 1, share - counts, np.inf)
+        counts[int(np.argmin(spare))] -= 1
+    return counts
+
+
+def integrate_batch(
+    inverse: GeneralizedInverse,
+    path: Path,
+    q0s: ArrayLike,
+    *,
+    cycles: int = 1,
+    speed: float = 1.0,
+    steps_per_cycle: int = 1000,
+    method: str = "rk4",
+    backend: str = "auto",
+    relative: bool = False,
+    start_tol: float = 1e-9,
+    record_steps: bool = False,
+    track_tol: float = TRACK_TOL,
+) -> BatchResult:
+    """Drive ``inverse`` from every start of ``q0s: (B, n)`` around ``path``; see the module.
+
+    Each start's position ``f(q0)`` must be ``path.start`` within ``start_tol`` (m),
+    else a :class:`~repik.errors.PathError` naming it; with ``relative`` each start
+    follows the path translated to its own tip instead (``ẋ`` is the same, so only
+    the check differs). ``record_steps`` keeps the state after every step in
+    ``q_steps``. Singular starts are flagged, not raised (see :class:`BatchResult`);
+    so is a start whose state at the end of a cycle is more than ``track_tol`` off its
+    task value ``f(q0)``, where the path closes (its fixed steps have lost the path:
+    they jumped a singularity between two margin checks, or are far too coarse).
+    """
+    arm = _check_pair(inverse, path)
+    tableau = _tableau(method)
+    q0 = _starts(q0s, arm.n)
+    speed = positive(speed, "speed")
+    n_cycles = _count(cycles, "cycles", 1)
+    grid = step_grid(path, steps_per_cycle)
+    if not relative:
+        _check_starts(inverse, path, q0, positive(start_tol, "start_tol"))
+    name, kernel = _kernel(inverse, backend)
+    xdot, h = _task_velocities(inverse, path, grid, tableau, speed, n_cycles)
+    per = len(grid.s)
+    ends = np.arange(1, n_cycles + 1) * per - 1  # the last step of each cycle
+    save = np.arange(len(h)) if record_steps else ends
+    states, stop = kernel(q0, xdot, h, tableau.a, tableau.b, save.astype(np.int64))
+    states = np.array(states, dtype=np.float64)
+    stop = np.array(stop, dtype=np.int64)
+    q_final = states[:, -1].copy()
+    at_ends = np.flatnonzero(np.isin(save, ends))  # the saved entries at the cycle ends
+    lost, gap = _lost_track(
+        inverse, q0, states[:, at_ends], ends, stop, positive(track_tol, "track_tol")
+    )
+    for i in np.flatnonzero(lost >= 0):
+        stop[i] = lost[i] * per
+        q_final[i] = q0[i] if lost[i] == 0 else states[i, at_ends[lost[i] - 1]]
+    states[(stop[:, None] >= 0) & (save[None, :] >= stop[:, None])] = np.nan
+    s_steps = (np.arange(n_cycles)[:, None] * path.length + grid.s[None, :]).ravel()
+    s_stop = np.where(stop >= 0, s_steps[np.maximum(stop, 0)], np.nan)
+    errors = tuple(
+        None if j < 0
+        else _lost_error(q_final[i], float(s_stop[i]), int(lost[i]), gap[i], track_tol)
+        if lost[i] >= 0
+        else _error(inverse, path, q_final[i], float(s_stop[i]), int(j), h)
+        for i, j in enumerate(stop)
+    )  # fmt: skip
+    q_steps = np.concatenate([q0[:, None], states], axis=1) if record_steps else None
+    return BatchResult(
+        inverse, path, q0.copy(), speed, n_cycles, tableau.name, per, name,
+        states[:, at_ends], q_final, stop >= 0, s_stop, errors, q_steps,
+    )  # fmt: skip
+
+
+def _lost_track(
+    inverse: GeneralizedInverse,
+    q0: FloatArray,
+    cycle_ends: FloatArray,
+    ends: IntArray,
+    stop: NDArray[np.int64],
+    tol: float,
+) -> tuple[NDArray[np.intp], FloatArray]:
+    """The first cycle whose end is more than ``tol`` off the start's task value ``f(q0)``
+    (the path closes there) among those finished before any stop, ``−1`` if none, and
+    that distance (NaN if none): ``(B,)`` each."""
+    arm = inverse.manipulator
+    finished = (stop[:, None] < 0) | (ends[None, :] < stop[:, None])
+    with np.errstate(all="ignore"):
+        gap = arm._task_error(cycle_ends, arm._fk(q0)[:, None])
+    off = finished & ~(gap <= tol)
+    first = np.where(off.any(axis=1), np.argmax(off, axis=1), -1).astype(np.intp)
+    return first, np.where(first >= 0, gap[np.arange(len(first)), np.maximum(first, 0)], np.nan)
+
+
+def _tableau(method: str) -> Tableau:
+    if method not in TABLEAUS:
+        raise UnknownNameError("fixed-step method", method, TABLEAUS)
+    return TABLEAUS[method]
+
+
+def _starts(q0s: ArrayLike, n: int) -> FloatArray:
+    q0 = as_batch(q0s, "q0s", (n,))
+    if q0.ndim != 2 or q0.shape[0] < 1:
+        raise InputError(f"q0s must have shape (B, {n}) with B ≥ 1, got {q0.shape}")
+    return np.ascontiguousarray(q0, dtype=np.float64)
+
+
+def _check_starts(inverse: GeneralizedInverse, path: Path, q0: FloatArray, tol: float) -> None:
+    arm = inverse.manipulator
+    p = arm._fk(q0)[:, : arm.position_dim]
+    gaps = np.linalg.norm(p - path.start, axis=-1)
+    if np.any(gaps > tol):
+        i = int(np.argmax(gaps))
+        raise PathError(
+            f"q0s[{i}] puts the end effector at {np.array2string(p[i], precision=9)} but the "
+            f"path starts at {np.array2string(path.start, precision=9)} (distance "
+            f"{gaps[i]:.3g} m > start_tol = {tol:g}); pass relative=True to follow the path "
+            "from each start's own tip"
+        )
+
+
+def _task_velocities(
+    inverse: GeneralizedInverse,
+    path: Path,
+    grid: Grid,
+    tableau: Tableau,
+    speed: float,
+    cycles: int,
+) -> tuple[FloatArray, FloatArray]:
+    """``ẋ`` at every stage of every step ``(S, s, m)`` and the step times ``h: (S,)``."""
+    s_stage = grid.s[:, None] + tableau.c[None, :] * grid.ds[:, None]
+    piece = np.broadcast_to(grid.piece[:, None], s_stage.shape)
+    xdot = np.zeros((len(grid.s), tableau.stages, inverse.m))
+    xdot[..., : path.dim] = speed * path._tangent(piece, s_stage)
+    return np.tile(xdot, (cycles, 1, 1)), np.tile(grid.ds / speed, cycles)
+
+
+def _kernel(inverse: GeneralizedInverse, backend: str) -> tuple[str, Kernel]:
+    """The backend that will run and its ``explicit_rk(q0, xdot, h, a, b, save)``."""
+    if backend not in BACKENDS:
+        raise UnknownNameError("backend", backend, BACKENDS)
+    if backend != "numpy":
+        compiled = _compiled(inverse)
+        if compiled is not None:
+            kernel: Kernel = compiled.explicit_rk
+            return "compiled", kernel
+        if backend == "compiled":
+            raise InputError(
+                f"backend 'compiled': no compiled kernel for {inverse!r} (repik.fast is "
+                "unavailable or does not support this inverse); use backend 'auto' or 'numpy'"
+            )
+
+    def numpy_kernel(*args: Any) -> tuple[FloatArray, NDArray[np.int64]]:
+        return explicit_rk_numpy(inverse, *args)
+
+    return "numpy", numpy_kernel
+
+
+def _compiled(inverse: GeneralizedInverse) -> Any:
+    """``repik.fast.compiled(inverse)``, or ``None`` where it is missing or unsupported."""
+    try:
+        fast = importlib.import_module("repik.fast")
+        compiled = getattr(fast, "compiled", None)
+        return None if compiled is None else compiled(inverse)
+    except ImportError:
+        return None
+
+
+def _lost_error(q: FloatArray, s: float, cycle: int, gap: float, tol: float) -> SingularityError:
+    return SingularityError(
+        f"lost the path in cycle {cycle + 1}: at its end the task is {gap:.3g} off f(q0) "
+        f"(> track_tol = {tol:g}) although the path closes there; the fixed steps crossed a "
+        "singularity between two checks or are too coarse (more steps_per_cycle). "
+        f"Last good state at s = {s:.9g} m, q = {np.array2string(q, precision=9, separator=', ')}",
+        q=q.copy(), s=s,
+    )  # fmt: skip
+
+
+def _error(
+    inverse: GeneralizedInverse, path: Path, q: FloatArray, s: float, step: int, h: FloatArray
+) -> SingularityError:
+    """The error of a start frozen at ``q`` (cumulative arclength ``s``) by step ``step``."""
+    cycle, s_in = divmod(s, path.length)
+    where = (
+        f"at s = {s:.9g} m (cycle {int(cycle) + 1}, s = {s_in:.9g} m into it), "
+        f"q = {np.array2string(q, precision=9, separator=', ')}"
+    )
+    if not np.all(np.isfinite(q)):  # a kernel that did not keep the last regular state
+        return KinematicSingularityError(
+            f"singularity in fixed step {step}, {where} (the kernel kept no regular state)",
+            q=q.copy(), s=s,
+        )  # fmt: skip
+    reason = (
+        f"fixed step {step} of {float(h[step]):.3g} s fails: the next state's margin is below "
+        "singularity_tol or q̇ is not finite"
+        if regular(inverse, q[None])[0]
+        else "at the start configuration"
+    )
+    margins = _margins(inverse, q)
+    if len(margins) == 2 and margins[1] < margins[0]:
+        return AlgorithmicSingularityError(
+            f"algorithmic singularity {where}: |n_J·v|/‖v‖ = {margins[1]:.2e}, the augmented "
+            f"Jacobian is singular ({reason})", q=q.copy(), s=s,
+        )  # fmt: skip
+    return KinematicSingularityError(
+        f"kinematic singularity {where}: σ_min/σ_max = {margins[0]:.2e}, J loses rank "
+        f"({reason})", q=q.copy(), s=s,
+    )  # fmt: skip
