@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -147,6 +148,11 @@ class GradientSpan:
         """Points per free joint (Gauss–Legendre) or in all (Sobol)."""
         return self.quadrature.points
 
+    @cached_property
+    def _K_flat(self) -> FloatArray:
+        """``K`` as ``(P·m, N)``."""
+        return self.K.reshape(-1, self.size)
+
     @property
     def r(self) -> int:
         return self.manipulator.r
@@ -192,9 +198,10 @@ class GradientSpan:
             Ka = self.K @ a  # (P, m)
             num = np.sum(Ka**2, axis=-1)
             den = self.b @ a
-            terms = 2 * np.einsum("pmk,pm->pk", self.K, Ka) / den[:, None] ** 2
-            terms -= 2 * (num / den**3)[:, None] * self.b
-            return float(self.weights @ (num / den**2)), np.asarray(self.weights @ terms)
+            # Σ_p w_p [2 K_pᵀK_p a/den² − 2 num b_p/den³] as one matrix–vector product each.
+            c = (self.weights / den**2)[:, None] * Ka
+            grad = 2 * (self._K_flat.T @ c.ravel()) - 2 * (self.weights * num / den**3) @ self.b
+            return float(self.weights @ (num / den**2)), np.asarray(grad)
         X, M = self._subspace(a)
         # dC = 2 Σ w ⟨(Kᵀ − NbᵀX) Xᵀ M⁻¹, dA⟩ with M = VᵀN_J = (Nb A)ᵀ.
         Y = np.swapaxes(np.linalg.solve(np.swapaxes(M, -1, -2), X), -1, -2)  # (P, m, r)
@@ -331,24 +338,33 @@ class SpanConstraints:
         scale = (self.template[fixed] @ a[fixed]) / max(a[fixed] @ a[fixed], 1e-300)
         return np.asarray((scale * a)[self.free])
 
-    def margin_values(self, a: FloatArray, sign: int) -> tuple[FloatArray, FloatArray]:
-        """``σ(b_p·a) − ε‖B_p a‖`` at the constraint points ``(Q,)``, its gradient ``(Q, N)``."""
-        B, b = self.span.C_B, self.span.C_Nb[:, 0, :]
+    def margin_values(self, a: FloatArray, sign: int) -> FloatArray:
+        """``σ(b_p·a) − ε‖B_p a‖`` at every constraint point: ``(Q,)``."""
+        norm = np.linalg.norm(self.span.C_B @ a, axis=-1)
+        return np.asarray(sign * (self.span.C_Nb[:, 0, :] @ a) - self.margin * norm)
+
+    def margin_jacobian(self, a: FloatArray, sign: int, points: IntArray) -> FloatArray:
+        """The gradient in ``a`` of :meth:`margin_values` at ``points``: ``(k, N)``."""
+        B, b = self.span.C_B[points], self.span.C_Nb[points, 0, :]
         Ba = B @ a
         norm = np.maximum(np.linalg.norm(Ba, axis=-1), np.finfo(float).tiny)
-        values = sign * (b @ a) - self.margin * norm
-        BtBa = np.einsum("pnk,pn->pk", B, Ba)
-        return values, sign * b - self.margin * BtBa / norm[:, None]
+        BtBa = np.matmul(Ba[:, None, :], B)[:, 0, :]
+        return np.asarray(sign * b - self.margin * BtBa / norm[:, None])
 
     def slsqp(self, sign: int, nodes: IntArray) -> list[dict[str, Any]]:
-        """SciPy ``minimize`` constraints (margins at ``nodes`` only), exact Jacobians in ``x``."""
+        """SciPy ``minimize`` constraints (margins at the constraint points ``nodes`` only),
+        exact Jacobians in ``x``."""
+        B, b = self.span.C_B[nodes], self.span.C_Nb[nodes, 0, :]
+
+        def values(x: FloatArray) -> FloatArray:
+            a = self.embed(x)
+            return np.asarray(sign * (b @ a) - self.margin * np.linalg.norm(B @ a, axis=-1))
+
         cons: list[dict[str, Any]] = [
             {
                 "type": "ineq",
-                "fun": lambda x: self.margin_values(self.embed(x), sign)[0][nodes],
-                "jac": lambda x: self.margin_values(self.embed(x), sign)[1][
-                    np.ix_(nodes, self.free)
-                ],
+                "fun": values,
+                "jac": lambda x: self.margin_jacobian(self.embed(x), sign, nodes)[:, self.free],
             }
         ]
         for group, bound in self.bounds:
@@ -366,7 +382,7 @@ class SpanConstraints:
 
     def violation(self, a: FloatArray, sign: int) -> float:
         """Largest constraint violation at ``a`` (0 when feasible), margins relative to ``‖a‖``."""
-        worst = max(0.0, -float(self.margin_values(a, sign)[0].min() / np.linalg.norm(a)))
+        worst = max(0.0, -float(self.margin_values(a, sign).min() / np.linalg.norm(a)))
         for group, bound in self.bounds:
             worst = max(worst, float(np.linalg.norm(a[group])) - bound)
         return worst

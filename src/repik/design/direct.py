@@ -288,13 +288,13 @@ def _solve(cons: SpanConstraints, sign: int, x0: FloatArray) -> _Run:
         return value / scale, grad[free] / scale
 
     # Cutting planes: margins at the lowest-margin nodes first, then at any violated one.
-    values = cons.margin_values(cons.embed(x0), sign)[0]
+    values = cons.margin_values(cons.embed(x0), sign)
     active = np.sort(np.argsort(values)[:MAX_ACTIVE_NODES])
     for _ in range(MAX_ROUNDS):
         options = {"constraints": cons.slsqp(sign, active), "options": SLSQP_OPTIONS}
         result = minimize(objective, x0, jac=True, method="SLSQP", **options)
         a = cons.embed(result.x)
-        values = cons.margin_values(a, sign)[0] / np.linalg.norm(a)
+        values = cons.margin_values(a, sign) / np.linalg.norm(a)
         violated = np.setdiff1d(np.flatnonzero(values < -FEASIBILITY_TOL), active)
         if violated.size == 0:
             break
