@@ -47,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_reproduce(commands)
     _add_run(commands)
     _add_drift(commands)
+    _add_design(commands)
     return parser
 
 
@@ -263,20 +264,57 @@ def _drift(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_design(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    sub = commands.add_parser(
+        "design",
+        help="design the repeatable inverse nearest to a desired one (TOML design file)",
+        description=(
+            "Minimise ∫‖G_r − G_d‖² over the region for v = Σ a_i ∇h_i in the file's basis, "
+            "certify the algorithmic-singularity margin, verify (baselines, Lie bracket, "
+            'drift) and write design.json (usable as inverse = "design" in experiment '
+            "files) and figures. See the README for the format."
+        ),
+    )
+    sub.add_argument("design", metavar="DESIGN.toml", help="design file")
+    _common(sub, None)
+    sub.set_defaults(handler=_design)
+
+
+def _design(args: argparse.Namespace) -> int:
+    from repik.experiment.design_file import load_design_spec, run_design
+    from repik.experiment.design_store import design_document
+    from repik.report.output import check_output_dir
+    from repik.report.table import design_table
+
+    spec = load_design_spec(args.design)
+    out_dir = args.out or Path(args.design).with_suffix("").name + "-design"
+    check_output_dir(out_dir, force=args.force)
+    run = run_design(spec, progress=_reporter(args))
+
+    def figures(out: Path) -> list[Path]:
+        from repik.report.figures_design import design_figures
+
+        return design_figures(run, out)
+
+    _write(args, out_dir, design_document(run), figures, design_table(run), "design.json")
+    return 0
+
+
 def _write(
     args: argparse.Namespace,
     out_dir: str | Path,
     data: dict[str, Any],
     figures: Callable[[Path], list[Path]],
     table: str,
+    name: str = "results.json",
 ) -> None:
-    """Write ``results.json`` and the figures into ``out_dir``, then print what was asked."""
+    """Write ``data`` as ``name`` and the figures into ``out_dir``, then print what was asked."""
     from repik.report.output import prepare_output_dir
     from repik.report.results import dumps
 
     out = prepare_output_dir(out_dir, force=args.force)
-    (out / "results.json").write_text(dumps(data), encoding="utf-8")
-    written = [out / "results.json"]
+    (out / name).write_text(dumps(data), encoding="utf-8")
+    written = [out / name]
     if not args.no_figures:
         _reporter(args)("drawing figures")
         written += figures(out)

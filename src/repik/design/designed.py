@@ -11,6 +11,7 @@ the compiled kernels of :mod:`repik.fast` evaluate ``V(q)``.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import ClassVar
 
@@ -18,7 +19,7 @@ import numpy as np
 import sympy as sp
 from numpy.typing import ArrayLike
 
-from repik._validation import FloatArray, as_float_array
+from repik._validation import FloatArray, as_batch, as_float_array
 from repik.design.bases import GradientBasis
 from repik.design.terms import ProductTerms
 from repik.errors import InputError
@@ -26,6 +27,33 @@ from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
 from repik.manipulators.base import Manipulator
 from repik.scalar import ScalarFunction
+
+
+@dataclass(frozen=True)
+class BasisCombination(ScalarFunction):
+    """``h = Σ_i c_i h_i`` over a :class:`GradientBasis`, numbers from the basis itself."""
+
+    basis: GradientBasis | None = field(default=None, repr=False, compare=False)
+    column: FloatArray | None = field(default=None, repr=False, compare=False)
+
+    def value(self, q: ArrayLike) -> FloatArray:
+        basis, c = self._parts()
+        q = as_batch(q, "q", (self.n,))
+        if basis.terms is not None and not basis.functions:
+            return np.asarray(basis.terms.values(q) @ c)
+        return super().value(q)
+
+    def gradient(self, q: ArrayLike) -> FloatArray:
+        basis, c = self._parts()
+        return np.asarray(basis.gradients(q) @ c)
+
+    def hessian(self, q: ArrayLike) -> FloatArray:
+        basis, c = self._parts()
+        return np.asarray(basis.hessians(q) @ c)
+
+    def _parts(self) -> tuple[GradientBasis, FloatArray]:
+        assert self.basis is not None and self.column is not None
+        return self.basis, self.column
 
 
 class DesignedInverse(AugmentedInverse):
@@ -60,12 +88,14 @@ class DesignedInverse(AugmentedInverse):
 
     @cached_property
     def functions(self) -> tuple[ScalarFunction, ...]:
-        """``h̃_j = Σ_i A_ij h_i`` as SymPy-backed functions (built on first use)."""
+        """``h̃_j = Σ_i A_ij h_i``: SymPy-backed (built on first use) but evaluated from
+        the basis directly, so no expression is ever compiled for numbers."""
         exprs = self.basis.expressions()
         out = []
         for column in self.coefficients.T:
             terms = (sp.Float(float(c)) * e for c, e in zip(column, exprs, strict=True))
-            out.append(ScalarFunction(sum(terms, sp.Integer(0)), self.n))
+            expr = sum(terms, sp.Integer(0))
+            out.append(BasisCombination(expr, self.n, basis=self.basis, column=column.copy()))
         return tuple(out)
 
     def gradients(self, q: FloatArray) -> FloatArray:

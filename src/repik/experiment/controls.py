@@ -4,11 +4,14 @@
 :data:`repik.inverses.INVERSES`) to the keys it takes. The inverse is built through
 :func:`repik.inverses.make_inverse`; expressions ``h`` go through the safe parser
 (:mod:`repik.expressions`) inside :class:`~repik.inverses.AugmentedInverse`. Each
-control is checked to be regular at the start configuration.
+control is checked to be regular at the start configuration. ``inverse = "design"``
+loads a ``design.json`` written by ``repik design`` (``file``, relative to the
+experiment file), refused unless it was designed for the same robot.
 """
 
 from __future__ import annotations
 
+import pathlib
 import re
 from dataclasses import dataclass
 from typing import Any
@@ -25,6 +28,7 @@ PARAMETERS: dict[str, tuple[str, ...]] = {
     "pseudoinverse": (),
     "weighted_pseudoinverse": ("weights",),
     "augmented": ("h", "gradient"),
+    "design": ("file",),
 }
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")
 
@@ -37,12 +41,17 @@ class ControlSpec:
     inverse: GeneralizedInverse
 
 
-def read_controls(root: Table, arm: Manipulator, q0: FloatArray) -> tuple[ControlSpec, ...]:
-    """Every ``[[control]]`` of the file, in order, with unique names (at least one)."""
+def read_controls(
+    root: Table, arm: Manipulator, q0: FloatArray, folder: pathlib.Path | None = None
+) -> tuple[ControlSpec, ...]:
+    """Every ``[[control]]`` of the file, in order, with unique names (at least one).
+
+    A design ``file`` is relative to ``folder`` (the working directory when ``None``).
+    """
     seen: dict[str, str] = {}
     controls = []
     for table in root.tables("control"):
-        control = read_control(table, arm, q0)
+        control = read_control(table, arm, q0, folder)
         if control.name in seen:
             raise table.error(
                 "name", f"duplicate control name {control.name!r} (also {seen[control.name]})"
@@ -52,7 +61,9 @@ def read_controls(root: Table, arm: Manipulator, q0: FloatArray) -> tuple[Contro
     return tuple(controls)
 
 
-def read_control(table: Table, arm: Manipulator, q0: FloatArray) -> ControlSpec:
+def read_control(
+    table: Table, arm: Manipulator, q0: FloatArray, folder: pathlib.Path | None = None
+) -> ControlSpec:
     """The control of one ``[[control]]`` table."""
     name = table.text("name")
     if not NAME.fullmatch(name):
@@ -62,15 +73,26 @@ def read_control(table: Table, arm: Manipulator, q0: FloatArray) -> ControlSpec:
         )
     kind = table.choice("inverse", tuple(PARAMETERS))
     table.only(("name", "inverse", *PARAMETERS[kind]), f" for inverse {kind!r}")
-    parameters = _parameters(table, kind, arm)
-    key = next(iter(parameters), "inverse")
-    with table.building(key):
-        inverse = make_inverse(kind, arm, **parameters)
+    if kind == "design":
+        from repik.experiment.design_store import load_design
+
+        key = "file"
+        file = pathlib.Path(table.text("file"))
+        with table.building(key):
+            inverse: GeneralizedInverse = load_design(
+                file if folder is None or file.is_absolute() else folder / file, arm
+            ).inverse
+    else:
+        parameters = inverse_parameters(table, kind, arm)
+        key = next(iter(parameters), "inverse")
+        with table.building(key):
+            inverse = make_inverse(kind, arm, **parameters)
     _check_start(table, key, inverse, q0)
     return ControlSpec(name, inverse)
 
 
-def _parameters(table: Table, kind: str, arm: Manipulator) -> dict[str, Any]:
+def inverse_parameters(table: Table, kind: str, arm: Manipulator) -> dict[str, Any]:
+    """The keyword arguments of :func:`~repik.inverses.make_inverse` for ``kind``."""
     if kind == "weighted_pseudoinverse":
         return {"weights": table.numbers("weights")}
     if kind != "augmented":

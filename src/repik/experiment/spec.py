@@ -98,7 +98,7 @@ def parse_experiment(
         if "integrator" in root
         else Integrator()
     )
-    controls = read_controls(root, arm, q0)
+    controls = read_controls(root, arm, q0, where)
     return Experiment(plain(data), arm, q0, path, speed, cycles, integrator, controls, source)
 
 

@@ -9,6 +9,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from repik.experiment import ExperimentResult
+    from repik.experiment.design_file import DesignRun
     from repik.paper import PaperReproduction
 
 
@@ -84,3 +85,50 @@ def _num(value: float) -> str:
 
 def _drifts(drift: np.ndarray) -> str:
     return " ".join(f"{x:.3g}" if x >= 1e-6 else f"{x:.0e}" for x in drift)
+
+
+def design_table(run: DesignRun) -> str:
+    """The design, its certificate and verification, the sweep and the PDE, as text."""
+    spec, result = run.spec, run.result
+    arm, margin, v = spec.manipulator, result.margin, result.verification
+    where = np.array2string(margin.at, precision=4, separator=", ")
+    lines = [
+        f"{arm.name}: n = {arm.n}, m = {arm.m}, r = {arm.r}; desired {spec.desired.name}; "
+        f"{result.basis.size} basis functions; {result.quadrature.size} nodes "
+        f"({result.quadrature.rule})",
+        "",
+        f"cost ∫‖G_r − G_d‖²   {result.cost:.6e}  (± {result.cost_error:.1e}, half resolution)",
+        f"certified margin      {margin.margin:.4f} at q = {where}  "
+        f"({margin.sample_size} points; ε = {margin.epsilon:g}; nodes {margin.node_margin:.4f})",
+    ]
+    if margin.safety_margin is not None:
+        lines.append(f"safety-region margin  {margin.safety_margin:.4f}")
+    if v is not None:
+        lines.append(f"Lie bracket residual  {v.lbc_residual:.2e}  ({v.lbc_samples} points)")
+        if v.drift is not None:
+            lines.append(
+                f"drift per cycle       {_drifts(v.drift)}  (desired, cycle 1: "
+                f"{_drifts(v.desired_drift if v.desired_drift is not None else np.zeros(0))})"
+            )
+            lines.append(f"max ‖q − q_desired‖   {v.max_distance_to_desired:.4g} over cycle 1")
+        if v.note:
+            lines.append(v.note)
+        if v.baselines:
+            lines += ["", _row(["baseline", "cost"], [34, 12])]
+            for name, cost in v.baselines.items():
+                shown = "singular in the region" if cost is None else f"{cost:.6e}"
+                lines.append(_row([name, shown], [34, 12]))
+    if run.sweep:
+        lines += ["", _row(["basis", "size", "cost"], [34, 6, 12])]
+        for point in run.sweep:
+            shown = "failed: " + point.message if point.cost is None else f"{point.cost:.6e}"
+            lines.append(_row([point.label, str(point.size), shown], [34, 6, 12]))
+    if run.pde is not None:
+        derived, solution = run.pde
+        lines += ["", "method 1's integrability PDE (7):", str(getattr(derived, "text", derived))]
+        lines.append(
+            f"SymPy: {getattr(solution, 'status', '')}: {getattr(solution, 'message', '')}"
+        )
+        for item in getattr(solution, "solutions", ()):
+            lines.append(f"  {item}")
+    return "\n".join(lines)

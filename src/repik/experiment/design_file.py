@@ -1,0 +1,300 @@
+"""Design files (TOML): ``repik design DESIGN.toml``; see the README for the schema.
+
+Sections: ``[robot]`` exactly as in experiment files; ``[region]`` ``lower``/``upper``
+(one bound per joint); ``[desired]`` ``inverse`` (a registered name) with its options;
+``[[basis]]`` families (``linear``, ``polynomial``, ``trigonometric``, ``expressions``,
+see :mod:`repik.design.bases`); ``[margin]`` ``epsilon`` and an optional safety box
+``safety_lower``/``safety_upper``; ``[quadrature]`` ``rule``, ``points``, ``seed``;
+``[optimiser]`` ``starts``; ``[verify]`` ``start``, ``radius``, ``cycles``,
+``lbc_samples``, ``baselines``, ``simulate``; ``[pde]`` ``depends_on`` (method 1's
+integrability PDE under that ansatz, for ``r = 1``); ``[figures]`` ``through`` (the
+configuration whose stable surface is drawn) and ``sweep`` (cost versus basis size).
+Parsing validates everything and builds the arm, the region and the desired inverse.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import time
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from repik._validation import FloatArray
+from repik.design.bases import build_basis
+from repik.design.engine import DesignResult, VerifyOptions, design
+from repik.errors import DesignError, InputError
+from repik.experiment.controls import PARAMETERS as INVERSE_PARAMETERS
+from repik.experiment.controls import inverse_parameters
+from repik.experiment.fields import ExperimentError, Table
+from repik.experiment.robots import read_robot
+from repik.experiment.spec import plain
+from repik.inverses.base import GeneralizedInverse
+from repik.inverses.registry import make_inverse
+from repik.manipulators.base import Manipulator
+from repik.region import RULES, Box
+
+SECTIONS = (
+    "robot", "region", "desired", "basis", "margin", "quadrature", "optimiser", "verify",
+    "pde", "figures",
+)  # fmt: skip
+DESIRED = tuple(name for name in INVERSE_PARAMETERS if name != "design")
+
+
+@dataclass(frozen=True, eq=False)
+class DesignSpec:
+    """A validated design file: the file as read (``raw``) and what it builds."""
+
+    raw: dict[str, Any]
+    manipulator: Manipulator
+    region: Box
+    desired: GeneralizedInverse
+    families: tuple[dict[str, Any], ...]
+    epsilon: float
+    safety_region: Box | None
+    rule: str
+    points: int | None
+    seed: int
+    starts: int
+    verify: VerifyOptions
+    depends_on: tuple[str, ...] | None
+    through: FloatArray
+    sweep: bool
+    source: str = "<dict>"
+    folder: pathlib.Path | None = None
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """The optimum over the first families of the basis: ``size`` functions, ``cost``."""
+
+    label: str
+    size: int
+    cost: float | None
+    message: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class DesignRun:
+    """The outcome of :func:`run_design`: the design, the sweep, the PDE, timings."""
+
+    spec: DesignSpec
+    result: DesignResult
+    sweep: tuple[SweepPoint, ...]
+    pde: Any | None
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+
+def load_design_spec(path: str | os.PathLike[str]) -> DesignSpec:
+    """Read and validate the TOML design file ``path``; see the module docstring."""
+    source = os.fspath(path)
+    try:
+        with pathlib.Path(source).open("rb") as handle:
+            data = tomllib.load(handle)
+    except OSError as exc:
+        raise ExperimentError(
+            f"cannot read the file: {exc.strerror or exc}", source=source
+        ) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ExperimentError(f"invalid TOML: {exc}", source=source) from None
+    except UnicodeDecodeError:
+        raise ExperimentError("invalid TOML: the file is not UTF-8 text", source=source) from None
+    return parse_design_spec(data, source, folder=pathlib.Path(source).parent)
+
+
+def parse_design_spec(
+    data: Mapping[str, Any],
+    source: str = "<dict>",
+    *,
+    folder: str | os.PathLike[str] | None = None,
+) -> DesignSpec:
+    """Validate the design ``data`` (a parsed TOML document) and build its objects."""
+    root = Table(data, "", source)
+    root.only(SECTIONS)
+    where = None if folder is None else pathlib.Path(folder)
+    arm = read_robot(root.table("robot"), where)
+    region = _box(root.table("region"), arm, "lower", "upper")
+    desired = _desired(root.table("desired") if "desired" in root else None, arm, source)
+    families = _families(root, arm, region)
+    margin = root.table("margin") if "margin" in root else Table({}, "[margin]", source)
+    margin.only(("epsilon", "safety_lower", "safety_upper"))
+    epsilon = margin.number("epsilon", 0.0)
+    if not 0.0 <= epsilon < 1.0:
+        raise margin.error("epsilon", f"must be in [0, 1) (|n_J·v|/‖v‖ ≤ 1), got {epsilon:g}")
+    safety = None
+    if "safety_lower" in margin or "safety_upper" in margin:
+        safety = _box(margin, arm, "safety_lower", "safety_upper")
+        if np.any(safety.lower > region.lower) or np.any(safety.upper < region.upper):
+            raise margin.error("safety_lower", "the safety box must contain [region]")
+    quad = root.table("quadrature") if "quadrature" in root else Table({}, "[quadrature]", source)
+    quad.only(("rule", "points", "seed"))
+    rule = quad.choice("rule", ("auto", *RULES), "auto")
+    points = quad.integer("points", minimum=1) if "points" in quad else None
+    seed = quad.integer("seed", 0)
+    opt = root.table("optimiser") if "optimiser" in root else Table({}, "[optimiser]", source)
+    opt.only(("starts",))
+    starts = opt.integer("starts", 2, minimum=1)
+    verify = _verify(root, arm, region, source)
+    depends_on = _pde(root, arm)
+    figures = root.table("figures") if "figures" in root else Table({}, "[figures]", source)
+    figures.only(("through", "sweep"))
+    through = (
+        figures.vector("through", arm.n, f"joint values of {arm.name}")
+        if "through" in figures
+        else (verify.start if verify.start is not None else region.center)
+    )
+    sweep = figures.get("sweep", True)
+    if not isinstance(sweep, bool):
+        raise figures.error("sweep", "must be true or false")
+    return DesignSpec(
+        plain(data), arm, region, desired, families, epsilon, safety, rule, points, seed,
+        starts, verify, depends_on, np.asarray(through, dtype=float), sweep, source, where,
+    )  # fmt: skip
+
+
+def _box(table: Table, arm: Manipulator, low: str, high: str) -> Box:
+    if table.label == "[region]":
+        table.only((low, high))
+    lower = table.vector(low, arm.n, f"one bound per joint of {arm.name}")
+    upper = table.vector(high, arm.n, f"one bound per joint of {arm.name}")
+    if np.any(upper < lower):
+        bad = int(np.flatnonzero(upper < lower)[0])
+        raise table.error(high, f"below {low} for joint {arm.joint_names[bad]}")
+    return Box(lower, upper)
+
+
+def _desired(table: Table | None, arm: Manipulator, source: str) -> GeneralizedInverse:
+    if table is None:
+        return make_inverse("pseudoinverse", arm)
+    kind = table.choice("inverse", DESIRED, "pseudoinverse")
+    table.only(("inverse", *INVERSE_PARAMETERS[kind]), f" for inverse {kind!r}")
+    parameters = inverse_parameters(table, kind, arm)
+    with table.building(next(iter(parameters), "inverse")):
+        return make_inverse(kind, arm, **parameters)
+
+
+def _families(root: Table, arm: Manipulator, region: Box) -> tuple[dict[str, Any], ...]:
+    tables = root.tables("basis")
+    families = tuple(dict(t.data) for t in tables)
+    with root.building("basis"):
+        try:
+            build_basis(families, arm.n, region=region, manipulator=arm)
+        except InputError as exc:
+            raise ExperimentError(str(exc), key="[[basis]]", source=root.source) from None
+    return families
+
+
+def _verify(root: Table, arm: Manipulator, region: Box, source: str) -> VerifyOptions:
+    table = root.table("verify") if "verify" in root else Table({}, "[verify]", source)
+    table.only(("start", "radius", "cycles", "lbc_samples", "baselines", "simulate"))
+    start = (
+        table.vector("start", arm.n, f"joint values of {arm.name}") if "start" in table else None
+    )
+    if start is not None and not (np.all(start >= region.lower) and np.all(start <= region.upper)):
+        raise table.error("start", "must lie in [region]")
+    flags = {}
+    for key in ("baselines", "simulate"):
+        value = table.get(key, True)
+        if not isinstance(value, bool):
+            raise table.error(key, "must be true or false")
+        flags[key] = value
+    return VerifyOptions(
+        start=start,
+        radius=table.number("radius", 0.05, positive=True),
+        cycles=table.integer("cycles", 3, minimum=1),
+        lbc_samples=table.integer("lbc_samples", 128, minimum=1),
+        baselines=flags["baselines"],
+        simulate=flags["simulate"],
+    )
+
+
+def _pde(root: Table, arm: Manipulator) -> tuple[str, ...] | None:
+    if "pde" not in root:
+        return None
+    table = root.table("pde")
+    table.only(("depends_on",))
+    value = table.get("depends_on")
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise table.error("depends_on", f"must be a list of joint names (q1..q{arm.n})")
+    if arm.r != 1:
+        raise table.error(None, f"method 1's PDE needs r = 1; {arm.name} has r = {arm.r}")
+    return tuple(value)
+
+
+def run_design(spec: DesignSpec, progress: Callable[[str], None] | None = None) -> DesignRun:
+    """Design, sweep the basis size (if asked) and derive the PDE (if asked)."""
+    say = progress or (lambda message: None)
+    timings: dict[str, float] = {}
+    began = time.perf_counter()
+    result = design(
+        spec.manipulator, list(spec.families), spec.region, desired=spec.desired,
+        epsilon=spec.epsilon, safety_region=spec.safety_region, rule=spec.rule,
+        points=spec.points, seed=spec.seed, starts=spec.starts, verify=spec.verify,
+        progress=say,
+    )  # fmt: skip
+    timings["design"] = time.perf_counter() - began
+    sweep: tuple[SweepPoint, ...] = ()
+    if spec.sweep:
+        began = time.perf_counter()
+        sweep = _sweep(spec, result, say)
+        timings["sweep"] = time.perf_counter() - began
+    pde = None
+    if spec.depends_on is not None:
+        began = time.perf_counter()
+        say(f"deriving method 1's PDE for w({', '.join(spec.depends_on)})")
+        from repik.design.pde import integrability_pde, solve_pde
+
+        derived = integrability_pde(spec.manipulator, spec.depends_on, desired=spec.desired)
+        pde = (derived, solve_pde(derived))
+        timings["pde"] = time.perf_counter() - began
+    return DesignRun(spec, result, sweep, pde, timings)
+
+
+def sweep_families(families: tuple[dict[str, Any], ...]) -> list[tuple[str, list[dict[str, Any]]]]:
+    """Nested prefixes of the basis for the cost-versus-size sweep: each family in turn,
+    polynomial and trigonometric families one degree (order) at a time."""
+    out: list[tuple[str, list[dict[str, Any]]]] = []
+    done: list[dict[str, Any]] = []
+    for family in families:
+        kind = family.get("kind")
+        if kind == "polynomial":
+            low = int(family.get("min_degree", 2))
+            for degree in range(low, int(family["degree"]) + 1):
+                step = {**family, "degree": degree}
+                out.append((f"+ polynomial ≤ {degree}", [*done, step]))
+        elif kind == "trigonometric":
+            for order in range(1, int(family["order"]) + 1):
+                step = {**family, "order": order}
+                out.append((f"+ trigonometric ≤ {order}", [*done, step]))
+        else:
+            out.append((f"+ {kind}", [*done, family]))
+        done.append(family)
+    return out
+
+
+def _sweep(
+    spec: DesignSpec, final: DesignResult, say: Callable[[str], None]
+) -> tuple[SweepPoint, ...]:
+    points = []
+    prefixes = sweep_families(spec.families)
+    for index, (label, families) in enumerate(prefixes):
+        if index == len(prefixes) - 1:
+            points.append(SweepPoint(label, final.basis.size, final.cost))
+            continue
+        basis = build_basis(families, spec.manipulator.n, region=spec.region,
+                            manipulator=spec.manipulator)  # fmt: skip
+        say(f"sweep: {label} ({basis.size} functions)")
+        try:
+            result = design(
+                spec.manipulator, basis, spec.region, desired=spec.desired,
+                epsilon=spec.epsilon, rule=spec.rule, points=spec.points, seed=spec.seed,
+                starts=spec.starts, verify=None,
+            )  # fmt: skip
+            points.append(SweepPoint(label, basis.size, result.cost))
+        except (DesignError, InputError) as exc:
+            points.append(SweepPoint(label, basis.size, None, str(exc)))
+    return tuple(points)

@@ -1,0 +1,257 @@
+"""``design.json``: a designed inverse saved, versioned and checked, and loaded back.
+
+The document (``format = "repik-design"``, ``version = 1``) holds the robot table (as
+in experiment files; a URDF ``file`` made absolute), the region, the desired inverse,
+the basis (the family tables, and the product terms and expressions they expand to),
+the coefficients ``A`` (N×r), the cost and its error estimate, the certified margin,
+the baselines, the Lie bracket residual, the drift, the sweep and timings, and a
+``sha256`` over everything else. :func:`load_design` refuses a file that is not
+JSON, has another format or version, misses keys, has the wrong shapes or a checksum
+that does not match (a corrupt or hand-edited file), or was designed for another
+robot than the one given (same joints, and ``f`` and ``J`` equal at sample points).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import pathlib
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from repik import __version__
+from repik._validation import FloatArray
+from repik.design.bases import GradientBasis, build_basis
+from repik.design.designed import DesignedInverse
+from repik.errors import InputError, RepikError
+from repik.experiment.design_file import DesignRun
+from repik.experiment.fields import Table
+from repik.experiment.robots import read_robot
+from repik.manipulators.base import Manipulator
+from repik.region import Box
+
+FORMAT = "repik-design"
+VERSION = 1
+REQUIRED = (
+    "format", "version", "repik_version", "robot", "region", "desired", "basis",
+    "coefficients", "cost", "margin", "baselines", "lbc_residual", "drift", "sha256",
+)  # fmt: skip
+MATCH_TOL = 1e-9
+
+
+class DesignFileError(InputError):
+    """A ``design.json`` that cannot be used: names the file and the problem."""
+
+    def __init__(self, source: str, message: str) -> None:
+        super().__init__(f"{source}: {message}")
+
+
+@dataclass(frozen=True, eq=False)
+class LoadedDesign:
+    """A design file loaded: the document, the arm and the inverse ``G_r``."""
+
+    document: dict[str, Any]
+    manipulator: Manipulator
+    region: Box
+    basis: GradientBasis
+    inverse: DesignedInverse
+    source: str
+
+
+def checksum(document: dict[str, Any]) -> str:
+    """``sha256`` of the canonical JSON of ``document`` without its ``sha256`` key."""
+    body = {key: value for key, value in document.items() if key != "sha256"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def seal(document: dict[str, Any]) -> dict[str, Any]:
+    """``document`` with ``format``, ``version``, ``repik_version`` and its ``sha256``."""
+    out = {"format": FORMAT, "version": VERSION, "repik_version": __version__, **document}
+    out["sha256"] = checksum(out)
+    return out
+
+
+def robot_table(raw: dict[str, Any], folder: pathlib.Path | None) -> dict[str, Any]:
+    """The ``[robot]`` table with a URDF ``file`` made absolute (the design outlives cwd)."""
+    table = dict(raw)
+    if "file" in table and isinstance(table["file"], str):
+        path = pathlib.Path(table["file"])
+        if not path.is_absolute():
+            path = (folder or pathlib.Path.cwd()) / path
+        table["file"] = str(path.resolve())
+    return table
+
+
+def load_design(
+    path: str | os.PathLike[str], manipulator: Manipulator | None = None
+) -> LoadedDesign:
+    """Load and check ``design.json``; with ``manipulator``, the design must be for it."""
+    source = os.fspath(path)
+    try:
+        text = pathlib.Path(source).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise DesignFileError(source, f"cannot read the file: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise DesignFileError(source, "not a design file (not UTF-8 text)") from None
+    try:
+        document = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise DesignFileError(source, f"not a design file (invalid JSON: {exc})") from None
+    if not isinstance(document, dict) or document.get("format") != FORMAT:
+        raise DesignFileError(source, f'not a design file (no "format": "{FORMAT}")')
+    if document.get("version") != VERSION:
+        raise DesignFileError(
+            source,
+            f"design format version {document.get('version')!r} is not supported "
+            f"(this repik reads version {VERSION}); design it again",
+        )
+    missing = [key for key in REQUIRED if key not in document]
+    if missing:
+        raise DesignFileError(source, f"corrupt design file: missing {', '.join(missing)}")
+    if document["sha256"] != checksum(document):
+        raise DesignFileError(
+            source, "corrupt design file: the sha256 does not match its contents (edited or "
+            "truncated); design it again"
+        )  # fmt: skip
+    try:
+        arm = read_robot(Table(document["robot"], "robot", source))
+        region = Box(document["region"]["lower"], document["region"]["upper"])
+        basis = build_basis(document["basis"], arm.n, region=region, manipulator=arm)
+        coefficients = np.asarray(document["coefficients"], dtype=np.float64)
+        inverse = DesignedInverse(manipulator or arm, basis, coefficients)
+    except (RepikError, KeyError, TypeError, ValueError) as exc:
+        raise DesignFileError(source, f"corrupt design file: {exc}") from None
+    _check_terms(document, basis, source)
+    if manipulator is not None:
+        check_same_robot(arm, manipulator, region, source)
+    return LoadedDesign(document, manipulator or arm, region, basis, inverse, source)
+
+
+def _check_terms(document: dict[str, Any], basis: GradientBasis, source: str) -> None:
+    """The stored expansion of the basis must be what this repik builds from its families."""
+    stored = document.get("terms")
+    built = None if basis.terms is None else basis.terms.spec()
+    if stored is not None and stored != built:
+        raise DesignFileError(
+            source, "the basis expands differently in this repik version; design it again"
+        )
+
+
+def check_same_robot(designed: Manipulator, given: Manipulator, region: Box, source: str) -> None:
+    """Refuse a design for another arm: joints, ``f`` and ``J`` at sample points."""
+    if (designed.n, designed.m) != (given.n, given.m):
+        raise DesignFileError(
+            source,
+            f"designed for {designed.name} (n = {designed.n}, m = {designed.m}), not for "
+            f"{given.name} (n = {given.n}, m = {given.m})",
+        )
+    q = np.concatenate([region.center[None], region.sample(4, seed=3)])
+    same = np.allclose(designed.fk(q), given.fk(q), atol=MATCH_TOL) and np.allclose(
+        designed.jacobian(q), given.jacobian(q), atol=MATCH_TOL
+    )
+    if not same:
+        raise DesignFileError(
+            source,
+            f"designed for a different robot: {designed.name} and {given.name} differ in f(q) "
+            "or J(q) on the design region",
+        )
+
+
+def as_list(values: FloatArray | None) -> list[Any] | None:
+    """A JSON-ready list, ``None`` for ``None`` (non-finite entries as ``None``)."""
+    if values is None:
+        return None
+    array = np.asarray(values, dtype=float)
+    return [None if not np.isfinite(v) else float(v) for v in array.ravel()] if array.ndim <= 1 \
+        else [as_list(row) for row in array]  # fmt: skip
+
+
+def design_document(run: DesignRun) -> dict[str, Any]:
+    """The sealed ``design.json`` of a :func:`~repik.experiment.design_file.run_design`."""
+    spec, result = run.spec, run.result
+    margin, verification = result.margin, result.verification
+    document: dict[str, Any] = {
+        "robot": robot_table(spec.raw["robot"], spec.folder),
+        "region": {"lower": as_list(spec.region.lower), "upper": as_list(spec.region.upper)},
+        "desired": spec.raw.get("desired", {"inverse": "pseudoinverse"}),
+        "basis": [dict(family) for family in spec.families],
+        "terms": None if result.basis.terms is None else result.basis.terms.spec(),
+        "labels": list(result.basis.labels),
+        "coefficients": as_list(result.coefficients),
+        "cost": result.cost,
+        "cost_error": result.cost_error,
+        "quadrature": {
+            "rule": result.quadrature.rule,
+            "points": result.quadrature.points,
+            "nodes": result.quadrature.size,
+            "seed": result.quadrature.seed,
+        },
+        "margin": margin.margin,
+        "margins": {
+            "epsilon": margin.epsilon,
+            "certified": margin.margin,
+            "at": as_list(margin.at),
+            "sample_size": margin.sample_size,
+            "node_margin": margin.node_margin,
+            "safety_region": None
+            if margin.safety_region is None
+            else {
+                "lower": as_list(margin.safety_region.lower),
+                "upper": as_list(margin.safety_region.upper),
+            },
+            "safety_margin": margin.safety_margin,
+            "safety_at": as_list(margin.safety_at),
+        },
+        "optimiser": {
+            "message": result.optimiser.message,
+            "iterations": result.optimiser.iterations,
+            "starts_tried": result.optimiser.starts_tried,
+            "starts_converged": result.optimiser.starts_converged,
+            "seconds": result.optimiser.seconds,
+        },
+        "baselines": {} if verification is None else dict(verification.baselines),
+        "lbc_residual": None if verification is None else verification.lbc_residual,
+        "lbc_worst_at": None if verification is None else as_list(verification.lbc_worst_at),
+        "drift": None if verification is None else as_list(verification.drift),
+        "verification": None
+        if verification is None
+        else {
+            "path": None if verification.path is None else repr(verification.path),
+            "start": as_list(verification.q0),
+            "cycles": None if verification.drift is None else int(verification.drift.shape[0]),
+            "desired_drift": as_list(verification.desired_drift),
+            "max_distance_to_desired": verification.max_distance_to_desired,
+            "lbc_samples": verification.lbc_samples,
+            "note": verification.note,
+        },
+        "sweep": [
+            {"label": p.label, "size": p.size, "cost": p.cost, "message": p.message}
+            for p in run.sweep
+        ],
+        "pde": None if run.pde is None else pde_summary(run.pde),
+        "timings_s": dict(run.timings_s),
+    }
+    return seal(document)
+
+
+def pde_summary(pde: Any) -> dict[str, Any]:
+    """The PDE of method 1 and what SymPy made of it, as text."""
+    derived, solution = pde
+    return {
+        "depends_on": [str(v) for v in getattr(derived, "variables", ())],
+        "equations": [str(e) for e in getattr(derived, "equations", ())],
+        "status": str(getattr(solution, "status", "")),
+        "solutions": [str(s) for s in getattr(solution, "solutions", ())],
+        "message": str(getattr(solution, "message", "")),
+    }
+
+
+def save_design(document: dict[str, Any], path: str | os.PathLike[str]) -> pathlib.Path:
+    """Write the sealed ``document`` as JSON (indent 2); returns the path."""
+    target = pathlib.Path(path)
+    target.write_text(json.dumps(document, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    return target

@@ -1,0 +1,140 @@
+"""Figures of a design (``repik design``), as PNG and SVG.
+
+- ``design_cost_vs_size``: the optimal cost over nested prefixes of the basis (each
+  family in turn, polynomial and trigonometric families one degree at a time), with
+  the baselines (best constant gradient, locked joints) as horizontal lines;
+- for 3-joint arms, ``design_stable_surface``: the stable surface ``h̃(q) = h̃(q₀)``
+  through the file's ``[figures] through`` configuration, in the region, with the
+  verification trajectory when there is one;
+- for 3-joint arms, ``design_margin_map``: the certified quantity, the algorithmic
+  margin ``|n_J·v|/‖v‖``, over the region's last two free joints (the others at the
+  ``through`` configuration), with the point where the certificate found it smallest;
+  for one free joint, the margin along it.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from repik.errors import InputError
+from repik.report._joint_space_3d import _draw_surface
+from repik.report._level_set import level_set
+from repik.report._style import new_figure, output_dir, pretty, save, start_marker
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from repik.experiment.design_file import DesignRun
+
+GRID = 60
+
+
+def design_figures(run: DesignRun, out_dir: str | pathlib.Path) -> list[pathlib.Path]:
+    """Write the figures of the module docstring to ``out_dir``; the files written."""
+    out = output_dir(out_dir)
+    files: list[pathlib.Path] = []
+    if run.sweep:
+        files += save(_cost_vs_size(run), out, "design_cost_vs_size")
+    if run.spec.manipulator.n == 3:
+        surface = _stable_surface(run)
+        if surface is not None:
+            files += save(surface, out, "design_stable_surface")
+        files += save(_margin_map(run), out, "design_margin_map")
+    return files
+
+
+def _cost_vs_size(run: DesignRun) -> Figure:
+    fig = new_figure(6.4, 4.2)
+    ax = fig.add_subplot()
+    points = [p for p in run.sweep if p.cost is not None]
+    sizes = [p.size for p in points]
+    costs = [float(p.cost) for p in points if p.cost is not None]
+    ax.plot(sizes, costs, "o-", color="#1f77b4", label="optimal repeatable inverse in the span")
+    for p in points:
+        ax.annotate(p.label, (p.size, p.cost or 0.0), textcoords="offset points", xytext=(4, 6),
+                    fontsize=7)  # fmt: skip
+    baselines = {} if run.result.verification is None else run.result.verification.baselines
+    styles = iter(["--", ":", "-.", (0, (5, 1)), (0, (3, 1, 1, 1))])
+    finite = {k: v for k, v in baselines.items() if v is not None}
+    for name, cost in sorted(finite.items(), key=lambda item: item[1])[:5]:
+        ax.axhline(cost, color="0.45", linestyle=next(styles), linewidth=1, label=name)
+    ax.set_yscale("log")
+    ax.set_xlabel("basis size N (functions h_i)")
+    ax.set_ylabel("cost ∫‖G_r − G_d‖²_F dq")
+    ax.set_title(f"{run.spec.manipulator.name}: cost versus basis size")
+    ax.legend(fontsize=7, loc="best")
+    ax.grid(True, which="both", alpha=0.3)
+    return fig
+
+
+def _stable_surface(run: DesignRun) -> Figure | None:
+    result, spec = run.result, run.spec
+    lower, upper = spec.region.lower.copy(), spec.region.upper.copy()
+    fixed = upper <= lower
+    lower[fixed] -= 0.5
+    upper[fixed] += 0.5
+    functions = result.inverse.stable_surface_functions()
+    try:
+        surface = level_set(functions[0], spec.through, lower, upper, grid=GRID // 2)
+    except InputError:
+        return None
+    fig = new_figure(6.4, 5.2)
+    ax: Any = fig.add_subplot(projection="3d", computed_zorder=False)
+    _draw_surface(ax, surface.points, "#1f77b4")
+    names = [pretty(name) for name in spec.manipulator.joint_names]
+    v = result.verification
+    if v is not None and v.path is not None and v.q0 is not None and v.drift is not None:
+        from repik.simulation.simulate import simulate
+
+        sim = simulate(result.inverse, v.path, v.q0, speed=1.0)
+        ax.plot(*sim.q.T, color="#d62728", linewidth=1.5, zorder=3,
+                label="verification cycle (on the surface)")  # fmt: skip
+    ax.scatter(*spec.through, color="k", s=20, zorder=4, label="through q₀")
+    ax.set_xlabel(names[0])
+    ax.set_ylabel(names[1])
+    ax.set_zlabel(names[2])
+    ax.set_xlim(lower[0], upper[0])
+    ax.set_ylim(lower[1], upper[1])
+    ax.set_zlim(lower[2], upper[2])
+    ax.set_title("stable surface h̃(q) = h̃(q₀) of the designed inverse")
+    ax.legend(fontsize=7, loc="upper left")
+    return fig
+
+
+def _margin_map(run: DesignRun) -> Figure:
+    result, spec = run.result, run.spec
+    region, inverse = spec.region, result.inverse
+    free = region.free
+    fig = new_figure(6.4, 4.6)
+    ax = fig.add_subplot()
+    names = [pretty(name) for name in spec.manipulator.joint_names]
+    eps = result.margin.epsilon
+    if len(free) == 1:
+        (j,) = free
+        q = np.tile(spec.through, (GRID * 4, 1))
+        q[:, j] = np.linspace(region.lower[j], region.upper[j], GRID * 4)
+        ax.plot(q[:, j], inverse.algorithmic_margin(q), color="#1f77b4")
+        ax.axhline(eps, color="#d62728", linestyle="--", label=f"required ε = {eps:g}")
+        ax.set_xlabel(names[j])
+        ax.set_ylabel("algorithmic margin |n_J·v|/‖v‖")
+        ax.legend(fontsize=8)
+    else:
+        i, j = free[-2], free[-1]
+        a = np.linspace(region.lower[i], region.upper[i], GRID)
+        b = np.linspace(region.lower[j], region.upper[j], GRID)
+        A, Bm = np.meshgrid(a, b, indexing="ij")
+        q = np.tile(spec.through, (GRID * GRID, 1))
+        q[:, i], q[:, j] = A.ravel(), Bm.ravel()
+        margin = inverse.algorithmic_margin(q).reshape(GRID, GRID)
+        mesh = ax.pcolormesh(A, Bm, margin, shading="auto", cmap="viridis")
+        fig.colorbar(mesh, ax=ax, label="algorithmic margin |n_J·v|/‖v‖")
+        at = result.margin.at
+        start_marker(ax, at[i], at[j], label="smallest on the certificate sample")
+        ax.set_xlabel(names[i])
+        ax.set_ylabel(names[j])
+        ax.legend(fontsize=7, loc="upper right")
+    ax.set_title(f"margin of the design: certified min {result.margin.margin:.4f} (ε = {eps:g})")
+    return fig
