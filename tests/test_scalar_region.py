@@ -63,3 +63,26 @@ def test_box_sampling_and_validation() -> None:
         Box([1.0, 0.0], [0.0, 1.0])
     with pytest.raises(InputError, match="joint index 5"):
         Box.around([0, 0, 0], {5: (0, 1)})
+
+
+def test_sobol_rule_weights_and_accuracy() -> None:
+    box = Box([0.0, -1.0, 0.5, 2.0], [1.0, 1.0, 0.5, 3.0])  # joint 3 fixed
+    rule = box.quadrature("sobol", 3000, seed=5)
+    assert rule.size == 4096 and rule.rule == "sobol"  # rounded up to a power of two
+    assert rule.weights.sum() == pytest.approx(box.measure, rel=1e-14)
+    assert np.all(rule.nodes[:, 2] == 0.5)
+    assert np.all((rule.nodes >= box.lower) & (rule.nodes <= box.upper))
+    f = np.exp(rule.nodes[:, 0]) * np.cos(rule.nodes[:, 1]) * rule.nodes[:, 3] ** 2
+    exact = (np.e - 1) * 2 * np.sin(1.0) * (27 - 8) / 3
+    assert rule.integrate(f) == pytest.approx(exact, rel=2e-4)
+    other = box.quadrature("sobol", 4096, seed=6)
+    assert not np.array_equal(other.nodes, rule.nodes)
+
+
+def test_auto_rule_and_errors() -> None:
+    assert Box(np.zeros(3), np.ones(3)).quadrature().rule == "gauss-legendre"
+    assert Box(np.zeros(4), np.ones(4)).quadrature().rule == "sobol"
+    gl = Box(np.zeros(2), np.ones(2)).quadrature("gauss-legendre", 5)
+    assert gl.size == 25 and gl.points == 5
+    with pytest.raises(InputError, match="unknown quadrature rule 'simpson'"):
+        Box(np.zeros(2), np.ones(2)).quadrature("simpson")

@@ -1,6 +1,14 @@
-"""Design of repeatable inverses nearest to a desired one: method 1 (PDE) and the direct method."""
+"""Design of repeatable inverses nearest to a desired one.
 
+Method 1 (the PDE method: :func:`design_method1` for the paper's arm,
+:func:`integrability_pde` / :func:`solve_pde` for any single-redundancy arm), the
+paper's direct method (:func:`design_direct`) and the design engine (:func:`design`:
+any arm and ``r``, rich gradient bases, certified margins, built-in verification).
+"""
+
+from repik.design.bases import FAMILIES, GradientBasis, build_basis, from_functions
 from repik.design.basis import GradientSpan, linear_basis
+from repik.design.designed import DesignedInverse
 from repik.design.direct import (
     DirectResult,
     PaperDirectResult,
@@ -8,18 +16,43 @@ from repik.design.direct import (
     paper_direct_design,
     region_cost,
 )
+from repik.design.engine import (
+    DesignResult,
+    MarginCertificate,
+    Verification,
+    VerifyOptions,
+    design,
+)
 from repik.design.method1 import Method1Result, derive_class, design_method1, optimal_k
+from repik.design.pde import PdeResult, PdeSolution, integrability_pde, satisfies, solve_pde
+from repik.design.terms import ProductTerms
 
 __all__ = [
+    "FAMILIES",
+    "DesignResult",
+    "DesignedInverse",
     "DirectResult",
+    "GradientBasis",
     "GradientSpan",
+    "MarginCertificate",
     "Method1Result",
     "PaperDirectResult",
+    "PdeResult",
+    "PdeSolution",
+    "ProductTerms",
+    "Verification",
+    "VerifyOptions",
+    "build_basis",
     "derive_class",
+    "design",
     "design_direct",
     "design_method1",
+    "from_functions",
+    "integrability_pde",
     "linear_basis",
     "optimal_k",
     "paper_direct_design",
     "region_cost",
+    "satisfies",
+    "solve_pde",
 ]

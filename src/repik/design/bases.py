@@ -141,13 +141,11 @@ def build_basis(
             raise UnknownNameError(f"{where}.kind", kind, FAMILIES)
         if kind == "expressions":
             new = _expressions(family, n, where)
-            if kinds:
-                # Product terms come first in the basis; keep the order the user gave.
-                raise InputError(f"{where}: put expression families after the others")
             functions += new
             blocks.append(len(new))
         else:
             if functions:
+                # Product terms come first in the basis, so the order stays the user's.
                 raise InputError(f"{where}: put expression families after the others")
             rows = _family_rows(kind, family, n, where, manipulator)
             for row in rows:
@@ -285,8 +283,7 @@ def _only(family: dict[str, Any], allowed: Sequence[str], where: str) -> None:
 
 
 def _revolute(manipulator: Manipulator, j: int) -> bool:
-    types = getattr(manipulator, "joint_types", None)
-    return True if types is None else str(types[j]).upper().startswith("R")
+    return str(manipulator.joint_kinds[j]).upper().startswith("R")
 
 
 def check_span(B: FloatArray, b: FloatArray, labels: Sequence[str], tol: float = 1e-10) -> None:

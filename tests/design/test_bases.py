@@ -1,0 +1,116 @@
+"""Gradient bases: the families, their spans, and refusing bases that cannot augment J."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from repik.design.bases import build_basis, check_span, from_functions
+from repik.design.basis import GradientSpan
+from repik.errors import InputError, UnknownNameError
+from repik.inverses import null_vector
+from repik.manipulators import PlanarChain, ppr_arm
+from repik.region import Box
+
+ARM3 = PlanarChain("RRR", [1.0, 0.8, 0.6])
+BOX3 = Box([0.1, 0.8, 0.5], [0.5, 1.2, 0.9])
+
+
+@pytest.mark.parametrize(("joints", "degree"), [(["q3"], 7), (["q1", "q2", "q3"], 3), (None, 4)])
+def test_polynomial_family_has_every_monomial_degree(joints, degree) -> None:  # type: ignore[no-untyped-def]
+    basis = build_basis([{"kind": "polynomial", "joints": joints, "degree": degree}], 3)
+    k = 3 if joints is None else len(joints)
+    # monomials of total degree 2..d in k variables
+    assert basis.size == math.comb(k + degree, degree) - 1 - k
+    assert set(basis.terms.degrees.tolist()) == set(range(2, degree + 1))
+
+
+def test_linear_plus_polynomial_spans_every_polynomial_gradient() -> None:
+    # ∇(q1² q2 − 3 q3³ + q2) must lie in span{∇h_i} at every point: least squares residual 0.
+    basis = build_basis([{"kind": "linear"}, {"kind": "polynomial", "degree": 3}], 3, region=BOX3)
+    q = BOX3.sample(20, seed=2)
+    target = np.stack([2 * q[:, 0] * q[:, 1], q[:, 0] ** 2 + 1, -9 * q[:, 2] ** 2], axis=-1)
+    B = basis.gradients(q)  # (k, n, N) with one coefficient vector for all points
+    A = B.transpose(0, 1, 2).reshape(-1, basis.size)
+    a, *_ = np.linalg.lstsq(A, target.ravel(), rcond=None)
+    np.testing.assert_allclose(A @ a, target.ravel(), atol=1e-10)
+
+
+def test_trigonometric_family_and_labels() -> None:
+    basis = build_basis(
+        [{"kind": "trigonometric", "joints": ["q2"], "order": 2}], 3, manipulator=ARM3
+    )
+    assert basis.size == 4
+    assert basis.labels == ("cos(q2)", "sin(q2)", "cos(2 q2)", "sin(2 q2)")
+    q = np.array([0.3, 0.7, -0.2])
+    np.testing.assert_allclose(
+        basis.gradients(q)[1], [-np.sin(0.7), np.cos(0.7), -2 * np.sin(1.4), 2 * np.cos(1.4)]
+    )
+
+
+def test_expressions_family_and_union_order() -> None:
+    basis = build_basis(
+        [{"kind": "linear", "joints": [1]}, {"kind": "expressions", "h": ["sin(q1)*q3"]}], 3
+    )
+    assert basis.blocks == (1, 1)
+    q = np.array([0.2, 0.0, 1.5])
+    np.testing.assert_allclose(basis.gradients(q)[:, 1], [np.cos(0.2) * 1.5, 0, np.sin(0.2)])
+    with pytest.raises(InputError, match="expression families after"):
+        build_basis([{"kind": "expressions", "h": "q1"}, {"kind": "linear"}], 3)
+
+
+@pytest.mark.parametrize(
+    ("families", "match"),
+    [
+        ([], "non-empty list"),
+        ([{"kind": "cubic"}], "unknown basis\\[0\\].kind"),
+        ([{"kind": "polynomial", "degree": 0}], "degree: an integer ≥ 1"),
+        ([{"kind": "polynomial", "degree": 3, "min_degree": 4}], "exceeds degree"),
+        ([{"kind": "linear", "joints": ["q9"]}], "unknown joint 'q9'"),
+        ([{"kind": "linear", "power": 2}], "unknown key\\(s\\) power"),
+        ([{"kind": "linear"}, {"kind": "linear", "joints": ["q1"]}], "repeats a function"),
+        ([{"kind": "trigonometric", "joints": ["d1"], "order": 1}], "prismatic"),
+        ([{"kind": "expressions", "h": []}], "non-empty list of expressions"),
+    ],
+)
+def test_bad_families_are_refused(families, match) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(InputError, match=match):
+        build_basis(families, 3, manipulator=ppr_arm())
+
+
+def test_unknown_family_lists_the_valid_ones() -> None:
+    with pytest.raises(UnknownNameError) as excinfo:
+        build_basis([{"kind": "cubic"}], 3)
+    assert "linear, polynomial, trigonometric" in str(excinfo.value) or "expressions" in str(
+        excinfo.value
+    )
+
+
+def test_a_combination_in_the_row_space_of_J_is_refused() -> None:
+    # PPR: x = d1 + cos θ3 is a task coordinate; q1 and cos(q3) each can augment J, but
+    # their sum cannot (its gradient is a row of J at every configuration).
+    region = Box([0, 0, -0.5], [0, 0, 0.5])
+    basis = from_functions(["q1", "cos(q3)", "q2"], 3)
+    with pytest.raises(InputError, match="combination"):
+        GradientSpan.build(ppr_arm(), basis, region, quadrature_points=8)
+
+
+def test_check_span_refuses_dependent_gradients() -> None:
+    q = BOX3.sample(10, seed=0)
+    basis = from_functions(["q1", "2*q1 + 0*q2"], 3)
+    B = basis.gradients(q)
+    n_J = null_vector(ARM3.jacobian(q))
+    Nb = np.einsum("pn,pnk->pk", n_J, B)[:, None, :]
+    with pytest.raises(InputError, match="linearly dependent"):
+        check_span(B, Nb, basis.labels)
+
+
+def test_prefix_rebuilds_the_first_families() -> None:
+    basis = build_basis([{"kind": "linear"}, {"kind": "polynomial", "degree": 2}], 3, region=BOX3)
+    first = basis.prefix(1)
+    assert first.size == 3
+    np.testing.assert_array_equal(first.terms.center, basis.terms.center)
+    assert [list(c) for c in itertools.islice(basis.spec, 1)] == [list(first.spec[0])]
