@@ -218,7 +218,9 @@ def test_a_row_that_breaks_the_batched_call_does_not_break_the_others() -> None:
     starts = q0 + np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.02, 0.0, 0.0]])
     flaky, pinv = FlakyInverse(arm), Pseudoinverse(arm)
     batch = integrate_batch(flaky, circle, starts, steps_per_cycle=50, relative=True)
-    good = integrate_batch(pinv, circle, starts[[0, 2]], steps_per_cycle=50, relative=True)
+    good = integrate_batch(
+        pinv, circle, starts[[0, 2]], steps_per_cycle=50, relative=True, backend="numpy"
+    )
     assert batch.singular.tolist() == [False, True, False]
     assert "fixed step 0" in str(batch.errors[1])
     np.testing.assert_array_equal(batch.end_of_cycle[[0, 2]], good.end_of_cycle)

@@ -187,6 +187,14 @@ def integrate_batch(
     states, stop = kernel(q0, xdot, h, tableau.a, tableau.b, save.astype(np.int64))
     states = np.array(states, dtype=np.float64)
     stop = np.array(stop, dtype=np.int64)
+    if name == "compiled" and np.any(stop >= 0):
+        # The compiled kernel only flags; rerun the flagged starts in NumPy for the last
+        # regular state and the kind of singularity (rows are independent: the others
+        # are unchanged).
+        redo = np.flatnonzero(stop >= 0)
+        again = explicit_rk_numpy(inverse, q0[redo], xdot, h, tableau.a, tableau.b,
+                                  save.astype(np.int64))  # fmt: skip
+        states[redo], stop[redo] = again[0], again[1]
     q_final = states[:, -1].copy()
     at_ends = np.flatnonzero(np.isin(save, ends))  # the saved entries at the cycle ends
     lost, gap = _lost_track(

@@ -1,0 +1,1 @@
+"""Benchmarks of the compiled kernels (:mod:`repik.fast`) against Pinocchio loops."""

@@ -1,0 +1,182 @@
+# mypy: ignore-errors
+# (Numba kernels: the arguments are untyped arrays and njit's stubs reject option dicts.)
+"""Compiled entry points: chunks of ``LANES`` starts spread over the cores with ``prange``.
+
+A batch is cut into chunks of ``LANES`` starts; the last chunk is padded with copies of
+its first start, marked dead (status 1, never solved exactly), so every start goes
+through exactly the same lane arithmetic whatever the batch size: results for a start
+do not depend on the batch it is in.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from repik.fast._engine import apply, carve, evaluate, unpack, workspace_size
+from repik.fast._lanes import LANES, at
+
+PARALLEL = {"cache": True, "parallel": True, "error_model": "numpy"}
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _load(ws, Q, lo, count, n):
+    """Lanes ``0 … count−1`` from rows ``lo …`` of ``Q (B, n)``; padding lanes are dead."""
+    for lane in range(LANES):
+        src = lo + lane if lane < count else lo
+        for j in range(n):
+            ws.Y[at(j) + lane] = Q[src, j]
+        ws.AL[lane] = 1.0 if lane < count else 0.0
+
+
+@numba.njit(cache=True)
+def _chunk_workspace(P):
+    return carve(P, np.empty(workspace_size(P)))
+
+
+@numba.njit(**PARALLEL)
+def velocities(Q, X, out, F, I):
+    """``out[b] = G(Q[b]) X[b]`` (``X (B, m)``); NaN rows where ``G`` does not exist."""
+    for chunk in numba.prange((Q.shape[0] + LANES - 1) // LANES):
+        _velocities_chunk(Q, X, out, F, I, chunk * LANES)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _velocities_chunk(Q, X, out, F, I, lo):
+    # Chunk bodies live in their own functions: parfor bodies cannot hold namedtuples.
+    P = unpack(F, I)
+    ws = _chunk_workspace(P)
+    count = min(LANES, Q.shape[0] - lo)
+    _load(ws, Q, lo, count, P.n)
+    evaluate(P, ws)
+    for lane in range(LANES):
+        src = lo + lane if lane < count else lo
+        for i in range(P.m):
+            ws.X[at(i) + lane] = X[src, i]
+    apply(P, ws)
+    for lane in range(count):
+        for j in range(P.n):
+            out[lo + lane, j] = ws.QD[at(j) + lane]
+
+
+@numba.njit(**PARALLEL)
+def matrices(Q, out, F, I):
+    """``out[b] = G(Q[b])`` (``(B, n, m)``), one column per unit ``ẋ``; NaN where singular."""
+    for chunk in numba.prange((Q.shape[0] + LANES - 1) // LANES):
+        _matrices_chunk(Q, out, F, I, chunk * LANES)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _matrices_chunk(Q, out, F, I, lo):
+    P = unpack(F, I)
+    ws = _chunk_workspace(P)
+    count = min(LANES, Q.shape[0] - lo)
+    _load(ws, Q, lo, count, P.n)
+    evaluate(P, ws)
+    for col in range(P.m):
+        for i in range(P.m):
+            for lane in range(LANES):
+                ws.X[at(i) + lane] = 1.0 if i == col else 0.0
+        apply(P, ws)
+        for lane in range(count):
+            for j in range(P.n):
+                out[lo + lane, j, col] = ws.QD[at(j) + lane]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def velocity(q, x, out, F, I, buf):
+    """One configuration (``q (n,)``, ``x (m,)``) into ``out (n,)``, workspace ``buf``;
+    returns the status (0 or 2 regular, 1 singular: ``out`` is then NaN)."""
+    P = unpack(F, I)
+    ws = carve(P, buf)
+    for lane in range(LANES):
+        for j in range(P.n):
+            ws.Y[at(j) + lane] = q[j]
+        for i in range(P.m):
+            ws.X[at(i) + lane] = x[i]
+        ws.AL[lane] = 1.0 if lane == 0 else 0.0
+    evaluate(P, ws)
+    apply(P, ws)
+    for j in range(P.n):
+        out[j] = ws.QD[at(j)]
+    return ws.ST[0]
+
+
+@numba.njit(**PARALLEL)
+def explicit_rk(Q0, XD, h, a, b, save, out, singular, F, I):
+    """Explicit Runge–Kutta for ``q̇ = G(q) ẋ`` from every row of ``Q0 (B, n)``.
+
+    Step ``k`` has stages ``Y_i = q + h_k Σ_{j<i} a_ij K_j``, ``K_i = G(Y_i) XD[k, i]`` and
+    ``q ← q + h_k Σ_i b_i K_i``. ``out[:, s]`` is the state after step ``save[s]``.
+    A start whose stage is singular at step ``k`` gets ``singular = k`` (else −1) and NaN
+    states from step ``k`` on; the other starts are unaffected.
+    """
+    for chunk in numba.prange((Q0.shape[0] + LANES - 1) // LANES):
+        _rk_chunk(Q0, XD, h, a, b, save, out, singular, F, I, chunk * LANES)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _rk_chunk(Q0, XD, h, a, b, save, out, singular, F, I, lo):
+    P = unpack(F, I)
+    n, m = P.n, P.m
+    steps, stages = XD.shape[0], XD.shape[1]
+    ws = _chunk_workspace(P)
+    count = min(LANES, Q0.shape[0] - lo)
+    _load(ws, Q0, lo, count, n)
+    q = ws.Y.copy()
+    K = np.empty((stages, n * LANES))
+    alive = ws.AL.copy()
+    flag = np.full(LANES, -1, dtype=np.int64)
+    saved = 0
+    for k in range(steps):
+        hk = h[k]
+        for i in range(stages):
+            _stage_point(ws.Y, q, K, a, hk, i, n)
+            for c in range(m):
+                x = XD[k, i, c]
+                for lane in range(LANES):
+                    ws.X[at(c) + lane] = x
+            ws.AL[:] = alive
+            evaluate(P, ws)
+            apply(P, ws)
+            K[i, :] = ws.QD
+            for lane in range(LANES):
+                if alive[lane] == 1.0 and ws.ST[lane] == 1.0:
+                    alive[lane] = 0.0
+                    flag[lane] = k
+        _advance(q, K, b, hk, n, alive)
+        while saved < save.shape[0] and save[saved] == k:
+            for lane in range(count):
+                for j in range(n):
+                    out[lo + lane, saved, j] = q[at(j) + lane]
+            saved += 1
+    for lane in range(count):
+        singular[lo + lane] = flag[lane]
+
+
+@numba.njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def _stage_point(Y, q, K, a, hk, i, n):
+    """``Y = q + h_k Σ_{j<i} a_ij K_j``."""
+    for e in range(n * LANES):
+        Y[e] = q[e]
+    for j in range(i):
+        w = hk * a[i, j]
+        if w != 0.0:
+            Kj = K[j]
+            for e in range(n * LANES):
+                Y[e] += w * Kj[e]
+
+
+@numba.njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def _advance(q, K, b, hk, n, alive):
+    """``q ← q + h_k Σ_i b_i K_i``; dead lanes become NaN."""
+    for i in range(K.shape[0]):
+        w = hk * b[i]
+        if w != 0.0:
+            Ki = K[i]
+            for e in range(n * LANES):
+                q[e] += w * Ki[e]
+    for lane in range(LANES):
+        if alive[lane] == 0.0:
+            for j in range(n):
+                q[j * LANES + lane] = np.nan

@@ -1,0 +1,186 @@
+# mypy: ignore-errors
+# (Numba kernels: the arguments are untyped arrays and njit's stubs reject option dicts.)
+"""One evaluation of ``q̇ = G(q) ẋ`` on a chunk of ``LANES`` configurations, and its status.
+
+:func:`evaluate` runs the fused pipeline (kinematics, Jacobian, Cholesky of ``J B``,
+gradient field and projected correction for augmented inverses) and decides, per lane,
+whether ``G`` exists, with repik's criterion ``margin(q) ≥ singularity_tol``:
+
+1. cheap lower bounds on the squared margins come out of the factorisations
+   (:mod:`._linalg`); a lane whose kinematic bound is at least ``CANDIDATE = 1e-12``
+   (margin ≥ 1e-6) and whose algorithmic bound is at least
+   ``CANDIDATE + SLACK ε / kinematic bound`` (which covers the round-off of the
+   projection, ``O(ε κ(J)²)``) is regular;
+2. any other lane (or one with a non-finite value) is a *candidate*: its exact margin
+   is computed as repik does (singular values of ``J``, and of ``N_Jᵀ V̂`` for the
+   algorithmic margin) and compared with ``singularity_tol``.
+
+Status per lane (``ST``): 0 regular, 1 singular (or dead/padding), 2 a candidate that
+passed. :func:`apply` turns an ``ẋ`` per lane into ``q̇`` (NaN where singular; a
+candidate whose fast solve is not finite is solved again by SVD or LU).
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numba
+import numpy as np
+
+from repik.fast import _exact as exact
+from repik.fast._kinematics import forward, jacobian
+from repik.fast._lanes import JIT, L, at
+from repik.fast._linalg import apply_augmented, factor_augmented, factor_pinv, solve_spd, times_B
+from repik.fast._terms import gradient_field
+
+CANDIDATE = 1e-12
+SLACK = 1e3
+EPS = 2.220446049250313e-16
+
+Params = namedtuple(
+    "Params",
+    "n m r mode ntab pmax tol lam_w prismatic rows lmax kmax toff tptr fslot fjoint "
+    "geo winv v0 coef center scale linvt",
+)
+WORKSPACE = "Y SC AO T JF B A D LI LB X Z W1 QD V PV G DG LG WA WB FT FD PRE ST AL"
+Workspace = namedtuple("Workspace", WORKSPACE)
+
+
+@numba.njit(cache=True)
+def unpack(F, I):
+    """The :class:`Params` views of the arrays from :func:`repik.fast._pack.pack`."""
+    n, m, r, T = I[0], I[1], I[2], I[6]
+
+    def ints(k):
+        return I[I[8 + 2 * k] : I[9 + 2 * k]]
+
+    def floats(k):
+        return F[I[32 + 2 * k] : I[33 + 2 * k]]
+
+    scalars = floats(2)
+    width = max(r, 1)
+    return Params(
+        n, m, r, I[3], I[4], I[5], scalars[0], scalars[1],
+        ints(0), ints(1), ints(2), ints(3), ints(4), ints(5), ints(6), ints(7),
+        floats(0).reshape((n + 1, 12)), floats(1).reshape((n, n)), floats(3).reshape((n, r)),
+        floats(4).reshape((T, width)), floats(5), floats(6), floats(7).reshape((n, n)),
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def workspace_slots(P):
+    """Slots of each :data:`WORKSPACE` array, in order."""
+    n, m, r = P.n, P.m, P.r
+    return (n, 2 * n, 6 * n, 12, 6 * n, n * m, m * m, m, m * m, 2, m, m, m, n,
+            r * n, r * n, r * r, r, r * r, 2 * m + 1, 3 * r, P.ntab, P.ntab, P.pmax + 2,
+            1, 1)  # fmt: skip
+
+
+@numba.njit(cache=True)
+def workspace_size(P):
+    total = 0
+    for s in workspace_slots(P):
+        total += s
+    return total * L
+
+
+@numba.njit(cache=True)
+def carve(P, buf):
+    """The :class:`Workspace` as consecutive views of the flat ``buf``."""
+    s = workspace_slots(P)
+    o = np.zeros(len(s) + 1, dtype=np.uint64)
+    for k in range(len(s)):
+        o[k + 1] = o[k] + np.uint64(s[k]) * L
+    return Workspace(
+        buf[o[0] : o[1]], buf[o[1] : o[2]], buf[o[2] : o[3]], buf[o[3] : o[4]],
+        buf[o[4] : o[5]], buf[o[5] : o[6]], buf[o[6] : o[7]], buf[o[7] : o[8]],
+        buf[o[8] : o[9]], buf[o[9] : o[10]], buf[o[10] : o[11]], buf[o[11] : o[12]],
+        buf[o[12] : o[13]], buf[o[13] : o[14]], buf[o[14] : o[15]], buf[o[15] : o[16]],
+        buf[o[16] : o[17]], buf[o[17] : o[18]], buf[o[18] : o[19]], buf[o[19] : o[20]],
+        buf[o[20] : o[21]], buf[o[21] : o[22]], buf[o[22] : o[23]], buf[o[23] : o[24]],
+        buf[o[24] : o[25]], buf[o[25] : o[26]],
+    )  # fmt: skip
+
+
+@numba.njit(**JIT)
+def evaluate(P, ws):
+    """Factor ``G`` at the configurations ``ws.Y`` of the lanes alive in ``ws.AL``;
+    set the status ``ws.ST``."""
+    forward(P.geo, P.prismatic, ws.Y, ws.SC, ws.AO, ws.T)
+    jacobian(P.prismatic, ws.AO, ws.T, ws.JF)
+    factor_pinv(ws.JF, P.rows, P.n, P.winv, P.mode == 1, P.lam_w, ws.B, ws.A, ws.D, ws.LI,
+                ws.LB)  # fmt: skip
+    if P.mode == 2:
+        gradient_field(ws.Y, ws.SC, P.n, P.r, P.v0, P.coef, P.center, P.scale, P.lmax, P.kmax,
+                       P.toff, P.tptr, P.fslot, P.fjoint, ws.FT, ws.FD, ws.PRE, ws.V)  # fmt: skip
+        factor_augmented(ws.JF, P.rows, P.n, P.r, ws.LI, ws.V, ws.PV, ws.G, ws.DG, ws.LG, ws.WA,
+                         ws.LB)  # fmt: skip
+    for lane in range(L):
+        if ws.AL[lane] == 0.0:
+            ws.ST[lane] = 1.0
+            continue
+        kin2, alg2 = ws.LB[lane], ws.LB[L + lane]
+        if kin2 >= CANDIDATE and alg2 >= CANDIDATE + SLACK * EPS / kin2:
+            ws.ST[lane] = 0.0
+        else:
+            ws.ST[lane] = 2.0 if exact_margin(P, ws, lane) >= P.tol else 1.0
+
+
+@numba.njit(**JIT)
+def apply(P, ws):
+    """``ws.QD = G ws.X`` per lane after :func:`evaluate` (NaN where singular)."""
+    solve_spd(ws.LI, P.m, ws.X, ws.Z, ws.W1)
+    times_B(ws.JF, P.rows, P.n, ws.B, P.mode == 1, ws.Z, ws.QD)
+    if P.mode == 2:
+        apply_augmented(P.n, P.r, ws.V, ws.PV, ws.LG, ws.QD, ws.WB)
+    for lane in range(L):
+        if ws.ST[lane] == 1.0:
+            for j in range(P.n):
+                ws.QD[at(j) + lane] = np.nan
+            continue
+        finite = True
+        for j in range(P.n):
+            finite = finite and np.isfinite(ws.QD[at(j) + lane])
+        if not finite:
+            _exact_solve(P, ws, lane)
+
+
+@numba.njit(cache=True)
+def _lane_jacobian(P, ws, lane):
+    J = np.empty((P.m, P.n))
+    for i in range(P.m):
+        for j in range(P.n):
+            J[i, j] = ws.JF[at(6 * j + P.rows[i]) + lane]
+    return J
+
+
+@numba.njit(cache=True)
+def _lane_gradients(P, ws, lane):
+    Vh = np.empty((P.n, P.r))
+    for c in range(P.r):
+        for j in range(P.n):
+            Vh[j, c] = ws.V[at(c * P.n + j) + lane]
+    return Vh
+
+
+@numba.njit(cache=True)
+def exact_margin(P, ws, lane):
+    """repik's margin at one lane (:func:`._exact.margin`); −1 when a value is not finite."""
+    J = _lane_jacobian(P, ws, lane)
+    if not np.all(np.isfinite(J)):
+        return -1.0
+    Vh = _lane_gradients(P, ws, lane)
+    if not np.all(np.isfinite(Vh)):
+        return 0.0  # a vanishing gradient: J_v is singular
+    return exact.margin(J, Vh)
+
+
+@numba.njit(cache=True)
+def _exact_solve(P, ws, lane):
+    """``q̇`` at one lane by :func:`._exact.solve`."""
+    x = np.empty(P.m)
+    for i in range(P.m):
+        x[i] = ws.X[at(i) + lane]
+    q = exact.solve(_lane_jacobian(P, ws, lane), P.linvt, _lane_gradients(P, ws, lane), x)
+    for j in range(P.n):
+        ws.QD[at(j) + lane] = q[j]

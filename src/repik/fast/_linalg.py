@@ -1,0 +1,231 @@
+# mypy: ignore-errors
+# (Numba kernels: the arguments are untyped arrays and njit's stubs reject option dicts.)
+"""Lane-parallel solves of ``q̇ = G(q) ẋ`` and lower bounds on the margin.
+
+Pseudoinverse (weighted: ``B = W⁻¹Jᵀ``; plain: ``B = Jᵀ``). ``A = J B = LLᵀ`` (Cholesky,
+``L⁻¹`` formed explicitly), ``q̇ = B L⁻ᵀ L⁻¹ ẋ``. Bound: ``λ_min(A) ≥ 1/‖L⁻¹‖_F²``,
+``σ_min(J)² ≥ λ_min(A) λ_min(W)`` and ``σ_max(J)² ≤ ‖J‖_F²`` give
+``(σ_min/σ_max)² ≥ λ_min(W) / (‖J‖_F² ‖L⁻¹‖_F²)``.
+
+Augmented (``[J; V̂ᵀ] q̇ = [ẋ; 0]``, ``V̂`` the unit gradients: scaling the zero rows does
+not change ``q̇``). With ``q₀ = J⁺ẋ`` and the null-space projector ``P = I − J⁺J``,
+``q̇ = q₀ + P V̂ c`` with ``Γ c = −V̂ᵀ q₀``, ``Γ = (P V̂)ᵀ(P V̂)`` (r×r): then ``J q̇ = ẋ``
+and ``V̂ᵀ q̇ = 0``, the unique solution. This is algebraically the LU solve of repik's
+:class:`~repik.inverses.AugmentedInverse`, needs no per-lane pivoting, and gives the
+algorithmic margin: ``σ_min(N_Jᵀ V̂)² = λ_min(Γ) ≥ 1/‖L_Γ⁻¹‖_F²``.
+
+Scratch slots (``(slots × LANES)`` flat arrays): ``JF[6j + i]`` (:mod:`._kinematics`),
+``B[j m + i]``, ``A[i m + k]`` (lower, overwritten by ``L``), ``D[k] = 1/L_kk``,
+``LI[i m + k] = (L⁻¹)_ik``, ``LB[0]`` the kinematic bound ``(σ_min/σ_max)²`` from below,
+``LB[1]`` the algorithmic one (``+∞`` without gradients).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from repik.fast._lanes import JIT, L, at, fill
+
+
+@numba.njit(**JIT)
+def factor_pinv(JF, rows, n, winv, weighted, lam_w, B, A, D, LI, LB):
+    """``B``, the Cholesky factor of ``A = J B``, ``L⁻¹`` and the kinematic bound ``LB[0]``."""
+    m = rows.shape[0]
+    if weighted:
+        for j in range(n):
+            for i in range(m):
+                b = at(j * m + i)
+                fill(B, j * m + i, 0.0)
+                for k in range(n):
+                    w = winv[j, k]
+                    if w != 0.0:
+                        c = at(6 * k + rows[i])
+                        for lane in range(L):
+                            B[b + lane] += w * JF[c + lane]
+    for i in range(m):
+        for k in range(i + 1):
+            a = at(i * m + k)
+            fill(A, i * m + k, 0.0)
+            for j in range(n):
+                ji = at(6 * j + rows[i])
+                if weighted:
+                    jk = at(j * m + k)
+                    for lane in range(L):
+                        A[a + lane] += JF[ji + lane] * B[jk + lane]
+                else:
+                    jk = at(6 * j + rows[k])
+                    for lane in range(L):
+                        A[a + lane] += JF[ji + lane] * JF[jk + lane]
+    _cholesky(A, D, LI, m, LB, 0)
+    fill(LB, 1, 0.0)  # ‖J‖_F², then the bound
+    for i in range(m):
+        for j in range(n):
+            ji = at(6 * j + rows[i])
+            for lane in range(L):
+                LB[L + lane] += JF[ji + lane] * JF[ji + lane]
+    for lane in range(L):
+        LB[lane] = lam_w / (LB[L + lane] * LB[lane])
+        LB[L + lane] = np.inf
+
+
+@numba.njit(**JIT)
+def _cholesky(A, D, LI, m, LB, out):
+    """``A = LLᵀ`` in place (lower), ``D = 1/diag L``, ``LI = L⁻¹``, ``LB[out] = ‖L⁻¹‖_F²``."""
+    for k in range(m):
+        kk = at(k * m + k)
+        for p in range(k):
+            kp = at(k * m + p)
+            for lane in range(L):
+                A[kk + lane] -= A[kp + lane] * A[kp + lane]
+        dk = at(k)
+        for lane in range(L):
+            d = np.sqrt(A[kk + lane])
+            A[kk + lane] = d
+            D[dk + lane] = 1.0 / d
+        for i in range(k + 1, m):
+            ik = at(i * m + k)
+            for p in range(k):
+                ip, kp = at(i * m + p), at(k * m + p)
+                for lane in range(L):
+                    A[ik + lane] -= A[ip + lane] * A[kp + lane]
+            for lane in range(L):
+                A[ik + lane] *= D[dk + lane]
+    o = at(out)
+    fill(LB, out, 0.0)
+    for k in range(m):
+        kk, dk = at(k * m + k), at(k)
+        for lane in range(L):
+            LI[kk + lane] = D[dk + lane]
+            LB[o + lane] += D[dk + lane] * D[dk + lane]
+        for i in range(k + 1, m):
+            ik, di = at(i * m + k), at(i)
+            fill(LI, i * m + k, 0.0)
+            for p in range(k, i):
+                ip, pk = at(i * m + p), at(p * m + k)
+                for lane in range(L):
+                    LI[ik + lane] += A[ip + lane] * LI[pk + lane]
+            for lane in range(L):
+                v = -LI[ik + lane] * D[di + lane]
+                LI[ik + lane] = v
+                LB[o + lane] += v * v
+
+
+@numba.njit(**JIT)
+def solve_spd(LI, m, X, Z, W):
+    """``Z = L⁻ᵀ L⁻¹ X`` for ``m`` slots of ``X`` (``W``: ``m`` slots of workspace)."""
+    for i in range(m):
+        fill(W, i, 0.0)
+        wi = at(i)
+        for k in range(i + 1):
+            ik, xk = at(i * m + k), at(k)
+            for lane in range(L):
+                W[wi + lane] += LI[ik + lane] * X[xk + lane]
+    for k in range(m):
+        fill(Z, k, 0.0)
+        zk = at(k)
+        for i in range(k, m):
+            ik, wi = at(i * m + k), at(i)
+            for lane in range(L):
+                Z[zk + lane] += LI[ik + lane] * W[wi + lane]
+
+
+@numba.njit(**JIT)
+def times_B(JF, rows, n, B, weighted, z, out):
+    """``out (n slots) = B z`` for ``z (m slots)``: ``B = W⁻¹Jᵀ`` or ``Jᵀ``."""
+    m = rows.shape[0]
+    for j in range(n):
+        o = at(j)
+        fill(out, j, 0.0)
+        for i in range(m):
+            zi = at(i)
+            if weighted:
+                b = at(j * m + i)
+                for lane in range(L):
+                    out[o + lane] += B[b + lane] * z[zi + lane]
+            else:
+                b = at(6 * j + rows[i])
+                for lane in range(L):
+                    out[o + lane] += JF[b + lane] * z[zi + lane]
+
+
+@numba.njit(**JIT)
+def times_J(JF, rows, n, x, out):
+    """``out (m slots) = J x`` for ``x (n slots)``."""
+    m = rows.shape[0]
+    for i in range(m):
+        o = at(i)
+        fill(out, i, 0.0)
+        for j in range(n):
+            b, xj = at(6 * j + rows[i]), at(j)
+            for lane in range(L):
+                out[o + lane] += JF[b + lane] * x[xj + lane]
+
+
+@numba.njit(**JIT)
+def factor_augmented(JF, rows, n, r, LI, V, PV, G, DG, LG, W, LB):
+    """Normalise the gradients ``V`` in place (column ``c`` at slots ``c n … c n + n − 1``),
+    form ``PV = P V̂`` (same layout), factor ``Γ = V̂ᵀ PV`` (``G``, ``DG``, ``LG`` as ``A``,
+    ``D``, ``LI``; its lower triangle) and set ``LB[1] = 1/‖L_Γ⁻¹‖_F²``. ``V̂ᵀPV̂`` equals
+    ``(PV̂)ᵀ(PV̂)`` but is the matrix of the constraint ``V̂ᵀq̇ = 0`` itself, so for ``r = 1``
+    the constraint holds to round-off even at small algorithmic margins. A zero or
+    non-finite gradient gives NaN.
+    ``W``: ``2m + 1`` slots of workspace."""
+    m = rows.shape[0]
+    for c in range(r):
+        v = V[at(c * n) : at((c + 1) * n)]
+        p = PV[at(c * n) : at((c + 1) * n)]
+        fill(W, 0, 0.0)
+        for j in range(n):
+            vj = at(j)
+            for lane in range(L):
+                W[lane] += v[vj + lane] * v[vj + lane]
+        for lane in range(L):
+            norm = np.sqrt(W[lane])
+            W[lane] = 1.0 / norm if norm > 0.0 else np.nan
+        for j in range(n):
+            vj = at(j)
+            for lane in range(L):
+                v[vj + lane] *= W[lane]
+        x = W[at(1) : at(1 + m)]
+        y = W[at(1 + m) : at(1 + 2 * m)]
+        times_J(JF, rows, n, v, x)
+        solve_spd(LI, m, x, y, p)  # p as workspace, overwritten next
+        times_B(JF, rows, n, JF, False, y, p)
+        for j in range(n):
+            vj = at(j)
+            for lane in range(L):
+                p[vj + lane] = v[vj + lane] - p[vj + lane]
+    for c in range(r):
+        for d in range(c + 1):
+            g = at(c * r + d)
+            fill(G, c * r + d, 0.0)
+            for j in range(n):
+                a, b = at(c * n + j), at(d * n + j)
+                for lane in range(L):
+                    G[g + lane] += V[a + lane] * PV[b + lane]  # V̂ᵀ P V̂, see below
+    _cholesky(G, DG, LG, r, LB, 1)
+    o = at(1)
+    for lane in range(L):
+        LB[o + lane] = 1.0 / LB[o + lane]
+
+
+@numba.njit(**JIT)
+def apply_augmented(n, r, V, PV, LG, q, W):
+    """``q += PV c`` with ``Γ c = −V̂ᵀ q`` (``q``: ``n`` slots; ``W``: ``3r`` slots)."""
+    s = W[: at(r)]
+    c = W[at(r) : at(2 * r)]
+    for k in range(r):
+        fill(s, k, 0.0)
+        sk = at(k)
+        for j in range(n):
+            vj, qj = at(k * n + j), at(j)
+            for lane in range(L):
+                s[sk + lane] -= V[vj + lane] * q[qj + lane]
+    solve_spd(LG, r, s, c, W[at(2 * r) : at(3 * r)])
+    for j in range(n):
+        qj = at(j)
+        for k in range(r):
+            pj, ck = at(k * n + j), at(k)
+            for lane in range(L):
+                q[qj + lane] += PV[pj + lane] * c[ck + lane]

@@ -1,0 +1,169 @@
+"""The compiled form of a generalized inverse: :func:`compiled` and :class:`CompiledInverse`.
+
+Supported: :class:`~repik.inverses.Pseudoinverse`, :class:`~repik.inverses.WeightedPseudoinverse`
+and :class:`~repik.inverses.AugmentedInverse` with constant gradients, and any inverse
+with a ``gradient_field = (terms: ProductTerms, coefficients (T, r))`` attribute
+(designed inverses, ``V(q) = terms.gradients(q) @ coefficients``), on spatial
+(:class:`~repik.manipulators.SerialChain`) and planar chains. Everything else gives
+``None``, and the caller keeps the NumPy path.
+
+Singular configurations (``inverse.margin(q) < inverse.singularity_tol`` or a non-finite
+value; see :mod:`repik.fast._engine` for how the kernels decide it) give NaN rows in
+the batched methods and a :class:`~repik.errors.SingularityError` in :meth:`velocity`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from repik._validation import FloatArray
+from repik.errors import InputError, SingularityError
+from repik.fast import _drivers
+from repik.fast._engine import unpack, workspace_size
+from repik.fast._pack import Field, pack
+from repik.fast._tables import product_field
+from repik.fast.model import chain_model
+from repik.inverses.augmented import AugmentedInverse
+from repik.inverses.base import GeneralizedInverse
+from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
+
+
+def compiled(inverse: GeneralizedInverse) -> CompiledInverse | None:
+    """The compiled form of ``inverse``, or ``None`` when its kind or its arm's is unsupported."""
+    model = chain_model(inverse.manipulator)
+    if model is None:
+        return None
+    tol = float(inverse.singularity_tol)
+    field = getattr(inverse, "gradient_field", None)
+    if field is not None:
+        terms, coefficients = field
+        gradients = product_field(terms, np.asarray(coefficients, dtype=np.float64))
+        return CompiledInverse(inverse, *pack(model, "augmented", tol, gradients=gradients))
+    kind = type(inverse)
+    if kind is Pseudoinverse:
+        return CompiledInverse(inverse, *pack(model, "pseudoinverse", tol))
+    if isinstance(inverse, WeightedPseudoinverse) and kind is WeightedPseudoinverse:
+        return CompiledInverse(inverse, *pack(model, "weighted", tol, W=inverse.W))
+    if (
+        isinstance(inverse, AugmentedInverse)
+        and kind is AugmentedInverse
+        and all(f.is_linear for f in inverse.functions)
+    ):
+        zero = np.zeros(inverse.n)
+        V0 = np.stack([f.gradient(zero) for f in inverse.functions], axis=-1)
+        return CompiledInverse(inverse, *pack(model, "augmented", tol, gradients=Field(V0)))
+    return None
+
+
+class CompiledInverse:
+    """``G(q)`` of one inverse as compiled kernels; build it with :func:`compiled`.
+
+    Results agree with the NumPy inverse to round-off (``~1e-12`` relative on
+    well-conditioned configurations). A start's results do not depend on the batch it
+    is in. The methods coerce their arguments to float64 and check shapes.
+    """
+
+    def __init__(self, inverse: GeneralizedInverse, F: FloatArray, I: NDArray[np.int64]) -> None:
+        self.inverse = inverse
+        self.n, self.m = inverse.n, inverse.m
+        self._F, self._I = F, I
+        self._buf = np.empty(int(workspace_size(unpack(F, I))))
+        self._out = np.empty(self.n)
+
+    def velocity(self, q: ArrayLike, xdot: ArrayLike) -> FloatArray:
+        """``q̇ = G(q) ẋ`` for one configuration: ``(n,), (m,) → (n,)`` (control rate).
+
+        Raises :class:`~repik.errors.SingularityError` where ``G`` does not exist.
+        Not thread-safe (one preallocated workspace per object).
+        """
+        q = np.asarray(q, dtype=np.float64)
+        xdot = np.asarray(xdot, dtype=np.float64)
+        if q.shape != (self.n,) or xdot.shape != (self.m,):
+            raise InputError(
+                f"velocity needs q ({self.n},) and xdot ({self.m},), "
+                f"got {q.shape} and {xdot.shape}"
+            )
+        out = np.empty(self.n)
+        if _drivers.velocity(q, xdot, out, self._F, self._I, self._buf) == 1.0:
+            raise SingularityError(f"G does not exist at q = {q.tolist()}", q=q)
+        return out
+
+    def matrix(self, q: ArrayLike) -> FloatArray:
+        """``G(q)``: ``(..., n) → (..., n, m)``; NaN where singular."""
+        Q = self._batch(q, "q", self.n)
+        out = np.empty((Q.shape[0], self.n, self.m))
+        _drivers.matrices(Q, out, self._F, self._I)
+        return out.reshape((*np.shape(q)[:-1], self.n, self.m))
+
+    def velocities(self, q: ArrayLike, xdot: ArrayLike) -> FloatArray:
+        """``q̇_b = G(q_b) ẋ_b``: ``(B, n), (B, m) or (m,) → (B, n)``; NaN rows where singular."""
+        Q = self._batch(q, "q", self.n, ndim=2)
+        X = np.asarray(xdot, dtype=np.float64)
+        if X.shape == (self.m,):
+            X = np.broadcast_to(X, (Q.shape[0], self.m))
+        if X.shape != (Q.shape[0], self.m):
+            raise InputError(f"xdot must have shape ({self.m},) or ({Q.shape[0]}, {self.m})")
+        out = np.empty((Q.shape[0], self.n))
+        _drivers.velocities(Q, np.ascontiguousarray(X), out, self._F, self._I)
+        return out
+
+    def explicit_rk(
+        self,
+        q0: ArrayLike,
+        xdot: ArrayLike,
+        h: ArrayLike,
+        a: ArrayLike,
+        b: ArrayLike,
+        save: ArrayLike,
+    ) -> tuple[FloatArray, NDArray[np.int64]]:
+        """Integrate ``q̇ = G(q) ẋ(t)`` by an explicit Runge–Kutta tableau from every start.
+
+        ``q0 (B, n)``; ``xdot (S, s, m)``: ``ẋ`` at stage ``i`` of step ``k``, the same for
+        all starts; ``h (S,)`` step sizes; ``a (s, s)`` (strictly lower), ``b (s,)``;
+        ``save (K,)`` ascending step indices. Returns ``states (B, K, n)``, the state
+        after each saved step, and ``singular_step (B,)``: the first step with a singular
+        stage (−1 if none); that start's states from that step on are NaN.
+        """
+        Q0 = self._batch(q0, "q0", self.n, ndim=2)
+        XD = _array(xdot, "xdot", 3)
+        S, s = XD.shape[:2]
+        if XD.shape[2] != self.m:
+            raise InputError(f"xdot must have shape (S, s, {self.m}), got {XD.shape}")
+        H = _array(h, "h", 1)
+        A, B_ = _array(a, "a", 2), _array(b, "b", 1)
+        if H.shape != (S,) or A.shape != (s, s) or B_.shape != (s,):
+            raise InputError(f"h, a, b must have shapes ({S},), ({s}, {s}), ({s},)")
+        if np.any(np.triu(A) != 0.0):
+            raise InputError("a must be strictly lower triangular (an explicit method)")
+        K = np.asarray(save)
+        if K.ndim != 1 or not np.issubdtype(K.dtype, np.integer):
+            raise InputError("save must be a 1-D array of step indices")
+        K = K.astype(np.int64)
+        if K.size and (np.any(np.diff(K) < 0) or K[0] < 0 or K[-1] >= S):
+            raise InputError(f"save must be ascending step indices in [0, {S})")
+        states = np.full((Q0.shape[0], K.size, self.n), np.nan)
+        singular = np.empty(Q0.shape[0], dtype=np.int64)
+        _drivers.explicit_rk(Q0, XD, H, A, B_, K, states, singular, self._F, self._I)
+        return states, singular
+
+    def _batch(
+        self, value: ArrayLike, name: str, size: int, ndim: int | None = None
+    ) -> FloatArray:
+        array = np.asarray(value, dtype=np.float64)
+        if array.ndim < 1 or array.shape[-1] != size or (ndim is not None and array.ndim != ndim):
+            shape = f"(B, {size})" if ndim == 2 else f"(..., {size})"
+            raise InputError(f"{name} must have shape {shape}, got {array.shape}")
+        return np.ascontiguousarray(array.reshape(-1, size))
+
+    def __repr__(self) -> str:
+        return f"<CompiledInverse of {self.inverse!r}>"
+
+
+def _array(value: Any, name: str, ndim: int) -> FloatArray:
+    array = np.ascontiguousarray(np.asarray(value, dtype=np.float64))
+    if array.ndim != ndim:
+        raise InputError(f"{name} must be a {ndim}-D array, got shape {array.shape}")
+    return array

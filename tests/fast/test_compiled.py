@@ -1,0 +1,204 @@
+"""The compiled kernels against repik's NumPy inverses, a NumPy RK4 and Pinocchio."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from repik.design.terms import ProductTerms
+from repik.errors import InputError, SingularityError
+from repik.fast import compiled
+from repik.inverses import AugmentedInverse, Pseudoinverse, WeightedPseudoinverse
+from repik.manipulators import dh_chain, iiwa14, panda
+from repik.manipulators.planar import PlanarChain, ppr_arm
+
+START = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+RK4_A = np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1.0, 0]])
+RK4_B = np.array([1, 2, 2, 1]) / 6.0
+# Relative agreement with the NumPy (QR or LU) inverses on configurations of margin > 0.02:
+# the kernels solve by Cholesky of J Jᵀ, whose round-off grows like ε κ(J)².
+TOL = 1e-10
+
+
+class Designed(AugmentedInverse):
+    """An augmented inverse whose gradients come from product terms (as designs will)."""
+
+    def __init__(self, arm, terms: ProductTerms, coefficients: np.ndarray) -> None:  # type: ignore[no-untyped-def]
+        super().__init__(arm, gradient=np.eye(arm.n)[arm.m :])
+        self.terms, self.coefficients = terms, coefficients
+        self.gradient_field = (terms, coefficients)
+
+    def gradients(self, q):  # type: ignore[no-untyped-def]
+        return self.terms.gradients(q) @ self.coefficients
+
+
+def product_terms(n: int, count: int, seed: int) -> ProductTerms:
+    rng = np.random.default_rng(seed)
+    kinds = rng.integers(0, 3, (count, n)).astype(np.int8)
+    orders = rng.integers(1, 4, (count, n))
+    keep = rng.random((count, n)) < 0.3  # most factors trivial, as in real bases
+    kinds[~keep], orders[~keep] = 0, 0
+    kinds[0], orders[0] = 0, 0
+    orders[0, -1] = 1  # P1 of the last joint dominates: the margin stays positive
+    return ProductTerms(kinds, orders, np.full(n, 0.1), np.full(n, 0.7))
+
+
+def designed(arm, seed: int = 0) -> Designed:  # type: ignore[no-untyped-def]
+    terms = product_terms(arm.n, 30, seed)
+    coefficients = np.zeros((terms.size, arm.r))
+    coefficients[0] = 1.0
+    coefficients[1:] = 1e-2 * np.random.default_rng(seed).normal(size=(terms.size - 1, arm.r))
+    return Designed(arm, terms, coefficients)
+
+
+ARMS = {
+    "panda": panda(),
+    "iiwa14-position": iiwa14("position"),
+    "dh-RPRRR": dh_chain(
+        [
+            [0.1, 0.3, 0.2, 0.0],
+            [0.0, -1.2, 0.1, 0.3],
+            [0.4, 0.5, 0.0, 0.0],
+            [0.2, 1.0, 0.1, 0.0],
+            [0.1, 0.0, 0.2, 0.0],
+        ],
+        joints="RPRRR",
+        task=["x", "y", "z", "wz"],
+    ),
+    "planar-RPRR": PlanarChain("RPRR", [1.0, 0.5, 0.3, 0.2], [0.1, 0.2, 0.3, 0.4], task="pose"),
+    "ppr": ppr_arm(),
+}
+
+
+def inverses(arm):  # type: ignore[no-untyped-def]
+    yield Pseudoinverse(arm)
+    yield WeightedPseudoinverse(arm, np.arange(1.0, arm.n + 1))
+    W = np.eye(arm.n) + 0.2 * np.ones((arm.n, arm.n))
+    yield WeightedPseudoinverse(arm, W)
+    yield AugmentedInverse(arm, gradient=np.eye(arm.n)[arm.m :] + 0.1)
+    yield designed(arm)
+
+
+def configurations(arm, count: int = 21, seed: int = 1) -> np.ndarray:  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(seed)
+    return 0.1 + rng.uniform(-0.5, 0.5, (count, arm.n))
+
+
+@pytest.mark.parametrize("name", list(ARMS))
+def test_matrix_and_velocities_equal_numpy(name: str) -> None:
+    arm = ARMS[name]
+    q = configurations(arm)
+    xdot = np.random.default_rng(2).normal(size=(q.shape[0], arm.m))
+    for inverse in inverses(arm):
+        c = compiled(inverse)
+        assert c is not None
+        regular = inverse.margin(q) > 0.02  # Cholesky of J Jᵀ: error ~ ε κ(J)²
+        if not regular.any():
+            continue
+        G = inverse._evaluate(q[regular])
+        scale = np.abs(G).max()
+        np.testing.assert_allclose(c.matrix(q)[regular], G, rtol=0, atol=TOL * scale)
+        v = c.velocities(q, xdot)[regular]
+        ref = np.einsum("bam,bm->ba", G, xdot[regular])
+        np.testing.assert_allclose(v, ref, rtol=0, atol=TOL * np.abs(ref).max())
+        i = int(np.argmax(regular))
+        np.testing.assert_allclose(c.velocity(q[i], xdot[i]), ref[0], atol=TOL * scale)
+
+
+def test_product_term_field_equals_terms_gradients() -> None:
+    arm = panda()
+    inverse = designed(arm, seed=3)
+    q = configurations(arm, 40)
+    q = q[inverse.margin(q) > 0.02][:16]
+    V = inverse.gradients(q)
+    # [J; Vᵀ] G = [I; 0] holds with the compiled G only if the compiled V is the same field.
+    G = compiled(inverse).matrix(q)  # type: ignore[union-attr]
+    np.testing.assert_allclose(np.swapaxes(V, -1, -2) @ G, 0.0, atol=1e-9)
+    identity = np.broadcast_to(np.eye(6), (G.shape[0], 6, 6))
+    np.testing.assert_allclose(arm.jacobian(q) @ G, identity, atol=1e-10)
+
+
+def numpy_rk(inverse, q0, xdot, h):  # type: ignore[no-untyped-def]
+    q = q0.copy()
+    out = []
+    for k in range(h.shape[0]):
+        K = []
+        for i in range(4):
+            y = q + h[k] * sum(RK4_A[i, j] * K[j] for j in range(i))
+            K.append(inverse.apply(y, xdot[k, i]))
+        q = q + h[k] * sum(RK4_B[i] * K[i] for i in range(4))
+        out.append(q)
+    return np.stack(out, axis=1)
+
+
+def schedule(steps: int = 20) -> tuple[np.ndarray, np.ndarray]:
+    t = (np.arange(steps)[:, None] + np.array([0, 0.5, 0.5, 1.0])) * 0.05
+    xdot = np.zeros((steps, 4, 6))
+    xdot[..., 0], xdot[..., 1] = -0.1 * np.sin(t), 0.1 * np.cos(t)
+    return xdot, np.full(steps, 0.05)
+
+
+@pytest.mark.parametrize("kind", ["pinv", "designed"])
+def test_explicit_rk_equals_numpy_rk4(kind: str) -> None:
+    arm = panda()
+    inverse = Pseudoinverse(arm) if kind == "pinv" else designed(arm)
+    q0 = START + np.random.default_rng(4).uniform(-0.2, 0.2, (3, 7))
+    xdot, h = schedule()
+    save = np.array([0, 9, 19])
+    states, singular = compiled(inverse).explicit_rk(q0, xdot, h, RK4_A, RK4_B, save)  # type: ignore[union-attr]
+    reference = numpy_rk(inverse, q0, xdot, h)[:, save]
+    np.testing.assert_allclose(states, reference, rtol=0, atol=1e-12)
+    assert np.all(singular == -1)
+
+
+def test_batch_size_invariance_and_singular_start() -> None:
+    arm = panda()
+    c = compiled(Pseudoinverse(arm))
+    assert c is not None
+    q0 = START + np.random.default_rng(5).uniform(-0.2, 0.2, (37, 7))
+    q0[5] = 0.0  # the stretched arm: J loses rank
+    xdot, h = schedule(10)
+    save = np.array([9])
+    many, flags = c.explicit_rk(q0, xdot, h, RK4_A, RK4_B, save)
+    assert flags[5] == 0 and np.all(np.isnan(many[5]))
+    assert np.all(np.delete(flags, 5) == -1)
+    for i in (0, 5, 20, 36):
+        one, flag = c.explicit_rk(q0[i : i + 1], xdot, h, RK4_A, RK4_B, save)
+        np.testing.assert_array_equal(one[0], many[i])
+        assert flag[0] == flags[i]
+    others = np.delete(np.arange(37), 5)
+    alone, _ = c.explicit_rk(q0[others], xdot, h, RK4_A, RK4_B, save)
+    np.testing.assert_array_equal(alone, many[others])
+    with pytest.raises(SingularityError):
+        c.velocity(np.zeros(7), np.ones(6))
+    assert np.all(np.isnan(c.velocities(np.zeros((2, 7)), np.ones(6))))
+
+
+def test_pinocchio_panda_rk_agrees() -> None:
+    pin = pytest.importorskip("pinocchio")
+    from tests.manipulators.test_pinocchio_reference import FINGERS, panda_urdf
+
+    full = pin.buildModelFromUrdf(str(panda_urdf()))
+    model = pin.buildReducedModel(full, [full.getJointId(n) for n in FINGERS], pin.neutral(full))
+    data, frame = model.createData(), model.getFrameId("panda_link8")
+    q = configurations(panda(), 8)
+    x = np.random.default_rng(6).normal(size=6)
+    v = compiled(Pseudoinverse(panda())).velocities(q, x)  # type: ignore[union-attr]
+    for b in range(q.shape[0]):
+        pin.computeJointJacobians(model, data, q[b])
+        pin.updateFramePlacements(model, data)
+        J = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+        np.testing.assert_allclose(v[b], J.T @ np.linalg.solve(J @ J.T, x), atol=1e-11)
+
+
+def test_unsupported_and_bad_shapes() -> None:
+    arm = panda()
+    assert compiled(AugmentedInverse(arm, h="q3**2")) is None
+    c = compiled(Pseudoinverse(arm))
+    assert c is not None
+    with pytest.raises(InputError):
+        c.velocity(np.zeros(6), np.zeros(6))
+    with pytest.raises(InputError):
+        c.velocities(np.zeros((3, 7)), np.zeros((2, 6)))
+    with pytest.raises(InputError):
+        c.explicit_rk(np.zeros((1, 7)), np.zeros((2, 4, 6)), np.ones(2), RK4_A.T, RK4_B, [1])
