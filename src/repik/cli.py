@@ -48,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run(commands)
     _add_drift(commands)
     _add_design(commands)
+    _add_check(commands)
     return parser
 
 
@@ -297,6 +298,40 @@ def _design(args: argparse.Namespace) -> int:
         return design_figures(run, out)
 
     _write(args, out_dir, design_document(run), figures, design_table(run), "design.json")
+    return 0
+
+
+def _add_check(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    sub = commands.add_parser(
+        "check",
+        help="repeatability report of any inverse over a region (TOML check file)",
+        description=(
+            "Test the Lie bracket condition of the file's inverse at sample points of its "
+            "region (residual statistics, worst points, verdict), measure its drift per "
+            "cycle on a small circle, and write results.json and figures. The format is in "
+            "the docstring of repik.experiment.check."
+        ),
+    )
+    sub.add_argument("check", metavar="CHECK.toml", help="check file")
+    _common(sub, None)
+    sub.set_defaults(handler=_check)
+
+
+def _check(args: argparse.Namespace) -> int:
+    from repik.experiment.check import check_table, load_check, run_check
+    from repik.report.output import check_output_dir
+
+    spec = load_check(args.check)
+    out_dir = args.out or Path(args.check).with_suffix("").name + "-check"
+    check_output_dir(out_dir, force=args.force)
+    report = run_check(spec, progress=_reporter(args))
+
+    def figures(out: Path) -> list[Path]:
+        from repik.report.figures_check import check_figures
+
+        return check_figures(report, out)
+
+    _write(args, out_dir, report.results_dict(), figures, check_table(report))
     return 0
 
 

@@ -39,6 +39,7 @@ MAX_TERMS = 5000
 # the row space of J at every node (round-off level; polynomial approximations of the
 # task coordinates stay above it at the degrees one uses).
 COMBINATION_TOL = 1e-12
+RANK_NODES = 2048
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,7 +134,7 @@ def build_basis(
     spec: list[dict[str, Any]] = []
     seen: dict[tuple[tuple[int, ...], tuple[int, ...]], str] = {}
     for index, family in enumerate(families):
-        where = f"basis[{index}]"
+        where = f"basis[{index + 1}]"  # counted from 1, as [[basis]] tables are
         if not isinstance(family, dict) or "kind" not in family:
             raise InputError(f"{where}: a table with a kind ({', '.join(FAMILIES)})")
         kind = family["kind"]
@@ -301,6 +302,12 @@ def check_span(B: FloatArray, b: FloatArray, labels: Sequence[str], tol: float =
                 f"basis[{i}] = {labels[i]}: its gradient lies in the row space of J at "
                 "every node (N_Jᵀ∇h ≡ 0), so it cannot augment J; drop it from the basis"
             )
+    # The rank tests use at most RANK_NODES nodes drawn at random (a stride would alias a
+    # tensor grid): a dependence that holds there but not on the whole region would be a
+    # coincidence of measure zero.
+    if B.shape[0] > RANK_NODES:
+        keep = np.random.default_rng(0).choice(B.shape[0], RANK_NODES, replace=False)
+        B, b = B[keep], b[keep]
     if _rank(B.reshape(-1, N) / scale, tol) < N:
         raise InputError("basis: the gradients are linearly dependent on the region")
     rank = _rank(b.reshape(-1, N) / scale, COMBINATION_TOL)

@@ -301,7 +301,8 @@ def _sample_margin(
             f"the design has an algorithmic singularity near q = {where} (det(VᵀN_J) changes "
             "sign between the quadrature nodes); raise epsilon or the quadrature points"
         )
-    true = inverse.algorithmic_margin(sample)
+    # r = 1: |n_J·v|/‖v‖ is the signed margin's magnitude, already computed.
+    true = signed if span.r == 1 else inverse.algorithmic_margin(sample)
     worst = int(np.argmin(true))
     return float(true[worst]), sample[worst], int(sample.shape[0])
 
@@ -338,7 +339,7 @@ def _coarse_cost(span: GradientSpan, A: FloatArray, seed: int) -> float:
     else:
         half = region.quadrature("gauss-legendre", max(quad.points // 2, 1))
     coarse = GradientSpan.build(
-        span.manipulator, span.basis, region, span.desired, quadrature=half
+        span.manipulator, span.basis, region, span.desired, quadrature=half, check=False
     )
     return coarse.cost(A if span.r > 1 else A[:, 0])
 

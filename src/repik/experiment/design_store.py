@@ -98,9 +98,11 @@ def load_design(
     except UnicodeDecodeError:
         raise DesignFileError(source, "not a design file (not UTF-8 text)") from None
     try:
-        document = json.loads(text)
+        document = json.loads(text, parse_constant=_no_constant, parse_float=_finite)
     except json.JSONDecodeError as exc:
         raise DesignFileError(source, f"not a design file (invalid JSON: {exc})") from None
+    except ValueError as exc:
+        raise DesignFileError(source, f"corrupt design file: {exc}") from None
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise DesignFileError(source, f'not a design file (no "format": "{FORMAT}")')
     if document.get("version") != VERSION:
@@ -119,6 +121,13 @@ def load_design(
         )  # fmt: skip
     try:
         arm = read_robot(Table(document["robot"], "robot", source))
+    except RepikError as exc:
+        raise DesignFileError(
+            source, f"its robot cannot be built: {_strip(exc, source)}"
+        ) from None
+    if manipulator is not None and (arm.n, arm.m) != (manipulator.n, manipulator.m):
+        check_same_robot(arm, manipulator, Box(np.zeros(arm.n), np.zeros(arm.n)), source)
+    try:
         region = Box(document["region"]["lower"], document["region"]["upper"])
         basis = build_basis(document["basis"], arm.n, region=region, manipulator=arm)
         coefficients = np.asarray(document["coefficients"], dtype=np.float64)
@@ -129,6 +138,23 @@ def load_design(
     if manipulator is not None:
         check_same_robot(arm, manipulator, region, source)
     return LoadedDesign(document, manipulator or arm, region, basis, inverse, source)
+
+
+def _finite(text: str) -> float:
+    value = float(text)
+    if not np.isfinite(value):
+        raise ValueError(f"number {text} overflows to {value}")
+    return value
+
+
+def _no_constant(name: str) -> float:
+    raise ValueError(f"non-finite number {name} (JSON has no NaN or infinities)")
+
+
+def _strip(exc: Exception, source: str) -> str:
+    """The message of ``exc`` without a leading ``source: `` (it is said once already)."""
+    text = str(exc)
+    return text[len(source) + 2 :] if text.startswith(f"{source}: ") else text
 
 
 def _check_terms(document: dict[str, Any], basis: GradientBasis, source: str) -> None:

@@ -18,6 +18,7 @@ import pathlib
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from matplotlib.ticker import MaxNLocator, ScalarFormatter
 
 from repik.errors import InputError
 from repik.report._joint_space_3d import _draw_surface
@@ -54,14 +55,18 @@ def _cost_vs_size(run: DesignRun) -> Figure:
     costs = [float(p.cost) for p in points if p.cost is not None]
     ax.plot(sizes, costs, "o-", color="#1f77b4", label="optimal repeatable inverse in the span")
     for p in points:
-        ax.annotate(p.label, (p.size, p.cost or 0.0), textcoords="offset points", xytext=(4, 6),
-                    fontsize=7)  # fmt: skip
+        short = p.label.removeprefix("+ ").replace("polynomial ", "poly ")
+        ax.annotate(short, (p.size, p.cost or 0.0), textcoords="offset points",
+                    xytext=(0, 8), fontsize=7, rotation=60, ha="left", va="bottom")  # fmt: skip
     baselines = {} if run.result.verification is None else run.result.verification.baselines
-    styles = iter(["--", ":", "-.", (0, (5, 1)), (0, (3, 1, 1, 1))])
-    finite = {k: v for k, v in baselines.items() if v is not None}
+    styles = iter(["--", ":", "-.", (0, (1, 4)), (0, (6, 2, 1, 2, 1, 2))])
+    top = 10 * max(costs) if costs else np.inf  # far-off baselines would flatten the curve
+    finite = {k: v for k, v in baselines.items() if v is not None and v <= top}
     for name, cost in sorted(finite.items(), key=lambda item: item[1])[:5]:
         ax.axhline(cost, color="0.45", linestyle=next(styles), linewidth=1, label=name)
     ax.set_yscale("log")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.margins(x=0.15, y=0.3)
     ax.set_xlabel("basis size N (functions h_i)")
     ax.set_ylabel("cost ∫‖G_r − G_d‖²_F dq")
     ax.set_title(f"{run.spec.manipulator.name}: cost versus basis size")
@@ -93,6 +98,9 @@ def _stable_surface(run: DesignRun) -> Figure | None:
         ax.plot(*sim.q.T, color="#d62728", linewidth=1.5, zorder=3,
                 label="verification cycle (on the surface)")  # fmt: skip
     ax.scatter(*spec.through, color="k", s=20, zorder=4, label="through q₀")
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(4))
+    ax.tick_params(labelsize=7)
     ax.set_xlabel(names[0])
     ax.set_ylabel(names[1])
     ax.set_zlabel(names[2])
@@ -108,13 +116,14 @@ def _margin_map(run: DesignRun) -> Figure:
     result, spec = run.result, run.spec
     region, inverse = spec.region, result.inverse
     free = region.free
+    at = result.margin.at  # the slice goes through the certificate's smallest margin
     fig = new_figure(6.4, 4.6)
     ax = fig.add_subplot()
     names = [pretty(name) for name in spec.manipulator.joint_names]
     eps = result.margin.epsilon
     if len(free) == 1:
         (j,) = free
-        q = np.tile(spec.through, (GRID * 4, 1))
+        q = np.tile(at, (GRID * 4, 1))
         q[:, j] = np.linspace(region.lower[j], region.upper[j], GRID * 4)
         ax.plot(q[:, j], inverse.algorithmic_margin(q), color="#1f77b4")
         ax.axhline(eps, color="#d62728", linestyle="--", label=f"required ε = {eps:g}")
@@ -126,13 +135,19 @@ def _margin_map(run: DesignRun) -> Figure:
         a = np.linspace(region.lower[i], region.upper[i], GRID)
         b = np.linspace(region.lower[j], region.upper[j], GRID)
         A, Bm = np.meshgrid(a, b, indexing="ij")
-        q = np.tile(spec.through, (GRID * GRID, 1))
+        q = np.tile(at, (GRID * GRID, 1))
         q[:, i], q[:, j] = A.ravel(), Bm.ravel()
         margin = inverse.algorithmic_margin(q).reshape(GRID, GRID)
         mesh = ax.pcolormesh(A, Bm, margin, shading="auto", cmap="viridis")
-        fig.colorbar(mesh, ax=ax, label="algorithmic margin |n_J·v|/‖v‖")
-        at = result.margin.at
+        bar = fig.colorbar(mesh, ax=ax, label="algorithmic margin |n_J·v|/‖v‖", pad=0.02)
+        bar.formatter = ScalarFormatter(useOffset=False)
+        bar.update_ticks()
         start_marker(ax, at[i], at[j], label="smallest on the certificate sample")
+        others = [k for k in range(len(at)) if k not in (i, j)]
+        if others:
+            shown = ", ".join(f"{names[k]} = {at[k]:.4g}" for k in others)
+            ax.text(0.01, 0.99, f"slice at {shown}", transform=ax.transAxes, fontsize=7,
+                    color="w", va="top")  # fmt: skip
         ax.set_xlabel(names[i])
         ax.set_ylabel(names[j])
         ax.legend(fontsize=7, loc="upper right")
