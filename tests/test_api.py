@@ -29,6 +29,17 @@ def test_readme_python_example_runs(capsys) -> None:  # type: ignore[no-untyped-
     assert abs(cost - (np.pi / 24 - 1 / 8)) < 1e-15  # C(0) = ½∫ sin² over the region
 
 
+def test_readme_design_example_runs(capsys) -> None:  # type: ignore[no-untyped-def]
+    """The README's second Python block (the design engine), executed as written."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", readme, re.S)
+    assert len(blocks) >= 2
+    exec(compile(blocks[1], "README.md", "exec"), {})
+    cost, margin, residual = (float(x) for x in capsys.readouterr().out.splitlines()[0].split())
+    assert abs(cost - (np.pi / 24 - 1 / 8)) < 1e-9 * cost  # method 1's closed form
+    assert margin > 0.98 and residual < 1e-12
+
+
 def test_readme_api_example() -> None:
     arm = repik.PlanarChain("RRR", [1.0, 1.0, 1.0])
     q0 = np.array([0.2, 1.0, 0.8])
