@@ -66,7 +66,7 @@ def test_expressions_family_and_union_order() -> None:
     ("families", "match"),
     [
         ([], "non-empty list"),
-        ([{"kind": "cubic"}], "unknown basis\\[0\\].kind"),
+        ([{"kind": "cubic"}], "unknown basis\\[1\\].kind"),
         ([{"kind": "polynomial", "degree": 0}], "degree: an integer ≥ 1"),
         ([{"kind": "polynomial", "degree": 3, "min_degree": 4}], "exceeds degree"),
         ([{"kind": "linear", "joints": ["q9"]}], "unknown joint 'q9'"),
