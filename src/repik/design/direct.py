@@ -117,7 +117,9 @@ class PaperDirectResult(DirectResult):
 
 
 @dataclass(frozen=True)
-class _Run:
+class Run:
+    """One optimiser run: coefficients, sign branch, cost, feasibility, SciPy's result."""
+
     a: FloatArray
     sign: int
     cost: float
@@ -157,8 +159,8 @@ def design_direct(
     cons = SpanConstraints.build(span, fixed, norm_bounds, margin)
     if not isinstance(starts, int) or starts < 1:
         raise InputError(f"starts must be a positive integer, got {starts!r}")
-    runs = [_solve(cons, sign, x0) for x0, sign in _starts(cons, starts)]
-    best = _best(runs, cons)
+    runs = [solve_slsqp(cons, sign, x0) for x0, sign in starting_points(cons, starts)]
+    best = best_run(runs, cons)
     margins = best.sign * span.margins_at(best.a, dense := _dense_sample(region))
     worst = int(np.argmin(margins))
     if margins[worst] <= 0:
@@ -233,7 +235,7 @@ def region_cost(
     return float(weights @ np.sum(D**2, axis=(-2, -1)))
 
 
-def _starts(
+def starting_points(
     cons: SpanConstraints, count: int, spread: float = 0.5
 ) -> list[tuple[FloatArray, int]]:
     """Least-squares fit of ``v`` to ``n_J − Jᵀw_d`` (the null direction of ``G_dᵀ``) and
@@ -274,7 +276,8 @@ def _least_squares_direction(span: GradientSpan) -> FloatArray:
     return np.asarray(a)
 
 
-def _solve(cons: SpanConstraints, sign: int, x0: FloatArray) -> _Run:
+def solve_slsqp(cons: SpanConstraints, sign: int, x0: FloatArray) -> Run:
+    """SLSQP from ``x0`` on the branch ``sign``, margins imposed by cutting planes."""
     span = cons.span
     free = cons.free
     c0 = span.cost(cons.embed(x0))
@@ -301,10 +304,11 @@ def _solve(cons: SpanConstraints, sign: int, x0: FloatArray) -> _Run:
         worst = violated[np.argsort(values[violated])[:MAX_ACTIVE_NODES]]
         active, x0 = np.union1d(active, worst), result.x
     feasible = cons.violation(a, sign) <= FEASIBILITY_TOL
-    return _Run(a, sign, span.cost(a), feasible, result)
+    return Run(a, sign, span.cost(a), feasible, result)
 
 
-def _best(runs: list[_Run], cons: SpanConstraints) -> _Run:
+def best_run(runs: list[Run], cons: SpanConstraints) -> Run:
+    """The cheapest feasible converged run; :class:`DesignError` saying why if none."""
     good = [run for run in runs if run.feasible and run.result.success and np.isfinite(run.cost)]
     if good:
         return min(good, key=lambda run: run.cost)

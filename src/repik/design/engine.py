@@ -38,8 +38,8 @@ from numpy.typing import ArrayLike
 from repik._validation import FloatArray, as_vector, count
 from repik.design.bases import GradientBasis, build_basis
 from repik.design.basis import BasisLike, GradientSpan, SpanConstraints
-from repik.design.direct import FEASIBILITY_TOL, _best, _Run, _solve, _starts
-from repik.design.subspace import _unconstrained, solve_subspace
+from repik.design.direct import FEASIBILITY_TOL, Run, best_run, solve_slsqp, starting_points
+from repik.design.subspace import minimise_unconstrained, solve_subspace
 from repik.errors import DesignError, InputError, RepikError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
@@ -236,19 +236,19 @@ def _optimise(
         return A, OptimiserReport(message, iterations, tried, converged, sign, 0.0)
     cons = SpanConstraints.build(span, None, (), epsilon)
     runs = []
-    for x0, sign in _starts(cons, starts, START_SPREAD):
+    for x0, sign in starting_points(cons, starts, START_SPREAD):
         # The margin is usually inactive at the optimum: minimise C alone first (BFGS; C is
         # invariant to scaling a, so no normalisation is needed) and keep the result if it
         # is feasible; otherwise SLSQP with the constraints by cutting planes.
-        free = _unconstrained(span, x0[:, None])
+        free = minimise_unconstrained(span, x0[:, None])
         a = free.x / np.linalg.norm(free.x)
         sign = 1 if np.sum(np.sign(span.C_Nb[:, 0, :] @ a)) >= 0 else -1
         if cons.violation(a, sign) <= FEASIBILITY_TOL:
             free.success = bool(free.success or free.status == 2)  # 2: round-off level
-            runs.append(_Run(a, sign, span.cost(a), True, free))
+            runs.append(Run(a, sign, span.cost(a), True, free))
         else:
-            runs.append(_solve(cons, sign, x0))
-    best = _best(runs, cons)
+            runs.append(solve_slsqp(cons, sign, x0))
+    best = best_run(runs, cons)
     converged = sum(bool(run.result.success) for run in runs)
     a = best.a / np.linalg.norm(best.a)
     report = OptimiserReport(

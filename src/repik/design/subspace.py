@@ -16,6 +16,7 @@ first), as for ``r = 1``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -86,7 +87,7 @@ def solve_subspace(
     runs: list[tuple[float, FloatArray, int, Any]] = []
     feasible_any = False
     for A0 in candidates:
-        free = _unconstrained(span, orthonormal_basis(A0))
+        free = minimise_unconstrained(span, orthonormal_basis(A0))
         Q = orthonormal_basis(free.x.reshape(N, r))
         sign = 1 if np.sum(np.sign(_margin_values(span, Q, 1, 0.0)[0])) >= 0 else -1
         if _margin_values(span, Q, sign, epsilon)[0].min() >= -FEASIBILITY_TOL:
@@ -111,12 +112,21 @@ def solve_subspace(
     return A, sign, str(result.message), int(result.nit), len(candidates), len(good)
 
 
-def _unconstrained(span: GradientSpan, A0: FloatArray) -> Any:
+def minimise_unconstrained(span: GradientSpan, A0: FloatArray) -> Any:
     """BFGS on ``C(A)`` alone: the gauge ``A → AR`` needs no constraint for a quasi-Newton
     method (the gradient is orthogonal to the orbit)."""
-    N, r = span.size, span.r
-    scale = span.cost(A0)
-    scale = scale if np.isfinite(scale) and scale > 0 else 1.0
+    objective = scaled_objective(span, A0)
+    return minimize(objective, A0.ravel(), jac=True, method="BFGS", options=BFGS_OPTIONS)
+
+
+def scaled_objective(
+    span: GradientSpan, A0: FloatArray
+) -> Callable[[FloatArray], tuple[float, FloatArray]]:
+    """``C(A)/C(A0)`` and its gradient on the flattened ``A``; ``1e30`` where ``C`` is
+    undefined (a node where ``VᵀN_J`` is singular), which line searches back off from."""
+    N, r = A0.shape
+    c0 = span.cost(A0)
+    scale = c0 if np.isfinite(c0) and c0 > 0 else 1.0
 
     def objective(x: FloatArray) -> tuple[float, FloatArray]:
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -128,26 +138,15 @@ def _unconstrained(span: GradientSpan, A0: FloatArray) -> Any:
             return 1e30, np.zeros_like(x)
         return value / scale, grad.ravel() / scale
 
-    return minimize(objective, A0.ravel(), jac=True, method="BFGS", options=BFGS_OPTIONS)
+    return objective
 
 
 def _solve(
     span: GradientSpan, A0: FloatArray, sign: int, eps: float
 ) -> tuple[float, FloatArray, int, Any] | None:
     N, r = span.size, span.r
-    c0 = span.cost(A0)
-    scale = c0 if np.isfinite(c0) and c0 > 0 else 1.0
+    objective = scaled_objective(span, A0)
     upper = np.triu_indices(r)
-
-    def objective(x: FloatArray) -> tuple[float, FloatArray]:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            try:
-                value, grad = span.cost_and_gradient(x.reshape(N, r))
-            except np.linalg.LinAlgError:
-                return 1e30, np.zeros_like(x)
-        if not np.isfinite(value):
-            return 1e30, np.zeros_like(x)
-        return value / scale, grad.ravel() / scale
 
     def orthonormal(x: FloatArray) -> FloatArray:
         A = x.reshape(N, r)

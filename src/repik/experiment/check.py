@@ -24,7 +24,6 @@ from __future__ import annotations
 import os
 import pathlib
 import time
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from itertools import combinations
@@ -38,8 +37,8 @@ from repik._validation import FloatArray
 from repik.design.engine import verification_circle
 from repik.errors import SingularityError
 from repik.experiment.controls import NAME, PARAMETERS, inverse_parameters
-from repik.experiment.design_file import _box
-from repik.experiment.fields import ExperimentError, Table
+from repik.experiment.design_file import read_box
+from repik.experiment.fields import Table, read_toml
 from repik.experiment.robots import read_robot
 from repik.experiment.spec import plain
 from repik.inverses.base import GeneralizedInverse
@@ -209,19 +208,8 @@ def _worst_entry(b: BracketCheck, k: int, arm: Manipulator) -> dict[str, Any]:
 
 def load_check(path: str | os.PathLike[str]) -> CheckSpec:
     """Read and validate the TOML check file ``path``; see the module docstring."""
-    source = os.fspath(path)
-    try:
-        with pathlib.Path(source).open("rb") as handle:
-            data = tomllib.load(handle)
-    except OSError as exc:
-        raise ExperimentError(
-            f"cannot read the file: {exc.strerror or exc}", source=source
-        ) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ExperimentError(f"invalid TOML: {exc}", source=source) from None
-    except UnicodeDecodeError:
-        raise ExperimentError("invalid TOML: the file is not UTF-8 text", source=source) from None
-    return parse_check(data, source, folder=pathlib.Path(source).parent)
+    data, source, folder = read_toml(path)
+    return parse_check(data, source, folder=folder)
 
 
 def parse_check(
@@ -236,7 +224,7 @@ def parse_check(
     root.only(SECTIONS)
     where = None if folder is None else pathlib.Path(folder)
     arm = read_robot(root.table("robot"), where)
-    region = _box(root.table("region"), arm, "lower", "upper")
+    region = read_box(root.table("region"), arm, "lower", "upper")
     name, inverse = _inverse(root.table("inverse"), arm, where)
     table = root.table("check") if "check" in root else Table({}, "[check]", source)
     table.only(CHECK_KEYS)

@@ -17,7 +17,6 @@ from __future__ import annotations
 import os
 import pathlib
 import time
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -30,7 +29,7 @@ from repik.design.engine import DesignResult, VerifyOptions, design
 from repik.errors import DesignError, InputError
 from repik.experiment.controls import PARAMETERS as INVERSE_PARAMETERS
 from repik.experiment.controls import inverse_parameters
-from repik.experiment.fields import ExperimentError, Table
+from repik.experiment.fields import ExperimentError, Table, read_toml
 from repik.experiment.robots import read_robot
 from repik.experiment.spec import plain
 from repik.inverses.base import GeneralizedInverse
@@ -91,19 +90,8 @@ class DesignRun:
 
 def load_design_spec(path: str | os.PathLike[str]) -> DesignSpec:
     """Read and validate the TOML design file ``path``; see the module docstring."""
-    source = os.fspath(path)
-    try:
-        with pathlib.Path(source).open("rb") as handle:
-            data = tomllib.load(handle)
-    except OSError as exc:
-        raise ExperimentError(
-            f"cannot read the file: {exc.strerror or exc}", source=source
-        ) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ExperimentError(f"invalid TOML: {exc}", source=source) from None
-    except UnicodeDecodeError:
-        raise ExperimentError("invalid TOML: the file is not UTF-8 text", source=source) from None
-    return parse_design_spec(data, source, folder=pathlib.Path(source).parent)
+    data, source, folder = read_toml(path)
+    return parse_design_spec(data, source, folder=folder)
 
 
 def parse_design_spec(
@@ -117,7 +105,7 @@ def parse_design_spec(
     root.only(SECTIONS)
     where = None if folder is None else pathlib.Path(folder)
     arm = read_robot(root.table("robot"), where)
-    region = _box(root.table("region"), arm, "lower", "upper")
+    region = read_box(root.table("region"), arm, "lower", "upper")
     desired = _desired(root.table("desired") if "desired" in root else None, arm, source)
     families = _families(root, arm, region)
     margin = root.table("margin") if "margin" in root else Table({}, "[margin]", source)
@@ -127,7 +115,7 @@ def parse_design_spec(
         raise margin.error("epsilon", f"must be in [0, 1) (|n_J·v|/‖v‖ ≤ 1), got {epsilon:g}")
     safety = None
     if "safety_lower" in margin or "safety_upper" in margin:
-        safety = _box(margin, arm, "safety_lower", "safety_upper")
+        safety = read_box(margin, arm, "safety_lower", "safety_upper")
         if np.any(safety.lower > region.lower) or np.any(safety.upper < region.upper):
             raise margin.error("safety_lower", "the safety box must contain [region]")
     quad = root.table("quadrature") if "quadrature" in root else Table({}, "[quadrature]", source)
@@ -156,7 +144,8 @@ def parse_design_spec(
     )  # fmt: skip
 
 
-def _box(table: Table, arm: Manipulator, low: str, high: str) -> Box:
+def read_box(table: Table, arm: Manipulator, low: str, high: str) -> Box:
+    """The box ``table[low] ≤ q ≤ table[high]`` (one bound per joint of ``arm``)."""
     if table.label == "[region]":
         table.only((low, high))
     lower = table.vector(low, arm.n, f"one bound per joint of {arm.name}")

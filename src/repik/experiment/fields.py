@@ -9,6 +9,9 @@ behind a key are re-raised with that key in front (:meth:`Table.building`).
 
 from __future__ import annotations
 
+import os
+import pathlib
+import tomllib
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from typing import Any
@@ -180,3 +183,20 @@ def describe(value: object) -> str:
     """A short description of a bad value for a message: its repr, or its type when long."""
     text = repr(value)
     return text if len(text) <= 60 else f"a {type(value).__name__} ({text[:40]}…)"
+
+
+def read_toml(path: str | os.PathLike[str]) -> tuple[dict[str, Any], str, pathlib.Path]:
+    """The parsed TOML file ``path``, its name and its folder; one-line errors."""
+    source = os.fspath(path)
+    try:
+        with pathlib.Path(source).open("rb") as handle:
+            data = tomllib.load(handle)
+    except OSError as exc:
+        raise ExperimentError(
+            f"cannot read the file: {exc.strerror or exc}", source=source
+        ) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ExperimentError(f"invalid TOML: {exc}", source=source) from None
+    except UnicodeDecodeError:
+        raise ExperimentError("invalid TOML: the file is not UTF-8 text", source=source) from None
+    return data, source, pathlib.Path(source).parent

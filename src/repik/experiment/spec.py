@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import pathlib
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
@@ -16,7 +15,7 @@ from typing import Any
 from repik._validation import FloatArray
 from repik.errors import InputError
 from repik.experiment.controls import ControlSpec, read_controls
-from repik.experiment.fields import ExperimentError, Table
+from repik.experiment.fields import Table, read_toml
 from repik.experiment.robots import read_robot
 from repik.experiment.sections import Integrator, read_integrator, read_path, read_start
 from repik.manipulators.base import Manipulator
@@ -61,19 +60,8 @@ class Experiment:
 
 def load_experiment(path: str | os.PathLike[str]) -> Experiment:
     """Read and validate the TOML experiment file ``path``; see :mod:`repik.experiment`."""
-    source = os.fspath(path)
-    try:
-        with pathlib.Path(source).open("rb") as handle:
-            data = tomllib.load(handle)
-    except OSError as exc:
-        raise ExperimentError(
-            f"cannot read the file: {exc.strerror or exc}", source=source
-        ) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ExperimentError(f"invalid TOML: {exc}", source=source) from None
-    except UnicodeDecodeError:
-        raise ExperimentError("invalid TOML: the file is not UTF-8 text", source=source) from None
-    return parse_experiment(data, source, folder=pathlib.Path(source).parent)
+    data, source, folder = read_toml(path)
+    return parse_experiment(data, source, folder=folder)
 
 
 def parse_experiment(
