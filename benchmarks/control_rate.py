@@ -2,7 +2,8 @@
 
 Compares ``repik.fast.compiled(inverse).velocity`` with Pinocchio + NumPy
 (``computeJointJacobians``, ``getFrameJacobian``, ``J.T @ solve(J Jᵀ, ẋ)``) and repik's
-NumPy ``inverse.apply``. Prints the median and range over repeated batches of calls.
+NumPy ``inverse.apply``, and the compiled designed inverse of
+:mod:`benchmarks.drift_map`. Prints the median and range over repeated batches of calls.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import argparse
 import numpy as np
 
 from benchmarks._common import START, machine, summary, timed
-from benchmarks.drift_map import pinocchio_panda
+from benchmarks.drift_map import designed_inverse, pinocchio_panda
 from repik.fast import compiled
 from repik.inverses import Pseudoinverse
 from repik.manipulators import panda
@@ -36,7 +37,8 @@ def main(argv: list[str] | None = None) -> None:
 
     inverse = Pseudoinverse(panda())
     c = compiled(inverse)
-    assert c is not None
+    d = compiled(designed_inverse())  # type: ignore[arg-type]
+    assert c is not None and d is not None
     q, x = START.copy(), np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
     model, data, frame = pinocchio_panda()
 
@@ -46,9 +48,12 @@ def main(argv: list[str] | None = None) -> None:
         J = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
         return J.T @ np.linalg.solve(J @ J.T, x)
 
-    print("control rate, Panda flange, pose task, pseudoinverse, one configuration per call")
+    print("control rate, Panda flange, pose task, one configuration per call (pinv unless named)")
     rows = {
         "repik compiled velocity": per_call(lambda: c.velocity(q, x), args.calls, args.repeats),
+        "repik compiled velocity, designed inverse": per_call(
+            lambda: d.velocity(q, x), args.calls, args.repeats
+        ),
         "Pinocchio + NumPy": per_call(pinocchio, args.calls, args.repeats),
         "repik NumPy inverse.apply": per_call(
             lambda: inverse.apply(q, x), max(args.calls // 20, 100), args.repeats

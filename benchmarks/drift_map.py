@@ -1,49 +1,62 @@
 """Drift map throughput: 10⁴ Panda starts, one cycle of the 0.1 m circle, 1000 RK4 steps.
 
 Times the compiled kernel (``repik.fast.compiled(inverse).explicit_rk``), the user-facing
-``repik.simulation.batch.integrate_batch(backend="compiled")`` when it exists, and a
+``repik.simulation.integrate_batch(backend="compiled")`` on the same problem, and a
 Python loop over Pinocchio doing the same RK4 on a subset, for the pseudoinverse and a
-designed-like repeatable inverse (augmented, ``v(q) = ∇q3`` plus 99 small Legendre
-product terms: a stand-in until the design engine provides one).
+designed repeatable inverse (``repik.design.design``: linear + cubic polynomial basis on
+the ±0.3 rad box about the start; its coefficients are cached in ``benchmarks/`` as
+``designed-<hash of the inputs>.npz``, the design itself takes about 30 s).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import importlib.metadata
+import json
 from pathlib import Path
 
 import numpy as np
-from benchmarks._common import RK4_A, RK4_B, START, circle_schedule, machine, summary, timed
 
+from benchmarks._common import (
+    CENTER,
+    RADIUS,
+    RK4_A,
+    RK4_B,
+    SPEED,
+    START,
+    circle_schedule,
+    machine,
+    summary,
+    timed,
+)
 from repik.fast import compiled
-from repik.inverses import AugmentedInverse, Pseudoinverse
+from repik.inverses import Pseudoinverse
 from repik.manipulators import panda
 
-
-class DesignedLike(AugmentedInverse):
-    """``h = q3`` plus small product-term corrections, exposed as a ``gradient_field``."""
-
-    def __init__(self, terms: object, coefficients: np.ndarray) -> None:
-        super().__init__(panda(), gradient=[0, 0, 1.0, 0, 0, 0, 0])
-        self.gradient_field = (terms, coefficients)
+FAMILIES: list[dict[str, object]] = [{"kind": "linear"}, {"kind": "polynomial", "degree": 3}]
+DESIGN = {"epsilon": 0.05, "rule": "sobol", "points": 4096, "starts": 1}
 
 
-def designed_like(count: int = 100, seed: int = 0) -> DesignedLike:
-    from repik.design.terms import ProductTerms
+def designed_inverse() -> object:
+    """The designed inverse of the module docstring, from the cache when it is there."""
+    from repik.design import design
+    from repik.design.bases import build_basis
+    from repik.design.designed import DesignedInverse
+    from repik.region import Box
 
-    rng = np.random.default_rng(seed)
-    kinds = np.zeros((count, 7), dtype=np.int8)
-    orders = np.zeros((count, 7), dtype=np.intp)
-    orders[0, 2] = 1  # P1(u3) = (q3 − c3)/s3: the gradient of q3 up to scale
-    for t in range(1, count):
-        joints = rng.choice(7, size=2, replace=False)
-        orders[t, joints] = rng.integers(1, 4, size=2)
-    terms = ProductTerms(kinds, orders, START.copy(), np.full(7, 0.3))
-    coefficients = np.zeros((count, 1))
-    coefficients[0, 0] = 0.3
-    coefficients[1:, 0] = 1e-3 * rng.normal(size=count - 1)
-    return DesignedLike(terms, coefficients)
+    arm = panda()
+    region = Box(START - 0.3, START + 0.3)
+    inputs = json.dumps([FAMILIES, DESIGN, START.tolist(), importlib.metadata.version("repik")])
+    key = hashlib.sha256(inputs.encode()).hexdigest()[:16]
+    cache = Path(__file__).with_name(f"designed-{key}.npz")
+    if cache.exists():
+        coefficients = np.load(cache)["coefficients"]
+        basis = build_basis(FAMILIES, arm.n, region=region, manipulator=arm)
+        return DesignedInverse(arm, basis, coefficients)
+    result = design(arm, FAMILIES, region, verify=None, **DESIGN)  # type: ignore[arg-type]
+    np.savez(cache, coefficients=result.coefficients)
+    return result.inverse
 
 
 def pinocchio_rk4(q0: np.ndarray, xdot: np.ndarray, h: np.ndarray, weights: object) -> np.ndarray:
@@ -100,8 +113,11 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  Pinocchio loop, pinv: {per_pin * 1e3:.1f} ms per start ({sub.shape[0]} starts)")
     reference = np.array([pinocchio_rk4(q, xdot, h, pin_setup) for q in sub[:3]])
     arm = panda()
-    for label, inverse in (("pinv", Pseudoinverse(arm)), ("designed-like", designed_like())):
-        c = compiled(inverse)
+    designed = designed_inverse()
+    field = getattr(designed, "gradient_field", None)
+    terms = "?" if field is None else field[0].size
+    for label, inverse in (("pinv", Pseudoinverse(arm)), (f"designed ({terms} terms)", designed)):
+        c = compiled(inverse)  # type: ignore[arg-type]
         assert c is not None
         run = lambda c=c: c.explicit_rk(q0, xdot, h, RK4_A, RK4_B, save)  # noqa: E731
         times = timed(run, args.repeats)
@@ -113,12 +129,22 @@ def main(argv: list[str] | None = None) -> None:
         if label == "pinv":
             err = np.abs(states[:3, -1] - reference).max()
             print(f"    max |compiled − Pinocchio| after one cycle (3 starts): {err:.1e} rad")
-        try:
-            from repik.simulation.batch import integrate_batch  # type: ignore[attr-defined]
-        except ImportError:
-            print("    repik.simulation.batch.integrate_batch: not available yet")
-            continue
-        print(f"    integrate_batch exists ({integrate_batch.__name__}); time it via its own API")
+        t_user = timed(lambda inverse=inverse: user_facing(inverse, q0, args.steps), args.repeats)
+        print(
+            f"    integrate_batch(backend='compiled'): {summary(t_user)}, "
+            f"{np.median(t_user) / np.median(times):.2f}× explicit_rk"
+        )
+
+
+def user_facing(inverse: object, q0: np.ndarray, steps: int) -> object:
+    """``repik.simulation.integrate_batch`` on the same circle (each start its own copy)."""
+    from repik.simulation import integrate_batch
+    from repik.simulation.paths import Circle
+
+    start = CENTER + np.array([RADIUS, 0.0, 0.0])  # f(START): the flange position
+    path = Circle(CENTER, start, "ccw", normal=[0.0, 0.0, 1.0])
+    return integrate_batch(inverse, path, q0, speed=SPEED, steps_per_cycle=steps,  # type: ignore[arg-type]
+                           backend="compiled", relative=True)  # fmt: skip
 
 
 if __name__ == "__main__":

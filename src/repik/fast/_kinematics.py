@@ -26,12 +26,12 @@ import numba
 
 from repik.fast._sincos import sincos
 
-LANES = 16  # starts per SIMD chunk: four AVX2 vectors of float64
+LANES = 64  # starts per chunk: long lane loops amortise their setup (8 AVX-512 vectors)
 FASTMATH = {"contract"}  # FMA contraction only: no reassociation, results stay per-lane exact
 L = LANES
 
 
-@numba.njit(cache=True, fastmath=FASTMATH)
+@numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def forward(geo, prismatic, Y, SC, AO, T):
     """Tip transform ``T (12 L)``, axes and origins ``AO (6n L)`` of configurations ``Y (n L)``.
 
@@ -40,11 +40,11 @@ def forward(geo, prismatic, Y, SC, AO, T):
     is ``q_j``; ``SC[2j]``, ``SC[2j+1]`` receive ``sin q_j``, ``cos q_j``; ``AO[6j+i]``
     and ``AO[6j+3+i]`` the world axis ``a_j`` and origin ``o_j``; ``T[e]`` the tip entry
     ``e`` (row-major 3×4).
+
+    One lane loop per joint, its body straight-line (compose, sin/cos, turn), ``T`` held
+    at constant offsets of one array: LLVM vectorises it over the lanes.
     """
     n = prismatic.shape[0]
-    for j in range(n):
-        for lane in range(L):
-            SC[2 * j * L + lane], SC[(2 * j + 1) * L + lane] = sincos(Y[j * L + lane])
     for e in range(12):
         for lane in range(L):
             T[e * L + lane] = 1.0 if e % 5 == 0 else 0.0  # entries 0, 5, 10: the identity
@@ -54,17 +54,22 @@ def forward(geo, prismatic, Y, SC, AO, T):
             for lane in range(L):
                 _store(T, lane, _compose(T, g, lane))
             continue
-        a = 6 * j * L
+        y = Y[j * L : (j + 1) * L]
+        sc = SC[2 * j * L : (2 * j + 2) * L]
+        ao = AO[6 * j * L : (6 * j + 6) * L]
         if prismatic[j] == 1:
             for lane in range(L):
                 f = _compose(T, g, lane)
-                _store_joint(AO, a, lane, f)
-                _store(T, lane, _slide(f, Y[j * L + lane]))
+                _store_joint(ao, lane, f)
+                sc[lane], sc[L + lane] = sincos(y[lane])  # for the gradient field's tables
+                _store(T, lane, _slide(f, y[lane]))
         else:
             for lane in range(L):
                 f = _compose(T, g, lane)
-                _store_joint(AO, a, lane, f)
-                _store(T, lane, _turn(f, SC[2 * j * L + lane], SC[(2 * j + 1) * L + lane]))
+                _store_joint(ao, lane, f)
+                s, c = sincos(y[lane])
+                sc[lane], sc[L + lane] = s, c
+                _store(T, lane, _turn(f, s, c))
 
 
 @numba.njit(cache=True, fastmath=FASTMATH)
@@ -92,14 +97,14 @@ def jacobian(prismatic, AO, T, JF):
             JF[c + 5 * L + lane] = az
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _row12(geo, j):
     """Row ``j`` of ``geo`` as twelve scalars, loaded once outside the lane loops."""
     return (geo[j, 0], geo[j, 1], geo[j, 2], geo[j, 3], geo[j, 4], geo[j, 5],
             geo[j, 6], geo[j, 7], geo[j, 8], geo[j, 9], geo[j, 10], geo[j, 11])  # fmt: skip
 
 
-@numba.njit(cache=True, fastmath=FASTMATH)
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _compose(T, g, lane):
     """``T[:, lane] · g`` for 3×4 row-major transforms, as a 12-tuple."""
     t00, t01, t02, t03 = T[lane], T[L + lane], T[2 * L + lane], T[3 * L + lane]
@@ -121,7 +126,7 @@ def _compose(T, g, lane):
     )
 
 
-@numba.njit(cache=True, fastmath=FASTMATH)
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _turn(f, s, c):
     """``F Rz(q)``: columns 0 and 1 turned by ``(c, s) = (cos q, sin q)``."""
     return (c * f[0] + s * f[1], c * f[1] - s * f[0], f[2], f[3],
@@ -129,21 +134,21 @@ def _turn(f, s, c):
             c * f[8] + s * f[9], c * f[9] - s * f[8], f[10], f[11])  # fmt: skip
 
 
-@numba.njit(cache=True, fastmath=FASTMATH)
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _slide(f, q):
     """``F Tz(q)``: the translation moved by ``q`` times the third column."""
     return (f[0], f[1], f[2], f[3] + q * f[2], f[4], f[5], f[6], f[7] + q * f[6],
             f[8], f[9], f[10], f[11] + q * f[10])  # fmt: skip
 
 
-@numba.njit(cache=True)
-def _store_joint(AO, a, lane, f):
+@numba.njit(cache=True, inline="always")
+def _store_joint(ao, lane, f):
     """Axis ``a_j`` (third column of ``F_j``) and origin ``o_j`` (its translation)."""
-    AO[a + lane], AO[a + L + lane], AO[a + 2 * L + lane] = f[2], f[6], f[10]
-    AO[a + 3 * L + lane], AO[a + 4 * L + lane], AO[a + 5 * L + lane] = f[3], f[7], f[11]
+    ao[lane], ao[L + lane], ao[2 * L + lane] = f[2], f[6], f[10]
+    ao[3 * L + lane], ao[4 * L + lane], ao[5 * L + lane] = f[3], f[7], f[11]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _store(T, lane, f):
     for e in range(12):
         T[e * L + lane] = f[e]

@@ -25,7 +25,7 @@ C1, C2, C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872
 C4, C5, C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def sincos(x: float) -> tuple[float, float]:
     """``(sin x, cos x)``; see the module docstring."""
     k = np.floor(x * TWO_OVER_PI + 0.5)
@@ -36,11 +36,9 @@ def sincos(x: float) -> tuple[float, float]:
     w = 1.0 - hz
     c = w + (((1.0 - w) - hz) + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))))
     quadrant = k - 4.0 * np.floor(0.25 * k)  # 0, 1, 2, 3
-    odd = quadrant == 1.0 or quadrant == 3.0
+    odd = (quadrant == 1.0) | (quadrant == 3.0)  # bitwise: selects, no branches
     sin_x = c if odd else s
     cos_x = s if odd else c
-    if quadrant == 1.0 or quadrant == 2.0:
-        cos_x = -cos_x
-    if quadrant >= 2.0:
-        sin_x = -sin_x
+    cos_x = -cos_x if (quadrant == 1.0) | (quadrant == 2.0) else cos_x
+    sin_x = -sin_x if quadrant >= 2.0 else sin_x
     return sin_x, cos_x

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from repik._validation import FloatArray
 from repik.errors import InputError, SingularityError
-from repik.fast import _drivers
+from repik.fast import _drivers, _single
 from repik.fast._engine import unpack, workspace_size
 from repik.fast._pack import Field, pack
 from repik.fast._tables import product_field
@@ -70,8 +70,8 @@ class CompiledInverse:
         self.inverse = inverse
         self.n, self.m = inverse.n, inverse.m
         self._F, self._I = F, I
-        self._buf = np.empty(int(workspace_size(unpack(F, I))))
-        self._out = np.empty(self.n)
+        self._buf: FloatArray | None = None  # the chunk workspace, made on first need
+        self._one = np.empty(int(_single.size(F, I)))
 
     def velocity(self, q: ArrayLike, xdot: ArrayLike) -> FloatArray:
         """``q̇ = G(q) ẋ`` for one configuration: ``(n,), (m,) → (n,)`` (control rate).
@@ -87,6 +87,10 @@ class CompiledInverse:
                 f"got {q.shape} and {xdot.shape}"
             )
         out = np.empty(self.n)
+        if _single.velocity(q, xdot, out, self._F, self._I, self._one) == 0:
+            return out
+        if self._buf is None:  # near-singular or not finite: the chunk kernel decides exactly
+            self._buf = np.empty(int(workspace_size(unpack(self._F, self._I))))
         if _drivers.velocity(q, xdot, out, self._F, self._I, self._buf) == 1.0:
             raise SingularityError(f"G does not exist at q = {q.tolist()}", q=q)
         return out
