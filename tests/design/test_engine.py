@@ -18,8 +18,9 @@ from scipy.optimize import minimize
 from repik.design.bases import build_basis
 from repik.design.basis import GradientSpan
 from repik.design.designed import DesignedInverse
-from repik.design.engine import VerifyOptions, design, verification_circle
+from repik.design.engine import design
 from repik.design.subspace import _margin_values
+from repik.design.verification import VerifyOptions, verification_circle
 from repik.errors import DesignError
 from repik.inverses import Pseudoinverse, WeightedPseudoinverse
 from repik.manipulators import PlanarChain, panda, ppr_arm

@@ -8,6 +8,7 @@ any arm and ``r``, rich gradient bases, certified margins, built-in verification
 
 from repik.design.bases import FAMILIES, GradientBasis, build_basis, from_functions
 from repik.design.basis import GradientSpan, linear_basis
+from repik.design.certificate import MarginCertificate
 from repik.design.designed import DesignedInverse
 from repik.design.direct import (
     DirectResult,
@@ -16,16 +17,11 @@ from repik.design.direct import (
     paper_direct_design,
     region_cost,
 )
-from repik.design.engine import (
-    DesignResult,
-    MarginCertificate,
-    Verification,
-    VerifyOptions,
-    design,
-)
+from repik.design.engine import DesignResult, design
 from repik.design.method1 import Method1Result, derive_class, design_method1, optimal_k
 from repik.design.pde import PdeResult, PdeSolution, integrability_pde, satisfies, solve_pde
 from repik.design.terms import ProductTerms
+from repik.design.verification import Verification, VerifyOptions
 
 __all__ = [
     "FAMILIES",

@@ -8,7 +8,8 @@ Sobol points for many), subject to the algorithmic-singularity margin
 ``|n_J·v|/‖v‖ ≥ ε`` at the nodes and a constraint sample (``r > 1``:
 ``det(VᵀN_J)/√det(VᵀV) ≥ ε``, the product of the cosines of the principal angles
 between ``span V`` and the null space, a smooth lower bound on the smallest).
-Then, independently of the optimiser:
+Then, independently of the optimiser (:mod:`repik.design.certificate`,
+:mod:`repik.design.verification`):
 
 1. the integration error is estimated by re-evaluating the optimum's cost on a rule
    of half the resolution (an independent Sobol scramble, or half the Gauss–Legendre
@@ -27,92 +28,31 @@ Then, independently of the optimiser:
 
 from __future__ import annotations
 
-import itertools
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike
 
-from repik._validation import FloatArray, as_vector, count
+from repik._validation import FloatArray, count
 from repik.design.bases import GradientBasis, build_basis
 from repik.design.basis import BasisLike, GradientSpan, SpanConstraints
+from repik.design.certificate import MarginCertificate, certify_margin, constraint_sample
 from repik.design.direct import FEASIBILITY_TOL, Run, best_run, solve_slsqp, starting_points
 from repik.design.subspace import minimise_unconstrained, solve_subspace
-from repik.errors import DesignError, InputError, RepikError
+from repik.design.verification import (
+    Verification,
+    VerifyOptions,
+    verify_design,
+)
+from repik.errors import InputError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
 from repik.manipulators.base import Manipulator
 from repik.region import Box, Quadrature
-from repik.repeatability.lie_bracket import check_lie_bracket
-from repik.simulation.paths import Circle, Path
-from repik.simulation.simulate import simulate
 
-CERTIFY_POINTS = 2**14  # dense independent sample for the margin (Sobol, other seed)
-CERTIFY_SEED = 7919
-CONSTRAINT_POINTS = 2**12  # where the margin is imposed besides the nodes (another seed)
-CONSTRAINT_SEED = 104729
+DEFAULT_VERIFY = VerifyOptions()
 START_SPREAD = 0.05  # relative size of the perturbed starts around the least-squares fit
-
-
-@dataclass(frozen=True)
-class VerifyOptions:
-    """What :func:`design` checks after optimising (see the module docstring, item 3).
-
-    ``start``: the circle's start configuration (default: the region's centre);
-    ``radius`` (m) and ``cycles`` of the circle, in the plane of the first two position
-    coordinates (normal ``+z`` for 3-D positions); ``lbc_samples`` random points of the
-    region for the Lie bracket test; ``baselines`` and ``simulate`` switch those parts.
-    """
-
-    start: FloatArray | None = None
-    radius: float = 0.05
-    cycles: int = 3
-    lbc_samples: int = 128
-    baselines: bool = True
-    simulate: bool = True
-
-
-@dataclass(frozen=True)
-class MarginCertificate:
-    """The algorithmic margin of the design, ``σ_min(N_Jᵀ V̂)`` (``|n_J·v|/‖v‖`` for r = 1).
-
-    ``margin`` and ``at``: the smallest value on ``sample_size`` points of the region
-    disjoint from the nodes and where it occurs; ``node_margin`` the smallest at the
-    nodes; ``safety_*`` the same on the larger ``safety_region`` when one was given.
-    """
-
-    epsilon: float
-    margin: float
-    at: FloatArray
-    sample_size: int
-    node_margin: float
-    safety_region: Box | None = None
-    safety_margin: float | None = None
-    safety_at: FloatArray | None = None
-
-
-@dataclass(frozen=True)
-class Verification:
-    """Independent checks of a design; see the module docstring (item 3).
-
-    ``baselines``: name → cost (``None`` where that inverse is singular in the region);
-    ``drift``: ``‖q_end,k − q_0‖`` per cycle of ``path`` from ``q0``;
-    ``desired_drift`` the same for the desired inverse; ``max_distance_to_desired``:
-    ``max_s ‖q_design(s) − q_desired(s)‖`` over the first cycle.
-    """
-
-    baselines: Mapping[str, float | None]
-    lbc_residual: float
-    lbc_worst_at: FloatArray
-    lbc_samples: int
-    path: Path | None = None
-    q0: FloatArray | None = None
-    drift: FloatArray | None = None
-    desired_drift: FloatArray | None = None
-    max_distance_to_desired: float | None = None
-    note: str = ""
 
 
 @dataclass(frozen=True)
@@ -162,7 +102,7 @@ def design(
     points: int | None = None,
     seed: int = 0,
     starts: int = 2,
-    verify: VerifyOptions | None = VerifyOptions(),
+    verify: VerifyOptions | None = DEFAULT_VERIFY,
     progress: Callable[[str], None] | None = None,
 ) -> DesignResult:
     """Design the repeatable inverse nearest to ``desired`` (default the pseudoinverse).
@@ -197,7 +137,7 @@ def design(
     verification = None
     if verify is not None:
         say("verifying: baselines, Lie bracket, drift")
-        verification = verify_design(inverse, span, verify, say)
+        verification = verify_design(inverse, span, verify, say, _optimise)
     return DesignResult(
         inverse=inverse,
         basis=span.basis,
@@ -257,80 +197,6 @@ def _optimise(
     return a[:, None], report
 
 
-def certify_margin(
-    span: GradientSpan,
-    A: FloatArray,
-    sign: int,
-    epsilon: float,
-    safety_region: Box | None,
-    inverse: AugmentedInverse,
-) -> MarginCertificate:
-    """Check the margin on a dense sample disjoint from the nodes; see :class:`MarginCertificate`.
-
-    Raises :class:`DesignError` if ``det(VᵀN_J)`` changes sign (an algorithmic
-    singularity between the nodes).
-    """
-    coefficients = A if span.r > 1 else A[:, 0]
-    node = float(np.min(inverse.algorithmic_margin(span.nodes)))
-    margin, at, size = _sample_margin(span, coefficients, sign, span.region, inverse)
-    safety_margin = safety_at = None
-    if safety_region is not None:
-        if safety_region.n != span.region.n:
-            raise InputError(f"safety region bounds {safety_region.n} joints, not {span.region.n}")
-        safety_margin, safety_at, _ = _sample_margin(
-            span, coefficients, sign, safety_region, inverse
-        )
-    return MarginCertificate(
-        epsilon, margin, at, size, node, safety_region, safety_margin, safety_at
-    )
-
-
-def _sample_margin(
-    span: GradientSpan,
-    coefficients: FloatArray,
-    sign: int,
-    region: Box,
-    inverse: AugmentedInverse,
-) -> tuple[float, FloatArray, int]:
-    sample = dense_sample(region)
-    signed = sign * span.margins_at(coefficients, sample)
-    worst = int(np.argmin(signed))
-    if signed[worst] <= 0:
-        where = np.array2string(sample[worst], precision=4)
-        raise DesignError(
-            f"the design has an algorithmic singularity near q = {where} (det(VᵀN_J) changes "
-            "sign between the quadrature nodes); raise epsilon or the quadrature points"
-        )
-    # r = 1: |n_J·v|/‖v‖ is the signed margin's magnitude, already computed.
-    true = signed if span.r == 1 else inverse.algorithmic_margin(sample)
-    worst = int(np.argmin(true))
-    return float(true[worst]), sample[worst], int(sample.shape[0])
-
-
-def dense_sample(region: Box) -> FloatArray:
-    """``CERTIFY_POINTS`` points of ``region`` independent of the design nodes: a grid over
-    up to 3 free joints (including the faces) plus scrambled Sobol points of another seed."""
-    d = len(region.free)
-    if d == 0:
-        return region.lower[None].copy()
-    parts = [region.sobol(CERTIFY_POINTS, seed=CERTIFY_SEED)[0]]
-    if d <= 3:
-        parts.append(region.grid(max(2, round((CERTIFY_POINTS / 2) ** (1 / d)))))
-    return np.concatenate(parts)
-
-
-def constraint_sample(region: Box) -> FloatArray:
-    """Points besides the nodes where the optimiser imposes the margin: Sobol points of
-    their own seed, plus (up to 3 free joints) a grid including the faces of the box."""
-    d = len(region.free)
-    if d == 0:
-        return region.lower[None].copy()
-    parts = [region.sobol(CONSTRAINT_POINTS, seed=CONSTRAINT_SEED)[0]]
-    if d <= 3:
-        parts.append(region.grid(max(2, round((CONSTRAINT_POINTS / 4) ** (1 / d)))))
-    return np.concatenate(parts)
-
-
 def _coarse_cost(span: GradientSpan, A: FloatArray, seed: int) -> float:
     """The optimum's cost on a rule of half the resolution (an error estimate)."""
     quad, region = span.quadrature, span.region
@@ -342,89 +208,3 @@ def _coarse_cost(span: GradientSpan, A: FloatArray, seed: int) -> float:
         span.manipulator, span.basis, region, span.desired, quadrature=half, check=False
     )
     return coarse.cost(A if span.r > 1 else A[:, 0])
-
-
-def verify_design(
-    inverse: AugmentedInverse,
-    span: GradientSpan,
-    options: VerifyOptions,
-    say: Callable[[str], None],
-) -> Verification:
-    """Baselines, Lie bracket residual and drift; see :class:`Verification`."""
-    region = span.region
-    baselines = baseline_costs(span) if options.baselines else {}
-    report = check_lie_bracket(inverse, region, samples=options.lbc_samples, seed=1)
-    base = Verification(
-        baselines, report.max_residual, report.worst_point, int(report.points.shape[0])
-    )
-    if not options.simulate:
-        return base
-    q0 = region.center if options.start is None else as_vector(options.start, "start", region.n)
-    arm = inverse.manipulator
-    if arm.position_dim < 2:
-        return _replace(base, note="no drift check: the task has fewer than 2 positions")
-    path = verification_circle(arm, q0, options.radius)
-    say(f"simulating {options.cycles} cycles of a {options.radius:g} m circle")
-    try:
-        mine = simulate(inverse, path, q0, cycles=options.cycles, speed=options.radius)
-        theirs = simulate(span.desired, path, q0, cycles=1, speed=options.radius)
-    except RepikError as exc:
-        return _replace(base, path=path, q0=q0, note=f"drift check failed: {exc}")
-    first, other = mine.first_cycle, theirs.first_cycle
-    distance = float(np.linalg.norm(mine.q[first] - theirs.q[other], axis=-1).max())
-    return _replace(
-        base,
-        path=path,
-        q0=q0,
-        drift=np.asarray(mine.drift),
-        desired_drift=np.asarray(theirs.drift),
-        max_distance_to_desired=distance,
-    )
-
-
-def _replace(v: Verification, **changes: object) -> Verification:
-    from dataclasses import replace
-
-    return replace(v, **changes)  # type: ignore[arg-type]
-
-
-def verification_circle(arm: Manipulator, q0: ArrayLike, radius: float) -> Circle:
-    """A circle of ``radius`` through the tip position at ``q0``, centred ``radius`` back
-    along the first position axis, in the plane of the first two (normal ``+z`` in 3-D)."""
-    p0 = arm.fk(q0)[: arm.position_dim]
-    center = p0.copy()
-    center[0] -= radius
-    normal = np.array([0.0, 0.0, 1.0]) if arm.position_dim == 3 else None
-    return Circle(center, p0, normal=normal)
-
-
-def baseline_costs(span: GradientSpan) -> dict[str, float | None]:
-    """The cost of simple repeatable inverses on the same quadrature: the best constant
-    gradient (``None`` if it has a singularity in the region), and locking each set of
-    ``r`` joints, ``h = (q_i, …)`` (``None`` where ``N_Jᵀ e_i`` vanishes on the region)."""
-    arm, region = span.manipulator, span.region
-    linear = build_basis([{"kind": "linear"}], arm.n, manipulator=arm)
-    lin = GradientSpan.build(
-        arm, linear, region, span.desired, quadrature=span.quadrature, check=False
-    )
-    out: dict[str, float | None] = {}
-    try:
-        A, _ = _optimise(lin, 0.0, 2)
-        margins = lin.margins_at(A if arm.r > 1 else A[:, 0], dense_sample(region))
-        ok = np.all(margins > 0) or np.all(margins < 0)
-        out["best constant gradient"] = lin.cost(A if arm.r > 1 else A[:, 0]) if ok else None
-    except (DesignError, np.linalg.LinAlgError):
-        out["best constant gradient"] = None
-    for joints in itertools.combinations(range(arm.n), arm.r):
-        A = np.zeros((arm.n, arm.r))
-        A[list(joints), range(arm.r)] = 1.0
-        name = "lock " + ", ".join(arm.joint_names[j] for j in joints)
-        coefficients = A if arm.r > 1 else A[:, 0]
-        margins = lin.margins(coefficients)
-        if not (np.all(margins > 1e-9) or np.all(margins < -1e-9)):
-            out[name] = None
-            continue
-        with np.errstate(divide="ignore", invalid="ignore"):
-            value = lin.cost(coefficients)
-        out[name] = value if np.isfinite(value) else None
-    return out

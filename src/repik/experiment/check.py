@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from repik import __version__
 from repik._validation import FloatArray
-from repik.design.engine import verification_circle
+from repik.design.verification import verification_circle
 from repik.errors import SingularityError
 from repik.experiment.controls import NAME, PARAMETERS, inverse_parameters
 from repik.experiment.design_file import read_box

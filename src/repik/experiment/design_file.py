@@ -25,7 +25,8 @@ import numpy as np
 
 from repik._validation import FloatArray
 from repik.design.bases import build_basis
-from repik.design.engine import DesignResult, VerifyOptions, design
+from repik.design.engine import DesignResult, design
+from repik.design.verification import VerifyOptions
 from repik.errors import DesignError, InputError
 from repik.experiment.controls import PARAMETERS as INVERSE_PARAMETERS
 from repik.experiment.controls import inverse_parameters
