@@ -230,6 +230,11 @@ def test_an_experiment_runs_a_saved_design(
     assert len(designed_drift) == 1 and max(designed_drift) <= 1e-9
     # The pseudoinverse does drift on the same square (README: 4.28 after one cycle).
     assert controls["pseudoinverse"]["drift"][0] > 1.0
+    # The square takes θ₃ far beyond the design's ±π/12 (d₁, d₂ stay at 0: fixed in the
+    # region, but the square moves them at once), and the results say where it left.
+    left = controls["designed"]["left_design_region_at_s"]
+    assert left is not None and 0.0 <= left < 3.0
+    assert controls["pseudoinverse"]["left_design_region_at_s"] is None
 
 
 def test_an_experiment_refuses_a_design_for_another_robot(

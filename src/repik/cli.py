@@ -1,4 +1,4 @@
-"""The ``repik`` command line: ``repik reproduce``, ``repik run`` and ``repik drift``.
+"""The ``repik`` command line: ``reproduce``, ``run``, ``drift``, ``design`` and ``check``.
 
 Every user error (a :class:`~repik.errors.RepikError`) ends the program with one line
 on standard error and exit status 2, with no traceback and no files written.

@@ -84,9 +84,7 @@ def test_bad_families_are_refused(families, match) -> None:  # type: ignore[no-u
 def test_unknown_family_lists_the_valid_ones() -> None:
     with pytest.raises(UnknownNameError) as excinfo:
         build_basis([{"kind": "cubic"}], 3)
-    assert "linear, polynomial, trigonometric" in str(excinfo.value) or "expressions" in str(
-        excinfo.value
-    )
+    assert "valid choices: expressions, linear, polynomial, trigonometric" in str(excinfo.value)
 
 
 def test_a_combination_in_the_row_space_of_J_is_refused() -> None:

@@ -315,11 +315,11 @@ def test_bad_arguments_raise_one_line_input_errors(kwargs: dict[str, object], ma
 
 def test_basis_function_in_the_row_space_of_J_is_rejected() -> None:
     # h = x(q) = d1 + cos θ₃: ∇h = (1, 0, −sin θ₃) is the first row of J (eq. (18))
-    with pytest.raises(InputError, match=r"basis\[1\].*row space") as excinfo:
+    with pytest.raises(InputError, match=r"basis function 2 .*row space") as excinfo:
         design_direct(ppr_arm(), ["q3", "q1 + cos(q3)"], paper_box(*PAPER), quadrature_points=8)
     _one_line(excinfo)
     # constant gradient e1 at θ₃ = 0 only: n_J = (0, −1, 1)/√2, so n_J·e1 = 0
-    with pytest.raises(InputError, match=r"basis\[0\].*row space"):
+    with pytest.raises(InputError, match=r"basis function 1 .*row space"):
         design_direct(ppr_arm(), linear_basis(3), paper_box(0.0, 0.0))
 
 

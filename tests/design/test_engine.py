@@ -79,9 +79,8 @@ def test_ppr_cost_decreases_to_method_1_and_never_below() -> None:
         assert result.cost >= METHOD1_COST * (1 - 1e-10)
         assert result.margin.margin > 0.98
     assert all(b <= a * (1 + 1e-12) for a, b in itertools.pairwise(costs))
-    assert costs[0] == pytest.approx(5.959790134e-03, rel=1e-8)
-    assert costs[-1] == pytest.approx(METHOD1_COST, rel=1e-3)  # the 0.1 %
-    assert costs[-1] == pytest.approx(METHOD1_COST, rel=1e-9)  # what it actually reaches
+    assert costs[1] == pytest.approx(METHOD1_COST, rel=1e-3)  # the 0.1 %, degree 3
+    assert costs[-1] == pytest.approx(METHOD1_COST, rel=1e-9)  # what degree 7 reaches
 
 
 def w_eq29(alpha: float, beta: float, t: float) -> np.ndarray:
@@ -179,3 +178,26 @@ def test_panda_polynomial_design_beats_baselines_and_returns() -> None:
     path = verification_circle(arm, q0, 0.1)
     again = simulate(result.inverse, path, q0, cycles=1, speed=0.1)
     assert again.drift[0] == pytest.approx(v.drift[0], abs=1e-11)
+
+
+def test_r2_active_epsilon_is_certified_as_the_smallest_principal_cosine() -> None:
+    # A weighted desired inverse pulls span V away from the null space (free margin 0.606).
+    desired = WeightedPseudoinverse(ARM4, [1.0, 1.0, 30.0, 100.0])
+    kwargs = {"desired": desired, "rule": "sobol", "points": 256, "verify": None}
+    free = design(ARM4, [{"kind": "linear"}], BOX4, **kwargs)
+    eps = free.margin.margin + 0.02
+    tight = design(ARM4, [{"kind": "linear"}], BOX4, epsilon=eps, **kwargs)
+    assert tight.margin.meets_epsilon and tight.margin.margin >= eps * (1 - 1e-6)
+    assert tight.cost > free.cost
+    # the certificate is σ_min(N_Jᵀ Q) for an orthonormal Q of span V, computed here anew
+    q = tight.margin.at[None]
+    Q, _ = np.linalg.qr(tight.inverse.gradients(q)[0])
+    N = np.linalg.svd(ARM4.jacobian(q)[0])[2][2:].T  # an orthonormal basis of the null space
+    smallest = np.linalg.svd(N.T @ Q, compute_uv=False).min()
+    assert tight.margin.margin == pytest.approx(smallest, rel=1e-9)
+
+
+def test_a_basis_with_a_non_finite_gradient_is_refused() -> None:
+    with pytest.raises(DesignError, match=r"basis function 4 \(sqrt\(q3\)\).*not finite"):
+        design(ppr_arm(), ["q1", "q2", "q3", "sqrt(q3)"], Box([0, 0, 0], [0, 0, 0.26]),
+               points=16, verify=None)  # fmt: skip

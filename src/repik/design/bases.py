@@ -97,11 +97,6 @@ class GradientBasis:
         return None if self.terms is None else (self.terms.center, self.terms.scale)
 
 
-def linear_family(joints: Sequence[int], n: int) -> list[tuple[int, ...]]:
-    """Legendre multi-indices of the linear family: one ``P_1(u_j)`` per joint."""
-    return [tuple(1 if i == j else 0 for i in range(n)) for j in joints]
-
-
 def build_basis(
     families: Sequence[dict[str, Any]],
     n: int,
@@ -299,8 +294,8 @@ def check_span(B: FloatArray, b: FloatArray, labels: Sequence[str], tol: float =
     for i in range(N):
         if scale[i] == 0 or np.abs(b[..., i]).max() <= tol * scale[i]:
             raise InputError(
-                f"basis[{i}] = {labels[i]}: its gradient lies in the row space of J at "
-                "every node (N_Jᵀ∇h ≡ 0), so it cannot augment J; drop it from the basis"
+                f"basis function {i + 1} ({labels[i]}): its gradient lies in the row space of "
+                "J at every node (N_Jᵀ∇h ≡ 0), so it cannot augment J; drop it from the basis"
             )
     # The rank tests use at most RANK_NODES nodes drawn at random (a stride would alias a
     # tensor grid): a dependence that holds there but not on the whole region would be a

@@ -119,7 +119,9 @@ class GradientSpan:
         if np.any(kin < G_d.singularity_tol):
             where = np.array2string(nodes[int(np.argmin(kin))], precision=4)
             raise DesignError(f"region: J is singular at the quadrature node q = {where}")
-        B = functions.gradients(nodes)
+        with np.errstate(all="ignore"):
+            B = functions.gradients(nodes)
+        _check_finite(B, nodes, functions.labels)
         K = np.swapaxes(G_d(nodes), -1, -2) @ B
         N_J = null_space_basis_for(manipulator, region, nodes)
         Nb = np.swapaxes(N_J, -1, -2) @ B
@@ -128,7 +130,9 @@ class GradientSpan:
         points, C_B, C_Nb = nodes, B, Nb
         if extra_constraint_points is not None:
             extra = as_float_array(extra_constraint_points, "extra_constraint_points")
-            E_B = functions.gradients(extra)
+            with np.errstate(all="ignore"):
+                E_B = functions.gradients(extra)
+            _check_finite(E_B, extra, functions.labels)
             E_N = null_space_basis_for(manipulator, region, extra)
             points = np.concatenate([nodes, extra])
             C_B = np.concatenate([B, E_B])
@@ -219,7 +223,7 @@ class GradientSpan:
     def margins(self, a: ArrayLike) -> FloatArray:
         """Signed algorithmic margin at the nodes: ``n_J·v/‖v‖`` for ``r = 1``; for
         ``r > 1`` ``det(N_JᵀV)/√det(VᵀV)`` (the product of the principal cosines, a lower
-        bound on ``σ_min(N_Jᵀ V̂)`` of the same sign): ``(P,)``."""
+        bound on the smallest of them, with the sign of the orientation): ``(P,)``."""
         return self._margins(self.check_coefficients(a), self.B, self.Nb)
 
     def margins_at(self, a: ArrayLike, q: FloatArray) -> FloatArray:
@@ -242,7 +246,19 @@ class GradientSpan:
         A = a.reshape(self.size, -1)
         if self.basis.is_linear:
             return AugmentedInverse(self.manipulator, gradient=(self.B[0] @ A).T)
-        return DesignedInverse(self.manipulator, self.basis, A)
+        return DesignedInverse(self.manipulator, self.basis, A, self.region)
+
+
+def _check_finite(B: FloatArray, q: FloatArray, labels: Sequence[str]) -> None:
+    """Refuse a basis whose gradient is not finite somewhere in the region."""
+    bad = ~np.all(np.isfinite(B), axis=1)  # (P, N)
+    if np.any(bad):
+        p, i = (int(k[0]) for k in np.nonzero(bad))
+        where = np.array2string(q[p], precision=4)
+        raise DesignError(
+            f"basis function {i + 1} ({labels[i]}): its gradient is not finite at q = {where} "
+            "in the region; choose functions defined and smooth on the whole region"
+        )
 
 
 def null_space_basis_for(manipulator: Manipulator, region: Box, q: FloatArray) -> FloatArray:

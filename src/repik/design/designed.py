@@ -26,6 +26,7 @@ from repik.errors import InputError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
 from repik.manipulators.base import Manipulator
+from repik.region import Box
 from repik.scalar import ScalarFunction
 
 
@@ -57,12 +58,17 @@ class BasisCombination(ScalarFunction):
 
 
 class DesignedInverse(AugmentedInverse):
-    """``G_r`` from ``V = B(q) A``: ``basis`` of ``N`` functions, ``coefficients (N, r)``."""
+    """``G_r`` from ``V = B(q) A``: ``basis`` of ``N`` functions, ``coefficients (N, r)``;
+    ``region``: the box it was designed (and its margin certified) on, if known."""
 
     name: ClassVar[str] = "design"
 
     def __init__(
-        self, manipulator: Manipulator, basis: GradientBasis, coefficients: ArrayLike
+        self,
+        manipulator: Manipulator,
+        basis: GradientBasis,
+        coefficients: ArrayLike,
+        region: Box | None = None,
     ) -> None:
         GeneralizedInverse.__init__(self, manipulator)
         A = as_float_array(coefficients, "coefficients")
@@ -80,6 +86,7 @@ class DesignedInverse(AugmentedInverse):
         A.setflags(write=False)
         self.basis = basis
         self.coefficients = A
+        self.region = region  # where it was designed and certified, when known
         self._linear = basis.is_linear
         self._rhs = np.eye(manipulator.n)[:, : manipulator.m]
         self.gradient_field: tuple[ProductTerms, FloatArray] | None = (

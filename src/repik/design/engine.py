@@ -14,11 +14,13 @@ Then, independently of the optimiser (:mod:`repik.design.certificate`,
 1. the integration error is estimated by re-evaluating the optimum's cost on a rule
    of half the resolution (an independent Sobol scramble, or half the Gauss–Legendre
    points per joint);
-2. the margin is *certified* on a dense sample of the region disjoint from the nodes
-   (and optionally of a larger safety region): the smallest algorithmic margin of
-   the designed inverse (its ``algorithmic_margin``: ``σ_min(N_Jᵀ V̂)``, ``V̂`` the
-   column-normalised ``V``, which is ``|n_J·v|/‖v‖`` for ``r = 1``) and where it
-   occurs, and no sign change of ``det(VᵀN_J)``;
+2. the margin is *certified* on a dense sample of the region independent of the nodes
+   (and optionally of a larger safety region): the smallest margin (``|n_J·v|/‖v‖``;
+   for ``r > 1`` the smallest principal cosine between ``span V`` and the null space)
+   and where it occurs, and no sign change of ``det(VᵀN_J)``; where it falls below ε
+   between the constraint points, those worst points join the constraints and the
+   design is optimised again (up to ``RECUT_ROUNDS`` times; the certificate says
+   whether ε is met in the end);
 3. :class:`Verification`: the costs of simple baselines (the best constant gradient,
    locking joints ``h = q_i``), the numeric Lie bracket residual (analytic
    derivatives: round-off for a repeatable inverse), and the drift over a few cycles
@@ -37,7 +39,12 @@ import numpy as np
 from repik._validation import FloatArray, count
 from repik.design.bases import GradientBasis, build_basis
 from repik.design.basis import BasisLike, GradientSpan, SpanConstraints
-from repik.design.certificate import MarginCertificate, certify_margin, constraint_sample
+from repik.design.certificate import (
+    MarginCertificate,
+    certify_margin,
+    constraint_sample,
+    worst_points,
+)
 from repik.design.direct import FEASIBILITY_TOL, Run, best_run, solve_slsqp, starting_points
 from repik.design.subspace import minimise_unconstrained, solve_subspace
 from repik.design.verification import (
@@ -52,6 +59,8 @@ from repik.manipulators.base import Manipulator
 from repik.region import Box, Quadrature
 
 DEFAULT_VERIFY = VerifyOptions()
+RECUT_ROUNDS = 2  # re-optimisations with the certificate's worst points as constraints
+RECUT_POINTS = 256
 START_SPREAD = 0.05  # relative size of the perturbed starts around the least-squares fit
 
 
@@ -121,17 +130,24 @@ def design(
     functions = _as_gradient_basis(basis, manipulator, region)
     quad = region.quadrature(rule, points, seed)
     say(f"building the problem: {functions.size} basis functions, {quad.size} nodes ({quad.rule})")
-    span = GradientSpan.build(
-        manipulator, functions, region, desired, quadrature=quad,
-        extra_constraint_points=constraint_sample(region),
-    )  # fmt: skip
+    extra = constraint_sample(region)
     began = time.perf_counter()
-    say("optimising")
-    A, report = _optimise(span, epsilon, starts)
+    for _ in range(1 + RECUT_ROUNDS):
+        span = GradientSpan.build(
+            manipulator, functions, region, desired, quadrature=quad,
+            extra_constraint_points=extra,
+        )  # fmt: skip
+        say("optimising")
+        A, report = _optimise(span, epsilon, starts)
+        inverse = span.inverse(A if manipulator.r > 1 else A[:, 0])
+        say("certifying the margin")
+        certificate = certify_margin(span, A, report.sign, epsilon, safety_region, inverse)
+        if certificate.meets_epsilon:
+            break
+        # ε fails between the constraint points: impose it where the certificate found
+        # the margin smallest too, and optimise again.
+        extra = np.concatenate([extra, worst_points(span, A, region, RECUT_POINTS)])
     report = OptimiserReport(**{**vars(report), "seconds": time.perf_counter() - began})
-    inverse = span.inverse(A if manipulator.r > 1 else A[:, 0])
-    say("certifying the margin")
-    certificate = certify_margin(span, A, report.sign, epsilon, safety_region, inverse)
     cost = span.cost(A if manipulator.r > 1 else A[:, 0])
     coarse = _coarse_cost(span, A, seed)
     verification = None
@@ -187,7 +203,7 @@ def _optimise(
             free.success = bool(free.success or free.status == 2)  # 2: round-off level
             runs.append(Run(a, sign, span.cost(a), True, free))
         else:
-            runs.append(solve_slsqp(cons, sign, x0))
+            runs.append(solve_slsqp(cons, sign, cons.start(a)))
     best = best_run(runs, cons)
     converged = sum(bool(run.result.success) for run in runs)
     a = best.a / np.linalg.norm(best.a)

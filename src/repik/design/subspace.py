@@ -8,8 +8,9 @@ margin constraint is ``σ·g_p(A) ≥ ε`` at the nodes with the smooth
     g_p(A) = det(M_p)/√det(V_pᵀV_p),   M_p = V_pᵀN_J,
 
 the product of the cosines of the principal angles between ``span V`` and the null
-space; as each cosine is at most 1, ``|g_p| ≥ ε`` implies ``σ_min(N_Jᵀ V̂) ≥ ε``, a
-conservative form of the margin (exact for ``r = 1``); its exact gradient is in
+space; as each cosine is at most 1, ``|g_p| ≥ ε`` implies that the smallest principal
+cosine ``σ_min(N_Jᵀ Q)`` (``Q`` orthonormal, ``span Q = span V``; the certified margin)
+is ``≥ ε``, a conservative form of the margin (exact for ``r = 1``); its exact gradient is in
 :func:`_margin_values`. Constraints enter by cutting planes (the lowest-margin nodes
 first), as for ``r = 1``.
 """
@@ -24,13 +25,15 @@ from scipy.optimize import minimize
 
 from repik._validation import FloatArray
 from repik.design.basis import GradientSpan
+from repik.design.direct import FEASIBILITY_TOL
 from repik.errors import DesignError
 
 SLSQP_OPTIONS = {"maxiter": 500, "ftol": 1e-13}
 BFGS_OPTIONS = {"maxiter": 5000, "gtol": 1e-10}
+PENALTY_MARGIN = 1e-3  # the penalty aims this far (relatively) above ε
+PENALTY_WEIGHTS = (1e2, 1e4, 1e6, 1e8, 1e10)
 MAX_ACTIVE_NODES = 64
 MAX_ROUNDS = 8
-FEASIBILITY_TOL = 1e-9
 
 
 def least_squares_subspace(span: GradientSpan) -> FloatArray:
@@ -97,6 +100,8 @@ def solve_subspace(
             runs.append((span.cost(Q), Q, sign, free))
             continue
         run = _solve(span, Q, sign, epsilon)
+        if run is None or not run[3].success:
+            run = _penalty(span, Q, sign, epsilon) or run
         if run is not None:
             feasible_any = True
             runs.append(run)
@@ -207,3 +212,36 @@ def orthonormal_basis(A: FloatArray) -> FloatArray:
     if np.linalg.det(R) < 0:
         Q[:, -1] *= -1
     return np.asarray(Q)
+
+
+def _penalty(
+    span: GradientSpan, A0: FloatArray, sign: int, eps: float
+) -> tuple[float, FloatArray, int, Any] | None:
+    """Quadratic-penalty fallback when SLSQP fails: BFGS on ``C/C₀ + μ Σ max(0, ε̃ − σg)²``
+    over every constraint point, ``μ = 10², 10⁴, …, 10¹⁰``, with ``ε̃`` slightly above ε so
+    the penalised optimum is feasible; ``None`` if it is not in the end."""
+    N, r = A0.shape
+    cost = scaled_objective(span, A0)
+    target = eps * (1 + PENALTY_MARGIN) + PENALTY_MARGIN
+    x = A0.ravel()
+    result = None
+    for mu in PENALTY_WEIGHTS:
+
+        def objective(x: FloatArray, mu: float = mu) -> tuple[float, FloatArray]:
+            value, grad = cost(x)
+            with np.errstate(all="ignore"):
+                g, dg = _margin_values(span, x.reshape(N, r), sign, target)
+            short = np.minimum(g, 0.0)
+            if not np.all(np.isfinite(short)):
+                return 1e30, np.zeros_like(x)
+            return value + mu * float(short @ short), grad + 2 * mu * (short @ dg)
+
+        result = minimize(objective, x, jac=True, method="BFGS", options=BFGS_OPTIONS)
+        x = result.x
+    assert result is not None
+    Q = orthonormal_basis(x.reshape(N, r))
+    if _margin_values(span, Q, sign, eps)[0].min() < -FEASIBILITY_TOL:
+        return None
+    result.success = True
+    result.message = "converged (quadratic penalty on the margin)"
+    return span.cost(Q), Q, sign, result

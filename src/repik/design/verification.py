@@ -114,7 +114,7 @@ def verify_design(
 
 
 def _replace(v: Verification, **changes: object) -> Verification:
-    return replace(v, **changes)  # type: ignore[arg-type]
+    return replace(v, **changes)  # type: ignore[arg-type]  # (dataclass fields by name)
 
 
 def verification_circle(arm: Manipulator, q0: ArrayLike, radius: float) -> Circle:

@@ -8,7 +8,8 @@ the baselines, the Lie bracket residual, the drift, the sweep and timings, and a
 ``sha256`` over everything else. :func:`load_design` refuses a file that is not
 JSON, has another format or version, misses keys, has the wrong shapes or a checksum
 that does not match (a corrupt or hand-edited file), or was designed for another
-robot than the one given (same joints, and ``f`` and ``J`` equal at sample points).
+robot than the one given (the same ``n`` and ``m``, and ``f`` and ``J`` equal at sample
+points of the region).
 """
 
 from __future__ import annotations
@@ -131,7 +132,7 @@ def load_design(
         region = Box(document["region"]["lower"], document["region"]["upper"])
         basis = build_basis(document["basis"], arm.n, region=region, manipulator=arm)
         coefficients = np.asarray(document["coefficients"], dtype=np.float64)
-        inverse = DesignedInverse(manipulator or arm, basis, coefficients)
+        inverse = DesignedInverse(manipulator or arm, basis, coefficients, region)
     except (RepikError, KeyError, TypeError, ValueError) as exc:
         raise DesignFileError(source, f"corrupt design file: {exc}") from None
     _check_terms(document, basis, source)
@@ -223,6 +224,7 @@ def design_document(run: DesignRun) -> dict[str, Any]:
             "at": as_list(margin.at),
             "sample_size": margin.sample_size,
             "node_margin": margin.node_margin,
+            "meets_epsilon": margin.meets_epsilon,
             "safety_region": None
             if margin.safety_region is None
             else {

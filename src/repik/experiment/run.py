@@ -15,6 +15,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from repik import __version__
 from repik.errors import InputError, SingularityError
 from repik.experiment.controls import ControlSpec
@@ -28,6 +30,8 @@ LBC_HALF_WIDTH = 0.1
 LBC_SAMPLES = 64
 LBC_SEED = 0
 
+REGION_TOL = 1e-9  # relative to the region's widths (at least 1)
+
 
 @dataclass(frozen=True, eq=False)
 class ControlResult:
@@ -36,6 +40,7 @@ class ControlResult:
     name: str
     simulation: SimulationResult
     lbc_residual: float
+    left_design_region_at_s: float | None = None  # a designed inverse outside its region
 
     def summary(self) -> dict[str, Any]:
         """The control's entry of the results file, in plain JSON types."""
@@ -46,6 +51,7 @@ class ControlResult:
             "max_joint_speed": float(sim.max_joint_speed),
             "max_tracking_error": float(sim.max_tracking_error),
             "lbc_residual": float(self.lbc_residual),
+            "left_design_region_at_s": self.left_design_region_at_s,
         }
 
 
@@ -111,7 +117,26 @@ def _run_control(
         f"{control.name}: drift after cycle {experiment.cycles} = {simulation.drift[-1]:.3e}, "
         f"Lie bracket residual near q0 = {report.max_residual:.3e}"
     )
-    return ControlResult(control.name, simulation, report.max_residual)
+    left = _left_region(control, simulation)
+    if left is not None:
+        say(
+            f"{control.name}: WARNING: the joints leave the design's region at s = {left:.4g} m; "
+            "its margin is certified only inside"
+        )
+    return ControlResult(control.name, simulation, report.max_residual, left)
+
+
+def _left_region(control: ControlSpec, simulation: SimulationResult) -> float | None:
+    """The first arclength where a designed inverse's joints leave its design region."""
+    region = getattr(control.inverse, "region", None)
+    if region is None:
+        return None
+    width = np.maximum(region.upper - region.lower, 1.0)
+    tol = REGION_TOL * width
+    outside = np.any(
+        (simulation.q < region.lower - tol) | (simulation.q > region.upper + tol), axis=1
+    )
+    return float(simulation.s[np.argmax(outside)]) if np.any(outside) else None
 
 
 def _simulate(experiment: Experiment, control: ControlSpec) -> SimulationResult:

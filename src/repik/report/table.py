@@ -101,6 +101,12 @@ def design_table(run: DesignRun) -> str:
         f"certified margin      {margin.margin:.4f} at q = {where}  "
         f"({margin.sample_size} points; ε = {margin.epsilon:g}; nodes {margin.node_margin:.4f})",
     ]
+    if not margin.meets_epsilon:
+        lines.append(
+            f"WARNING: the certified margin {margin.margin:.4f} is below ε = {margin.epsilon:g} "
+            "between the constraint points (after re-optimising with them); raise the "
+            "quadrature points or lower ε"
+        )
     if margin.safety_margin is not None:
         lines.append(f"safety-region margin  {margin.safety_margin:.4f}")
     if v is not None:
