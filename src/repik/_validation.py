@@ -60,3 +60,10 @@ def count(value: Any, name: str, minimum: int = 1) -> int:
     if value < minimum:
         raise InputError(f"{name} must be an integer ≥ {minimum}, got {value}")
     return int(value)
+
+
+def freeze_arrays(result: object) -> None:
+    """Make every NumPy array attribute of a (frozen dataclass) result read-only."""
+    for value in vars(result).values():
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)

@@ -101,19 +101,45 @@ def _add_reproduce(commands: argparse._SubParsersAction[argparse.ArgumentParser]
     sub.set_defaults(handler=_reproduce)
 
 
+def _add_file_command(
+    commands: argparse._SubParsersAction[argparse.ArgumentParser],
+    name: str,
+    dest: str,
+    metavar: str,
+    what: str,
+    help: str,
+    description: str,
+    handler: Callable[[argparse.Namespace], int],
+) -> argparse.ArgumentParser:
+    """A subcommand ``repik NAME FILE`` (``FILE`` in ``args.<dest>``) with the common
+    output options."""
+    sub = commands.add_parser(name, help=help, description=description)
+    sub.add_argument(dest, metavar=metavar, help=what)
+    _common(sub, None)
+    sub.set_defaults(handler=handler)
+    return sub
+
+
+def _default_out(args: argparse.Namespace, file: str, suffix: str) -> str:
+    """``--out``, or ``<file stem><suffix>``; refused if it holds a user's files."""
+    from repik.report.output import check_output_dir
+
+    out_dir = str(args.out or Path(file).with_suffix("").name + suffix)
+    check_output_dir(out_dir, force=args.force)
+    return out_dir
+
+
 def _add_run(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    sub = commands.add_parser(
-        "run",
+    _add_file_command(
+        commands, "run", "experiment", "EXPERIMENT.toml", "experiment file",
         help="simulate every control of an experiment file (TOML)",
         description=(
             "Simulate every control of EXPERIMENT.toml on its closed path, write "
             "results.json (end of each cycle, drift, joint speed, tracking error, Lie "
             "bracket residual near the start) and figures. See the README for the format."
         ),
-    )
-    sub.add_argument("experiment", metavar="EXPERIMENT.toml", help="experiment file")
-    _common(sub, None)
-    sub.set_defaults(handler=_run)
+        handler=_run,
+    )  # fmt: skip
 
 
 def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -200,12 +226,10 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from repik.experiment import load_experiment, run_experiment
-    from repik.report.output import check_output_dir
     from repik.report.table import run_table
 
     experiment = load_experiment(args.experiment)
-    out_dir = args.out or Path(args.experiment).with_suffix("").name + "-results"
-    check_output_dir(out_dir, force=args.force)
+    out_dir = _default_out(args, args.experiment, "-results")
     result = run_experiment(experiment, progress=_reporter(args))
 
     def figures(out: Path) -> list[Path]:
@@ -225,7 +249,7 @@ def _drift(args: argparse.Namespace) -> int:
     from repik.errors import InputError
     from repik.experiment import load_experiment
     from repik.experiment.drift import HALF_WIDTH, drift_map, drift_table, load_starts
-    from repik.report.output import check_output_dir, prepare_output_dir
+    from repik.report.output import prepare_output_dir
     from repik.report.results import dumps
 
     experiment = load_experiment(args.experiment)
@@ -239,8 +263,7 @@ def _drift(args: argparse.Namespace) -> int:
     if args.from_file is not None and args.box is not None:
         raise InputError("--box sets the box of drawn starts (--starts), not of --from-file")
     starts = None if args.from_file is None else load_starts(args.from_file, n)
-    out_dir = args.out or Path(args.experiment).with_suffix("").name + "-drift"
-    check_output_dir(out_dir, force=args.force)
+    out_dir = _default_out(args, args.experiment, "-drift")
     result = drift_map(
         experiment, starts, count=args.starts or 1, seed=args.seed, mode=args.mode,
         half_width=HALF_WIDTH if args.box is None else args.box, controls=args.control,
@@ -266,8 +289,8 @@ def _drift(args: argparse.Namespace) -> int:
 
 
 def _add_design(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    sub = commands.add_parser(
-        "design",
+    _add_file_command(
+        commands, "design", "design", "DESIGN.toml", "design file",
         help="design the repeatable inverse nearest to a desired one (TOML design file)",
         description=(
             "Minimise ∫‖G_r − G_d‖² over the region for v = Σ a_i ∇h_i in the file's basis, "
@@ -275,21 +298,17 @@ def _add_design(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -
             'drift) and write design.json (usable as inverse = "design" in experiment '
             "files) and figures. See the README for the format."
         ),
-    )
-    sub.add_argument("design", metavar="DESIGN.toml", help="design file")
-    _common(sub, None)
-    sub.set_defaults(handler=_design)
+        handler=_design,
+    )  # fmt: skip
 
 
 def _design(args: argparse.Namespace) -> int:
     from repik.experiment.design_file import load_design_spec, run_design
     from repik.experiment.design_store import design_document
-    from repik.report.output import check_output_dir
     from repik.report.table import design_table
 
     spec = load_design_spec(args.design)
-    out_dir = args.out or Path(args.design).with_suffix("").name + "-design"
-    check_output_dir(out_dir, force=args.force)
+    out_dir = _default_out(args, args.design, "-design")
     run = run_design(spec, progress=_reporter(args))
 
     def figures(out: Path) -> list[Path]:
@@ -302,8 +321,8 @@ def _design(args: argparse.Namespace) -> int:
 
 
 def _add_check(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    sub = commands.add_parser(
-        "check",
+    _add_file_command(
+        commands, "check", "check", "CHECK.toml", "check file",
         help="repeatability report of any inverse over a region (TOML check file)",
         description=(
             "Test the Lie bracket condition of the file's inverse at sample points of its "
@@ -311,19 +330,15 @@ def _add_check(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
             "cycle on a small circle, and write results.json and figures. The format is in "
             "the docstring of repik.experiment.check."
         ),
-    )
-    sub.add_argument("check", metavar="CHECK.toml", help="check file")
-    _common(sub, None)
-    sub.set_defaults(handler=_check)
+        handler=_check,
+    )  # fmt: skip
 
 
 def _check(args: argparse.Namespace) -> int:
     from repik.experiment.check import check_table, load_check, run_check
-    from repik.report.output import check_output_dir
 
     spec = load_check(args.check)
-    out_dir = args.out or Path(args.check).with_suffix("").name + "-check"
-    check_output_dir(out_dir, force=args.force)
+    out_dir = _default_out(args, args.check, "-check")
     report = run_check(spec, progress=_reporter(args))
 
     def figures(out: Path) -> list[Path]:

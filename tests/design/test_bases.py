@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
@@ -104,11 +103,3 @@ def test_check_span_refuses_dependent_gradients() -> None:
     Nb = np.einsum("pn,pnk->pk", n_J, B)[:, None, :]
     with pytest.raises(InputError, match="linearly dependent"):
         check_span(B, Nb, basis.labels)
-
-
-def test_prefix_rebuilds_the_first_families() -> None:
-    basis = build_basis([{"kind": "linear"}, {"kind": "polynomial", "degree": 2}], 3, region=BOX3)
-    first = basis.prefix(1)
-    assert first.size == 3
-    np.testing.assert_array_equal(first.terms.center, basis.terms.center)
-    assert [list(c) for c in itertools.islice(basis.spec, 1)] == [list(first.spec[0])]

@@ -96,12 +96,11 @@ def test_gradients_equal_central_differences_and_batch_shapes() -> None:
     np.testing.assert_array_equal(t.values(q[0, 2]), t.values(q)[0, 2])
 
 
-def test_spec_round_trip_concatenate_and_labels() -> None:
+def test_spec_round_trip_and_labels() -> None:
     t = ProductTerms(np.array([[0, 1]]), np.array([[2, 3]]), np.zeros(2), np.ones(2))
     again = ProductTerms.from_spec(t.spec())
     np.testing.assert_array_equal(again.orders, t.orders)
-    both = ProductTerms.concatenate([t, again])
-    assert both.size == 2
+    np.testing.assert_array_equal(again.kinds, t.kinds)
     assert t.labels(["a", "b"]) == ("P2(u1)·cos(3 b)",)
     assert ProductTerms(np.array([[0]]), np.array([[1]]), np.zeros(1), np.ones(1)).labels() == (
         "q1",

@@ -89,13 +89,6 @@ class GradientBasis:
         head = () if self.terms is None else self.terms.expressions()
         return (*head, *(f.expr for f in self.functions))
 
-    def prefix(self, blocks: int) -> GradientBasis:
-        """The union of the first ``blocks`` families (for cost versus basis size)."""
-        return build_basis(self.spec[:blocks], self.n, _center_scale=self._center_scale())
-
-    def _center_scale(self) -> tuple[FloatArray, FloatArray] | None:
-        return None if self.terms is None else (self.terms.center, self.terms.scale)
-
 
 def build_basis(
     families: Sequence[dict[str, Any]],
@@ -103,7 +96,6 @@ def build_basis(
     *,
     region: Box | None = None,
     manipulator: Manipulator | None = None,
-    _center_scale: tuple[FloatArray, FloatArray] | None = None,
 ) -> GradientBasis:
     """The union of ``families``: tables like ``{"kind": "polynomial", "joints": ["q3"],
     "degree": 7}`` (see the module docstring; joints by name ``q1 … qn``, by the arm's
@@ -113,9 +105,7 @@ def build_basis(
     """
     if isinstance(families, dict) or not families:
         raise InputError(f"basis: give a non-empty list of families ({', '.join(FAMILIES)})")
-    if _center_scale is not None:
-        center, scale = _center_scale
-    elif region is not None:
+    if region is not None:
         if region.n != n:
             raise InputError(f"basis: the region bounds {region.n} joints, the arm has {n}")
         half = (region.upper - region.lower) / 2

@@ -115,13 +115,6 @@ class DesignedInverse(AugmentedInverse):
             np.einsum("...abk,kj->...jab", self.basis.hessians(q), self.coefficients)
         )
 
-    def stable_values(self, q: ArrayLike) -> FloatArray:
-        """``h̃(q)``: ``(..., n) → (..., r)`` (product terms evaluated directly)."""
-        q = self.manipulator.check_q(q)
-        if self.gradient_field is not None:
-            return np.asarray(self.gradient_field[0].values(q) @ self.coefficients)
-        return np.stack([f.value(q) for f in self.functions], axis=-1)
-
     def __repr__(self) -> str:
         return (f"<DesignedInverse of {self.manipulator.name}: {self.basis.size} basis "
                 f"functions, r = {self.manipulator.r}>")  # fmt: skip

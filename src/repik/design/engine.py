@@ -84,7 +84,6 @@ class DesignResult:
     basis: GradientBasis
     coefficients: FloatArray
     cost: float
-    cost_error: float
     coarse_cost: float
     desired: GeneralizedInverse
     region: Box
@@ -93,6 +92,11 @@ class DesignResult:
     optimiser: OptimiserReport
     verification: Verification | None
     span: GradientSpan = field(repr=False)
+
+    @property
+    def cost_error(self) -> float:
+        """The integration-error estimate ``|C − C_coarse|`` (half the resolution)."""
+        return abs(self.cost - self.coarse_cost)
 
     @property
     def manipulator(self) -> Manipulator:
@@ -159,7 +163,6 @@ def design(
         basis=span.basis,
         coefficients=A,
         cost=cost,
-        cost_error=abs(cost - coarse),
         coarse_cost=coarse,
         desired=span.desired,
         region=region,

@@ -175,23 +175,6 @@ class ProductTerms:
         except (TypeError, ValueError) as exc:
             raise InputError(f"product terms: malformed arrays ({exc})") from None
 
-    @classmethod
-    def concatenate(cls, parts: Sequence[ProductTerms]) -> ProductTerms:
-        """All terms of ``parts`` (which must share ``center`` and ``scale``)."""
-        first = parts[0]
-        for part in parts[1:]:
-            same = np.array_equal(part.center, first.center) and np.array_equal(
-                part.scale, first.scale
-            )
-            if not same or part.n != first.n:
-                raise InputError("product terms: parts must share n, center and scale")
-        return cls(
-            np.concatenate([p.kinds for p in parts]),
-            np.concatenate([p.orders for p in parts]),
-            first.center,
-            first.scale,
-        )
-
     def _scaled(self, j: int) -> bool:
         return bool(self.center[j] != 0.0 or self.scale[j] != 1.0)
 

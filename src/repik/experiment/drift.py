@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from repik import __version__
-from repik._validation import FloatArray, as_batch
+from repik._validation import FloatArray, as_batch, freeze_arrays
 from repik.errors import InputError, UnknownNameError
 from repik.experiment.controls import ControlSpec
 from repik.experiment.robots import joint_limits
@@ -61,8 +61,7 @@ class ControlDrift:
     first_error: str | None  # the message of the first singular start
 
     def __post_init__(self) -> None:
-        for value in (self.end_of_cycle, self.drift, self.singular, self.s_stop):
-            value.setflags(write=False)
+        freeze_arrays(self)
 
     @property
     def completed(self) -> NDArray[np.bool_]:
@@ -90,9 +89,7 @@ class DriftMap:
     seconds: float
 
     def __post_init__(self) -> None:
-        for value in (self.samples, self.starts, self.valid, self.residual, self.half_width):
-            if value is not None:
-                value.setflags(write=False)
+        freeze_arrays(self)
 
     def control(self, name: str) -> ControlDrift:
         """The drift of the control called ``name``."""

@@ -35,7 +35,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from repik._validation import FloatArray, as_batch, positive
+from repik._validation import FloatArray, as_batch, freeze_arrays, positive
 from repik.errors import (
     AlgorithmicSingularityError,
     InputError,
@@ -79,9 +79,7 @@ class BatchResult:
     q_steps: FloatArray | None  # (B, cycles·steps_per_cycle + 1, n) with record_steps
 
     def __post_init__(self) -> None:
-        for value in vars(self).values():
-            if isinstance(value, np.ndarray):
-                value.setflags(write=False)
+        freeze_arrays(self)
 
     @property
     def drift(self) -> FloatArray:

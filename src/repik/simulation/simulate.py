@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
-from repik._validation import FloatArray, as_vector, positive
+from repik._validation import FloatArray, as_vector, freeze_arrays, positive
 from repik.errors import (
     AlgorithmicSingularityError,
     InputError,
@@ -72,9 +72,7 @@ class SimulationResult:
     nfev: int
 
     def __post_init__(self) -> None:
-        for value in vars(self).values():
-            if isinstance(value, np.ndarray):
-                value.setflags(write=False)
+        freeze_arrays(self)
 
     @property
     def tracking_error(self) -> FloatArray:

@@ -18,7 +18,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from repik._validation import FloatArray, as_batch, as_float_array, as_vector, count, positive
+from repik._validation import (
+    FloatArray,
+    as_batch,
+    as_float_array,
+    as_vector,
+    count,
+    freeze_arrays,
+    positive,
+)
 from repik.errors import InputError
 from repik.inverses.base import SINGULARITY_TOL, kinematic_margin
 from repik.inverses.pseudoinverse import pinv_full_row_rank
@@ -65,8 +73,7 @@ class Projection:
     iterations: NDArray[np.intp]  # (B,)
 
     def __post_init__(self) -> None:
-        for value in vars(self).values():
-            value.setflags(write=False)
+        freeze_arrays(self)
 
 
 def project_starts(

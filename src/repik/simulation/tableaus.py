@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from repik._validation import FloatArray
+from repik._validation import FloatArray, freeze_arrays
 
 
 @dataclass(frozen=True, eq=False)
@@ -33,8 +33,7 @@ class Tableau:
     c: FloatArray
 
     def __post_init__(self) -> None:
-        for value in (self.a, self.b, self.c):
-            value.setflags(write=False)
+        freeze_arrays(self)
 
     @property
     def stages(self) -> int:
