@@ -36,6 +36,7 @@ from repik.fast._terms import gradient_field
 CANDIDATE = 1e-12
 SLACK = 1e3
 EPS = 2.220446049250313e-16
+UNSURE = 3.0  # status of a lane the screen leaves to the exact margin
 
 Params = namedtuple(
     "Params",
@@ -115,14 +116,18 @@ def evaluate(P, ws):
                        P.toff, P.tptr, P.fslot, P.fjoint, ws.FT, ws.FD, ws.PRE, ws.V)  # fmt: skip
         factor_augmented(ws.JF, P.rows, P.n, P.r, ws.LI, ws.V, ws.PV, ws.G, ws.DG, ws.LG, ws.WA,
                          ws.LB)  # fmt: skip
-    for lane in range(L):
-        if ws.AL[lane] == 0.0:
-            ws.ST[lane] = 1.0
-            continue
+    unsure = 0.0
+    for lane in range(L):  # branch-free screen (a SIMD loop); kin2 > 0 makes it division-free
         kin2, alg2 = ws.LB[lane], ws.LB[L + lane]
-        if kin2 >= CANDIDATE and alg2 >= CANDIDATE + SLACK * EPS / kin2:
-            ws.ST[lane] = 0.0
-        else:
+        clear = (kin2 >= CANDIDATE) & (alg2 * kin2 >= CANDIDATE * kin2 + SLACK * EPS)
+        status = 0.0 if clear else UNSURE
+        status = 1.0 if ws.AL[lane] == 0.0 else status
+        ws.ST[lane] = status
+        unsure += 1.0 if status == UNSURE else 0.0
+    if unsure == 0.0:
+        return
+    for lane in range(L):
+        if ws.ST[lane] == UNSURE:
             ws.ST[lane] = 2.0 if exact_margin(P, ws, lane) >= P.tol else 1.0
 
 
@@ -133,15 +138,23 @@ def apply(P, ws):
     times_B(ws.JF, P.rows, P.n, ws.B, P.mode == 1, ws.Z, ws.QD)
     if P.mode == 2:
         apply_augmented(P.n, P.r, ws.V, ws.PV, ws.LG, ws.QD, ws.WB)
+    probe = ws.W1[: at(1)]  # Σ_j 0·q̇_j: NaN exactly where a component is not finite
+    for lane in range(L):
+        probe[lane] = 0.0 * ws.QD[lane]
+    for j in range(1, P.n):
+        o = at(j)
+        for lane in range(L):
+            probe[lane] += 0.0 * ws.QD[o + lane]
+    odd = 0.0
+    for lane in range(L):
+        odd += 1.0 if (ws.ST[lane] == 1.0) | (probe[lane] != 0.0) else 0.0
+    if odd == 0.0:
+        return
     for lane in range(L):
         if ws.ST[lane] == 1.0:
             for j in range(P.n):
                 ws.QD[at(j) + lane] = np.nan
-            continue
-        finite = True
-        for j in range(P.n):
-            finite = finite and np.isfinite(ws.QD[at(j) + lane])
-        if not finite:
+        elif probe[lane] != 0.0:
             _exact_solve(P, ws, lane)
 
 

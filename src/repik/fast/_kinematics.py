@@ -26,7 +26,7 @@ import numba
 
 from repik.fast._sincos import sincos
 
-LANES = 64  # starts per chunk: long lane loops amortise their setup (8 AVX-512 vectors)
+LANES = 128  # starts per chunk: long lane loops amortise their setup (measured: 64 and 256 slower)
 FASTMATH = {"contract"}  # FMA contraction only: no reassociation, results stay per-lane exact
 L = LANES
 

@@ -24,7 +24,7 @@ def at(slot):
     return U(slot) * L
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def fill(out, slot, value):
     """``out[slot, :] = value``."""
     o = at(slot)

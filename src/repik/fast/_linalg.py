@@ -57,13 +57,18 @@ def factor_pinv(JF, rows, n, winv, weighted, lam_w, B, A, D, LI, LB):
                     jk = at(6 * j + rows[k])
                     for lane in range(L):
                         A[a + lane] += JF[ji + lane] * JF[jk + lane]
-    _cholesky(A, D, LI, m, LB, 0)
-    fill(LB, 1, 0.0)  # ‖J‖_F², then the bound
+    fill(LB, 1, 0.0)  # ‖J‖_F² (the trace of A = J Jᵀ when unweighted), then the bound
     for i in range(m):
-        for j in range(n):
-            ji = at(6 * j + rows[i])
+        if weighted:
+            for j in range(n):
+                ji = at(6 * j + rows[i])
+                for lane in range(L):
+                    LB[L + lane] += JF[ji + lane] * JF[ji + lane]
+        else:
+            ii = at(i * m + i)
             for lane in range(L):
-                LB[L + lane] += JF[ji + lane] * JF[ji + lane]
+                LB[L + lane] += A[ii + lane]
+    _cholesky(A, D, LI, m, LB, 0)
     for lane in range(L):
         LB[lane] = lam_w / (LB[L + lane] * LB[lane])
         LB[L + lane] = np.inf
