@@ -31,7 +31,7 @@ def _load(ws, Q, lo, count, n):
 
 @numba.njit(cache=True)
 def _chunk_workspace(P):
-    return carve(P, np.empty(workspace_size(P)))
+    return carve(P, np.zeros(workspace_size(P)))  # zeros: JF's padding joints
 
 
 @numba.njit(**PARALLEL)

@@ -30,7 +30,14 @@ import numpy as np
 from repik.fast import _exact as exact
 from repik.fast._kinematics import forward, jacobian
 from repik.fast._lanes import JIT, L, at
-from repik.fast._linalg import apply_augmented, factor_augmented, factor_pinv, solve_spd, times_B
+from repik.fast._linalg import (
+    GRAM_JOINTS,
+    apply_augmented,
+    factor_augmented,
+    factor_pinv,
+    solve_spd,
+    times_B,
+)
 from repik.fast._terms import gradient_field
 
 CANDIDATE = 1e-12
@@ -40,17 +47,17 @@ UNSURE = 3.0  # status of a lane the screen leaves to the exact margin
 
 Params = namedtuple(
     "Params",
-    "n m r mode ntab pmax tol lam_w prismatic rows lmax kmax toff tptr fslot fjoint "
+    "n m r mode nft ntab nent tol lam_w prismatic rows lmax kmax toff mptr mslot optr oidx "
     "geo winv v0 coef center scale linvt",
 )
-WORKSPACE = "Y SC AO T JF B A D LI LB X Z W1 QD V PV G DG LG WA WB FT FD PRE ST AL"
+WORKSPACE = "Y SC AO T JF B A D LI LB X Z W1 QD V PV G DG LG WA WB FT ST AL"
 Workspace = namedtuple("Workspace", WORKSPACE)
 
 
 @numba.njit(cache=True)
 def unpack(F, I):
     """The :class:`Params` views of the arrays from :func:`repik.fast._pack.pack`."""
-    n, m, r, T = I[0], I[1], I[2], I[6]
+    n, m, r = I[0], I[1], I[2]
 
     def ints(k):
         return I[I[8 + 2 * k] : I[9 + 2 * k]]
@@ -59,12 +66,11 @@ def unpack(F, I):
         return F[I[32 + 2 * k] : I[33 + 2 * k]]
 
     scalars = floats(2)
-    width = max(r, 1)
     return Params(
-        n, m, r, I[3], I[4], I[5], scalars[0], scalars[1],
-        ints(0), ints(1), ints(2), ints(3), ints(4), ints(5), ints(6), ints(7),
+        n, m, r, I[3], I[4], I[5], I[6], scalars[0], scalars[1],
+        ints(0), ints(1), ints(2), ints(3), ints(4), ints(5), ints(6), ints(7), ints(8),
         floats(0).reshape((n + 1, 12)), floats(1).reshape((n, n)), floats(3).reshape((n, r)),
-        floats(4).reshape((T, width)), floats(5), floats(6), floats(7).reshape((n, n)),
+        floats(4), floats(5), floats(6), floats(7).reshape((n, n)),
     )  # fmt: skip
 
 
@@ -72,9 +78,8 @@ def unpack(F, I):
 def workspace_slots(P):
     """Slots of each :data:`WORKSPACE` array, in order."""
     n, m, r = P.n, P.m, P.r
-    return (n, 2 * n, 6 * n, 12, 6 * n, n * m, m * m, m, m * m, 2, m, m, m, n,
-            r * n, r * n, r * r, r, r * r, 2 * m + 1, 3 * r, P.ntab, P.ntab, P.pmax + 2,
-            1, 1)  # fmt: skip
+    return (n, 2 * n, 6 * n, 12, 6 * max(n, GRAM_JOINTS), n * m, m * m, m, m * m, 2, m, m, m, n,
+            r * n, r * n, r * r, r, r * r, 2 * m + 1, 3 * r, P.nft, 1, 1)  # fmt: skip
 
 
 @numba.njit(cache=True)
@@ -99,7 +104,6 @@ def carve(P, buf):
         buf[o[12] : o[13]], buf[o[13] : o[14]], buf[o[14] : o[15]], buf[o[15] : o[16]],
         buf[o[16] : o[17]], buf[o[17] : o[18]], buf[o[18] : o[19]], buf[o[19] : o[20]],
         buf[o[20] : o[21]], buf[o[21] : o[22]], buf[o[22] : o[23]], buf[o[23] : o[24]],
-        buf[o[24] : o[25]], buf[o[25] : o[26]],
     )  # fmt: skip
 
 
@@ -112,8 +116,9 @@ def evaluate(P, ws):
     factor_pinv(ws.JF, P.rows, P.n, P.winv, P.mode == 1, P.lam_w, ws.B, ws.A, ws.D, ws.LI,
                 ws.LB)  # fmt: skip
     if P.mode == 2:
-        gradient_field(ws.Y, ws.SC, P.n, P.r, P.v0, P.coef, P.center, P.scale, P.lmax, P.kmax,
-                       P.toff, P.tptr, P.fslot, P.fjoint, ws.FT, ws.FD, ws.PRE, ws.V)  # fmt: skip
+        gradient_field(ws.Y, ws.SC, P.n, P.r, P.v0, P.center, P.scale, P.lmax, P.kmax,
+                       P.toff, P.ntab, P.nent, P.mptr, P.mslot, P.optr, P.oidx, P.coef, ws.FT,
+                       ws.V)  # fmt: skip
         factor_augmented(ws.JF, P.rows, P.n, P.r, ws.LI, ws.V, ws.PV, ws.G, ws.DG, ws.LG, ws.WA,
                          ws.LB)  # fmt: skip
     unsure = 0.0

@@ -27,6 +27,8 @@ import numpy as np
 
 from repik.fast._lanes import JIT, L, at, fill
 
+GRAM_JOINTS = 8  # JF holds at least this many joints, zero-padded: see factor_pinv
+
 
 @numba.njit(**JIT)
 def factor_pinv(JF, rows, n, winv, weighted, lam_w, B, A, D, LI, LB):
@@ -46,6 +48,15 @@ def factor_pinv(JF, rows, n, winv, weighted, lam_w, B, A, D, LI, LB):
     for i in range(m):
         for k in range(i + 1):
             a = at(i * m + k)
+            if not weighted and n <= GRAM_JOINTS:
+                # a constant trip count: the joint sum is unrolled, held in registers
+                ri, rk = rows[i], rows[k]
+                for lane in range(L):
+                    acc = 0.0
+                    for j in range(GRAM_JOINTS):  # JF's padding joints are zero
+                        acc += JF[at(6 * j + ri) + lane] * JF[at(6 * j + rk) + lane]
+                    A[a + lane] = acc
+                continue
             fill(A, i * m + k, 0.0)
             for j in range(n):
                 ji = at(6 * j + rows[i])

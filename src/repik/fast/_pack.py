@@ -5,7 +5,8 @@ costs about 0.1 µs per argument, which matters at control rate). :func:`pack` w
 the sections below; :func:`repik.fast._engine.unpack` reads them back as views.
 
 Integer header ``I[0:8]``: ``n, m, r, mode`` (0 pseudoinverse, 1 weighted, 2 augmented),
-``ntab`` (factor-table slots), ``pmax`` (most factors in a term), ``T`` (terms), 0.
+``nft`` (value slots: factor tables and monomials), ``ntab`` (factor-table slots), ``E``
+(gradient-field entries; :mod:`repik.fast._tables`), 0.
 ``I[8 + 2k], I[9 + 2k]`` bound int section ``k`` of :data:`INT_SECTIONS` in ``I``;
 ``I[32 + 2k], I[33 + 2k]`` bound float section ``k`` of :data:`FLOAT_SECTIONS` in ``F``.
 """
@@ -19,7 +20,7 @@ import numpy as np
 from repik._validation import FloatArray
 from repik.fast.model import ChainModel, IntArray
 
-INT_SECTIONS = ("prismatic", "rows", "lmax", "kmax", "toff", "tptr", "fslot", "fjoint")
+INT_SECTIONS = ("prismatic", "rows", "lmax", "kmax", "toff", "mptr", "mslot", "optr", "oidx")
 FLOAT_SECTIONS = ("geo", "winv", "scalars", "v0", "coef", "center", "scale", "linvt")
 MODES = {"pseudoinverse": 0, "weighted": 1, "augmented": 2}
 HEADER = 56
@@ -27,16 +28,16 @@ HEADER = 56
 
 @dataclass(frozen=True)
 class Field:
-    """``V(q) = v0 + Σ_t ∇h_t(q) coef[t]`` (``v0 (n, r)``, ``coef (T, r)``) with the terms'
-    factor tables; ``T = 0`` for constant gradients."""
+    """``V_ci(q) = v0[i, c] + Σ_e coef[e] value[oidx[e]]`` (``v0 (n, r)``) with the value
+    tables of :mod:`repik.fast._tables`; no entries for constant gradients."""
 
     v0: FloatArray
-    coef: FloatArray = field(default_factory=lambda: np.zeros((0, 1)))
+    coef: FloatArray = field(default_factory=lambda: np.zeros(0))
     tables: dict[str, IntArray] = field(default_factory=dict)
     center: FloatArray | None = None
     scale: FloatArray | None = None
     ntab: int = 0
-    pmax: int = 0
+    nmon: int = 0
 
 
 def pack(
@@ -54,7 +55,7 @@ def pack(
     L = np.linalg.cholesky(W)
     lam_w = float(np.linalg.eigvalsh(W)[0])
     g = gradients if gradients is not None else Field(np.zeros((n, 0)))
-    T = g.coef.shape[0] if gradients is not None else 0
+    E = g.coef.shape[0]
     zeros_n = np.zeros(n, dtype=np.int64)
     ints: dict[str, IntArray] = {
         "prismatic": model.prismatic,
@@ -62,21 +63,22 @@ def pack(
         "lmax": g.tables.get("lmax", zeros_n - 1),
         "kmax": g.tables.get("kmax", zeros_n),
         "toff": g.tables.get("toff", zeros_n),
-        "tptr": g.tables.get("tptr", np.zeros(1, dtype=np.int64)),
-        "fslot": g.tables.get("fslot", np.zeros(0, dtype=np.int64)),
-        "fjoint": g.tables.get("fjoint", np.zeros(0, dtype=np.int64)),
+        "mptr": g.tables.get("mptr", np.zeros(1, dtype=np.int64)),
+        "mslot": g.tables.get("mslot", np.zeros(0, dtype=np.int64)),
+        "optr": g.tables.get("optr", np.zeros(r * n + 1, dtype=np.int64)),
+        "oidx": g.tables.get("oidx", np.zeros(0, dtype=np.int64)),
     }
     floats: dict[str, FloatArray] = {
         "geo": model.geo,
         "winv": np.asarray(np.linalg.inv(W), dtype=np.float64),
         "scalars": np.array([tol, lam_w]),
         "v0": g.v0,
-        "coef": g.coef if T else np.zeros((0, max(r, 1))),
+        "coef": g.coef,
         "center": g.center if g.center is not None else np.zeros(n),
         "scale": g.scale if g.scale is not None else np.ones(n),
         "linvt": np.asarray(np.linalg.inv(L).T, dtype=np.float64),
     }
-    header = [n, m, r, MODES[mode], g.ntab, g.pmax, T, 0]
+    header = [n, m, r, MODES[mode], g.ntab + g.nmon, g.ntab, E, 0]
     I = np.zeros(HEADER, dtype=np.int64)
     I[:8] = header
     int_parts: list[IntArray] = []

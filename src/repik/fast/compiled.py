@@ -30,6 +30,8 @@ from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
 
+F64 = np.dtype(np.float64)
+
 
 def compiled(inverse: GeneralizedInverse) -> CompiledInverse | None:
     """The compiled form of ``inverse``, or ``None`` when its kind or its arm's is unsupported."""
@@ -72,6 +74,7 @@ class CompiledInverse:
         self._F, self._I = F, I
         self._buf: FloatArray | None = None  # the chunk workspace, made on first need
         self._one = np.empty(int(_single.size(F, I)))
+        self._shapes = ((self.n,), (self.m,))
 
     def velocity(self, q: ArrayLike, xdot: ArrayLike) -> FloatArray:
         """``q̇ = G(q) ẋ`` for one configuration: ``(n,), (m,) → (n,)`` (control rate).
@@ -79,9 +82,11 @@ class CompiledInverse:
         Raises :class:`~repik.errors.SingularityError` where ``G`` does not exist.
         Not thread-safe (one preallocated workspace per object).
         """
-        q = np.asarray(q, dtype=np.float64)
-        xdot = np.asarray(xdot, dtype=np.float64)
-        if q.shape != (self.n,) or xdot.shape != (self.m,):
+        if type(q) is not np.ndarray or q.dtype is not F64:  # the checks cost as much as
+            q = np.asarray(q, dtype=np.float64)  # the kinematics here: convert only when needed
+        if type(xdot) is not np.ndarray or xdot.dtype is not F64:
+            xdot = np.asarray(xdot, dtype=np.float64)
+        if q.shape != self._shapes[0] or xdot.shape != self._shapes[1]:
             raise InputError(
                 f"velocity needs q ({self.n},) and xdot ({self.m},), "
                 f"got {q.shape} and {xdot.shape}"
@@ -90,7 +95,7 @@ class CompiledInverse:
         if _single.velocity(q, xdot, out, self._F, self._I, self._one) == 0:
             return out
         if self._buf is None:  # near-singular or not finite: the chunk kernel decides exactly
-            self._buf = np.empty(int(workspace_size(unpack(self._F, self._I))))
+            self._buf = np.zeros(int(workspace_size(unpack(self._F, self._I))))  # JF padding: 0
         if _drivers.velocity(q, xdot, out, self._F, self._I, self._buf) == 1.0:
             raise SingularityError(f"G does not exist at q = {q.tolist()}", q=q)
         return out
