@@ -85,11 +85,11 @@ def product_field(terms: Any, coefficients: FloatArray) -> Field:
         one = len(key) == 1  # a single factor: its table slot itself
         index = key[0] if one else ntab + monomials.setdefault(key, len(monomials))
         entries[o].append((index, w))
-    mptr, mslot = [0], []
+    mptr, mslot = [0], list[int]()
     for key in monomials:  # insertion order: the index of each
         mslot.extend(key)
         mptr.append(len(mslot))
-    optr, oidx, ocoef = [0], [], []
+    optr, oidx, ocoef = [0], list[int](), list[float]()
     for row in entries:
         for index, w in sorted(row):
             oidx.append(index)
