@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.special
 
 from repik.design.terms import ProductTerms
 from repik.errors import InputError, SingularityError
 from repik.fast import compiled
+from repik.fast._tables import product_field
 from repik.inverses import AugmentedInverse, Pseudoinverse, WeightedPseudoinverse
 from repik.manipulators import dh_chain, iiwa14, panda
 from repik.manipulators.planar import PlanarChain, ppr_arm
@@ -116,6 +118,43 @@ def test_product_term_field_equals_terms_gradients() -> None:
     np.testing.assert_allclose(np.swapaxes(V, -1, -2) @ G, 0.0, atol=1e-9)
     identity = np.broadcast_to(np.eye(6), (G.shape[0], 6, 6))
     np.testing.assert_allclose(arm.jacobian(q) @ G, identity, atol=1e-10)
+
+
+def field_values(field, q: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """``V(q)`` from the kernel tables of :func:`product_field`, evaluated in NumPy."""
+    t = field.tables
+    values = np.zeros((q.shape[0], field.ntab + field.nmon))
+    for j in range(q.shape[1]):
+        o, K, k_max = t["toff"][j], t["lmax"][j], t["kmax"][j]
+        u = (q[:, j] - field.center[j]) / field.scale[j]
+        for k in range(K + 1):
+            values[:, o + k] = scipy.special.eval_legendre(k, u)
+        for k in range(1, k_max + 1):
+            values[:, o + K + k] = np.cos(k * q[:, j])
+            values[:, o + K + k_max + k] = np.sin(k * q[:, j])
+    for k in range(field.nmon):
+        slots = t["mslot"][t["mptr"][k] : t["mptr"][k + 1]]
+        values[:, field.ntab + k] = np.prod(values[:, slots], axis=1)
+    n, r = field.v0.shape
+    V = np.broadcast_to(field.v0.T.ravel(), (q.shape[0], r * n)).copy()
+    for o in range(r * n):
+        e = slice(t["optr"][o], t["optr"][o + 1])
+        V[:, o] += values[:, t["oidx"][e]] @ field.coef[e]
+    return np.swapaxes(V.reshape(q.shape[0], r, n), 1, 2)
+
+
+@pytest.mark.parametrize("r", [1, 2])
+def test_field_tables_equal_terms_gradients(r: int) -> None:
+    """The merged monomials (derivatives of Legendre and trigonometric factors rewritten as
+    values) reproduce ``terms.gradients @ C``: an independent check of the identities."""
+    terms = product_terms(5, 40, seed=r)
+    rng = np.random.default_rng(r)
+    C = rng.normal(size=(terms.size, r))
+    field = product_field(terms, C)
+    q = rng.uniform(-1.0, 1.0, (30, 5))
+    expected = terms.gradients(q) @ C
+    np.testing.assert_allclose(field_values(field, q), expected, rtol=0, atol=1e-12)
+    assert field.nmon < int((np.asarray(terms.orders) > 0).sum())  # equal monomials merged
 
 
 def numpy_rk(inverse, q0, xdot, h):  # type: ignore[no-untyped-def]
