@@ -67,6 +67,10 @@ ARMS = {
         joints="RPRRR",
         task=["x", "y", "z", "wz"],
     ),
+    "dh-10-joints": dh_chain(  # past GRAM_JOINTS = 8: the general J Jᵀ loop
+        [[0.05 * k, 0.3 + 0.1 * k, 0.2, (-1) ** k * 1.2] for k in range(10)],
+        joints="RRPRRRRRRR",
+    ),
     "planar-RPRR": PlanarChain("RPRR", [1.0, 0.5, 0.3, 0.2], [0.1, 0.2, 0.3, 0.4], task="pose"),
     "ppr": ppr_arm(),
 }
@@ -118,6 +122,25 @@ def test_product_term_field_equals_terms_gradients() -> None:
     np.testing.assert_allclose(np.swapaxes(V, -1, -2) @ G, 0.0, atol=1e-9)
     identity = np.broadcast_to(np.eye(6), (G.shape[0], 6, 6))
     np.testing.assert_allclose(arm.jacobian(q) @ G, identity, atol=1e-10)
+
+
+def test_singularity_tol_above_the_screen_floor() -> None:
+    """A large ``singularity_tol`` is honoured by the cheap screens (batch and single)."""
+    inverse = designed(panda())
+    inverse.singularity_tol = 0.05
+    q = configurations(panda(), 200, seed=4)
+    singular = inverse.margin(q) < 0.05
+    assert 0 < singular.sum() < q.shape[0]
+    c = compiled(inverse)
+    assert c is not None
+    np.testing.assert_array_equal(np.isnan(c.matrix(q)).any(axis=(1, 2)), singular)
+    x = np.ones(6)
+    for i in (int(np.argmax(singular)), int(np.argmin(singular))):
+        if singular[i]:
+            with pytest.raises(SingularityError):
+                c.velocity(q[i], x)
+        else:
+            np.testing.assert_allclose(c.velocity(q[i], x), inverse.apply(q[i], x), atol=1e-10)
 
 
 def field_values(field, q: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]

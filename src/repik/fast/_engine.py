@@ -7,10 +7,10 @@ gradient field and projected correction for augmented inverses) and decides, per
 whether ``G`` exists, with repik's criterion ``margin(q) ≥ singularity_tol``:
 
 1. cheap lower bounds on the squared margins come out of the factorisations
-   (:mod:`._linalg`); a lane whose kinematic bound is at least ``CANDIDATE = 1e-12``
-   (margin ≥ 1e-6) and whose algorithmic bound is at least
-   ``CANDIDATE + SLACK ε / kinematic bound`` (which covers the round-off of the
-   projection, ``O(ε κ(J)²)``) is regular;
+   (:mod:`._linalg`); with ``floor = max(CANDIDATE, singularity_tol²)``
+   (``CANDIDATE = 1e-12``: margin ≥ 1e-6), a lane whose kinematic bound is at least
+   ``floor`` and whose algorithmic bound is at least ``floor + SLACK ε / kinematic
+   bound`` (which covers the round-off of the projection, ``O(ε κ(J)²)``) is regular;
 2. any other lane (or one with a non-finite value) is a *candidate*: its exact margin
    is computed as repik does (singular values of ``J``, and of ``N_Jᵀ V̂`` for the
    algorithmic margin) and compared with ``singularity_tol``.
@@ -122,9 +122,10 @@ def evaluate(P, ws):
         factor_augmented(ws.JF, P.rows, P.n, P.r, ws.LI, ws.V, ws.PV, ws.G, ws.DG, ws.LG, ws.WA,
                          ws.LB)  # fmt: skip
     unsure = 0.0
+    floor = max(CANDIDATE, P.tol * P.tol)  # both margins must also clear singularity_tol
     for lane in range(L):  # branch-free screen (a SIMD loop); kin2 > 0 makes it division-free
         kin2, alg2 = ws.LB[lane], ws.LB[L + lane]
-        clear = (kin2 >= CANDIDATE) & (alg2 * kin2 >= CANDIDATE * kin2 + SLACK * EPS)
+        clear = (kin2 >= floor) & (alg2 * kin2 >= floor * kin2 + SLACK * EPS)
         status = 0.0 if clear else UNSURE
         status = 1.0 if ws.AL[lane] == 0.0 else status
         ws.ST[lane] = status

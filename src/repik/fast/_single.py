@@ -125,8 +125,10 @@ def velocity(q, x, out, F, I, buf):
             v = buf[ri + 6 * j]
             frob += v * v
     linv2 = _cholesky(buf, oA, oD, oL, m)
+    tol = F[_floats(I, SCALARS)]
+    floor = max(CANDIDATE, tol * tol)  # as in :func:`._engine.evaluate`
     kin2 = F[_floats(I, SCALARS) + 1] / (frob * linv2)
-    if not kin2 >= CANDIDATE:
+    if not kin2 >= floor:
         return 1
     _solve(buf, oL, m, x, 0, buf, ow, oz)  # z = A⁻¹ x
     for j in range(n):  # q₀ = B z
@@ -142,7 +144,7 @@ def velocity(q, x, out, F, I, buf):
             buf[oS + j] = w_
         for j in range(n):
             out[j] = buf[oS + j]
-    if mode == 2 and not _augment(q, F, I, buf, oD + 3 * m, oL, out, kin2):
+    if mode == 2 and not _augment(q, F, I, buf, oD + 3 * m, oL, out, kin2, floor):
         return 1
     for j in range(n):
         if not np.isfinite(out[j]):
@@ -198,7 +200,7 @@ def _solve(buf, oL, m, src, so, dst, ow, oz):
 
 
 @numba.njit(**JIT)
-def _augment(q, F, I, buf, o, oL, out, kin2):
+def _augment(q, F, I, buf, o, oL, out, kin2, floor):
     """``out += P V̂ c`` (see the module docstring); ``False`` when not clearly regular.
 
     Scratch from ``buf[o …]``; ``L⁻¹`` of ``J B`` at ``buf[oL …]``."""
@@ -243,7 +245,7 @@ def _augment(q, F, I, buf, o, oL, out, kin2):
                 acc += buf[oV + c * n + j] * buf[oP + d * n + j]
             buf[oG + c * r + d] = acc
     alg2 = 1.0 / _cholesky(buf, oG, oDG, oLG, r)
-    if not alg2 >= CANDIDATE + SLACK * EPS / kin2:
+    if not alg2 >= floor + SLACK * EPS / kin2:
         return False
     for c in range(r):
         acc = 0.0
