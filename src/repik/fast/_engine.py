@@ -2,7 +2,7 @@
 # (Numba kernels: the arguments are untyped arrays and njit's stubs reject option dicts.)
 """One evaluation of ``q̇ = G(q) ẋ`` on a chunk of ``LANES`` configurations, and its status.
 
-:func:`evaluate` runs the fused pipeline (kinematics, Jacobian, Cholesky of ``J B``,
+:func:`evaluate` runs the fused pipeline (kinematics, Jacobian, LDLᵀ of ``J B``,
 gradient field and projected correction for augmented inverses) and decides, per lane,
 whether ``G`` exists, with repik's criterion ``margin(q) ≥ singularity_tol``:
 
@@ -119,8 +119,8 @@ def evaluate(P, ws):
         gradient_field(ws.Y, ws.SC, P.n, P.r, P.v0, P.center, P.scale, P.lmax, P.kmax,
                        P.toff, P.ntab, P.nent, P.mptr, P.mslot, P.optr, P.oidx, P.coef, ws.FT,
                        ws.V)  # fmt: skip
-        factor_augmented(ws.JF, P.rows, P.n, P.r, ws.LI, ws.V, ws.PV, ws.G, ws.DG, ws.LG, ws.WA,
-                         ws.LB)  # fmt: skip
+        factor_augmented(ws.JF, P.rows, P.n, P.r, ws.LI, ws.D, ws.V, ws.PV, ws.G, ws.DG, ws.LG,
+                         ws.WA, ws.LB)  # fmt: skip
     unsure = 0.0
     floor = max(CANDIDATE, P.tol * P.tol)  # both margins must also clear singularity_tol
     for lane in range(L):  # branch-free screen (a SIMD loop); kin2 > 0 makes it division-free
@@ -140,10 +140,10 @@ def evaluate(P, ws):
 @numba.njit(**JIT)
 def apply(P, ws):
     """``ws.QD = G ws.X`` per lane after :func:`evaluate` (NaN where singular)."""
-    solve_spd(ws.LI, P.m, ws.X, ws.Z, ws.W1)
+    solve_spd(ws.LI, ws.D, P.m, ws.X, ws.Z, ws.W1)
     times_B(ws.JF, P.rows, P.n, ws.B, P.mode == 1, ws.Z, ws.QD)
     if P.mode == 2:
-        apply_augmented(P.n, P.r, ws.V, ws.PV, ws.LG, ws.QD, ws.WB)
+        apply_augmented(P.n, P.r, ws.V, ws.PV, ws.LG, ws.DG, ws.QD, ws.WB)
     probe = ws.W1[: at(1)]  # Σ_j 0·q̇_j: NaN exactly where a component is not finite
     for lane in range(L):
         probe[lane] = 0.0 * ws.QD[lane]

@@ -2,8 +2,9 @@
 # (Numba kernels: the arguments are untyped arrays and njit's stubs reject option dicts.)
 """Lane-parallel solves of ``q̇ = G(q) ẋ`` and lower bounds on the margin.
 
-Pseudoinverse (weighted: ``B = W⁻¹Jᵀ``; plain: ``B = Jᵀ``). ``A = J B = LLᵀ`` (Cholesky,
-``L⁻¹`` formed explicitly), ``q̇ = B L⁻ᵀ L⁻¹ ẋ``. Bound: ``λ_min(A) ≥ 1/‖L⁻¹‖_F²``,
+Pseudoinverse (weighted: ``B = W⁻¹Jᵀ``; plain: ``B = Jᵀ``). ``A = J B = U diag(d) Uᵀ``
+(``LDLᵀ``, ``U⁻¹`` formed explicitly; ``L = U diag(d)^½`` is the Cholesky factor),
+``q̇ = B U⁻ᵀ diag(d)⁻¹ U⁻¹ ẋ``. Bound: ``λ_min(A) ≥ 1/‖L⁻¹‖_F²``,
 ``σ_min(J)² ≥ λ_min(A) λ_min(W)`` and ``σ_max(J)² ≤ ‖J‖_F²`` give
 ``(σ_min/σ_max)² ≥ λ_min(W) / (‖J‖_F² ‖L⁻¹‖_F²)``.
 
@@ -15,8 +16,8 @@ and ``V̂ᵀ q̇ = 0``, the unique solution. This is algebraically the LU solve 
 algorithmic margin: ``σ_min(N_Jᵀ V̂)² = λ_min(Γ) ≥ 1/‖L_Γ⁻¹‖_F²``.
 
 Scratch slots (``(slots × LANES)`` flat arrays): ``JF[6j + i]`` (:mod:`._kinematics`),
-``B[j m + i]``, ``A[i m + k]`` (lower, overwritten by ``L``), ``D[k] = 1/L_kk``,
-``LI[i m + k] = (L⁻¹)_ik``, ``LB[0]`` the kinematic bound ``(σ_min/σ_max)²`` from below,
+``B[j m + i]``, ``A[i m + k]`` (lower, overwritten by ``U`` and ``d``), ``D[k] = 1/d_k``,
+``LI[i m + k] = (U⁻¹)_ik``, ``LB[0]`` the kinematic bound ``(σ_min/σ_max)²`` from below,
 ``LB[1]`` the algorithmic one (``+∞`` without gradients).
 """
 
@@ -32,7 +33,7 @@ GRAM_JOINTS = 8  # JF holds at least this many joints, zero-padded: see factor_p
 
 @numba.njit(**JIT)
 def factor_pinv(JF, rows, n, winv, weighted, lam_w, B, A, D, LI, LB):
-    """``B``, the Cholesky factor of ``A = J B``, ``L⁻¹`` and the kinematic bound ``LB[0]``."""
+    """``B``, the LDLᵀ factors of ``A = J B``, ``U⁻¹`` and the kinematic bound ``LB[0]``."""
     m = rows.shape[0]
     if weighted:
         for j in range(n):
@@ -79,32 +80,37 @@ def factor_pinv(JF, rows, n, winv, weighted, lam_w, B, A, D, LI, LB):
             ii = at(i * m + i)
             for lane in range(L):
                 LB[L + lane] += A[ii + lane]
-    _cholesky(A, D, LI, m, LB, 0)
+    _ldlt(A, D, LI, m, LB, 0)
     for lane in range(L):
         LB[lane] = lam_w / (LB[L + lane] * LB[lane])
         LB[L + lane] = np.inf
 
 
 @numba.njit(**JIT)
-def _cholesky(A, D, LI, m, LB, out):
-    """``A = LLᵀ`` in place (lower), ``D = 1/diag L``, ``LI = L⁻¹``, ``LB[out] = ‖L⁻¹‖_F²``."""
+def _ldlt(A, D, LI, m, LB, out):
+    """``A = U diag(d) Uᵀ`` in place, ``U`` unit lower: ``A[i m + k] = U_ik`` (``i > k``) and
+    ``A[k m + k] = d_k``; ``D = 1/d`` (NaN for a pivot that is not positive, as the square
+    root of a Cholesky factorisation would give), ``LI = U⁻¹`` (unit lower) and
+    ``LB[out] = Σ_i (1/d_i) Σ_k (U⁻¹)_ik² = ‖L⁻¹‖_F²`` for the Cholesky factor
+    ``L = U diag(d)^½``. No square roots: on this SIMD path they cost as much as the
+    rest of the factorisation."""
     for k in range(m):
         kk = at(k * m + k)
         for p in range(k):
-            kp = at(k * m + p)
+            kp, pp = at(k * m + p), at(p * m + p)
             for lane in range(L):
-                A[kk + lane] -= A[kp + lane] * A[kp + lane]
+                u = A[kp + lane]
+                A[kk + lane] -= (u * A[pp + lane]) * u
         dk = at(k)
         for lane in range(L):
-            d = np.sqrt(A[kk + lane])
-            A[kk + lane] = d
-            D[dk + lane] = 1.0 / d
+            d = A[kk + lane]
+            D[dk + lane] = 1.0 / d if d > 0.0 else np.nan
         for i in range(k + 1, m):
             ik = at(i * m + k)
             for p in range(k):
-                ip, kp = at(i * m + p), at(k * m + p)
+                ip, kp, pp = at(i * m + p), at(k * m + p), at(p * m + p)
                 for lane in range(L):
-                    A[ik + lane] -= A[ip + lane] * A[kp + lane]
+                    A[ik + lane] -= (A[ip + lane] * A[pp + lane]) * A[kp + lane]
             for lane in range(L):
                 A[ik + lane] *= D[dk + lane]
     o = at(out)
@@ -112,31 +118,33 @@ def _cholesky(A, D, LI, m, LB, out):
     for k in range(m):
         kk, dk = at(k * m + k), at(k)
         for lane in range(L):
-            LI[kk + lane] = D[dk + lane]
-            LB[o + lane] += D[dk + lane] * D[dk + lane]
+            LI[kk + lane] = 1.0
+            LB[o + lane] += D[dk + lane]
         for i in range(k + 1, m):
             ik, di = at(i * m + k), at(i)
             fill(LI, i * m + k, 0.0)
             for p in range(k, i):
                 ip, pk = at(i * m + p), at(p * m + k)
                 for lane in range(L):
-                    LI[ik + lane] += A[ip + lane] * LI[pk + lane]
+                    LI[ik + lane] -= A[ip + lane] * LI[pk + lane]
             for lane in range(L):
-                v = -LI[ik + lane] * D[di + lane]
-                LI[ik + lane] = v
-                LB[o + lane] += v * v
+                v = LI[ik + lane]
+                LB[o + lane] += D[di + lane] * (v * v)
 
 
 @numba.njit(**JIT)
-def solve_spd(LI, m, X, Z, W):
-    """``Z = L⁻ᵀ L⁻¹ X`` for ``m`` slots of ``X`` (``W``: ``m`` slots of workspace)."""
+def solve_spd(LI, D, m, X, Z, W):
+    """``Z = U⁻ᵀ diag(D) U⁻¹ X = A⁻¹ X`` for ``m`` slots of ``X`` (:func:`_ldlt`; ``W``:
+    ``m`` slots of workspace)."""
     for i in range(m):
         fill(W, i, 0.0)
-        wi = at(i)
+        wi, di = at(i), at(i)
         for k in range(i + 1):
             ik, xk = at(i * m + k), at(k)
             for lane in range(L):
                 W[wi + lane] += LI[ik + lane] * X[xk + lane]
+        for lane in range(L):
+            W[wi + lane] *= D[di + lane]
     for k in range(m):
         fill(Z, k, 0.0)
         zk = at(k)
@@ -179,7 +187,7 @@ def times_J(JF, rows, n, x, out):
 
 
 @numba.njit(**JIT)
-def factor_augmented(JF, rows, n, r, LI, V, PV, G, DG, LG, W, LB):
+def factor_augmented(JF, rows, n, r, LI, D, V, PV, G, DG, LG, W, LB):
     """Normalise the gradients ``V`` in place (column ``c`` at slots ``c n … c n + n − 1``),
     form ``PV = P V̂`` (same layout), factor ``Γ = V̂ᵀ PV`` (``G``, ``DG``, ``LG`` as ``A``,
     ``D``, ``LI``; its lower triangle) and set ``LB[1] = 1/‖L_Γ⁻¹‖_F²``. ``V̂ᵀPV̂`` equals
@@ -206,7 +214,7 @@ def factor_augmented(JF, rows, n, r, LI, V, PV, G, DG, LG, W, LB):
         x = W[at(1) : at(1 + m)]
         y = W[at(1 + m) : at(1 + 2 * m)]
         times_J(JF, rows, n, v, x)
-        solve_spd(LI, m, x, y, p)  # p as workspace, overwritten next
+        solve_spd(LI, D, m, x, y, p)  # p as workspace, overwritten next
         times_B(JF, rows, n, JF, False, y, p)
         for j in range(n):
             vj = at(j)
@@ -220,14 +228,14 @@ def factor_augmented(JF, rows, n, r, LI, V, PV, G, DG, LG, W, LB):
                 a, b = at(c * n + j), at(d * n + j)
                 for lane in range(L):
                     G[g + lane] += V[a + lane] * PV[b + lane]  # V̂ᵀ P V̂, see below
-    _cholesky(G, DG, LG, r, LB, 1)
+    _ldlt(G, DG, LG, r, LB, 1)
     o = at(1)
     for lane in range(L):
         LB[o + lane] = 1.0 / LB[o + lane]
 
 
 @numba.njit(**JIT)
-def apply_augmented(n, r, V, PV, LG, q, W):
+def apply_augmented(n, r, V, PV, LG, DG, q, W):
     """``q += PV c`` with ``Γ c = −V̂ᵀ q`` (``q``: ``n`` slots; ``W``: ``3r`` slots)."""
     s = W[: at(r)]
     c = W[at(r) : at(2 * r)]
@@ -238,7 +246,7 @@ def apply_augmented(n, r, V, PV, LG, q, W):
             vj, qj = at(k * n + j), at(j)
             for lane in range(L):
                 s[sk + lane] -= V[vj + lane] * q[qj + lane]
-    solve_spd(LG, r, s, c, W[at(2 * r) : at(3 * r)])
+    solve_spd(LG, DG, r, s, c, W[at(2 * r) : at(3 * r)])
     for j in range(n):
         qj = at(j)
         for k in range(r):
