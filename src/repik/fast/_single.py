@@ -4,7 +4,7 @@
 
 The same arithmetic as the lane kernels (:mod:`._kinematics`, :mod:`._linalg`,
 :mod:`._terms`) on a single configuration, without the ``LANES``-wide chunk: forward
-kinematics and Jacobian, Cholesky of ``A = J B`` with ``L⁻¹``, and for gradients the
+kinematics and Jacobian, LDLᵀ of ``A = J B`` with ``U⁻¹``, and for gradients the
 projected correction ``q̇ = q₀ + P V̂ c``, ``(V̂ᵀ P V̂) c = −V̂ᵀ q₀``. It decides only the
 clearly regular configurations (the cheap bounds of :mod:`._engine` pass and ``q̇`` is
 finite) and returns 1 for any other, which the caller sends through the chunk kernel
@@ -57,9 +57,9 @@ def velocity(q, x, out, F, I, buf):
     rows, prismatic, geo = _ints(I, ROWS), _ints(I, PRISMATIC), _floats(I, GEO)
     oJ = 0  # JF[6j + i]: axis/origin of joint j, then its twist column
     oS = oJ + 6 * n  # n: W⁻¹ q₀
-    oA = oS + n  # m × m: A, then L (lower)
-    oL = oA + m * m  # m × m: L⁻¹
-    oD = oL + m * m  # m: 1 / diag L
+    oA = oS + n  # m × m: A, then U (strictly lower) and d (diagonal)
+    oL = oA + m * m  # m × m: U⁻¹
+    oD = oL + m * m  # m: 1 / d
     ow = oD + m  # m
     oz = ow + m  # m: A⁻¹ x
     # forward kinematics: T (3×4) in scalars, axis/origin of joint j into JF[6j…] for now
@@ -124,13 +124,13 @@ def velocity(q, x, out, F, I, buf):
         for j in range(n):
             v = buf[ri + 6 * j]
             frob += v * v
-    linv2 = _cholesky(buf, oA, oD, oL, m)
+    linv2 = _ldlt(buf, oA, oD, oL, m)
     tol = F[_floats(I, SCALARS)]
     floor = max(CANDIDATE, tol * tol)  # as in :func:`._engine.evaluate`
     kin2 = F[_floats(I, SCALARS) + 1] / (frob * linv2)
     if not kin2 >= floor:
         return 1
-    _solve(buf, oL, m, x, 0, buf, ow, oz)  # z = A⁻¹ x
+    _solve(buf, oL, oD, m, x, 0, buf, ow, oz)  # z = A⁻¹ x
     for j in range(n):  # q₀ = B z
         acc = 0.0
         for i in range(m):
@@ -153,45 +153,44 @@ def velocity(q, x, out, F, I, buf):
 
 
 @numba.njit(**JIT)
-def _cholesky(buf, oA, oD, oL, m):
-    """As :func:`._linalg._cholesky` for one configuration, in place at ``buf[oA …]``
-    (``1/diag L`` at ``oD``, ``L⁻¹`` at ``oL``); returns ``‖L⁻¹‖_F²``."""
+def _ldlt(buf, oA, oD, oL, m):
+    """As :func:`._linalg._ldlt` for one configuration, in place at ``buf[oA …]``
+    (``1/d`` at ``oD``, ``U⁻¹`` at ``oL``); returns ``‖L⁻¹‖_F²``."""
     for k in range(m):
         akk = buf[oA + k * m + k]
         for p in range(k):
-            akk -= buf[oA + k * m + p] * buf[oA + k * m + p]
-        d = np.sqrt(akk)
-        buf[oA + k * m + k] = d
-        dk = 1.0 / d
+            u = buf[oA + k * m + p]
+            akk -= (u * buf[oA + p * m + p]) * u
+        buf[oA + k * m + k] = akk
+        dk = 1.0 / akk if akk > 0.0 else np.nan
         buf[oD + k] = dk
         for i in range(k + 1, m):
             aik = buf[oA + i * m + k]
             for p in range(k):
-                aik -= buf[oA + i * m + p] * buf[oA + k * m + p]
+                aik -= (buf[oA + i * m + p] * buf[oA + p * m + p]) * buf[oA + k * m + p]
             buf[oA + i * m + k] = aik * dk
     total = 0.0
     for k in range(m):
-        dk = buf[oD + k]
-        buf[oL + k * m + k] = dk
-        total += dk * dk
+        buf[oL + k * m + k] = 1.0
+        total += buf[oD + k]
         for i in range(k + 1, m):
             acc = 0.0
             for p in range(k, i):
-                acc += buf[oA + i * m + p] * buf[oL + p * m + k]
-            v = -acc * buf[oD + i]
-            buf[oL + i * m + k] = v
-            total += v * v
+                acc -= buf[oA + i * m + p] * buf[oL + p * m + k]
+            buf[oL + i * m + k] = acc
+            total += buf[oD + i] * (acc * acc)
     return total
 
 
 @numba.njit(**JIT)
-def _solve(buf, oL, m, src, so, dst, ow, oz):
-    """``dst[oz …] = L⁻ᵀ L⁻¹ src[so …]`` (``L⁻¹`` at ``buf[oL …]``, ``m`` scratch at ``ow``)."""
+def _solve(buf, oL, oD, m, src, so, dst, ow, oz):
+    """``dst[oz …] = U⁻ᵀ diag(D) U⁻¹ src[so …]`` (``U⁻¹`` at ``buf[oL …]``, ``D`` at
+    ``buf[oD …]``, ``m`` scratch at ``ow``)."""
     for i in range(m):
         acc = 0.0
         for k in range(i + 1):
             acc += buf[oL + i * m + k] * src[so + k]
-        buf[ow + i] = acc
+        buf[ow + i] = acc * buf[oD + i]
     for k in range(m):
         acc = 0.0
         for i in range(k, m):
@@ -232,7 +231,7 @@ def _augment(q, F, I, buf, o, oL, out, kin2, floor):
             for j in range(n):
                 acc += buf[6 * j + ri] * buf[v + j]
             buf[ox + i] = acc
-        _solve(buf, oL, m, buf, ox, buf, oW, oy)
+        _solve(buf, oL, oL + m * m, m, buf, ox, buf, oW, oy)  # 1/d of A after U⁻¹
         for j in range(n):
             acc = 0.0
             for i in range(m):
@@ -244,7 +243,7 @@ def _augment(q, F, I, buf, o, oL, out, kin2, floor):
             for j in range(n):
                 acc += buf[oV + c * n + j] * buf[oP + d * n + j]
             buf[oG + c * r + d] = acc
-    alg2 = 1.0 / _cholesky(buf, oG, oDG, oLG, r)
+    alg2 = 1.0 / _ldlt(buf, oG, oDG, oLG, r)
     if not alg2 >= floor + SLACK * EPS / kin2:
         return False
     for c in range(r):
@@ -252,7 +251,7 @@ def _augment(q, F, I, buf, o, oL, out, kin2, floor):
         for j in range(n):
             acc -= buf[oV + c * n + j] * out[j]
         buf[os_ + c] = acc
-    _solve(buf, oLG, r, buf, os_, buf, ox, oy)  # c at oy
+    _solve(buf, oLG, oDG, r, buf, os_, buf, ox, oy)  # c at oy
     for j in range(n):
         for c in range(r):
             out[j] += buf[oP + c * n + j] * buf[oy + c]
