@@ -264,3 +264,41 @@ def test_unsupported_and_bad_shapes() -> None:
         c.velocities(np.zeros((3, 7)), np.zeros((2, 6)))
     with pytest.raises(InputError):
         c.explicit_rk(np.zeros((1, 7)), np.zeros((2, 4, 6)), np.ones(2), RK4_A.T, RK4_B, [1])
+
+
+def test_unrolled_kernels_are_generated_from_codegen() -> None:
+    """The committed straight-line kernels are what ``python -m repik.fast._codegen`` writes."""
+    from repik.fast import _codegen
+
+    assert _codegen.TARGET.read_text(encoding="utf-8") == _codegen.module_source()
+
+
+def test_unrolled_ldlt_and_solve_against_numpy() -> None:
+    """``ldlt6``/``solve6`` (the pose task's straight-line kernels): ``D = 1/d``, ``U⁻¹``
+    and the bound ``trace(A⁻¹) = ‖L⁻¹‖_F²`` against NumPy's Cholesky factor and inverse;
+    a matrix that is not positive definite gives NaN."""
+    from repik.fast._lanes import LANES
+    from repik.fast._unrolled import ldlt6, solve6
+
+    rng = np.random.default_rng(5)
+    J = rng.standard_normal((LANES, 6, 7))
+    A = J @ J.transpose(0, 2, 1)
+    A[-1] = -np.eye(6)  # not positive definite
+    X = rng.standard_normal((LANES, 6))
+    slots = lambda M: np.ascontiguousarray(M.reshape(LANES, -1).T).ravel()  # noqa: E731
+    D, LI, LB, Z = (np.zeros(k * LANES) for k in (6, 36, 2, 6))
+    ldlt6(slots(A), D, LI, LB, 1)
+    solve6(LI, D, slots(X), Z)
+    D, LI = D.reshape(6, LANES).T, LI.reshape(6, 6, LANES).transpose(2, 0, 1)
+    C = np.linalg.cholesky(A[:-1])
+    d = np.diagonal(C, axis1=1, axis2=2) ** 2
+    U = C / np.sqrt(d)[:, None, :]
+    np.testing.assert_allclose(D[:-1], 1 / d, rtol=1e-12)
+    np.testing.assert_allclose(np.tril(LI[:-1]), np.linalg.inv(U), rtol=1e-10, atol=1e-12)
+    inv = np.linalg.inv(A[:-1])
+    trace = np.trace(inv, axis1=1, axis2=2)
+    np.testing.assert_allclose(LB[LANES : 2 * LANES - 1], trace, rtol=1e-10)
+    z = Z.reshape(6, LANES).T
+    ref = np.linalg.solve(A[:-1], X[:-1][..., None])[..., 0]
+    np.testing.assert_allclose(z[:-1], ref, rtol=1e-9)
+    assert np.isnan(D[-1, 0]) and np.isnan(LB[2 * LANES - 1]) and np.isnan(z[-1]).all()

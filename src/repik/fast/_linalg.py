@@ -27,7 +27,9 @@ import numba
 import numpy as np
 
 from repik.fast._lanes import JIT, L, at, fill
+from repik.fast._unrolled import ldlt6, solve6
 
+FIXED = 6  # the pose task: its LDLᵀ is straight-line code (:mod:`._unrolled`)
 GRAM_JOINTS = 8  # JF holds at least this many joints, zero-padded: see factor_pinv
 
 
@@ -93,7 +95,11 @@ def _ldlt(A, D, LI, m, LB, out):
     root of a Cholesky factorisation would give), ``LI = U⁻¹`` (unit lower) and
     ``LB[out] = Σ_i (1/d_i) Σ_k (U⁻¹)_ik² = ‖L⁻¹‖_F²`` for the Cholesky factor
     ``L = U diag(d)^½``. No square roots: on this SIMD path they cost as much as the
-    rest of the factorisation."""
+    rest of the factorisation. For ``m = 6`` (:data:`FIXED`) the straight-line
+    :func:`._unrolled.ldlt6`, which leaves ``A`` as it is."""
+    if m == FIXED:
+        ldlt6(A, D, LI, LB, out)
+        return
     for k in range(m):
         kk = at(k * m + k)
         for p in range(k):
@@ -135,7 +141,10 @@ def _ldlt(A, D, LI, m, LB, out):
 @numba.njit(**JIT)
 def solve_spd(LI, D, m, X, Z, W):
     """``Z = U⁻ᵀ diag(D) U⁻¹ X = A⁻¹ X`` for ``m`` slots of ``X`` (:func:`_ldlt`; ``W``:
-    ``m`` slots of workspace)."""
+    ``m`` slots of workspace; for ``m = 6`` the straight-line :func:`._unrolled.solve6`)."""
+    if m == FIXED:
+        solve6(LI, D, X, Z)
+        return
     for i in range(m):
         fill(W, i, 0.0)
         wi, di = at(i), at(i)
