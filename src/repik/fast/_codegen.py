@@ -37,7 +37,10 @@ def _ldlt_body(M: int) -> list[str]:
     pivots ``a{k}{k} = d_k``, ``U_ik`` in ``a{i}{k}``, ``D`` and ``U⁻¹`` stored, ``bound``
     ``= ‖L⁻¹‖_F²``."""
     body = []
-    a = lambda i, k: f"a{i}{k}"  # noqa: E731
+
+    def a(i: int, k: int) -> str:
+        return f"a{i}{k}"
+
     for k in range(M):
         for p in range(k):
             body.append(f"{a(k, k)} -= ({a(k, p)} * {a(p, p)}) * {a(k, p)}")
