@@ -14,7 +14,7 @@ import numba
 import numpy as np
 
 from repik.fast._engine import apply, carve, evaluate, unpack, workspace_size
-from repik.fast._lanes import LANES, at
+from repik.fast._lanes import LANES, at, fill
 
 PARALLEL = {"cache": True, "parallel": True, "error_model": "numpy"}
 
@@ -133,17 +133,18 @@ def _rk_chunk(Q0, XD, h, a, b, save, out, singular, F, I, lo):
         for i in range(stages):
             _stage_point(ws.Y, q, K, a, hk, i, n)
             for c in range(m):
-                x = XD[k, i, c]
-                for lane in range(LANES):
-                    ws.X[at(c) + lane] = x
-            ws.AL[:] = alive
+                fill(ws.X, c, XD[k, i, c])
+            for lane in range(LANES):
+                ws.AL[lane] = alive[lane]
             evaluate(P, ws)
             apply(P, ws)
-            K[i, :] = ws.QD
-            for lane in range(LANES):
-                if alive[lane] == 1.0 and ws.ST[lane] == 1.0:
-                    alive[lane] = 0.0
-                    flag[lane] = k
+            Ki = K[i]
+            for e in range(n * LANES):
+                Ki[e] = ws.QD[e]
+            for lane in range(LANES):  # branch-free: a lane found singular now dies
+                dies = (alive[lane] == 1.0) & (ws.ST[lane] == 1.0)
+                flag[lane] = k if dies else flag[lane]
+                alive[lane] = 0.0 if dies else alive[lane]
         _advance(q, K, b, hk, n, alive)
         while saved < save.shape[0] and save[saved] == k:
             for lane in range(count):

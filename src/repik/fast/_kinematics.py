@@ -11,7 +11,7 @@ z-aligned (``M_j(q) = Rz(q)`` or ``Tz(q)``, its fixed origin ``O_j`` a 3×4 tran
   world axis ``a_j`` = third column of ``F_j``, joint origin ``o_j`` = its translation;
 - ``T_j = F_j Rz(q_j)`` (revolute: columns 0, 1 turned by ``cos q_j, sin q_j``) or
   ``T_j = F_j Tz(q_j)`` (prismatic: ``p += q_j a_j``);
-- tip ``T = T_{n−1} O_n``; Jacobian column ``j``: ``[a_j × (p − o_j); a_j]`` (R) or
+- tip position ``p`` of ``T_{n−1} O_n``; Jacobian column ``j``: ``[a_j × (p − o_j); a_j]`` (R) or
   ``[a_j; 0]`` (P), the world-aligned twist of :mod:`repik.manipulators.spatial`.
 
 Scratch layout. Every per-lane quantity lives in a flat float64 array at
@@ -24,52 +24,62 @@ from __future__ import annotations
 
 import numba
 
+from repik.fast._lanes import FASTMATH, L, at
 from repik.fast._sincos import sincos
-
-LANES = 128  # starts per chunk: long lane loops amortise their setup (measured: 64 and 256 slower)
-FASTMATH = {"contract"}  # FMA contraction only: no reassociation, results stay per-lane exact
-L = LANES
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def forward(geo, prismatic, Y, SC, AO, T):
-    """Tip transform ``T (12 L)``, axes and origins ``AO (6n L)`` of configurations ``Y (n L)``.
+    """Tip position in ``T (12 L)``, axes and origins ``AO (6n L)`` of configurations ``Y (n L)``.
 
     ``geo (n+1, 12)``: the z-aligned origins ``O_0 … O_{n−1}`` and the tip ``O_n`` as 3×4
     row-major transforms; ``prismatic (n,)``: 1 for a prismatic joint. Slots: ``Y[j]``
     is ``q_j``; ``SC[2j]``, ``SC[2j+1]`` receive ``sin q_j``, ``cos q_j``; ``AO[6j+i]``
-    and ``AO[6j+3+i]`` the world axis ``a_j`` and origin ``o_j``; ``T[e]`` the tip entry
-    ``e`` (row-major 3×4).
+    and ``AO[6j+3+i]`` the world axis ``a_j`` and origin ``o_j``; ``T`` the running 3×4
+    transform (row-major), whose translation ``T[3], T[7], T[11]`` is at the end the tip
+    position ``p`` (the tip's rotation is not formed: nothing reads it).
 
-    One lane loop per joint, its body straight-line (compose, sin/cos, turn), ``T`` held
-    at constant offsets of one array: LLVM vectorises it over the lanes.
+    One lane loop per joint (:func:`_joint`), its body straight-line (compose, sin/cos,
+    turn), ``T`` held at constant offsets of one array: LLVM vectorises it over the lanes.
     """
     n = prismatic.shape[0]
     for e in range(12):
         for lane in range(L):
-            T[e * L + lane] = 1.0 if e % 5 == 0 else 0.0  # entries 0, 5, 10: the identity
+            T[at(e) + lane] = 1.0 if e % 5 == 0 else 0.0  # entries 0, 5, 10: the identity
     for j in range(n + 1):
         g = _row12(geo, j)
-        if j == n:
+        if j == n:  # the tip: only its position is read (by the Jacobian)
             for lane in range(L):
-                _store(T, lane, _compose(T, g, lane))
+                _store_position(T, lane, T, g)
             continue
-        y = Y[j * L : (j + 1) * L]
-        sc = SC[2 * j * L : (2 * j + 2) * L]
-        ao = AO[6 * j * L : (6 * j + 6) * L]
+        y = Y[at(j) : at(j + 1)]
+        sc = SC[at(2 * j) : at(2 * j + 2)]
+        ao = AO[at(6 * j) : at(6 * j + 6)]
+        # an origin rotated about x alone (every DH chain, most URDF arms) composes in 21
+        # flops instead of 36, with the same result: the skipped products are exact zeros
+        rx = (g[0] == 1.0) & (g[1] == 0.0) & (g[2] == 0.0) & (g[4] == 0.0) & (g[8] == 0.0)
         if prismatic[j] == 1:
-            for lane in range(L):
-                f = _compose(T, g, lane)
-                _store_joint(ao, lane, f)
-                sc[lane], sc[L + lane] = sincos(y[lane])  # for the gradient field's tables
-                _store(T, lane, _slide(f, y[lane]))
+            if rx:
+                _joint(T, g, y, sc, ao, True, True)
+            else:
+                _joint(T, g, y, sc, ao, False, True)
+        elif rx:
+            _joint(T, g, y, sc, ao, True, False)
         else:
-            for lane in range(L):
-                f = _compose(T, g, lane)
-                _store_joint(ao, lane, f)
-                s, c = sincos(y[lane])
-                sc[lane], sc[L + lane] = s, c
-                _store(T, lane, _turn(f, s, c))
+            _joint(T, g, y, sc, ao, False, False)
+
+
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
+def _joint(T, g, y, sc, ao, rx, prismatic):
+    """One joint over the lanes: ``F = T O_j``, ``a_j, o_j``, ``sin, cos q_j``, ``T = F M_j(q)``.
+    ``rx`` and ``prismatic`` are constants where it is inlined: the lane loop is
+    branch-free."""
+    for lane in range(L):
+        f = _compose_rx(T, g, lane) if rx else _compose(T, g, lane)
+        _store_joint(ao, lane, f)
+        s, c = sincos(y[lane])  # for a prismatic joint: for the gradient field's tables
+        sc[lane], sc[L + lane] = s, c
+        _store(T, lane, _slide(f, y[lane]) if prismatic else _turn(f, s, c))
 
 
 @numba.njit(cache=True, fastmath=FASTMATH)
@@ -77,24 +87,24 @@ def jacobian(prismatic, AO, T, JF):
     """All six twist rows from :func:`forward`: ``JF[6j + i]`` is ``J_ij``, ``i`` in ``[v; ω]``."""
     n = prismatic.shape[0]
     for j in range(n):
-        a, c = 6 * j * L, 6 * j * L
+        a = c = at(6 * j)
         if prismatic[j] == 1:
             for lane in range(L):
                 for i in range(3):
-                    JF[c + i * L + lane] = AO[a + i * L + lane]
-                    JF[c + (3 + i) * L + lane] = 0.0
+                    JF[c + at(i) + lane] = AO[a + at(i) + lane]
+                    JF[c + at(3 + i) + lane] = 0.0
             continue
         for lane in range(L):
-            ax, ay, az = AO[a + lane], AO[a + L + lane], AO[a + 2 * L + lane]
-            dx = T[3 * L + lane] - AO[a + 3 * L + lane]
-            dy = T[7 * L + lane] - AO[a + 4 * L + lane]
-            dz = T[11 * L + lane] - AO[a + 5 * L + lane]
+            ax, ay, az = AO[a + lane], AO[a + L + lane], AO[a + at(2) + lane]
+            dx = T[at(3) + lane] - AO[a + at(3) + lane]
+            dy = T[at(7) + lane] - AO[a + at(4) + lane]
+            dz = T[at(11) + lane] - AO[a + at(5) + lane]
             JF[c + lane] = ay * dz - az * dy
             JF[c + L + lane] = az * dx - ax * dz
-            JF[c + 2 * L + lane] = ax * dy - ay * dx
-            JF[c + 3 * L + lane] = ax
-            JF[c + 4 * L + lane] = ay
-            JF[c + 5 * L + lane] = az
+            JF[c + at(2) + lane] = ax * dy - ay * dx
+            JF[c + at(3) + lane] = ax
+            JF[c + at(4) + lane] = ay
+            JF[c + at(5) + lane] = az
 
 
 @numba.njit(cache=True, inline="always")
@@ -107,9 +117,9 @@ def _row12(geo, j):
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _compose(T, g, lane):
     """``T[:, lane] · g`` for 3×4 row-major transforms, as a 12-tuple."""
-    t00, t01, t02, t03 = T[lane], T[L + lane], T[2 * L + lane], T[3 * L + lane]
-    t10, t11, t12, t13 = T[4 * L + lane], T[5 * L + lane], T[6 * L + lane], T[7 * L + lane]
-    t20, t21, t22, t23 = T[8 * L + lane], T[9 * L + lane], T[10 * L + lane], T[11 * L + lane]
+    t00, t01, t02, t03 = T[lane], T[L + lane], T[at(2) + lane], T[at(3) + lane]
+    t10, t11, t12, t13 = T[at(4) + lane], T[at(5) + lane], T[at(6) + lane], T[at(7) + lane]
+    t20, t21, t22, t23 = T[at(8) + lane], T[at(9) + lane], T[at(10) + lane], T[at(11) + lane]
     return (
         t00 * g[0] + t01 * g[4] + t02 * g[8],
         t00 * g[1] + t01 * g[5] + t02 * g[9],
@@ -122,6 +132,29 @@ def _compose(T, g, lane):
         t20 * g[0] + t21 * g[4] + t22 * g[8],
         t20 * g[1] + t21 * g[5] + t22 * g[9],
         t20 * g[2] + t21 * g[6] + t22 * g[10],
+        t20 * g[3] + t21 * g[7] + t22 * g[11] + t23,
+    )
+
+
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
+def _compose_rx(T, g, lane):
+    """:func:`_compose` for ``g`` whose first row and column are ``(1, 0, 0)``: column 0 of
+    ``T`` is kept, the others are formed without the products by zero."""
+    t00, t01, t02, t03 = T[lane], T[L + lane], T[at(2) + lane], T[at(3) + lane]
+    t10, t11, t12, t13 = T[at(4) + lane], T[at(5) + lane], T[at(6) + lane], T[at(7) + lane]
+    t20, t21, t22, t23 = T[at(8) + lane], T[at(9) + lane], T[at(10) + lane], T[at(11) + lane]
+    return (
+        t00,
+        t01 * g[5] + t02 * g[9],
+        t01 * g[6] + t02 * g[10],
+        t00 * g[3] + t01 * g[7] + t02 * g[11] + t03,
+        t10,
+        t11 * g[5] + t12 * g[9],
+        t11 * g[6] + t12 * g[10],
+        t10 * g[3] + t11 * g[7] + t12 * g[11] + t13,
+        t20,
+        t21 * g[5] + t22 * g[9],
+        t21 * g[6] + t22 * g[10],
         t20 * g[3] + t21 * g[7] + t22 * g[11] + t23,
     )
 
@@ -144,11 +177,20 @@ def _slide(f, q):
 @numba.njit(cache=True, inline="always")
 def _store_joint(ao, lane, f):
     """Axis ``a_j`` (third column of ``F_j``) and origin ``o_j`` (its translation)."""
-    ao[lane], ao[L + lane], ao[2 * L + lane] = f[2], f[6], f[10]
-    ao[3 * L + lane], ao[4 * L + lane], ao[5 * L + lane] = f[3], f[7], f[11]
+    ao[lane], ao[L + lane], ao[at(2) + lane] = f[2], f[6], f[10]
+    ao[at(3) + lane], ao[at(4) + lane], ao[at(5) + lane] = f[3], f[7], f[11]
+
+
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
+def _store_position(out, lane, T, g):
+    """The translation of ``T[:, lane] · g`` into entries 3, 7, 11 of ``out``."""
+    for r in range(3):
+        t0, t1 = T[at(4 * r) + lane], T[at(4 * r + 1) + lane]
+        t2, t3 = T[at(4 * r + 2) + lane], T[at(4 * r + 3) + lane]
+        out[at(4 * r + 3) + lane] = t0 * g[3] + t1 * g[7] + t2 * g[11] + t3
 
 
 @numba.njit(cache=True, inline="always")
 def _store(T, lane, f):
     for e in range(12):
-        T[e * L + lane] = f[e]
+        T[at(e) + lane] = f[e]

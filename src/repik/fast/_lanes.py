@@ -11,8 +11,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from repik.fast._kinematics import FASTMATH, LANES
-
+LANES = 128  # starts per chunk: long lane loops amortise their setup (measured: 64 and 256 slower)
+FASTMATH = {"contract"}  # FMA contraction only: no reassociation, results stay per-lane exact
 L = np.uint64(LANES)
 U = numba.uint64
 JIT = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
