@@ -33,6 +33,17 @@ FIXED = 6  # the pose task: its LDLᵀ is straight-line code (:mod:`._unrolled`)
 GRAM_JOINTS = 8  # JF holds at least this many joints, zero-padded: see factor_pinv
 
 
+@numba.njit(inline="always", **JIT)
+def _gram_entry(JF, ri, rk, A, a, joints):
+    """``A[a + lane] = Σ_{j < joints} J_{ri j} J_{rk j}`` (``joints`` a constant where it is
+    inlined; joints past ``n`` are JF's zero padding)."""
+    for lane in range(L):
+        acc = 0.0
+        for j in range(joints):
+            acc += JF[at(6 * j + ri) + lane] * JF[at(6 * j + rk) + lane]
+        A[a + lane] = acc
+
+
 @numba.njit(**JIT)
 def factor_pinv(JF, rows, n, winv, weighted, lam_w, B, A, D, LI, LB):
     """``B``, the LDLᵀ factors of ``A = J B``, ``U⁻¹`` and the kinematic bound ``LB[0]``."""
@@ -53,12 +64,10 @@ def factor_pinv(JF, rows, n, winv, weighted, lam_w, B, A, D, LI, LB):
             a = at(i * m + k)
             if not weighted and n <= GRAM_JOINTS:
                 # a constant trip count: the joint sum is unrolled, held in registers
-                ri, rk = rows[i], rows[k]
-                for lane in range(L):
-                    acc = 0.0
-                    for j in range(GRAM_JOINTS):  # JF's padding joints are zero
-                        acc += JF[at(6 * j + ri) + lane] * JF[at(6 * j + rk) + lane]
-                    A[a + lane] = acc
+                if n <= GRAM_JOINTS - 1:  # seven joints: the commonest redundant arm
+                    _gram_entry(JF, rows[i], rows[k], A, a, GRAM_JOINTS - 1)
+                else:
+                    _gram_entry(JF, rows[i], rows[k], A, a, GRAM_JOINTS)
                 continue
             fill(A, i * m + k, 0.0)
             for j in range(n):
@@ -169,6 +178,16 @@ def times_B(JF, rows, n, B, weighted, z, out):
     m = rows.shape[0]
     for j in range(n):
         o = at(j)
+        if not weighted and m == FIXED:  # one lane loop, the sum in registers
+            b0, b1, b2 = at(6 * j + rows[0]), at(6 * j + rows[1]), at(6 * j + rows[2])
+            b3, b4, b5 = at(6 * j + rows[3]), at(6 * j + rows[4]), at(6 * j + rows[5])
+            for lane in range(L):
+                out[o + lane] = (
+                    0.0 + JF[b0 + lane] * z[lane] + JF[b1 + lane] * z[at(1) + lane]
+                    + JF[b2 + lane] * z[at(2) + lane] + JF[b3 + lane] * z[at(3) + lane]
+                    + JF[b4 + lane] * z[at(4) + lane] + JF[b5 + lane] * z[at(5) + lane]
+                )  # fmt: skip
+            continue
         fill(out, j, 0.0)
         for i in range(m):
             zi = at(i)
