@@ -9,6 +9,7 @@ import scipy.special
 from repik.design.terms import ProductTerms
 from repik.errors import InputError, SingularityError
 from repik.fast import compiled
+from repik.fast._kinematics import SHIFT_MAX
 from repik.fast._tables import product_field
 from repik.inverses import AugmentedInverse, Pseudoinverse, WeightedPseudoinverse
 from repik.manipulators import dh_chain, iiwa14, panda
@@ -211,6 +212,50 @@ def test_explicit_rk_equals_numpy_rk4(kind: str) -> None:
     reference = numpy_rk(inverse, q0, xdot, h)[:, save]
     np.testing.assert_allclose(states, reference, rtol=0, atol=1e-12)
     assert np.all(singular == -1)
+
+
+def test_explicit_rk_with_coarse_steps_equals_numpy_rk4() -> None:
+    """Steps so long that the stages move the joints past ``SHIFT_MAX`` (the angle-shift
+    series gives way to sin/cos for those lanes)."""
+    arm = panda()
+    inverse = Pseudoinverse(arm)
+    q0 = START + np.random.default_rng(6).uniform(-0.2, 0.2, (3, 7))
+    t = (np.arange(4)[:, None] + np.array([0, 0.5, 0.5, 1.0])) * 1.5
+    xdot = np.zeros((4, 4, 6))
+    xdot[..., 0], xdot[..., 1] = -0.1 * np.sin(t), 0.1 * np.cos(t)
+    h = np.full(4, 1.5)
+    states, _ = compiled(inverse).explicit_rk(q0, xdot, h, RK4_A, RK4_B, np.arange(4))  # type: ignore[union-attr]
+    reference = numpy_rk(inverse, q0, xdot, h)
+    assert np.abs(np.diff(reference, axis=1)).max() > 4 * SHIFT_MAX  # past the series
+    np.testing.assert_allclose(states, reference, rtol=0, atol=1e-12)
+
+
+def test_shifted_angles_against_numpy() -> None:
+    """``shifted_angles``: sin/cos of ``q + δ`` from those of ``q`` to ~1 ulp, for ``δ``
+    inside and outside ``SHIFT_MAX``; a lane's result does not depend on its neighbours."""
+    from repik.fast._kinematics import angles, shifted_angles
+    from repik.fast._lanes import LANES
+
+    rng = np.random.default_rng(7)
+    q = rng.uniform(-3.0, 3.0, 2 * LANES)
+    delta = np.concatenate([rng.uniform(-SHIFT_MAX, SHIFT_MAX, LANES - 2), [0.3, np.nan],
+                            rng.uniform(-1e-6, 1e-6, LANES)])  # fmt: skip
+    Y = q + delta
+    SCq, SC = np.empty(4 * LANES), np.empty(4 * LANES)
+    angles(q, SCq, 2)
+    shifted_angles(Y, q, SCq, SC, 2)
+    s, c = SC.reshape(2, 2, LANES)[:, 0].ravel(), SC.reshape(2, 2, LANES)[:, 1].ravel()
+    finite = np.isfinite(Y)
+    np.testing.assert_allclose(s[finite], np.sin(Y[finite]), rtol=0, atol=4e-16)
+    np.testing.assert_allclose(c[finite], np.cos(Y[finite]), rtol=0, atol=4e-16)
+    assert np.isnan(s[~finite]).all() and np.isnan(c[~finite]).all()
+    Y2 = Y.copy()
+    Y2[LANES - 2] = q[LANES - 2]  # no lane of joint 0 is far now
+    SC2 = np.empty(4 * LANES)
+    shifted_angles(Y2, q, SCq, SC2, 2)
+    one, two = SC.reshape(2, 2, LANES), SC2.reshape(2, 2, LANES)  # (joint, sin/cos, lane)
+    np.testing.assert_array_equal(two[0, :, : LANES - 2], one[0, :, : LANES - 2])
+    np.testing.assert_array_equal(two[1], one[1])
 
 
 def test_batch_size_invariance_and_singular_start() -> None:

@@ -14,6 +14,7 @@ import numba
 import numpy as np
 
 from repik.fast._engine import apply, carve, evaluate, unpack, workspace_size
+from repik.fast._kinematics import shifted_angles
 from repik.fast._lanes import LANES, at, fill
 
 PARALLEL = {"cache": True, "parallel": True, "error_model": "numpy"}
@@ -48,7 +49,7 @@ def _velocities_chunk(Q, X, out, F, I, lo):
     ws = _chunk_workspace(P)
     count = min(LANES, Q.shape[0] - lo)
     _load(ws, Q, lo, count, P.n)
-    evaluate(P, ws)
+    evaluate(P, ws, False)
     for lane in range(LANES):
         src = lo + lane if lane < count else lo
         for i in range(P.m):
@@ -72,7 +73,7 @@ def _matrices_chunk(Q, out, F, I, lo):
     ws = _chunk_workspace(P)
     count = min(LANES, Q.shape[0] - lo)
     _load(ws, Q, lo, count, P.n)
-    evaluate(P, ws)
+    evaluate(P, ws, False)
     for col in range(P.m):
         for i in range(P.m):
             for lane in range(LANES):
@@ -95,7 +96,7 @@ def velocity(q, x, out, F, I, buf):
         for i in range(P.m):
             ws.X[at(i) + lane] = x[i]
         ws.AL[lane] = 1.0 if lane == 0 else 0.0
-    evaluate(P, ws)
+    evaluate(P, ws, False)
     apply(P, ws)
     for j in range(P.n):
         out[j] = ws.QD[at(j)]
@@ -125,6 +126,7 @@ def _rk_chunk(Q0, XD, h, a, b, save, out, singular, F, I, lo):
     _load(ws, Q0, lo, count, n)
     q = ws.Y.copy()
     K = np.empty((stages, n * LANES))
+    SCq = np.empty(2 * n * LANES)
     alive = ws.AL.copy()
     flag = np.full(LANES, -1, dtype=np.int64)
     saved = 0
@@ -136,7 +138,13 @@ def _rk_chunk(Q0, XD, h, a, b, save, out, singular, F, I, lo):
                 fill(ws.X, c, XD[k, i, c])
             for lane in range(LANES):
                 ws.AL[lane] = alive[lane]
-            evaluate(P, ws)
+            if i == 0:  # Y = q: its angles, kept for the other stages
+                evaluate(P, ws, False)
+                for e in range(2 * n * LANES):
+                    SCq[e] = ws.SC[e]
+            else:
+                shifted_angles(ws.Y, q, SCq, ws.SC, n)
+                evaluate(P, ws, True)
             apply(P, ws)
             Ki = K[i]
             for e in range(n * LANES):

@@ -28,7 +28,7 @@ import numba
 import numpy as np
 
 from repik.fast import _exact as exact
-from repik.fast._kinematics import forward, jacobian
+from repik.fast._kinematics import angles, forward, jacobian
 from repik.fast._lanes import JIT, L, at
 from repik.fast._linalg import (
     GRAM_JOINTS,
@@ -108,9 +108,12 @@ def carve(P, buf):
 
 
 @numba.njit(**JIT)
-def evaluate(P, ws):
+def evaluate(P, ws, given):
     """Factor ``G`` at the configurations ``ws.Y`` of the lanes alive in ``ws.AL``;
-    set the status ``ws.ST``."""
+    set the status ``ws.ST``. ``given``: ``ws.SC`` already holds the sines and cosines
+    of ``ws.Y`` (:func:`._kinematics.shifted_angles`)."""
+    if not given:
+        angles(ws.Y, ws.SC, P.n)
     forward(P.geo, P.prismatic, ws.Y, ws.SC, ws.AO, ws.T)
     jacobian(P.prismatic, ws.AO, ws.T, ws.JF)
     factor_pinv(ws.JF, P.rows, P.n, P.winv, P.mode == 1, P.lam_w, ws.B, ws.A, ws.D, ws.LI,
@@ -121,7 +124,7 @@ def evaluate(P, ws):
                        ws.V)  # fmt: skip
         factor_augmented(ws.JF, P.rows, P.n, P.r, ws.LI, ws.D, ws.V, ws.PV, ws.G, ws.DG, ws.LG,
                          ws.WA, ws.LB)  # fmt: skip
-    unsure = 0.0
+    unsure = 0  # integer counts: LLVM vectorises integer reductions, not in-order float ones
     floor = max(CANDIDATE, P.tol * P.tol)  # both margins must also clear singularity_tol
     for lane in range(L):  # branch-free screen (a SIMD loop); kin2 > 0 makes it division-free
         kin2, alg2 = ws.LB[lane], ws.LB[L + lane]
@@ -129,8 +132,8 @@ def evaluate(P, ws):
         status = 0.0 if clear else UNSURE
         status = 1.0 if ws.AL[lane] == 0.0 else status
         ws.ST[lane] = status
-        unsure += 1.0 if status == UNSURE else 0.0
-    if unsure == 0.0:
+        unsure += 1 if status == UNSURE else 0
+    if unsure == 0:
         return
     for lane in range(L):
         if ws.ST[lane] == UNSURE:
@@ -151,10 +154,10 @@ def apply(P, ws):
         o = at(j)
         for lane in range(L):
             probe[lane] += 0.0 * ws.QD[o + lane]
-    odd = 0.0
+    odd = 0
     for lane in range(L):
-        odd += 1.0 if (ws.ST[lane] == 1.0) | (probe[lane] != 0.0) else 0.0
-    if odd == 0.0:
+        odd += 1 if (ws.ST[lane] == 1.0) | (probe[lane] != 0.0) else 0
+    if odd == 0:
         return
     for lane in range(L):
         if ws.ST[lane] == 1.0:

@@ -27,6 +27,10 @@ import numba
 from repik.fast._lanes import FASTMATH, L, at
 from repik.fast._sincos import sincos
 
+SHIFT_MAX = 0.0625  # |δ| up to which shifted_angles uses its series (2⁻⁴ rad)
+SIN3, SIN5, SIN7, SIN9 = -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362880.0
+COS2, COS4, COS6, COS8 = -0.5, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40320.0
+
 
 @numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def forward(geo, prismatic, Y, SC, AO, T):
@@ -34,13 +38,14 @@ def forward(geo, prismatic, Y, SC, AO, T):
 
     ``geo (n+1, 12)``: the z-aligned origins ``O_0 … O_{n−1}`` and the tip ``O_n`` as 3×4
     row-major transforms; ``prismatic (n,)``: 1 for a prismatic joint. Slots: ``Y[j]``
-    is ``q_j``; ``SC[2j]``, ``SC[2j+1]`` receive ``sin q_j``, ``cos q_j``; ``AO[6j+i]``
-    and ``AO[6j+3+i]`` the world axis ``a_j`` and origin ``o_j``; ``T`` the running 3×4
-    transform (row-major), whose translation ``T[3], T[7], T[11]`` is at the end the tip
-    position ``p`` (the tip's rotation is not formed: nothing reads it).
+    is ``q_j``; ``SC[2j]``, ``SC[2j+1]`` hold ``sin q_j``, ``cos q_j`` (:func:`angles`);
+    ``AO[6j+i]`` and ``AO[6j+3+i]`` receive the world axis ``a_j`` and origin ``o_j``;
+    ``T`` the running 3×4 transform (row-major), whose translation ``T[3], T[7], T[11]``
+    is at the end the tip position ``p`` (the tip's rotation is not formed: nothing reads
+    it).
 
-    One lane loop per joint (:func:`_joint`), its body straight-line (compose, sin/cos,
-    turn), ``T`` held at constant offsets of one array: LLVM vectorises it over the lanes.
+    One lane loop per joint (:func:`_joint`), its body straight-line (compose, turn), ``T``
+    held at constant offsets of one array: LLVM vectorises it over the lanes.
     """
     n = prismatic.shape[0]
     for e in range(12):
@@ -71,15 +76,54 @@ def forward(geo, prismatic, Y, SC, AO, T):
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _joint(T, g, y, sc, ao, rx, prismatic):
-    """One joint over the lanes: ``F = T O_j``, ``a_j, o_j``, ``sin, cos q_j``, ``T = F M_j(q)``.
+    """One joint over the lanes: ``F = T O_j``, ``a_j, o_j``, ``T = F M_j(q)``.
     ``rx`` and ``prismatic`` are constants where it is inlined: the lane loop is
     branch-free."""
     for lane in range(L):
         f = _compose_rx(T, g, lane) if rx else _compose(T, g, lane)
         _store_joint(ao, lane, f)
-        s, c = sincos(y[lane])  # for a prismatic joint: for the gradient field's tables
-        sc[lane], sc[L + lane] = s, c
+        s, c = sc[lane], sc[L + lane]
         _store(T, lane, _slide(f, y[lane]) if prismatic else _turn(f, s, c))
+
+
+@numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def angles(Y, SC, n):
+    """``SC[2j], SC[2j+1] = sin q_j, cos q_j`` for the ``n`` slots of ``Y`` (prismatic joints
+    too: the gradient field's tables read them)."""
+    for j in range(n):
+        y, s, c = at(j), at(2 * j), at(2 * j + 1)
+        for lane in range(L):
+            SC[s + lane], SC[c + lane] = sincos(Y[y + lane])
+
+
+@numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def shifted_angles(Y, q, SCq, SC, n):
+    """:func:`angles` of ``Y`` near ``q`` whose angles ``SCq`` are known (the stages of a
+    Runge–Kutta step): ``sin(q + δ) = sin q + (sin q (cos δ − 1) + cos q sin δ)`` and the
+    like for ``cos``, with ``δ = Y − q`` (exact for ``Y`` near ``q``) and Taylor series of
+    ``sin δ``, ``cos δ − 1`` (truncation below 10⁻¹⁸ for ``|δ| ≤`` :data:`SHIFT_MAX`):
+    less than half the work of :func:`._sincos.sincos`, about as accurate (1–2 ulp). A
+    lane whose ``|δ|`` is larger gets :func:`._sincos.sincos` (computed only when some
+    lane needs it), so each lane's result depends on its own values only."""
+    far = 0  # an integer count: LLVM vectorises integer reductions, not in-order float ones
+    for j in range(n):
+        y, s, c = at(j), at(2 * j), at(2 * j + 1)
+        for lane in range(L):
+            d = Y[y + lane] - q[y + lane]
+            z = d * d
+            sin_d = d + d * z * (SIN3 + z * (SIN5 + z * (SIN7 + z * SIN9)))
+            cos_m1 = z * (COS2 + z * (COS4 + z * (COS6 + z * COS8)))
+            sq, cq = SCq[s + lane], SCq[c + lane]
+            SC[s + lane] = sq + (sq * cos_m1 + cq * sin_d)
+            SC[c + lane] = cq + (cq * cos_m1 - sq * sin_d)
+            far += 1 if abs(d) > SHIFT_MAX else 0
+    if far == 0:
+        return
+    for j in range(n):
+        y, s, c = at(j), at(2 * j), at(2 * j + 1)
+        for lane in range(L):
+            if abs(Y[y + lane] - q[y + lane]) > SHIFT_MAX:
+                SC[s + lane], SC[c + lane] = sincos(Y[y + lane])
 
 
 @numba.njit(cache=True, fastmath=FASTMATH)
