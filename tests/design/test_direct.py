@@ -344,3 +344,24 @@ def test_singularity_between_the_nodes_is_caught_by_the_dense_check() -> None:
 def test_paper_region_must_be_an_interval() -> None:
     with pytest.raises(InputError, match="a < b"):
         paper_direct_design((0.5, 0.5))
+
+
+def test_best_run_falls_back_on_runs_stalled_at_round_off() -> None:
+    """A converged run wins over a cheaper one that only stalled (SLSQP's line search at
+    round-off); with no converged run, the cheapest feasible stalled one is taken."""
+    from scipy.optimize import OptimizeResult
+
+    from repik.design.direct import Run, best_run
+
+    def run(cost: float, feasible: bool, success: bool, stalled: bool) -> Run:
+        result = OptimizeResult(success=success, status=0 if success else 8, message="m")
+        if stalled:
+            result.stalled = True
+        return Run(np.ones(3), 1, cost, feasible, result)
+
+    converged, stalled = run(2.0, True, True, False), run(1.0, True, False, True)
+    assert best_run([stalled, converged], None) is converged  # type: ignore[arg-type]
+    infeasible = run(0.5, False, False, True)
+    assert best_run([infeasible, stalled, run(1.5, True, False, True)], None) is stalled  # type: ignore[arg-type]
+    with pytest.raises(DesignError, match="did not converge"):
+        best_run([run(1.0, True, False, False)], None)  # type: ignore[arg-type]

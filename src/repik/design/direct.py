@@ -47,6 +47,9 @@ FEASIBILITY_TOL = 1e-7
 DENSE_GRID = 4096  # about this many grid points in the dense check, plus DENSE_RANDOM
 DENSE_RANDOM = 1024
 SLSQP_OPTIONS = {"maxiter": 500, "ftol": 1e-14}
+SLSQP_LINESEARCH = 8  # SLSQP's exit mode "Positive directional derivative for linesearch"
+LINESEARCH_RESTARTS = 2
+ROUNDOFF = 1e-10  # relative cost change below which a restart counts as no progress
 MAX_ACTIVE_NODES = 256  # margin constraints handed to SLSQP at once (cutting planes)
 MAX_ROUNDS = 8
 
@@ -296,6 +299,19 @@ def solve_slsqp(cons: SpanConstraints, sign: int, x0: FloatArray) -> Run:
     for _ in range(MAX_ROUNDS):
         options = {"constraints": cons.slsqp(sign, active), "options": SLSQP_OPTIONS}
         result = minimize(objective, x0, jac=True, method="SLSQP", **options)
+        for _ in range(LINESEARCH_RESTARTS):
+            if result.status != SLSQP_LINESEARCH:
+                break
+            # "Positive directional derivative": the line search met round-off, usually at
+            # the optimum with a stale quasi-Newton matrix. Restart from there; a restart
+            # that cannot lower the cost beyond round-off marks the point as stalled there
+            # (best_run falls back on such points only when no start converged).
+            again = minimize(objective, result.x, jac=True, method="SLSQP", **options)
+            again.stalled = bool(
+                again.status == SLSQP_LINESEARCH
+                and again.fun >= result.fun - ROUNDOFF * abs(result.fun)
+            )
+            result = again
         a = cons.embed(result.x)
         values = cons.margin_values(a, sign) / np.linalg.norm(a)
         violated = np.setdiff1d(np.flatnonzero(values < -FEASIBILITY_TOL), active)
@@ -308,8 +324,11 @@ def solve_slsqp(cons: SpanConstraints, sign: int, x0: FloatArray) -> Run:
 
 
 def best_run(runs: list[Run], cons: SpanConstraints) -> Run:
-    """The cheapest feasible converged run; :class:`DesignError` saying why if none."""
+    """The cheapest feasible converged run (or, where none converged, the cheapest that
+    stalled at round-off); :class:`DesignError` saying why if none."""
     good = [run for run in runs if run.feasible and run.result.success and np.isfinite(run.cost)]
+    if not good:  # converged to round-off only (see solve_slsqp): the optimiser can do no more
+        good = [r for r in runs if r.feasible and r.result.get("stalled") and np.isfinite(r.cost)]
     if good:
         return min(good, key=lambda run: run.cost)
     if any(run.feasible for run in runs):
