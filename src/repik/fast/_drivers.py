@@ -110,7 +110,9 @@ def explicit_rk(Q0, XD, h, a, b, save, out, singular, F, I):
     Step ``k`` has stages ``Y_i = q + h_k Σ_{j<i} a_ij K_j``, ``K_i = G(Y_i) XD[k, i]`` and
     ``q ← q + h_k Σ_i b_i K_i``. ``out[:, s]`` is the state after step ``save[s]``.
     A start whose stage is singular at step ``k`` gets ``singular = k`` (else −1) and NaN
-    states from step ``k`` on; the other starts are unaffected.
+    states from step ``k`` on; the other starts are unaffected. The stages after the first
+    take the joints' sines and cosines from the step's start
+    (:func:`._kinematics.shifted_angles`).
     """
     for chunk in numba.prange((Q0.shape[0] + LANES - 1) // LANES):
         _rk_chunk(Q0, XD, h, a, b, save, out, singular, F, I, chunk * LANES)
