@@ -303,14 +303,14 @@ def solve_slsqp(cons: SpanConstraints, sign: int, x0: FloatArray) -> Run:
             if result.status != SLSQP_LINESEARCH:
                 break
             # "Positive directional derivative": the line search met round-off, usually at
-            # the optimum with a stale quasi-Newton matrix. Restart from there; a restart
-            # that cannot lower the cost beyond round-off marks the point as stalled there
+            # the optimum with a stale quasi-Newton matrix. Restart from there; where the
+            # restart cannot lower the cost beyond round-off, keep the point as stalled
             # (best_run falls back on such points only when no start converged).
             again = minimize(objective, result.x, jac=True, method="SLSQP", **options)
-            again.stalled = bool(
-                again.status == SLSQP_LINESEARCH
-                and again.fun >= result.fun - ROUNDOFF * abs(result.fun)
-            )
+            progress = result.fun - again.fun > ROUNDOFF * abs(result.fun)
+            if again.status == SLSQP_LINESEARCH and not progress:
+                result.stalled = True
+                break
             result = again
         a = cons.embed(result.x)
         values = cons.margin_values(a, sign) / np.linalg.norm(a)

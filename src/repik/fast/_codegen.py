@@ -8,8 +8,8 @@ not fully unroll loop nests whose trip counts depend on outer indices). The gene
 module is committed (numba caches a function only when its source is a file);
 ``python -m repik.fast._codegen`` rewrites it and the tests check it is current.
 
-The arithmetic is that of :func:`._linalg._ldlt` and :func:`._linalg.solve_spd`, in
-the same order, so the results are the same to the last bit.
+The arithmetic is that of :func:`._linalg._ldlt` and :func:`._linalg.solve_spd`: the
+same operations in the same order.
 """
 
 from __future__ import annotations

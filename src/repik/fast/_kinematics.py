@@ -158,12 +158,18 @@ def _row12(geo, j):
             geo[j, 6], geo[j, 7], geo[j, 8], geo[j, 9], geo[j, 10], geo[j, 11])  # fmt: skip
 
 
+@numba.njit(cache=True, inline="always")
+def _entries(T, lane):
+    """The twelve entries of ``T[:, lane]`` (row-major 3×4)."""
+    return (T[lane], T[L + lane], T[at(2) + lane], T[at(3) + lane],
+            T[at(4) + lane], T[at(5) + lane], T[at(6) + lane], T[at(7) + lane],
+            T[at(8) + lane], T[at(9) + lane], T[at(10) + lane], T[at(11) + lane])  # fmt: skip
+
+
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _compose(T, g, lane):
     """``T[:, lane] · g`` for 3×4 row-major transforms, as a 12-tuple."""
-    t00, t01, t02, t03 = T[lane], T[L + lane], T[at(2) + lane], T[at(3) + lane]
-    t10, t11, t12, t13 = T[at(4) + lane], T[at(5) + lane], T[at(6) + lane], T[at(7) + lane]
-    t20, t21, t22, t23 = T[at(8) + lane], T[at(9) + lane], T[at(10) + lane], T[at(11) + lane]
+    t00, t01, t02, t03, t10, t11, t12, t13, t20, t21, t22, t23 = _entries(T, lane)
     return (
         t00 * g[0] + t01 * g[4] + t02 * g[8],
         t00 * g[1] + t01 * g[5] + t02 * g[9],
@@ -184,9 +190,7 @@ def _compose(T, g, lane):
 def _compose_rx(T, g, lane):
     """:func:`_compose` for ``g`` whose first row and column are ``(1, 0, 0)``: column 0 of
     ``T`` is kept, the others are formed without the products by zero."""
-    t00, t01, t02, t03 = T[lane], T[L + lane], T[at(2) + lane], T[at(3) + lane]
-    t10, t11, t12, t13 = T[at(4) + lane], T[at(5) + lane], T[at(6) + lane], T[at(7) + lane]
-    t20, t21, t22, t23 = T[at(8) + lane], T[at(9) + lane], T[at(10) + lane], T[at(11) + lane]
+    t00, t01, t02, t03, t10, t11, t12, t13, t20, t21, t22, t23 = _entries(T, lane)
     return (
         t00,
         t01 * g[5] + t02 * g[9],
