@@ -298,6 +298,53 @@ def test_pinocchio_panda_rk_agrees() -> None:
         np.testing.assert_allclose(v[b], J.T @ np.linalg.solve(J @ J.T, x), atol=1e-11)
 
 
+@pytest.mark.parametrize("name", list(ARMS))
+def test_single_configuration_kernel_equals_the_chunk_kernel(name: str) -> None:
+    """``velocity`` (scalar kernel, chunk kernel where it is unsure) against ``velocities``."""
+    arm = ARMS[name]
+    q = configurations(arm, 60, seed=7)
+    q[0] = 0.0  # singular for the spatial arms (stretched), regular for some others
+    xdot = np.random.default_rng(8).normal(size=(q.shape[0], arm.m))
+    for inverse in inverses(arm):
+        c = compiled(inverse)
+        assert c is not None
+        batch = c.velocities(q, xdot)
+        for i in range(q.shape[0]):
+            if np.isnan(batch[i]).any():
+                with pytest.raises(SingularityError):
+                    c.velocity(q[i], xdot[i])
+                continue
+            scale = np.abs(batch[i]).max()
+            np.testing.assert_allclose(c.velocity(q[i], xdot[i]), batch[i], atol=1e-9 * scale)
+
+
+def test_velocity_converts_any_array_like_to_the_one_compiled_type() -> None:
+    from repik.fast import _single
+
+    c = compiled(designed(panda()))
+    assert c is not None
+    q, x = START + 0.05, np.arange(1.0, 7.0)
+    expected = c.velocity(q, x)
+    readonly = q.copy()
+    readonly.flags.writeable = False
+    strided = np.repeat(q, 2)[::2]
+    for qq, xx in [
+        (q.tolist(), x),
+        (q, tuple(x)),
+        (q.astype(np.float32).astype(np.float64), x.astype(np.int64)),
+        (readonly, x),
+        (strided, x),
+        (np.asfortranarray(q), x),
+    ]:
+        np.testing.assert_array_equal(c.velocity(qq, xx), c.velocity(np.array(qq), np.array(xx)))
+    np.testing.assert_array_equal(c.velocity(strided, x), expected)
+    for qq, xx in [(q[:6], x), (q, x[:5]), (q[None], x), (1.0, x), (q, np.zeros((6, 1)))]:
+        with pytest.raises(InputError, match="velocity needs|must be a 1-D array"):
+            c.velocity(qq, xx)
+    # no other argument type reached the compiler: one compiled variant, the declared one
+    assert len(_single.velocity().signatures) == 1
+
+
 def test_unsupported_and_bad_shapes() -> None:
     arm = panda()
     assert compiled(AugmentedInverse(arm, h="q3**2")) is None

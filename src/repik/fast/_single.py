@@ -13,10 +13,16 @@ finite) and returns 1 for any other, which the caller sends through the chunk ke
 At control rate the bookkeeping costs as much as the arithmetic, so this kernel makes no
 array views at all (each costs a reference count): it reads the packed arrays ``F, I``
 (:mod:`._pack`) at their section offsets and keeps its scratch at fixed offsets of one
-workspace of :func:`size` floats.
+workspace of :func:`size` floats. Every index is cast to unsigned (``U``) where it is
+used: numba wraps a signed index that may be negative (a compare and a select per
+access, and a stall in the address chain), and these offsets come out of ``I``, so
+LLVM cannot prove them non-negative (measured: the Panda designed inverse's kernel 1.8 →
+1.0 µs, the gradient sums alone 365 → 125 ns).
 """
 
 from __future__ import annotations
+
+import functools
 
 import numba
 import numpy as np
@@ -24,6 +30,7 @@ import numpy as np
 from repik.fast._engine import CANDIDATE, EPS, SLACK
 from repik.fast._sincos import sincos
 
+U = numba.uint64
 JIT = {"cache": True, "fastmath": {"contract"}, "error_model": "numpy", "boundscheck": False}
 
 # sections of :func:`repik.fast._pack.pack`: INT_SECTIONS and FLOAT_SECTIONS, in order
@@ -34,13 +41,13 @@ GEO, WINV, SCALARS, V0, COEF, CENTER, SCALE = range(7)
 @numba.njit(cache=True, inline="always")
 def _ints(I, k):
     """First index of int section ``k`` in ``I``."""
-    return I[8 + 2 * k]
+    return I[U(8 + 2 * k)]
 
 
 @numba.njit(cache=True, inline="always")
 def _floats(I, k):
     """First index of float section ``k`` in ``F``."""
-    return I[32 + 2 * k]
+    return I[U(32 + 2 * k)]
 
 
 @numba.njit(cache=True)
@@ -50,10 +57,24 @@ def size(F, I):
     return fixed + nft + 3 * (m + r)
 
 
-@numba.njit(**JIT)
-def velocity(q, x, out, F, I, buf):
-    """``out = G(q) x``; returns 0 (regular, ``out`` set) or 1 (not decided here)."""
+# the one type :func:`velocity` accepts: float64 arrays, C-contiguous and writeable
+SIGNATURE = "int64(f8[::1], f8[::1], f8[::1], f8[::1], i8[::1], f8[::1])"
+
+
+@functools.cache
+def velocity():
+    """:func:`_velocity` compiled for :data:`SIGNATURE` alone (on first use; the disk cache
+    keeps it): arguments of any other type raise ``TypeError`` in numba's dispatch
+    instead of compiling a variant, so the caller converts only then."""
+    return numba.njit(SIGNATURE, **JIT)(_velocity)
+
+
+def _velocity(q, x, out, F, I, buf):
+    """``out = G(q) x``; returns 0 (regular, ``out`` set), 1 (not decided here) or 2
+    (``q`` or ``x`` has the wrong length: nothing done)."""
     n, m, mode = I[0], I[1], I[3]
+    if q.shape[0] != n or x.shape[0] != m:
+        return 2
     rows, prismatic, geo = _ints(I, ROWS), _ints(I, PRISMATIC), _floats(I, GEO)
     oJ = 0  # JF[6j + i]: axis/origin of joint j, then its twist column
     oS = oJ + 6 * n  # n: W⁻¹ q₀
@@ -67,142 +88,146 @@ def velocity(q, x, out, F, I, buf):
         1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)  # fmt: skip
     for j in range(n + 1):
         g = geo + 12 * j
-        f0 = t00 * F[g] + t01 * F[g + 4] + t02 * F[g + 8]
-        f1 = t00 * F[g + 1] + t01 * F[g + 5] + t02 * F[g + 9]
-        f2 = t00 * F[g + 2] + t01 * F[g + 6] + t02 * F[g + 10]
-        f3 = t00 * F[g + 3] + t01 * F[g + 7] + t02 * F[g + 11] + t03
-        f4 = t10 * F[g] + t11 * F[g + 4] + t12 * F[g + 8]
-        f5 = t10 * F[g + 1] + t11 * F[g + 5] + t12 * F[g + 9]
-        f6 = t10 * F[g + 2] + t11 * F[g + 6] + t12 * F[g + 10]
-        f7 = t10 * F[g + 3] + t11 * F[g + 7] + t12 * F[g + 11] + t13
-        f8 = t20 * F[g] + t21 * F[g + 4] + t22 * F[g + 8]
-        f9 = t20 * F[g + 1] + t21 * F[g + 5] + t22 * F[g + 9]
-        f10 = t20 * F[g + 2] + t21 * F[g + 6] + t22 * F[g + 10]
-        f11 = t20 * F[g + 3] + t21 * F[g + 7] + t22 * F[g + 11] + t23
+        f0 = t00 * F[U(g)] + t01 * F[U(g + 4)] + t02 * F[U(g + 8)]
+        f1 = t00 * F[U(g + 1)] + t01 * F[U(g + 5)] + t02 * F[U(g + 9)]
+        f2 = t00 * F[U(g + 2)] + t01 * F[U(g + 6)] + t02 * F[U(g + 10)]
+        f3 = t00 * F[U(g + 3)] + t01 * F[U(g + 7)] + t02 * F[U(g + 11)] + t03
+        f4 = t10 * F[U(g)] + t11 * F[U(g + 4)] + t12 * F[U(g + 8)]
+        f5 = t10 * F[U(g + 1)] + t11 * F[U(g + 5)] + t12 * F[U(g + 9)]
+        f6 = t10 * F[U(g + 2)] + t11 * F[U(g + 6)] + t12 * F[U(g + 10)]
+        f7 = t10 * F[U(g + 3)] + t11 * F[U(g + 7)] + t12 * F[U(g + 11)] + t13
+        f8 = t20 * F[U(g)] + t21 * F[U(g + 4)] + t22 * F[U(g + 8)]
+        f9 = t20 * F[U(g + 1)] + t21 * F[U(g + 5)] + t22 * F[U(g + 9)]
+        f10 = t20 * F[U(g + 2)] + t21 * F[U(g + 6)] + t22 * F[U(g + 10)]
+        f11 = t20 * F[U(g + 3)] + t21 * F[U(g + 7)] + t22 * F[U(g + 11)] + t23
         if j == n:
             t03, t13, t23 = f3, f7, f11
             break
         c6 = oJ + 6 * j
-        buf[c6], buf[c6 + 1], buf[c6 + 2] = f2, f6, f10
-        buf[c6 + 3], buf[c6 + 4], buf[c6 + 5] = f3, f7, f11
+        buf[U(c6)], buf[U(c6 + 1)], buf[U(c6 + 2)] = f2, f6, f10
+        buf[U(c6 + 3)], buf[U(c6 + 4)], buf[U(c6 + 5)] = f3, f7, f11
         t02, t03, t12, t13, t22, t23 = f2, f3, f6, f7, f10, f11
-        if I[prismatic + j] == 1:
-            qj = q[j]
+        if I[U(prismatic + j)] == 1:
+            qj = q[U(j)]
             t00, t01, t10, t11, t20, t21 = f0, f1, f4, f5, f8, f9
             t03, t13, t23 = f3 + qj * f2, f7 + qj * f6, f11 + qj * f10
         else:
-            s, c = sincos(q[j])
+            s, c = sincos(q[U(j)])
             t00, t01 = c * f0 + s * f1, c * f1 - s * f0
             t10, t11 = c * f4 + s * f5, c * f5 - s * f4
             t20, t21 = c * f8 + s * f9, c * f9 - s * f8
     for j in range(n):  # the geometric Jacobian, six twist rows per joint
         c6 = oJ + 6 * j
-        ax, ay, az = buf[c6], buf[c6 + 1], buf[c6 + 2]
-        if I[prismatic + j] == 1:
-            buf[c6 + 3], buf[c6 + 4], buf[c6 + 5] = 0.0, 0.0, 0.0
+        ax, ay, az = buf[U(c6)], buf[U(c6 + 1)], buf[U(c6 + 2)]
+        if I[U(prismatic + j)] == 1:
+            buf[U(c6 + 3)], buf[U(c6 + 4)], buf[U(c6 + 5)] = 0.0, 0.0, 0.0
             continue
-        dx, dy, dz = t03 - buf[c6 + 3], t13 - buf[c6 + 4], t23 - buf[c6 + 5]
-        buf[c6], buf[c6 + 1], buf[c6 + 2] = ay * dz - az * dy, az * dx - ax * dz, ax * dy - ay * dx
-        buf[c6 + 3], buf[c6 + 4], buf[c6 + 5] = ax, ay, az
+        dx, dy, dz = t03 - buf[U(c6 + 3)], t13 - buf[U(c6 + 4)], t23 - buf[U(c6 + 5)]
+        buf[U(c6)], buf[U(c6 + 1)], buf[U(c6 + 2)] = (
+            ay * dz - az * dy,
+            az * dx - ax * dz,
+            ax * dy - ay * dx,
+        )
+        buf[U(c6 + 3)], buf[U(c6 + 4)], buf[U(c6 + 5)] = ax, ay, az
     weighted = mode == 1
     winv = _floats(I, WINV)
     frob = 0.0
     for i in range(m):
-        ri = oJ + I[rows + i]
+        ri = oJ + I[U(rows + i)]
         for k in range(i + 1):
-            rk = oJ + I[rows + k]
+            rk = oJ + I[U(rows + k)]
             acc = 0.0
             for j in range(n):
                 if weighted:
                     b = 0.0
                     for p in range(n):
-                        b += F[winv + j * n + p] * buf[rk + 6 * p]
+                        b += F[U(winv + j * n + p)] * buf[U(rk + 6 * p)]
                 else:
-                    b = buf[rk + 6 * j]
-                acc += buf[ri + 6 * j] * b
-            buf[oA + i * m + k] = acc
+                    b = buf[U(rk + 6 * j)]
+                acc += buf[U(ri + 6 * j)] * b
+            buf[U(oA + i * m + k)] = acc
         for j in range(n):
-            v = buf[ri + 6 * j]
+            v = buf[U(ri + 6 * j)]
             frob += v * v
     linv2 = _ldlt(buf, oA, oD, oL, m)
-    tol = F[_floats(I, SCALARS)]
+    tol = F[U(_floats(I, SCALARS))]
     floor = max(CANDIDATE, tol * tol)  # as in :func:`._engine.evaluate`
-    kin2 = F[_floats(I, SCALARS) + 1] / (frob * linv2)
+    kin2 = F[U(_floats(I, SCALARS) + 1)] / (frob * linv2)
     if not kin2 >= floor:
         return 1
     _solve(buf, oL, oD, m, x, 0, buf, ow, oz)  # z = A⁻¹ x
     for j in range(n):  # q₀ = B z
         acc = 0.0
         for i in range(m):
-            acc += buf[oJ + 6 * j + I[rows + i]] * buf[oz + i]
-        out[j] = acc
+            acc += buf[U(oJ + 6 * j + I[U(rows + i)])] * buf[U(oz + i)]
+        out[U(j)] = acc
     if weighted:
         for j in range(n):
             w_ = 0.0
             for p in range(n):
-                w_ += F[winv + j * n + p] * out[p]
-            buf[oS + j] = w_
+                w_ += F[U(winv + j * n + p)] * out[U(p)]
+            buf[U(oS + j)] = w_
         for j in range(n):
-            out[j] = buf[oS + j]
+            out[U(j)] = buf[U(oS + j)]
     if mode == 2 and not _augment(q, F, I, buf, oD + 3 * m, oL, out, kin2, floor):
         return 1
     for j in range(n):
-        if not np.isfinite(out[j]):
+        if not np.isfinite(out[U(j)]):
             return 1
     return 0
 
 
 @numba.njit(**JIT)
 def _ldlt(buf, oA, oD, oL, m):
-    """As :func:`._linalg._ldlt` for one configuration, in place at ``buf[oA …]``
+    """As :func:`._linalg._ldlt` for one configuration, in place at ``buf[U(oA …)]``
     (``1/d`` at ``oD``, ``U⁻¹`` at ``oL``); returns ``‖L⁻¹‖_F²``."""
     for k in range(m):
-        akk = buf[oA + k * m + k]
+        akk = buf[U(oA + k * m + k)]
         for p in range(k):
-            u = buf[oA + k * m + p]
-            akk -= (u * buf[oA + p * m + p]) * u
-        buf[oA + k * m + k] = akk
+            u = buf[U(oA + k * m + p)]
+            akk -= (u * buf[U(oA + p * m + p)]) * u
+        buf[U(oA + k * m + k)] = akk
         dk = 1.0 / akk if akk > 0.0 else np.nan
-        buf[oD + k] = dk
+        buf[U(oD + k)] = dk
         for i in range(k + 1, m):
-            aik = buf[oA + i * m + k]
+            aik = buf[U(oA + i * m + k)]
             for p in range(k):
-                aik -= (buf[oA + i * m + p] * buf[oA + p * m + p]) * buf[oA + k * m + p]
-            buf[oA + i * m + k] = aik * dk
+                aik -= (buf[U(oA + i * m + p)] * buf[U(oA + p * m + p)]) * buf[U(oA + k * m + p)]
+            buf[U(oA + i * m + k)] = aik * dk
     total = 0.0
     for k in range(m):
-        buf[oL + k * m + k] = 1.0
-        total += buf[oD + k]
+        buf[U(oL + k * m + k)] = 1.0
+        total += buf[U(oD + k)]
         for i in range(k + 1, m):
             acc = 0.0
             for p in range(k, i):
-                acc -= buf[oA + i * m + p] * buf[oL + p * m + k]
-            buf[oL + i * m + k] = acc
-            total += buf[oD + i] * (acc * acc)
+                acc -= buf[U(oA + i * m + p)] * buf[U(oL + p * m + k)]
+            buf[U(oL + i * m + k)] = acc
+            total += buf[U(oD + i)] * (acc * acc)
     return total
 
 
 @numba.njit(**JIT)
 def _solve(buf, oL, oD, m, src, so, dst, ow, oz):
-    """``dst[oz …] = U⁻ᵀ diag(D) U⁻¹ src[so …]`` (``U⁻¹`` at ``buf[oL …]``, ``D`` at
-    ``buf[oD …]``, ``m`` scratch at ``ow``)."""
+    """``dst[U(oz …)] = U⁻ᵀ diag(D) U⁻¹ src[U(so …)]`` (``U⁻¹`` at ``buf[U(oL …)]``, ``D`` at
+    ``buf[U(oD …)]``, ``m`` scratch at ``ow``)."""
     for i in range(m):
         acc = 0.0
         for k in range(i + 1):
-            acc += buf[oL + i * m + k] * src[so + k]
-        buf[ow + i] = acc * buf[oD + i]
+            acc += buf[U(oL + i * m + k)] * src[U(so + k)]
+        buf[U(ow + i)] = acc * buf[U(oD + i)]
     for k in range(m):
         acc = 0.0
         for i in range(k, m):
-            acc += buf[oL + i * m + k] * buf[ow + i]
-        dst[oz + k] = acc
+            acc += buf[U(oL + i * m + k)] * buf[U(ow + i)]
+        dst[U(oz + k)] = acc
 
 
 @numba.njit(**JIT)
 def _augment(q, F, I, buf, o, oL, out, kin2, floor):
     """``out += P V̂ c`` (see the module docstring); ``False`` when not clearly regular.
 
-    Scratch from ``buf[o …]``; ``L⁻¹`` of ``J B`` at ``buf[oL …]``."""
+    Scratch from ``buf[U(o …)]``; ``L⁻¹`` of ``J B`` at ``buf[U(oL …)]``."""
     n, m, r, nft = I[0], I[1], I[2], I[4]
     rows = _ints(I, ROWS)
     oV = o  # r n, column-major
@@ -220,94 +245,94 @@ def _augment(q, F, I, buf, o, oL, out, kin2, floor):
         v, p = oV + c * n, oP + c * n
         nrm = 0.0
         for j in range(n):
-            nrm += buf[v + j] * buf[v + j]
+            nrm += buf[U(v + j)] * buf[U(v + j)]
         nrm = np.sqrt(nrm)
         inv = 1.0 / nrm if nrm > 0.0 else np.nan
         for j in range(n):
-            buf[v + j] *= inv
+            buf[U(v + j)] *= inv
         for i in range(m):
             acc = 0.0
-            ri = I[rows + i]
+            ri = I[U(rows + i)]
             for j in range(n):
-                acc += buf[6 * j + ri] * buf[v + j]
-            buf[ox + i] = acc
+                acc += buf[U(6 * j + ri)] * buf[U(v + j)]
+            buf[U(ox + i)] = acc
         _solve(buf, oL, oL + m * m, m, buf, ox, buf, oW, oy)  # 1/d of A after U⁻¹
         for j in range(n):
             acc = 0.0
             for i in range(m):
-                acc += buf[6 * j + I[rows + i]] * buf[oy + i]
-            buf[p + j] = buf[v + j] - acc
+                acc += buf[U(6 * j + I[U(rows + i)])] * buf[U(oy + i)]
+            buf[U(p + j)] = buf[U(v + j)] - acc
     for c in range(r):
         for d in range(c + 1):
             acc = 0.0
             for j in range(n):
-                acc += buf[oV + c * n + j] * buf[oP + d * n + j]
-            buf[oG + c * r + d] = acc
+                acc += buf[U(oV + c * n + j)] * buf[U(oP + d * n + j)]
+            buf[U(oG + c * r + d)] = acc
     alg2 = 1.0 / _ldlt(buf, oG, oDG, oLG, r)
     if not alg2 >= floor + SLACK * EPS / kin2:
         return False
     for c in range(r):
         acc = 0.0
         for j in range(n):
-            acc -= buf[oV + c * n + j] * out[j]
-        buf[os_ + c] = acc
+            acc -= buf[U(oV + c * n + j)] * out[U(j)]
+        buf[U(os_ + c)] = acc
     _solve(buf, oLG, oDG, r, buf, os_, buf, ox, oy)  # c at oy
     for j in range(n):
         for c in range(r):
-            out[j] += buf[oP + c * n + j] * buf[oy + c]
+            out[U(j)] += buf[U(oP + c * n + j)] * buf[U(oy + c)]
     return True
 
 
 @numba.njit(**JIT)
 def _field(q, F, I, buf, oV, oFT):
-    """``V = V₀ + Σ_t ∇h_t(q) C_t`` at one configuration into ``buf[oV …]`` (:mod:`._terms`);
-    value tables and monomials at ``buf[oFT …]``."""
+    """``V = V₀ + Σ_t ∇h_t(q) C_t`` at one configuration into ``buf[U(oV …)]`` (:mod:`._terms`);
+    value tables and monomials at ``buf[U(oFT …)]``."""
     n, r, ntab, nent = I[0], I[2], I[5], I[6]
     v0 = _floats(I, V0)
     for c in range(r):
         for j in range(n):
-            buf[oV + c * n + j] = F[v0 + j * r + c]
+            buf[U(oV + c * n + j)] = F[U(v0 + j * r + c)]
     if nent == 0:
         return
     lmaxs, kmaxs, toffs = _ints(I, LMAX), _ints(I, KMAX), _ints(I, TOFF)
     center, scale = _floats(I, CENTER), _floats(I, SCALE)
     for j in range(n):
-        lmax, kmax, ft = I[lmaxs + j], I[kmaxs + j], oFT + I[toffs + j]
+        lmax, kmax, ft = I[U(lmaxs + j)], I[U(kmaxs + j)], oFT + I[U(toffs + j)]
         if lmax >= 0:
-            buf[ft] = 1.0
+            buf[U(ft)] = 1.0
         if lmax >= 1:
-            buf[ft + 1] = (q[j] - F[center + j]) * (1.0 / F[scale + j])
+            buf[U(ft + 1)] = (q[U(j)] - F[U(center + j)]) * (1.0 / F[U(scale + j)])
         for k in range(1, lmax):
             a, b = (2 * k + 1) / (k + 1), k / (k + 1)
-            buf[ft + k + 1] = a * buf[ft + 1] * buf[ft + k] - b * buf[ft + k - 1]
+            buf[U(ft + k + 1)] = a * buf[U(ft + 1)] * buf[U(ft + k)] - b * buf[U(ft + k - 1)]
         if kmax == 0:
             continue
         cs = ft + lmax + 1  # cos k q at cs + k − 1, sin k q at cs + kmax + k − 1
-        sj, cj = sincos(q[j])
-        buf[cs], buf[cs + kmax] = cj, sj
+        sj, cj = sincos(q[U(j)])
+        buf[U(cs)], buf[U(cs + kmax)] = cj, sj
         for k in range(1, kmax):
-            ck, sk = buf[cs + k - 1], buf[cs + kmax + k - 1]
-            buf[cs + k] = ck * cj - sk * sj
-            buf[cs + kmax + k] = sk * cj + ck * sj
+            ck, sk = buf[U(cs + k - 1)], buf[U(cs + kmax + k - 1)]
+            buf[U(cs + k)] = ck * cj - sk * sj
+            buf[U(cs + kmax + k)] = sk * cj + ck * sj
     mptr, mslot = _ints(I, MPTR), _ints(I, MSLOT)
     for k in range(I[4] - ntab):  # the monomials: nft − ntab of them
-        a, b = I[mptr + k], I[mptr + k + 1]
-        value = buf[oFT + I[mslot + a]]
+        a, b = I[U(mptr + k)], I[U(mptr + k + 1)]
+        value = buf[U(oFT + I[U(mslot + a)])]
         for f in range(a + 1, b):
-            value *= buf[oFT + I[mslot + f]]
-        buf[oFT + ntab + k] = value
+            value *= buf[U(oFT + I[U(mslot + f)])]
+        buf[U(oFT + ntab + k)] = value
     optr, oidx, coef = _ints(I, OPTR), _ints(I, OIDX), _floats(I, COEF)
     for o in range(r * n):  # four partial sums, as the lane kernel: independent FMA chains
-        e, end = I[optr + o], I[optr + o + 1]
-        acc = buf[oV + o]
+        e, end = I[U(optr + o)], I[U(optr + o + 1)]
+        acc = buf[U(oV + o)]
         while e + 4 <= end:
-            a0 = F[coef + e] * buf[oFT + I[oidx + e]]
-            a1 = F[coef + e + 1] * buf[oFT + I[oidx + e + 1]]
-            a2 = F[coef + e + 2] * buf[oFT + I[oidx + e + 2]]
-            a3 = F[coef + e + 3] * buf[oFT + I[oidx + e + 3]]
+            a0 = F[U(coef + e)] * buf[U(oFT + I[U(oidx + e)])]
+            a1 = F[U(coef + e + 1)] * buf[U(oFT + I[U(oidx + e + 1)])]
+            a2 = F[U(coef + e + 2)] * buf[U(oFT + I[U(oidx + e + 2)])]
+            a3 = F[U(coef + e + 3)] * buf[U(oFT + I[U(oidx + e + 3)])]
             acc += (a0 + a1) + (a2 + a3)
             e += 4
         while e < end:
-            acc += F[coef + e] * buf[oFT + I[oidx + e]]
+            acc += F[U(coef + e)] * buf[U(oFT + I[U(oidx + e)])]
             e += 1
-        buf[oV + o] = acc
+        buf[U(oV + o)] = acc

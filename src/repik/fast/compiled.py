@@ -14,6 +14,7 @@ the batched methods and a :class:`~repik.errors.SingularityError` in :meth:`velo
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -29,8 +30,6 @@ from repik.fast.model import chain_model
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
-
-F64 = np.dtype(np.float64)
 
 
 def compiled(inverse: GeneralizedInverse) -> CompiledInverse | None:
@@ -74,7 +73,6 @@ class CompiledInverse:
         self._F, self._I = F, I
         self._buf: FloatArray | None = None  # the chunk workspace, made on first need
         self._one = np.empty(int(_single.size(F, I)))
-        self._shapes = ((self.n,), (self.m,))
 
     def velocity(self, q: ArrayLike, xdot: ArrayLike) -> FloatArray:
         """``q̇ = G(q) ẋ`` for one configuration: ``(n,), (m,) → (n,)`` (control rate).
@@ -82,23 +80,29 @@ class CompiledInverse:
         Raises :class:`~repik.errors.SingularityError` where ``G`` does not exist.
         Not thread-safe (one preallocated workspace per object).
         """
-        if type(q) is not np.ndarray or q.dtype is not F64:  # the checks cost as much as
-            q = np.asarray(q, dtype=np.float64)  # the kinematics here: convert only when needed
-        if type(xdot) is not np.ndarray or xdot.dtype is not F64:
-            xdot = np.asarray(xdot, dtype=np.float64)
-        if q.shape != self._shapes[0] or xdot.shape != self._shapes[1]:
+        out = np.empty(self.n)
+        try:  # float64 C-contiguous writeable arrays go straight in (the kernel checks lengths)
+            status = self._kernel(q, xdot, out, self._F, self._I, self._one)
+        except TypeError:  # anything else: numba's dispatch found no matching type
+            q, xdot = _vector(q, "q"), _vector(xdot, "xdot")
+            status = self._kernel(q, xdot, out, self._F, self._I, self._one)
+        if status == 0:
+            return out
+        q, xdot = np.asarray(q), np.asarray(xdot)
+        if status == 2:
             raise InputError(
                 f"velocity needs q ({self.n},) and xdot ({self.m},), "
                 f"got {q.shape} and {xdot.shape}"
             )
-        out = np.empty(self.n)
-        if _single.velocity(q, xdot, out, self._F, self._I, self._one) == 0:
-            return out
         if self._buf is None:  # near-singular or not finite: the chunk kernel decides exactly
             self._buf = np.zeros(int(workspace_size(unpack(self._F, self._I))))  # JF padding: 0
         if _drivers.velocity(q, xdot, out, self._F, self._I, self._buf) == 1.0:
             raise SingularityError(f"G does not exist at q = {q.tolist()}", q=q)
         return out
+
+    @functools.cached_property
+    def _kernel(self) -> Any:
+        return _single.velocity()
 
     def matrix(self, q: ArrayLike) -> FloatArray:
         """``G(q)``: ``(..., n) → (..., n, m)``; NaN where singular."""
@@ -169,6 +173,14 @@ class CompiledInverse:
 
     def __repr__(self) -> str:
         return f"<CompiledInverse of {self.inverse!r}>"
+
+
+def _vector(value: Any, name: str) -> FloatArray:
+    """A writeable C-contiguous float64 copy of ``value``; :class:`InputError` unless 1-D."""
+    array = np.array(value, dtype=np.float64)
+    if array.ndim != 1:
+        raise InputError(f"{name} must be a 1-D array, got shape {array.shape}")
+    return array
 
 
 def _array(value: Any, name: str, ndim: int) -> FloatArray:
