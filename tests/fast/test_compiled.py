@@ -339,7 +339,7 @@ def test_velocity_converts_any_array_like_to_the_one_compiled_type() -> None:
         np.testing.assert_array_equal(c.velocity(qq, xx), c.velocity(np.array(qq), np.array(xx)))
     np.testing.assert_array_equal(c.velocity(strided, x), expected)
     for qq, xx in [(q[:6], x), (q, x[:5]), (q[None], x), (1.0, x), (q, np.zeros((6, 1)))]:
-        with pytest.raises(InputError, match="velocity needs|must be a 1-D array"):
+        with pytest.raises(InputError, match=r"velocity needs|must be a 1-D array"):
             c.velocity(qq, xx)
     # no other argument type reached the compiler: one compiled variant, the declared one
     assert len(_single.velocity().signatures) == 1
