@@ -300,7 +300,11 @@ def test_pinocchio_panda_rk_agrees() -> None:
 
 @pytest.mark.parametrize("name", list(ARMS))
 def test_single_configuration_kernel_equals_the_chunk_kernel(name: str) -> None:
-    """``velocity`` (scalar kernel, chunk kernel where it is unsure) against ``velocities``."""
+    """The scalar kernel decides the regular configurations itself, with the chunk
+    kernel's values; ``velocity`` raises where the chunk kernel finds ``G`` singular."""
+    from repik.fast import _single
+
+    kernel = _single.velocity()
     arm = ARMS[name]
     q = configurations(arm, 60, seed=7)
     q[0] = 0.0  # singular for the spatial arms (stretched), regular for some others
@@ -309,6 +313,7 @@ def test_single_configuration_kernel_equals_the_chunk_kernel(name: str) -> None:
         c = compiled(inverse)
         assert c is not None
         batch = c.velocities(q, xdot)
+        decided = 0
         for i in range(q.shape[0]):
             if np.isnan(batch[i]).any():
                 with pytest.raises(SingularityError):
@@ -316,9 +321,15 @@ def test_single_configuration_kernel_equals_the_chunk_kernel(name: str) -> None:
                 continue
             scale = np.abs(batch[i]).max()
             np.testing.assert_allclose(c.velocity(q[i], xdot[i]), batch[i], atol=1e-9 * scale)
+            out = np.empty(arm.n)
+            if kernel(q[i], xdot[i], out, c._F, c._I, c._one) == 0:
+                decided += 1
+                np.testing.assert_allclose(out, batch[i], atol=1e-9 * scale)
+        regular = int((~np.isnan(batch).any(axis=1)).sum())
+        assert decided >= 0.9 * regular  # the chunk kernel is only for near-singular ones
 
 
-def test_velocity_converts_any_array_like_to_the_one_compiled_type() -> None:
+def test_velocity_takes_any_float_vector_and_converts_other_input() -> None:
     from repik.fast import _single
 
     c = compiled(designed(panda()))
@@ -328,21 +339,27 @@ def test_velocity_converts_any_array_like_to_the_one_compiled_type() -> None:
     readonly = q.copy()
     readonly.flags.writeable = False
     strided = np.repeat(q, 2)[::2]
+    swapped = q.astype(">f8")  # non-native byte order
     for qq, xx in [
         (q.tolist(), x),
         (q, tuple(x)),
-        (q.astype(np.float32).astype(np.float64), x.astype(np.int64)),
+        (q, x.astype(np.int64)),  # x holds integers: the same values
         (readonly, x),
-        (strided, x),
-        (np.asfortranarray(q), x),
+        (strided, x[::-1][::-1]),
+        (swapped, x),
+        (np.asfortranarray(q), x.tolist()),
     ]:
-        np.testing.assert_array_equal(c.velocity(qq, xx), c.velocity(np.array(qq), np.array(xx)))
-    np.testing.assert_array_equal(c.velocity(strided, x), expected)
+        np.testing.assert_array_equal(c.velocity(qq, xx), expected)
+    single = q.astype(np.float32)
+    np.testing.assert_array_equal(c.velocity(single, x), c.velocity(single.astype(np.float64), x))
+    # strided and read-only float64 vectors reach the kernel as they are (no TypeError path)
+    out = np.empty(7)
+    assert _single.velocity()(strided, readonly[:6] * 0 + x, out, c._F, c._I, c._one) == 0
+    assert _single.velocity()(readonly, x, out, c._F, c._I, c._one) == 0
+    np.testing.assert_array_equal(out, expected)
     for qq, xx in [(q[:6], x), (q, x[:5]), (q[None], x), (1.0, x), (q, np.zeros((6, 1)))]:
         with pytest.raises(InputError, match=r"velocity needs|must be a 1-D array"):
             c.velocity(qq, xx)
-    # no other argument type reached the compiler: one compiled variant, the declared one
-    assert len(_single.velocity().signatures) == 1
 
 
 def test_unsupported_and_bad_shapes() -> None:

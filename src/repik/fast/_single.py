@@ -8,7 +8,7 @@ kinematics and Jacobian, LDLᵀ of ``A = J B`` with ``U⁻¹``, and for gradient
 projected correction ``q̇ = q₀ + P V̂ c``, ``(V̂ᵀ P V̂) c = −V̂ᵀ q₀``. It decides only the
 clearly regular configurations (the cheap bounds of :mod:`._engine` pass and ``q̇`` is
 finite) and returns 1 for any other, which the caller sends through the chunk kernel
-(exact margins and solves).
+(exact margins and solves), or 2 when ``q`` or ``ẋ`` has the wrong length.
 
 At control rate the bookkeeping costs as much as the arithmetic, so this kernel makes no
 array views at all (each costs a reference count): it reads the packed arrays ``F, I``
@@ -57,15 +57,20 @@ def size(F, I):
     return fixed + nft + 3 * (m + r)
 
 
-# the one type :func:`velocity` accepts: float64 arrays, C-contiguous and writeable
-SIGNATURE = "int64(f8[::1], f8[::1], f8[::1], f8[::1], i8[::1], f8[::1])"
+VECTOR = numba.types.Array(numba.types.float64, 1, "A", readonly=True)  # any 1-D float64
+WORK = numba.types.Array(numba.types.float64, 1, "C")
+# the one signature :func:`velocity` has: ``q`` and ``x`` any aligned 1-D float64 arrays
+# (strided, read-only or not), the others the C-contiguous arrays ``CompiledInverse`` owns
+SIGNATURE = numba.types.int64(
+    VECTOR, VECTOR, WORK, WORK, numba.types.Array(numba.types.int64, 1, "C"), WORK
+)
 
 
 @functools.cache
 def velocity():
     """:func:`_velocity` compiled for :data:`SIGNATURE` alone (on first use; the disk cache
-    keeps it): arguments of any other type raise ``TypeError`` in numba's dispatch
-    instead of compiling a variant, so the caller converts only then."""
+    keeps it): numba's dispatch raises ``TypeError`` for arguments of any other type
+    instead of compiling a variant (slowly: it explains the mismatch, ~0.2 ms)."""
     return numba.njit(SIGNATURE, **JIT)(_velocity)
 
 
@@ -179,7 +184,7 @@ def _velocity(q, x, out, F, I, buf):
 
 @numba.njit(**JIT)
 def _ldlt(buf, oA, oD, oL, m):
-    """As :func:`._linalg._ldlt` for one configuration, in place at ``buf[U(oA …)]``
+    """As :func:`._linalg._ldlt` for one configuration, in place at ``buf[oA …]``
     (``1/d`` at ``oD``, ``U⁻¹`` at ``oL``); returns ``‖L⁻¹‖_F²``."""
     for k in range(m):
         akk = buf[U(oA + k * m + k)]
@@ -209,8 +214,8 @@ def _ldlt(buf, oA, oD, oL, m):
 
 @numba.njit(**JIT)
 def _solve(buf, oL, oD, m, src, so, dst, ow, oz):
-    """``dst[U(oz …)] = U⁻ᵀ diag(D) U⁻¹ src[U(so …)]`` (``U⁻¹`` at ``buf[U(oL …)]``, ``D`` at
-    ``buf[U(oD …)]``, ``m`` scratch at ``ow``)."""
+    """``dst[oz …] = U⁻ᵀ diag(D) U⁻¹ src[so …]`` (``U⁻¹`` at ``buf[oL …]``, ``D`` at
+    ``buf[oD …]``, ``m`` scratch at ``ow``)."""
     for i in range(m):
         acc = 0.0
         for k in range(i + 1):
@@ -227,7 +232,7 @@ def _solve(buf, oL, oD, m, src, so, dst, ow, oz):
 def _augment(q, F, I, buf, o, oL, out, kin2, floor):
     """``out += P V̂ c`` (see the module docstring); ``False`` when not clearly regular.
 
-    Scratch from ``buf[U(o …)]``; ``L⁻¹`` of ``J B`` at ``buf[U(oL …)]``."""
+    Scratch from ``buf[o …]``; ``L⁻¹`` of ``J B`` at ``buf[oL …]``."""
     n, m, r, nft = I[0], I[1], I[2], I[4]
     rows = _ints(I, ROWS)
     oV = o  # r n, column-major
@@ -285,8 +290,8 @@ def _augment(q, F, I, buf, o, oL, out, kin2, floor):
 
 @numba.njit(**JIT)
 def _field(q, F, I, buf, oV, oFT):
-    """``V = V₀ + Σ_t ∇h_t(q) C_t`` at one configuration into ``buf[U(oV …)]`` (:mod:`._terms`);
-    value tables and monomials at ``buf[U(oFT …)]``."""
+    """``V = V₀ + Σ_t ∇h_t(q) C_t`` at one configuration into ``buf[oV …]`` (:mod:`._terms`);
+    value tables and monomials at ``buf[oFT …]``."""
     n, r, ntab, nent = I[0], I[2], I[5], I[6]
     v0 = _floats(I, V0)
     for c in range(r):

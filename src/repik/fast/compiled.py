@@ -31,6 +31,8 @@ from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
 
+F64 = np.dtype(np.float64)
+
 
 def compiled(inverse: GeneralizedInverse) -> CompiledInverse | None:
     """The compiled form of ``inverse``, or ``None`` when its kind or its arm's is unsupported."""
@@ -80,15 +82,20 @@ class CompiledInverse:
         Raises :class:`~repik.errors.SingularityError` where ``G`` does not exist.
         Not thread-safe (one preallocated workspace per object).
         """
+        if type(q) is not np.ndarray or q.dtype is not F64:  # cheap checks that spare the
+            q = np.asarray(q, dtype=np.float64)  # common misses numba's slow TypeError
+        if type(xdot) is not np.ndarray or xdot.dtype is not F64:
+            xdot = np.asarray(xdot, dtype=np.float64)
         out = np.empty(self.n)
-        try:  # float64 C-contiguous writeable arrays go straight in (the kernel checks lengths)
+        try:  # any 1-D float64 array goes straight in; the kernel checks the lengths
             status = self._kernel(q, xdot, out, self._F, self._I, self._one)
-        except TypeError:  # anything else: numba's dispatch found no matching type
+        except TypeError:  # not 1-D, or unaligned: numba's dispatch found no matching type
+            status = -1
+        if status == -1:
             q, xdot = _vector(q, "q"), _vector(xdot, "xdot")
             status = self._kernel(q, xdot, out, self._F, self._I, self._one)
         if status == 0:
             return out
-        q, xdot = np.asarray(q), np.asarray(xdot)
         if status == 2:
             raise InputError(
                 f"velocity needs q ({self.n},) and xdot ({self.m},), "
@@ -96,6 +103,7 @@ class CompiledInverse:
             )
         if self._buf is None:  # near-singular or not finite: the chunk kernel decides exactly
             self._buf = np.zeros(int(workspace_size(unpack(self._F, self._I))))  # JF padding: 0
+        q, xdot = _vector(q, "q"), _vector(xdot, "xdot")  # one layout: no kernel variants
         if _drivers.velocity(q, xdot, out, self._F, self._I, self._buf) == 1.0:
             raise SingularityError(f"G does not exist at q = {q.tolist()}", q=q)
         return out
@@ -176,7 +184,7 @@ class CompiledInverse:
 
 
 def _vector(value: Any, name: str) -> FloatArray:
-    """A writeable C-contiguous float64 copy of ``value``; :class:`InputError` unless 1-D."""
+    """An aligned C-contiguous float64 copy of ``value``; :class:`InputError` unless 1-D."""
     array = np.array(value, dtype=np.float64)
     if array.ndim != 1:
         raise InputError(f"{name} must be a 1-D array, got shape {array.shape}")
