@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import multiprocessing
+import time
+
 import numpy as np
 import pytest
 import scipy.special
@@ -279,6 +282,82 @@ def test_batch_size_invariance_and_singular_start() -> None:
     with pytest.raises(SingularityError):
         c.velocity(np.zeros(7), np.ones(6))
     assert np.all(np.isnan(c.velocities(np.zeros((2, 7)), np.ones(6))))
+
+
+@pytest.mark.parametrize("threads", [1, 2, 3])
+@pytest.mark.parametrize("batch", [1, 128, 129, 700])
+def test_spread_runs_every_chunk_once(threads: int, batch: int, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from repik.fast import _drivers
+    from repik.fast._lanes import LANES
+
+    monkeypatch.setattr(_drivers.numba.config, "NUMBA_NUM_THREADS", threads)
+    seen: list[int] = []
+    _drivers.spread(lambda tag, lo: seen.append(lo) if tag == "x" else None, batch, "x")
+    assert sorted(seen) == list(range(0, batch, LANES))
+
+
+def test_a_worker_error_reaches_the_caller_after_all_stop(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from repik.fast import _drivers
+
+    monkeypatch.setattr(_drivers.numba.config, "NUMBA_NUM_THREADS", 2)
+    done: list[int] = []
+
+    def kernel(lo: int) -> None:
+        if lo == 256:
+            raise ValueError("chunk 2")
+        done.append(lo)
+
+    with pytest.raises(ValueError, match="chunk 2"):
+        _drivers.spread(kernel, 128 * 6)
+    finished = len(done)
+    time.sleep(0.05)
+    assert 256 not in done and len(done) == finished  # no thread still at work
+
+
+@pytest.mark.skipif(
+    "fork" not in multiprocessing.get_all_start_methods(), reason="no fork on this platform"
+)
+def test_a_forked_child_spreads_on_its_own_threads(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from repik.fast import _drivers
+
+    monkeypatch.setattr(_drivers.numba.config, "NUMBA_NUM_THREADS", 2)
+    _drivers.spread(lambda lo: None, 512)  # the parent's pool exists before the fork
+    c = compiled(Pseudoinverse(panda()))
+    assert c is not None
+    q = START + np.random.default_rng(3).uniform(-0.1, 0.1, (300, 7))
+    expected = c.velocities(q, np.ones(6))
+    context = multiprocessing.get_context("fork")
+    with context.Pool(1) as pool:
+        got = pool.apply_async(_child_velocities, (q,)).get(timeout=120)
+    np.testing.assert_array_equal(got, expected)
+
+
+def _child_velocities(q: np.ndarray) -> np.ndarray:
+    from repik.fast import _drivers
+
+    _drivers.numba.config.NUMBA_NUM_THREADS = 2
+    return compiled(Pseudoinverse(panda())).velocities(q, np.ones(6))  # type: ignore[union-attr]
+
+
+def test_threads_do_not_change_the_bits(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from repik.fast import _drivers
+
+    c = compiled(designed(panda()))
+    assert c is not None
+    q0 = START + np.random.default_rng(9).uniform(-0.2, 0.2, (300, 7))
+    xdot, h = schedule(6)
+    results = []
+    for threads in (1, 2):
+        monkeypatch.setattr(_drivers.numba.config, "NUMBA_NUM_THREADS", threads)
+        results.append(
+            (
+                c.explicit_rk(q0, xdot, h, RK4_A, RK4_B, np.array([5]))[0],
+                c.velocities(q0, np.ones(6)),
+                c.matrix(q0),
+            )
+        )
+    for one, two in zip(*results, strict=True):
+        np.testing.assert_array_equal(one, two)
 
 
 def test_pinocchio_panda_rk_agrees() -> None:

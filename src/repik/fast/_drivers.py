@@ -1,14 +1,27 @@
 # mypy: ignore-errors
 # (Numba kernels: the arguments are untyped arrays and njit's stubs reject option dicts.)
-"""Compiled entry points: chunks of ``LANES`` starts spread over the cores with ``prange``.
+"""Compiled entry points: chunks of ``LANES`` starts spread over the cores by threads.
 
 A batch is cut into chunks of ``LANES`` starts; the last chunk is padded with copies of
 its first start, marked dead (status 1, never solved exactly), so every start goes
 through exactly the same lane arithmetic whatever the batch size: results for a start
 do not depend on the batch it is in.
+
+The chunk kernels release the GIL (``nogil``), and :func:`spread` hands the chunks to a
+pool of ``NUMBA_NUM_THREADS`` Python threads (one per core unless set), each taking the
+next chunk as it finishes one. Numba's ``parallel=True`` would do the same from one
+compiled function, but each compiled layer re-optimises and re-emits the machine code of
+everything it calls, and the parfor adds two such layers over the whole pipeline:
+measured, it made up a third of the first compile of the RK driver (24 of 77 s).
 """
 
 from __future__ import annotations
+
+import functools
+import os
+import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor, wait
 
 import numba
 import numpy as np
@@ -17,7 +30,47 @@ from repik.fast._engine import apply, carve, evaluate, unpack, workspace_size
 from repik.fast._kinematics import shifted_angles
 from repik.fast._lanes import LANES, at, fill
 
-PARALLEL = {"cache": True, "parallel": True, "error_model": "numpy"}
+Array = np.ndarray
+CHUNK = {"cache": True, "error_model": "numpy", "nogil": True}
+
+
+@functools.cache
+def _pool(pid: int) -> ThreadPoolExecutor:
+    """The chunk threads of process ``pid``, made on first need and kept (a forked child
+    has none of its parent's threads: it makes its own)."""
+    return ThreadPoolExecutor(int(numba.config.NUMBA_NUM_THREADS), "repik-chunks")
+
+
+def spread(kernel: Callable[..., object], batch: int, *args: object) -> None:
+    """``kernel(*args, lo)`` for the chunks ``lo = 0, LANES, …`` of a batch of ``batch``
+    rows, over the threads (in this thread when there is one chunk or one core)."""
+    chunks = (batch + LANES - 1) // LANES
+    workers = min(int(numba.config.NUMBA_NUM_THREADS), chunks)
+    if workers <= 1:
+        for chunk in range(chunks):
+            kernel(*args, chunk * LANES)
+        return
+    order, lock, stop = iter(range(chunks)), threading.Lock(), threading.Event()
+
+    def work():
+        while not stop.is_set():
+            with lock:
+                chunk = next(order, None)
+            if chunk is None:
+                return
+            try:
+                kernel(*args, chunk * LANES)
+            except BaseException:
+                stop.set()  # the other threads stop after their chunk
+                raise
+
+    futures = [_pool(os.getpid()).submit(work) for _ in range(workers)]
+    try:
+        wait(futures)
+    finally:  # an interrupt here: the threads finish the chunk they are in, then stop
+        stop.set()
+    for future in futures:
+        future.result()  # a worker's exception, after all have stopped
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -35,16 +88,13 @@ def _chunk_workspace(P):
     return carve(P, np.zeros(workspace_size(P)))  # zeros: JF's padding joints
 
 
-@numba.njit(**PARALLEL)
-def velocities(Q, X, out, F, I):
+def velocities(Q: Array, X: Array, out: Array, F: Array, I: Array) -> None:
     """``out[b] = G(Q[b]) X[b]`` (``X (B, m)``); NaN rows where ``G`` does not exist."""
-    for chunk in numba.prange((Q.shape[0] + LANES - 1) // LANES):
-        _velocities_chunk(Q, X, out, F, I, chunk * LANES)
+    spread(_velocities_chunk, Q.shape[0], Q, X, out, F, I)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**CHUNK)
 def _velocities_chunk(Q, X, out, F, I, lo):
-    # Chunk bodies live in their own functions: parfor bodies cannot hold namedtuples.
     P = unpack(F, I)
     ws = _chunk_workspace(P)
     count = min(LANES, Q.shape[0] - lo)
@@ -60,14 +110,12 @@ def _velocities_chunk(Q, X, out, F, I, lo):
             out[lo + lane, j] = ws.QD[at(j) + lane]
 
 
-@numba.njit(**PARALLEL)
-def matrices(Q, out, F, I):
+def matrices(Q: Array, out: Array, F: Array, I: Array) -> None:
     """``out[b] = G(Q[b])`` (``(B, n, m)``), one column per unit ``ẋ``; NaN where singular."""
-    for chunk in numba.prange((Q.shape[0] + LANES - 1) // LANES):
-        _matrices_chunk(Q, out, F, I, chunk * LANES)
+    spread(_matrices_chunk, Q.shape[0], Q, out, F, I)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**CHUNK)
 def _matrices_chunk(Q, out, F, I, lo):
     P = unpack(F, I)
     ws = _chunk_workspace(P)
@@ -103,8 +151,10 @@ def velocity(q, x, out, F, I, buf):
     return ws.ST[0]
 
 
-@numba.njit(**PARALLEL)
-def explicit_rk(Q0, XD, h, a, b, save, out, singular, F, I):
+def explicit_rk(
+    Q0: Array, XD: Array, h: Array, a: Array, b: Array, save: Array, out: Array,
+    singular: Array, F: Array, I: Array,
+) -> None:  # fmt: skip
     """Explicit Runge–Kutta for ``q̇ = G(q) ẋ`` from every row of ``Q0 (B, n)``.
 
     Step ``k`` has stages ``Y_i = q + h_k Σ_{j<i} a_ij K_j``, ``K_i = G(Y_i) XD[k, i]`` and
@@ -114,11 +164,10 @@ def explicit_rk(Q0, XD, h, a, b, save, out, singular, F, I):
     take the joints' sines and cosines from the step's start
     (:func:`._kinematics.shifted_angles`).
     """
-    for chunk in numba.prange((Q0.shape[0] + LANES - 1) // LANES):
-        _rk_chunk(Q0, XD, h, a, b, save, out, singular, F, I, chunk * LANES)
+    spread(_rk_chunk, Q0.shape[0], Q0, XD, h, a, b, save, out, singular, F, I)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**CHUNK)
 def _rk_chunk(Q0, XD, h, a, b, save, out, singular, F, I, lo):
     P = unpack(F, I)
     n, m = P.n, P.m
