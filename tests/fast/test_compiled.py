@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing
+import threading
 import time
 
 import numpy as np
@@ -284,34 +285,100 @@ def test_batch_size_invariance_and_singular_start() -> None:
     assert np.all(np.isnan(c.velocities(np.zeros((2, 7)), np.ones(6))))
 
 
+def chunks_of(start: int, stop: int, batch: int) -> list[int]:
+    """The chunk starts a ``spread`` kernel called with ``start, stop`` runs."""
+    from repik.fast._lanes import LANES
+
+    return list(range(start * LANES, min(stop * LANES, batch), LANES))
+
+
+@pytest.mark.parametrize("grain", [1, 4])
 @pytest.mark.parametrize("threads", [1, 2, 3])
-@pytest.mark.parametrize("batch", [1, 128, 129, 700])
-def test_spread_runs_every_chunk_once(threads: int, batch: int, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize("batch", [0, 1, 128, 129, 700, 3000])
+def test_spread_runs_every_chunk_once(threads: int, batch: int, grain: int, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     from repik.fast import _drivers
     from repik.fast._lanes import LANES
 
-    monkeypatch.setattr(_drivers.numba.config, "NUMBA_NUM_THREADS", threads)
+    monkeypatch.setattr(_drivers.numba, "get_num_threads", lambda: threads)
     seen: list[int] = []
-    _drivers.spread(lambda tag, lo: seen.append(lo) if tag == "x" else None, batch, "x")
+    calls: list[tuple[int, int]] = []
+
+    def kernel(tag: str, start: int, stop: int) -> None:
+        assert tag == "x"
+        calls.append((start, stop))
+        seen.extend(chunks_of(start, stop, batch))
+
+    _drivers.spread(kernel, batch, "x", grain=grain)
     assert sorted(seen) == list(range(0, batch, LANES))
+    chunks = -(-batch // LANES)
+    blocks = -(-chunks // grain)
+    assert calls[0] == (0, 0)  # the first call runs no chunk
+    if min(threads, blocks) > 1:
+        expected = [(b * grain, min((b + 1) * grain, chunks)) for b in range(blocks)]
+        assert sorted(calls[1:]) == expected
+    else:
+        assert calls[1:] == [(0, chunks)]
 
 
-def test_a_worker_error_reaches_the_caller_after_all_stop(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+def test_a_kernels_first_call_runs_in_the_calling_thread(monkeypatch) -> None:  # type: ignore[no-untyped-def]
     from repik.fast import _drivers
 
-    monkeypatch.setattr(_drivers.numba.config, "NUMBA_NUM_THREADS", 2)
+    monkeypatch.setattr(_drivers.numba, "get_num_threads", lambda: 2)
+    threads: dict[tuple[int, int], str] = {}
+
+    def kernel(start: int, stop: int) -> None:
+        time.sleep(0.01)
+        threads[start, stop] = threading.current_thread().name
+
+    _drivers.spread(kernel, 128 * 8)
+    here = threading.current_thread().name
+    assert threads.pop((0, 0)) == here  # the no-chunk (compiling) call
+    assert sorted(threads) == [(k, k + 1) for k in range(8)]
+    assert here in threads.values()
+    assert any(name.startswith(_drivers.POOL_NAME) for name in threads.values())
+    threads.clear()
+    _drivers.spread(kernel, 128 * 8)  # later calls go straight to the blocks
+    assert sorted(threads) == [(k, k + 1) for k in range(8)]
+
+
+def test_a_worker_error_stops_the_others_and_reaches_the_caller(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from repik.fast import _drivers
+
+    monkeypatch.setattr(_drivers.numba, "get_num_threads", lambda: 2)
     done: list[int] = []
 
-    def kernel(lo: int) -> None:
-        if lo == 256:
+    def kernel(start: int, stop: int) -> None:
+        if start == 2:
             raise ValueError("chunk 2")
-        done.append(lo)
+        time.sleep(0.02)
+        done.append(start)
 
     with pytest.raises(ValueError, match="chunk 2"):
-        _drivers.spread(kernel, 128 * 6)
+        _drivers.spread(kernel, 128 * 8)
     finished = len(done)
     time.sleep(0.05)
-    assert 256 not in done and len(done) == finished  # no thread still at work
+    assert len(done) == finished  # no thread still at work
+    assert 2 not in done and finished < 1 + 7  # the others stopped early
+
+
+def test_spread_inside_a_chunk_thread_runs_there(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from repik.fast import _drivers
+
+    monkeypatch.setattr(_drivers.numba, "get_num_threads", lambda: 2)
+    inner: list[int] = []
+
+    def leaf(start: int, stop: int) -> None:
+        inner.extend(chunks_of(start, stop, 128 * 4))
+
+    def outer(start: int, stop: int) -> None:
+        for _ in chunks_of(start, stop, 128 * 4):
+            _drivers.spread(leaf, 128 * 4)
+
+    runner = threading.Thread(target=_drivers.spread, args=(outer, 128 * 4), daemon=True)
+    runner.start()
+    runner.join(timeout=30)
+    assert not runner.is_alive()  # no deadlock on the pool
+    assert len(inner) == 16
 
 
 @pytest.mark.skipif(
@@ -320,11 +387,12 @@ def test_a_worker_error_reaches_the_caller_after_all_stop(monkeypatch) -> None: 
 def test_a_forked_child_spreads_on_its_own_threads(monkeypatch) -> None:  # type: ignore[no-untyped-def]
     from repik.fast import _drivers
 
-    monkeypatch.setattr(_drivers.numba.config, "NUMBA_NUM_THREADS", 2)
-    _drivers.spread(lambda lo: None, 512)  # the parent's pool exists before the fork
+    monkeypatch.setattr(_drivers.numba, "get_num_threads", lambda: 2)  # the child inherits it
+    _drivers.spread(lambda start, stop: None, 512)  # the parent's pool exists before the fork
+    assert _drivers._pools
     c = compiled(Pseudoinverse(panda()))
     assert c is not None
-    q = START + np.random.default_rng(3).uniform(-0.1, 0.1, (300, 7))
+    q = START + np.random.default_rng(3).uniform(-0.1, 0.1, (2600, 7))  # ≥ 16 chunks: 2 threads
     expected = c.velocities(q, np.ones(6))
     context = multiprocessing.get_context("fork")
     with context.Pool(1) as pool:
@@ -333,9 +401,6 @@ def test_a_forked_child_spreads_on_its_own_threads(monkeypatch) -> None:  # type
 
 
 def _child_velocities(q: np.ndarray) -> np.ndarray:
-    from repik.fast import _drivers
-
-    _drivers.numba.config.NUMBA_NUM_THREADS = 2
     return compiled(Pseudoinverse(panda())).velocities(q, np.ones(6))  # type: ignore[union-attr]
 
 
@@ -344,11 +409,11 @@ def test_threads_do_not_change_the_bits(monkeypatch) -> None:  # type: ignore[no
 
     c = compiled(designed(panda()))
     assert c is not None
-    q0 = START + np.random.default_rng(9).uniform(-0.2, 0.2, (300, 7))
+    q0 = START + np.random.default_rng(9).uniform(-0.2, 0.2, (2600, 7))
     xdot, h = schedule(6)
     results = []
     for threads in (1, 2):
-        monkeypatch.setattr(_drivers.numba.config, "NUMBA_NUM_THREADS", threads)
+        monkeypatch.setattr(_drivers.numba, "get_num_threads", lambda threads=threads: threads)
         results.append(
             (
                 c.explicit_rk(q0, xdot, h, RK4_A, RK4_B, np.array([5]))[0],

@@ -7,17 +7,20 @@ its first start, marked dead (status 1, never solved exactly), so every start go
 through exactly the same lane arithmetic whatever the batch size: results for a start
 do not depend on the batch it is in.
 
-The chunk kernels release the GIL (``nogil``), and :func:`spread` hands the chunks to a
-pool of ``NUMBA_NUM_THREADS`` Python threads (one per core unless set), each taking the
-next chunk as it finishes one. Numba's ``parallel=True`` would do the same from one
-compiled function, but each compiled layer re-optimises and re-emits the machine code of
-everything it calls, and the parfor adds two such layers over the whole pipeline:
-measured, it made up a third of the first compile of the RK driver (24 of 77 s).
+The chunk kernels release the GIL (``nogil``), and :func:`spread` runs the chunks on
+``numba.get_num_threads()`` Python threads (by default one per CPU this process may run
+on; ``NUMBA_NUM_THREADS`` or ``numba.set_num_threads`` lower it). Numba's
+``parallel=True`` would do the same from one compiled function, but each compiled layer
+re-optimises and re-emits the machine code of everything it calls, and the parfor adds
+two such layers over the whole pipeline: measured, it made up a third of the first
+compile of the RK driver (24 of 77 s). Each kernel call makes its workspace once for all
+its chunks (the kernels overwrite everything they read but the zero padding of ``JF``,
+as :meth:`CompiledInverse.velocity`'s reused workspace already relies on): a fresh
+workspace per chunk had cost a third of a :func:`velocities` chunk.
 """
 
 from __future__ import annotations
 
-import functools
 import os
 import threading
 from collections.abc import Callable
@@ -31,44 +34,68 @@ from repik.fast._kinematics import shifted_angles
 from repik.fast._lanes import LANES, at, fill
 
 Array = np.ndarray
+GRAIN_V, GRAIN_M = 8, 4  # chunks per block: about 0.2 ms of work each (measured)
 CHUNK = {"cache": True, "error_model": "numpy", "nogil": True}
 
 
-@functools.cache
-def _pool(pid: int) -> ThreadPoolExecutor:
-    """The chunk threads of process ``pid``, made on first need and kept (a forked child
-    has none of its parent's threads: it makes its own)."""
-    return ThreadPoolExecutor(int(numba.config.NUMBA_NUM_THREADS), "repik-chunks")
+_pools: dict[int, ThreadPoolExecutor] = {}  # per process id: a forked child makes its own
+_pools_lock = threading.Lock()
+POOL_NAME = "repik-chunks"
+_ran: set[object] = set()  # the kernels that have run in this process
 
 
-def spread(kernel: Callable[..., object], batch: int, *args: object) -> None:
-    """``kernel(*args, lo)`` for the chunks ``lo = 0, LANES, …`` of a batch of ``batch``
-    rows, over the threads (in this thread when there is one chunk or one core)."""
+def _pool() -> ThreadPoolExecutor:
+    """The chunk threads of this process (``NUMBA_NUM_THREADS`` of them), made on first need."""
+    with _pools_lock:
+        pool = _pools.get(os.getpid())
+        if pool is None:
+            pool = ThreadPoolExecutor(int(numba.config.NUMBA_NUM_THREADS), POOL_NAME)
+            _pools[os.getpid()] = pool
+        return pool
+
+
+def spread(kernel: Callable[..., object], batch: int, *args: object, grain: int = 1) -> None:
+    """Run ``kernel(*args, start, stop)``, which does the chunks ``start … stop − 1`` of a
+    batch of ``batch`` rows, over all chunks: in blocks of ``grain`` chunks that
+    ``T = numba.get_num_threads()`` threads (the calling one among them) take in turn as
+    they finish one, or in one call where there is one block.
+
+    Taking blocks in turn keeps both cores busy when one is slowed (this machine is
+    shared); ``grain`` keeps the GIL and the thread hand-offs (tens of µs) small against
+    a block's work. The first call of a kernel in a process runs it on no chunks in the
+    calling thread, so that its compile (or cache load) happens there. A worker's
+    exception stops the others after their block and reaches the caller once all have
+    stopped.
+    """
     chunks = (batch + LANES - 1) // LANES
-    workers = min(int(numba.config.NUMBA_NUM_THREADS), chunks)
-    if workers <= 1:
-        for chunk in range(chunks):
-            kernel(*args, chunk * LANES)
+    if kernel not in _ran:  # its first call: compile or load it here, on no chunks
+        kernel(*args, 0, 0)
+        _ran.add(kernel)
+    grain = max(grain, 1)
+    blocks = (chunks + grain - 1) // grain
+    workers = min(numba.get_num_threads(), blocks)
+    if workers <= 1 or threading.current_thread().name.startswith(POOL_NAME):
+        kernel(*args, 0, chunks)  # (in a chunk thread, waiting on the pool would deadlock)
         return
-    order, lock, stop = iter(range(chunks)), threading.Lock(), threading.Event()
+    order, lock, stop = iter(range(blocks)), threading.Lock(), threading.Event()
 
-    def work():
+    def work() -> None:
         while not stop.is_set():
             with lock:
-                chunk = next(order, None)
-            if chunk is None:
+                block = next(order, None)
+            if block is None:
                 return
             try:
-                kernel(*args, chunk * LANES)
+                kernel(*args, block * grain, min((block + 1) * grain, chunks))
             except BaseException:
-                stop.set()  # the other threads stop after their chunk
+                stop.set()  # the other threads stop after their block
                 raise
 
-    futures = [_pool(os.getpid()).submit(work) for _ in range(workers)]
+    futures = [_pool().submit(work) for _ in range(workers - 1)]
     try:
+        work()
+    finally:
         wait(futures)
-    finally:  # an interrupt here: the threads finish the chunk they are in, then stop
-        stop.set()
     for future in futures:
         future.result()  # a worker's exception, after all have stopped
 
@@ -90,46 +117,50 @@ def _chunk_workspace(P):
 
 def velocities(Q: Array, X: Array, out: Array, F: Array, I: Array) -> None:
     """``out[b] = G(Q[b]) X[b]`` (``X (B, m)``); NaN rows where ``G`` does not exist."""
-    spread(_velocities_chunk, Q.shape[0], Q, X, out, F, I)
+    spread(_velocities_chunks, Q.shape[0], Q, X, out, F, I, grain=GRAIN_V)
 
 
 @numba.njit(**CHUNK)
-def _velocities_chunk(Q, X, out, F, I, lo):
+def _velocities_chunks(Q, X, out, F, I, start, stop):
+    """Chunks ``start … stop − 1`` of :func:`velocities`."""
     P = unpack(F, I)
-    ws = _chunk_workspace(P)
-    count = min(LANES, Q.shape[0] - lo)
-    _load(ws, Q, lo, count, P.n)
-    evaluate(P, ws, False)
-    for lane in range(LANES):
-        src = lo + lane if lane < count else lo
-        for i in range(P.m):
-            ws.X[at(i) + lane] = X[src, i]
-    apply(P, ws)
-    for lane in range(count):
-        for j in range(P.n):
-            out[lo + lane, j] = ws.QD[at(j) + lane]
+    ws = _chunk_workspace(P)  # one per call: the kernels overwrite all they read
+    for lo in range(start * LANES, min(stop * LANES, Q.shape[0]), LANES):
+        count = min(LANES, Q.shape[0] - lo)
+        _load(ws, Q, lo, count, P.n)
+        evaluate(P, ws, False)
+        for lane in range(LANES):
+            src = lo + lane if lane < count else lo
+            for i in range(P.m):
+                ws.X[at(i) + lane] = X[src, i]
+        apply(P, ws)
+        for lane in range(count):
+            for j in range(P.n):
+                out[lo + lane, j] = ws.QD[at(j) + lane]
 
 
 def matrices(Q: Array, out: Array, F: Array, I: Array) -> None:
     """``out[b] = G(Q[b])`` (``(B, n, m)``), one column per unit ``ẋ``; NaN where singular."""
-    spread(_matrices_chunk, Q.shape[0], Q, out, F, I)
+    spread(_matrices_chunks, Q.shape[0], Q, out, F, I, grain=GRAIN_M)
 
 
 @numba.njit(**CHUNK)
-def _matrices_chunk(Q, out, F, I, lo):
+def _matrices_chunks(Q, out, F, I, start, stop):
+    """Chunks ``start … stop − 1`` of :func:`matrices`."""
     P = unpack(F, I)
-    ws = _chunk_workspace(P)
-    count = min(LANES, Q.shape[0] - lo)
-    _load(ws, Q, lo, count, P.n)
-    evaluate(P, ws, False)
-    for col in range(P.m):
-        for i in range(P.m):
-            for lane in range(LANES):
-                ws.X[at(i) + lane] = 1.0 if i == col else 0.0
-        apply(P, ws)
-        for lane in range(count):
-            for j in range(P.n):
-                out[lo + lane, j, col] = ws.QD[at(j) + lane]
+    ws = _chunk_workspace(P)  # one per call: the kernels overwrite all they read
+    for lo in range(start * LANES, min(stop * LANES, Q.shape[0]), LANES):
+        count = min(LANES, Q.shape[0] - lo)
+        _load(ws, Q, lo, count, P.n)
+        evaluate(P, ws, False)
+        for col in range(P.m):
+            for i in range(P.m):
+                for lane in range(LANES):
+                    ws.X[at(i) + lane] = 1.0 if i == col else 0.0
+            apply(P, ws)
+            for lane in range(count):
+                for j in range(P.n):
+                    out[lo + lane, j, col] = ws.QD[at(j) + lane]
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -164,54 +195,56 @@ def explicit_rk(
     take the joints' sines and cosines from the step's start
     (:func:`._kinematics.shifted_angles`).
     """
-    spread(_rk_chunk, Q0.shape[0], Q0, XD, h, a, b, save, out, singular, F, I)
+    spread(_rk_chunks, Q0.shape[0], Q0, XD, h, a, b, save, out, singular, F, I)
 
 
 @numba.njit(**CHUNK)
-def _rk_chunk(Q0, XD, h, a, b, save, out, singular, F, I, lo):
+def _rk_chunks(Q0, XD, h, a, b, save, out, singular, F, I, start, stop):
+    """Chunks ``start … stop − 1`` of :func:`explicit_rk`."""
     P = unpack(F, I)
     n, m = P.n, P.m
     steps, stages = XD.shape[0], XD.shape[1]
-    ws = _chunk_workspace(P)
-    count = min(LANES, Q0.shape[0] - lo)
-    _load(ws, Q0, lo, count, n)
-    q = ws.Y.copy()
+    ws = _chunk_workspace(P)  # one per call: the kernels overwrite all they read
     K = np.empty((stages, n * LANES))
     SCq = np.empty(2 * n * LANES)
-    alive = ws.AL.copy()
-    flag = np.full(LANES, -1, dtype=np.int64)
-    saved = 0
-    for k in range(steps):
-        hk = h[k]
-        for i in range(stages):
-            _stage_point(ws.Y, q, K, a, hk, i, n)
-            for c in range(m):
-                fill(ws.X, c, XD[k, i, c])
-            for lane in range(LANES):
-                ws.AL[lane] = alive[lane]
-            if i == 0:  # Y = q: its angles, kept for the other stages
-                evaluate(P, ws, False)
-                for e in range(2 * n * LANES):
-                    SCq[e] = ws.SC[e]
-            else:
-                shifted_angles(ws.Y, q, SCq, ws.SC, n)
-                evaluate(P, ws, True)
-            apply(P, ws)
-            Ki = K[i]
-            for e in range(n * LANES):
-                Ki[e] = ws.QD[e]
-            for lane in range(LANES):  # branch-free: a lane found singular now dies
-                dies = (alive[lane] == 1.0) & (ws.ST[lane] == 1.0)
-                flag[lane] = k if dies else flag[lane]
-                alive[lane] = 0.0 if dies else alive[lane]
-        _advance(q, K, b, hk, n, alive)
-        while saved < save.shape[0] and save[saved] == k:
-            for lane in range(count):
-                for j in range(n):
-                    out[lo + lane, saved, j] = q[at(j) + lane]
-            saved += 1
-    for lane in range(count):
-        singular[lo + lane] = flag[lane]
+    for lo in range(start * LANES, min(stop * LANES, Q0.shape[0]), LANES):
+        count = min(LANES, Q0.shape[0] - lo)
+        _load(ws, Q0, lo, count, n)
+        q = ws.Y.copy()
+        alive = ws.AL.copy()
+        flag = np.full(LANES, -1, dtype=np.int64)
+        saved = 0
+        for k in range(steps):
+            hk = h[k]
+            for i in range(stages):
+                _stage_point(ws.Y, q, K, a, hk, i, n)
+                for c in range(m):
+                    fill(ws.X, c, XD[k, i, c])
+                for lane in range(LANES):
+                    ws.AL[lane] = alive[lane]
+                if i == 0:  # Y = q: its angles, kept for the other stages
+                    evaluate(P, ws, False)
+                    for e in range(2 * n * LANES):
+                        SCq[e] = ws.SC[e]
+                else:
+                    shifted_angles(ws.Y, q, SCq, ws.SC, n)
+                    evaluate(P, ws, True)
+                apply(P, ws)
+                Ki = K[i]
+                for e in range(n * LANES):
+                    Ki[e] = ws.QD[e]
+                for lane in range(LANES):  # branch-free: a lane found singular now dies
+                    dies = (alive[lane] == 1.0) & (ws.ST[lane] == 1.0)
+                    flag[lane] = k if dies else flag[lane]
+                    alive[lane] = 0.0 if dies else alive[lane]
+            _advance(q, K, b, hk, n, alive)
+            while saved < save.shape[0] and save[saved] == k:
+                for lane in range(count):
+                    for j in range(n):
+                        out[lo + lane, saved, j] = q[at(j) + lane]
+                saved += 1
+        for lane in range(count):
+            singular[lo + lane] = flag[lane]
 
 
 @numba.njit(cache=True, fastmath={"contract"}, error_model="numpy")
