@@ -184,11 +184,9 @@ class CompiledInverse:
 
 
 def _vector(value: Any, name: str) -> FloatArray:
-    """An aligned C-contiguous float64 copy of ``value``; :class:`InputError` unless 1-D."""
-    array = np.array(value, dtype=np.float64)
-    if array.ndim != 1:
-        raise InputError(f"{name} must be a 1-D array, got shape {array.shape}")
-    return array
+    """An aligned, writeable C-contiguous float64 copy of ``value``; :class:`InputError`
+    unless 1-D."""
+    return _array(np.array(value, dtype=np.float64), name, 1)
 
 
 def _array(value: Any, name: str, ndim: int) -> FloatArray:
