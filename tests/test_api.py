@@ -46,8 +46,8 @@ def test_readme_api_example() -> None:
     pinv = repik.Pseudoinverse(arm)
     keep = repik.AugmentedInverse(arm, "q1 + q2 + q3")
     box = repik.Box(q0 - 0.1, q0 + 0.1)
-    assert not repik.check_lie_bracket(pinv, box).repeatable
-    assert repik.check_lie_bracket(keep, box).repeatable
+    assert repik.check_lie_bracket(pinv, box).repeatable is False
+    assert repik.check_lie_bracket(keep, box).repeatable is True
     p0 = arm.fk(q0)
     circle = repik.Circle(center=p0 - [0.3, 0.3], start=p0)
     drift = {g.name: repik.simulate(g, circle, q0, cycles=2).drift for g in (pinv, keep)}

@@ -16,6 +16,7 @@ import jsonschema
 import numpy as np
 import pytest
 
+from closed_forms import ppr_pseudoinverse_residual
 from repik.cli import main
 from repik.experiment.check import CheckReport, load_check, parse_check, run_check
 from repik.inverses.pseudoinverse import Pseudoinverse
@@ -63,7 +64,8 @@ SCHEMA: dict[str, Any] = {
                 "q90",
                 "q99",
                 "max",
-                "tol",
+                "repeatable_below",
+                "not_repeatable_above",
                 "derivatives",
                 "repeatable",
                 "verdict",
@@ -75,8 +77,9 @@ SCHEMA: dict[str, Any] = {
                 "q90": NUMBER_OR_NULL,
                 "q99": NUMBER_OR_NULL,
                 "max": NUMBER_OR_NULL,
-                "tol": {"type": "number"},
-                "derivatives": {"enum": ["analytic", "central-difference"]},
+                "repeatable_below": {"type": "number"},
+                "not_repeatable_above": {"type": "number"},
+                "derivatives": {"enum": ["analytic", "finite-difference"]},
                 "repeatable": {"type": ["boolean", "null"]},
                 "worst": {
                     "type": "array",
@@ -151,11 +154,9 @@ def test_ppr_pseudoinverse_statistics_match_an_independent_evaluation() -> None:
     for key, level in (("median", 0.5), ("q90", 0.9), ("q99", 0.99), ("max", 1.0)):
         assert lie[key] == pytest.approx(float(np.quantile(residual, level)), rel=1e-14)
     assert lie["max"] == pytest.approx(check_lie_bracket(inverse, points).max_residual, rel=1e-14)
-    # Closed form: [g1, g2] = e3 for the columns of Jᵀ, its normal part 1/√2, over ‖g1‖‖g2‖.
-    s, c = np.sin(points[:, 2]), np.cos(points[:, 2])
-    np.testing.assert_allclose(residual, 1 / np.sqrt(2 * (1 + s**2) * (1 + c**2)), rtol=1e-12)
+    np.testing.assert_allclose(residual, ppr_pseudoinverse_residual(points[:, 2]), rtol=1e-12)
     worst = lie["worst"][0]
-    assert worst["pair"] == ["x", "y"] and abs(worst["q"][2]) < 0.01  # largest at θ₃ = 0
+    assert worst["pair"] == ["x", "y"] and worst["residual"] == lie["max"]
 
 
 def test_singular_points_are_counted_and_left_out() -> None:
@@ -223,9 +224,9 @@ def test_cli_writes_results_and_figures(
     data = json.loads((out / "results.json").read_text())
     jsonschema.validate(data, SCHEMA)
     assert data["inverse"] == {"name": "pinv", "kind": "pseudoinverse"}
-    assert data["lie_bracket"]["samples"] == 512 and data["lie_bracket"]["max"] == pytest.approx(
-        0.5, rel=1e-5
-    )
+    lie, theta = data["lie_bracket"], np.array(data["lie_bracket"]["worst"][0]["q"][2])
+    assert lie["samples"] == 512 and lie["max"] > 0.99
+    assert lie["max"] == pytest.approx(float(ppr_pseudoinverse_residual(theta)), rel=1e-12)
     assert data["drift"]["drift"][0] > 1e-3
     for name in FIGURES:
         assert (out / f"{name}.png").stat().st_size > 0 and (out / f"{name}.svg").exists()

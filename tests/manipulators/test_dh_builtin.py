@@ -187,12 +187,12 @@ def test_inverses_satisfy_J_G_equals_identity(task: str) -> None:
 def test_lie_bracket_verdicts_on_the_panda() -> None:
     points = panda_points(16)
     pose, position = panda(), panda(task="position")
-    assert not check_lie_bracket(Pseudoinverse(pose), points).repeatable
-    assert not check_lie_bracket(Pseudoinverse(position), points).repeatable
+    assert check_lie_bracket(Pseudoinverse(pose), points).repeatable is False
+    assert check_lie_bracket(Pseudoinverse(position), points).repeatable is False
     report = check_lie_bracket(AugmentedInverse(pose, "q3"), points)
-    assert report.repeatable and report.max_residual < 1e-11
+    assert report.repeatable is True and report.max_residual < 1e-11
     report = check_lie_bracket(AugmentedInverse(position, POSITION_HS), points)
-    assert report.repeatable and report.max_residual < 1e-11
+    assert report.repeatable is True and report.max_residual < 1e-11
 
 
 def test_panda_circle_drifts_with_the_pseudoinverse_and_closes_when_augmented() -> None:

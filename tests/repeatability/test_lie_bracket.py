@@ -1,102 +1,229 @@
-"""The numeric Lie bracket test against hand-computed brackets and long simulations' verdicts."""
+"""The numeric Lie bracket test against hand-computed and SymPy brackets, its invariances,
+and its verdicts against long simulations' drift."""
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 import pytest
 import sympy as sp
 
-from repik.errors import KinematicSingularityError
+from closed_forms import ppr_pseudoinverse_residual
+from repik.design.verification import verification_circle
+from repik.errors import InputError, KinematicSingularityError
 from repik.inverses import AugmentedInverse, NullSpaceInverse, Pseudoinverse, WeightedPseudoinverse
+from repik.inverses.base import GeneralizedInverse
 from repik.manipulators import PlanarChain, ppr_arm
+from repik.manipulators.base import Manipulator
 from repik.region import Box
 from repik.repeatability import bracket_residuals, check_lie_bracket
+from repik.repeatability.lie_bracket import ROUNDOFF_SHARE, Thresholds
+from repik.simulation import simulate
 
 PPR_BOX = Box([-1.0, -1.0, -np.pi], [1.0, 1.0, np.pi])
+Q0 = np.array([0.2, 1.0, 0.8])  # the README's three-link start
+README_BOX = Box(Q0 - 0.1, Q0 + 0.1)
+
+
+def three_link() -> PlanarChain:
+    return PlanarChain("RRR", [1.0, 1.0, 1.0])
 
 
 def test_ppr_pseudoinverse_residual_by_hand() -> None:
-    """Rows of J: u = (1, 0, −s), v = (0, 1, c), functions of θ₃ only.
-
-    (∂v/∂q)u = (0, 0, −s)·u₃ = (0, 0, s²) and (∂u/∂q)v = (0, 0, −c)·v₃ = (0, 0, −c²), so
-    [u, v] = e₃. Its part outside span(u, v) is (n_J·e₃) n_J with n_J = (s, −c, 1)/√2,
-    of norm 1/√2; the normalisation is ‖u‖‖v‖ = √((1+s²)(1+c²)).
-    """
-    t = np.linspace(-3, 3, 25)
-    q = np.stack([np.zeros_like(t), np.ones_like(t), t], -1)
-    expected = (1 / np.sqrt(2)) / np.sqrt((1 + np.sin(t) ** 2) * (1 + np.cos(t) ** 2))
+    theta = np.linspace(-3, 3, 24)  # θ₃ ≠ 0, where n₁ = 0 would give 0/0 in the formula
+    q = np.stack([np.zeros_like(theta), np.ones_like(theta), theta], -1)
+    expected = ppr_pseudoinverse_residual(theta)
     np.testing.assert_allclose(bracket_residuals(Pseudoinverse(ppr_arm()), q)[:, 0], expected)
 
 
-@pytest.mark.parametrize(
-    "arm", [ppr_arm(), PlanarChain("RRR", [1, 1, 1]), PlanarChain("RRRR", [1, 0.7, 0.5, 0.3])]
-)
-def test_classic_inverses_are_not_repeatable(arm: PlanarChain) -> None:
-    box = Box(np.full(arm.n, 0.2), np.full(arm.n, 1.2))
-    for inverse in (Pseudoinverse(arm), WeightedPseudoinverse(arm, np.arange(1.0, arm.n + 1))):
-        report = check_lie_bracket(inverse, box, samples=64)
-        assert not report.repeatable and report.max_residual > 1e-2
-        assert report.derivatives == "analytic" and "NOT repeatable" in report.verdict
-        worst = bracket_residuals(inverse, report.worst_point)
-        assert np.isclose(worst.max(), report.max_residual)
+def rescaled_inverse(inverse: GeneralizedInverse, d: np.ndarray) -> GeneralizedInverse:
+    """The same inverse in joint units ``q' = d·q``: ``G'(q') = D G(q'/d)``."""
+    arm = inverse.manipulator
+
+    class Scaled(Manipulator):
+        name, joint_kinds, joint_names = "scaled", arm.joint_kinds, arm.joint_names
+        task_names, position_dim = arm.task_names, arm.position_dim
+
+        def _fk(self, q):  # type: ignore[no-untyped-def]
+            return arm._fk(q / d)
+
+        def _jacobian(self, q):  # type: ignore[no-untyped-def]
+            return arm._jacobian(q / d) / d
+
+        def _jacobian_derivative(self, q):  # type: ignore[no-untyped-def]
+            return arm._jacobian_derivative(q / d) / d[:, None] / d
+
+        def _symbolic_fk(self):  # type: ignore[no-untyped-def]
+            raise NotImplementedError
+
+    class ScaledInverse(GeneralizedInverse):
+        name = "scaled"
+
+        def _evaluate(self, q):  # type: ignore[no-untyped-def]
+            return d[:, None] * inverse._evaluate(q / d)
+
+        def derivative(self, q):  # type: ignore[no-untyped-def]
+            return d[:, None, None] * inverse.derivative(q / d) / d
+
+    return ScaledInverse(Scaled())
 
 
-@pytest.mark.parametrize(
-    "arm", [ppr_arm(), PlanarChain("RRR", [1, 1, 1]), PlanarChain("RRRR", [1, 0.7, 0.5, 0.3])]
-)
-def test_augmented_inverses_are_repeatable(arm: PlanarChain) -> None:
-    q = arm.symbols
-    box = Box(np.full(arm.n, 0.2), np.full(arm.n, 1.2))
-    hs = [q[-1 - k] + sp.sin(q[0]) * q[1] ** 2 for k in range(arm.r)]
-    report = check_lie_bracket(AugmentedInverse(arm, hs), box, samples=64)
-    assert report.repeatable and report.max_residual < 1e-12
+INVERSES: dict[str, Callable[[PlanarChain], GeneralizedInverse]] = {
+    "pinv": Pseudoinverse,
+    "wpinv": lambda arm: WeightedPseudoinverse(arm, [1.0, 2.0, 3.0]),
+    "wpinv-1e8": lambda arm: WeightedPseudoinverse(arm, [1.0, 1.0, 1e8]),
+    "augmented": lambda arm: AugmentedInverse(arm, "q1*sin(q2) + q3**2"),
+}
 
 
-def test_finite_difference_path_for_null_space_inverses() -> None:
-    """w = (sin θ₃/√2, 0), method 1's optimum on [−π/12, π/12], is repeatable; (0, s₃) not."""
+@pytest.mark.parametrize("name", INVERSES)
+@pytest.mark.parametrize("d", [(1.0, 1e6, 1e-3), (1e-4, 1.0, 50.0), (180 / np.pi,) * 3])
+def test_residual_is_invariant_under_joint_units(name: str, d: tuple[float, ...]) -> None:
+    arm = three_link()
+    inverse, scale = INVERSES[name](arm), np.array(d)
+    q = README_BOX.sample(40, seed=3)
+    plain = bracket_residuals(inverse, q)
+    scaled = bracket_residuals(rescaled_inverse(inverse, scale), q * scale)
+    if name == "augmented":  # round-off either way
+        assert plain.max() < 1e-12 and scaled.max() < 1e-12
+    else:
+        assert plain.min() > 1e-2
+        np.testing.assert_allclose(scaled, plain, rtol=1e-7)
+
+
+@pytest.mark.parametrize("c", [1e-9, 3.0, 1e9])
+def test_residual_is_invariant_under_weight_scaling(c: float) -> None:
+    arm, q = three_link(), README_BOX.sample(40, seed=4)
+    W = np.array([1.0, 1e-3, 5.0])  # (weight ratios of 1e12 cost G itself ~4 digits)
+    np.testing.assert_allclose(
+        bracket_residuals(WeightedPseudoinverse(arm, c * W), q),
+        bracket_residuals(WeightedPseudoinverse(arm, W), q),
+        rtol=1e-9,
+    )
+
+
+@pytest.mark.parametrize("weight", [1e-12, 1e-10, 1e-6, 1e-4, 1e4, 1e8, 1e12])
+@pytest.mark.parametrize("joint", [1, 2])
+def test_anisotropic_weights_cannot_hide_the_drift(weight: float, joint: int) -> None:
+    """The README's 3R arm: ``W = diag(1, 1e-12, 1)`` drifts 0.05 rad a cycle and
+    ``diag(1, 1, 1e8)`` 6e-10; an earlier residual called both repeatable."""
+    weights = np.ones(3)
+    weights[joint] = weight
+    report = check_lie_bracket(WeightedPseudoinverse(three_link(), weights), README_BOX)
+    assert report.repeatable is False and report.max_residual > 1e-2
+    assert "NOT repeatable" in report.verdict and "worst at q = [" in report.verdict
+
+
+def test_finite_difference_path_sees_a_small_perturbation() -> None:
+    """``w = (sin θ₃/√2, 0)``, method 1's optimum, is repeatable; adding ``δ·q₁`` is not,
+    down to ``δ = 1e-8``; ``(0, s₃)`` is not."""
     arm = ppr_arm()
-    s3 = sp.sin(arm.symbols[2])
-    good = NullSpaceInverse(arm, sp.Matrix([s3 / sp.sqrt(2), 0]))
+    s3, q1 = sp.sin(arm.symbols[2]), arm.symbols[0]
+    good = check_lie_bracket(NullSpaceInverse(arm, sp.Matrix([s3 / sp.sqrt(2), 0])), PPR_BOX)
+    assert good.derivatives == "finite-difference" and good.repeatable is True
+    assert good.max_residual < 1e-8
+    for delta in (1e-8, 1e-6, 1e-2):
+        inverse = NullSpaceInverse(arm, sp.Matrix([s3 / sp.sqrt(2) + delta * q1, 0]))
+        assert check_lie_bracket(inverse, PPR_BOX).repeatable is False
     bad = NullSpaceInverse(arm, sp.Matrix([0, s3]))
-    good_report = check_lie_bracket(good, PPR_BOX, samples=64)
-    assert good_report.derivatives == "central-difference" and good_report.repeatable
-    assert good_report.max_residual < 1e-8
-    assert not check_lie_bracket(bad, PPR_BOX, samples=64).repeatable
+    assert check_lie_bracket(bad, PPR_BOX).repeatable is False
+
+
+def test_undecided_between_the_thresholds() -> None:
+    arm = ppr_arm()
+    s3, q1 = sp.sin(arm.symbols[2]), arm.symbols[0]
+    inverse = NullSpaceInverse(arm, sp.Matrix([s3 / sp.sqrt(2) + 1e-8 * q1, 0]))
+    residual = check_lie_bracket(inverse, PPR_BOX).max_residual
+    report = check_lie_bracket(
+        inverse, PPR_BOX, thresholds=Thresholds(residual / 10, residual * 10)
+    )
+    assert report.repeatable is None and report.verdict.split(": ")[1].startswith("undecided")
+    with pytest.raises(InputError, match="repeatable_below"):
+        Thresholds(1e-3, 1e-6)
 
 
 def test_points_instead_of_a_region_and_singular_points() -> None:
-    arm = PlanarChain("RRR", [1, 1, 1])
+    arm = three_link()
     report = check_lie_bracket(Pseudoinverse(arm), [0.3, 0.5, 0.7])
     assert report.points.shape == (1, 3) and report.pairs == ((0, 1),)
     with pytest.raises(KinematicSingularityError):
         check_lie_bracket(Pseudoinverse(arm), [[0.3, 0.5, 0.7], [0.1, 0.0, 0.0]])
 
 
-@pytest.mark.parametrize(
-    "make",
-    [
-        lambda arm: Pseudoinverse(arm),
-        lambda arm: WeightedPseudoinverse(arm, [1.0, 2.0, 3.0]),
-        lambda arm: AugmentedInverse(
-            arm, arm.symbols[0] * sp.sin(arm.symbols[2]) + arm.symbols[1]
-        ),
-    ],
-)
-@pytest.mark.parametrize("arm", [ppr_arm(), PlanarChain("RRR", [1.0, 0.8, 0.6])])
-def test_numeric_residual_equals_the_symbolic_bracket(make, arm: PlanarChain) -> None:
-    """Independent route: SymPy differentiates the symbolic fields D; the part of b = [d₁, d₂]
-    outside span(D) has norm |det[D | b]|/√det(DᵀD) (a volume ratio), over ‖d₁‖‖d₂‖.
-    (The normalised residual is unchanged when all fields are scaled by one function, as
-    the augmented inverse's adjugate columns are.)"""
+def symbolic_residual(inverse: GeneralizedInverse, arm: Manipulator) -> Callable:
+    """The residual of the module docstring from ``G = D (J D)⁻¹`` in SymPy (``D`` the
+    symbolic distribution, unsimplified), its SymPy derivatives, ``P = I − G J`` and
+    ``B = I + |G||J|``, for the pair (0, 1) of a 3-joint arm."""
     from repik._symbolic import lambdify_batch
-    from repik.repeatability.symbolic import lie_bracket
 
-    inverse = make(arm)
-    D = inverse.symbolic_distribution()
-    b = lie_bracket(D[:, 0], D[:, 1], arm.symbols)
-    volume = lambdify_batch(sp.Matrix.hstack(D, b).det(), 3)
-    gram = lambdify_batch((D.T * D).det(), 3)
-    norms = lambdify_batch(sp.sqrt((D[:, 0].T * D[:, 0])[0] * (D[:, 1].T * D[:, 1])[0]), 3)
+    q = sp.Matrix(arm.symbols)
+    D, J = inverse.symbolic_distribution(), arm.symbolic().J
+    M = J * D
+    G = D * M.adjugate() / M.det()
+    dg = [G[:, i].jacobian(q) for i in range(2)]
+    P = sp.eye(3) - G * J
+    functions = [lambdify_batch(e, 3) for e in (G, P, J, dg[0], dg[1])]
+
+    def residual(points: np.ndarray) -> np.ndarray:
+        Gv, Pv, Jv, d0, d1 = (f(points) for f in functions)
+        t = np.einsum("kab,kb->ka", d1, Gv[:, :, 0])
+        s = np.einsum("kab,kb->ka", d0, Gv[:, :, 1])
+        sigma = np.abs(Gv).sum(-1)
+        size = np.einsum("kab,kb->ka", np.abs(d0) + np.abs(d1), sigma)
+        Pt, Ps = np.einsum("kab,kb->ka", Pv, t), np.einsum("kab,kb->ka", Pv, s)
+        B = np.eye(3) + np.abs(Gv) @ np.abs(Jv)
+        floor = ROUNDOFF_SHARE * np.einsum("kab,kb->ka", B, size)
+        return (np.abs(Pt - Ps) / (np.abs(Pt) + np.abs(Ps) + floor)).max(-1)
+
+    return residual
+
+
+@pytest.mark.parametrize("name", ["pinv", "wpinv", "wpinv-1e8"])
+@pytest.mark.parametrize("arm", [ppr_arm(), PlanarChain("RRR", [1.0, 0.8, 0.6])])
+def test_numeric_residual_equals_the_symbolic_one(name: str, arm: PlanarChain) -> None:
+    """(``W = diag(1, 1, 1e8)`` moves the third joint 1e-8 as much as the others, and its
+    residual rests on those parts: both routes lose about eight digits to it.)"""
+    inverse = INVERSES[name](arm)
     q = np.random.default_rng(7).uniform(0.2, 1.2, size=(20, 3))
-    expected = np.abs(volume(q)) / np.sqrt(gram(q)) / norms(q)
-    np.testing.assert_allclose(bracket_residuals(inverse, q)[:, 0], expected, atol=1e-12)
+    expected = symbolic_residual(inverse, arm)(q)
+    rtol = 1e-4 if name == "wpinv-1e8" else 1e-8
+    np.testing.assert_allclose(bracket_residuals(inverse, q)[:, 0], expected, rtol=rtol)
+
+
+def random_inverses(seed: int) -> list[tuple[str, GeneralizedInverse]]:
+    """Weighted pseudoinverses with log-uniform weights, augmented inverses of random
+    smooth ``h``, and null-space inverses ``w = ∇h``-like perturbations (finite
+    differences), on the README's 3R arm."""
+    rng, arm = np.random.default_rng(seed), three_link()
+    q1, q2, q3 = arm.symbols
+    out: list[tuple[str, GeneralizedInverse]] = []
+    for k in range(4):
+        out.append((f"wpinv{k}", WeightedPseudoinverse(arm, 10.0 ** rng.uniform(-2, 2, 3))))
+    for k in range(4):
+        a = rng.normal(size=4)
+        h = a[0] * sp.sin(q1) * q2 + a[1] * q3**2 + a[2] * sp.cos(q2 - q3) + a[3] * q1 + q3
+        out.append((f"augmented{k}", AugmentedInverse(arm, h)))
+    for k in range(2):
+        w = sp.Matrix(rng.normal(scale=0.3, size=2)) * sp.sin(q2) + sp.Matrix([0, q3])
+        out.append((f"null{k}", NullSpaceInverse(arm, w)))
+    return out
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_verdicts_agree_with_measured_drift(seed: int) -> None:
+    """Every inverse called repeatable closes to 1e-9 on a 0.05 m circle from the box
+    centre; every one called not repeatable drifts measurably (over 1e-9) on it."""
+    arm = three_link()
+    path = verification_circle(arm, Q0, 0.05)
+    verdicts = set()
+    for name, inverse in random_inverses(seed):
+        report = check_lie_bracket(inverse, README_BOX, samples=64)
+        assert report.repeatable is not None, (name, report.verdict)
+        drift = simulate(inverse, path, Q0, cycles=2, speed=0.05).drift
+        if report.repeatable:
+            assert drift.max() < 1e-9, (name, drift)
+        else:
+            assert drift.min() > 1e-9, (name, drift, report.verdict)
+        verdicts.add(report.repeatable)
+    assert verdicts == {True, False}

@@ -10,7 +10,7 @@ Sections: ``[robot]`` exactly as in experiment files; ``[region]`` ``lower``/``u
 
 :func:`run_check` computes
 
-1. the normalised Lie bracket residual (eq. (4), :func:`bracket_residuals`) at the first
+1. the Lie bracket residual (eq. (4), :func:`bracket_residuals`) at the first
    ``samples`` scrambled Sobol points of the region, the largest over the pairs
    ``[g_i, g_j]`` at each point; points where ``G`` is singular (margin below its
    ``singularity_tol``) or the residual is not finite are counted and left out;
@@ -46,9 +46,11 @@ from repik.inverses.registry import make_inverse
 from repik.manipulators.base import Manipulator
 from repik.region import Box
 from repik.repeatability.lie_bracket import (
-    ANALYTIC_TOL,
-    FINITE_DIFFERENCE_TOL,
+    Thresholds,
     bracket_residuals,
+    has_analytic_derivative,
+    thresholds_for,
+    verdict_word,
 )
 from repik.simulation.paths import Circle
 from repik.simulation.simulate import SimulationResult, simulate
@@ -91,7 +93,7 @@ class BracketCheck:
     pairs: tuple[tuple[int, int], ...]
     singular: int
     undefined: int
-    tol: float
+    thresholds: Thresholds
     derivatives: str
 
     @property
@@ -113,9 +115,10 @@ class BracketCheck:
 
     @property
     def repeatable(self) -> bool | None:
-        """``max ≤ tol``; ``None`` when no point could be evaluated."""
+        """The verdict on the largest residual by ``thresholds``: ``True``, ``False``, or
+        ``None`` (undecided, or no point could be evaluated)."""
         top = self.quantile(1.0)
-        return None if top is None else top <= self.tol
+        return None if top is None else self.thresholds.classify(top)
 
     def worst(self, count: int = WORST) -> list[int]:
         """Indices of the ``count`` points with the largest residuals, largest first."""
@@ -148,11 +151,12 @@ class CheckReport:
         b, top = self.bracket, self.bracket.quantile(1.0)
         if top is None:
             return f"{self.spec.name}: undetermined (every sample point is singular)"
-        word = "repeatable" if b.repeatable else "NOT repeatable"
-        sign = "≤" if b.repeatable else ">"
+        where = _vector(b.points[b.worst(1)[0]])
         return (
-            f"{self.spec.name}: {word} (max normalised bracket residual {top:.3e} {sign} "
-            f"tol {b.tol:.0e}, {b.derivatives} derivatives)"
+            f"{self.spec.name}: {verdict_word(b.repeatable)} (max bracket residual {top:.3e}; "
+            f"repeatable ≤ {b.thresholds.repeatable_below:.0e}, not ≥ "
+            f"{b.thresholds.not_repeatable_above:.0e}; {b.derivatives} derivatives; worst at "
+            f"q = {where})"
         )
 
     def results_dict(self) -> dict[str, Any]:
@@ -175,7 +179,8 @@ class CheckReport:
                 "q90": b.quantile(0.9),
                 "q99": b.quantile(0.99),
                 "max": b.quantile(1.0),
-                "tol": b.tol,
+                "repeatable_below": b.thresholds.repeatable_below,
+                "not_repeatable_above": b.thresholds.not_repeatable_above,
                 "derivatives": b.derivatives,
                 "repeatable": b.repeatable,
                 "verdict": self.verdict,
@@ -320,11 +325,10 @@ def check_brackets(inverse: GeneralizedInverse, points: FloatArray) -> BracketCh
     kept = regular & ~bad
     for array in (margins, kept, residuals):
         array.setflags(write=False)
-    analytic = type(inverse).derivative is not GeneralizedInverse.derivative
     return BracketCheck(
         points, margins, kept, residuals, pairs, int(np.count_nonzero(~regular)),
-        int(np.count_nonzero(bad)), ANALYTIC_TOL if analytic else FINITE_DIFFERENCE_TOL,
-        "analytic" if analytic else "central-difference",
+        int(np.count_nonzero(bad)), thresholds_for(inverse),
+        "analytic" if has_analytic_derivative(inverse) else "finite-difference",
     )  # fmt: skip
 
 
@@ -356,7 +360,8 @@ def check_table(report: CheckReport) -> str:
         f"({spec.inverse.name}) over {box}",
         "",
         f"Lie bracket residual at {b.points.shape[0]} Sobol points ({b.evaluated} evaluated, "
-        f"{left_out}; {b.derivatives} derivatives, tol {b.tol:.0e})",
+        f"{left_out}; {b.derivatives} derivatives; repeatable ≤ "
+        f"{b.thresholds.repeatable_below:.0e}, not ≥ {b.thresholds.not_repeatable_above:.0e})",
     ]
     if b.evaluated:
         stats = [("median", 0.5), ("90 %", 0.9), ("99 %", 0.99), ("max", 1.0)]

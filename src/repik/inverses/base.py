@@ -12,11 +12,10 @@ A :class:`GeneralizedInverse` of a manipulator gives ``G(q)`` (n×m) for the con
    fails: ``σ_min(J)/σ_max(J)`` for kinematic singularities and, for augmented
    inverses, the smaller of that and the algorithmic margin ``|n_J·v|/‖v‖``.
 4. ``derivative(q) → (..., n, m, n)`` is ``∂G_ai/∂q_k`` at ``[..., a, i, k]``. The base
-   class uses central differences with step ``1e-5`` (truncation error ``O(1e-10)``
-   times the third derivative); subclasses override it with analytic forms.
-5. ``distribution_fields(q)`` returns vector fields spanning the same distribution as
-   the columns of ``G`` (default: ``G`` itself), for the Lie bracket test (eq. (4)).
-6. ``symbolic()`` gives ``G`` as a SymPy matrix in ``q1 … qn`` where a closed form
+   class uses fourth-order central differences with step ``h = 1e-3`` (truncation
+   error ``h⁴/30`` times the fifth derivative, round-off about ``1e-13`` of ``G``);
+   subclasses override it with analytic forms.
+5. ``symbolic()`` gives ``G`` as a SymPy matrix in ``q1 … qn`` where a closed form
    exists; ``symbolic_distribution()`` and ``symbolic_null_vector()`` give the
    cheapest exact forms for the symbolic tests.
 
@@ -46,7 +45,7 @@ from repik.errors import (
 from repik.manipulators.base import Manipulator
 from repik.scalar import ScalarFunction
 
-FD_STEP = 1e-5
+FD_STEP = 1e-3
 SINGULARITY_TOL = 1e-9
 
 
@@ -142,18 +141,16 @@ class GeneralizedInverse(ABC):
         return None
 
     def derivative(self, q: ArrayLike) -> FloatArray:
-        """``∂G/∂q_k`` as ``(..., n, m, n)``; central differences unless overridden."""
+        """``∂G/∂q_k`` as ``(..., n, m, n)``; finite differences unless overridden:
+        ``(G(q − 2h) − 8 G(q − h) + 8 G(q + h) − G(q + 2h)) / 12h`` along each joint."""
         q = self.manipulator.check_q(q)
         steps = FD_STEP * np.eye(self.n)
+        G = self._evaluate
         columns = [
-            (self._evaluate(q + steps[k]) - self._evaluate(q - steps[k])) / (2 * FD_STEP)
-            for k in range(self.n)
+            (G(q - 2 * e) - G(q + 2 * e) + 8 * (G(q + e) - G(q - e))) / (12 * FD_STEP)
+            for e in steps
         ]
         return np.stack(columns, axis=-1)
-
-    def distribution_fields(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Fields spanning ``span(G)`` (..., n, m) and their derivatives (..., n, m, n)."""
-        return self._evaluate(q), self.derivative(q)
 
     @abstractmethod
     def _evaluate(self, q: FloatArray) -> FloatArray: ...

@@ -42,8 +42,8 @@ def pinv_derivative(A: FloatArray, dA: FloatArray, A_pinv: FloatArray) -> FloatA
 class Pseudoinverse(GeneralizedInverse):
     """The Moore–Penrose pseudoinverse ``J⁺``, the minimum-norm inverse.
 
-    Its column space is the row space of ``J``, so the Lie bracket test brackets the
-    columns of ``Jᵀ`` (whose derivatives are exact), as the paper notes.
+    Its column space is the row space of ``J`` (the paper brackets the columns of
+    ``Jᵀ``); the analytic :meth:`derivative` gives the Lie bracket test exact terms.
     """
 
     name: ClassVar[str] = "pseudoinverse"
@@ -55,11 +55,6 @@ class Pseudoinverse(GeneralizedInverse):
         q = self.manipulator.check_q(q)
         J = self.manipulator._jacobian(q)
         return pinv_derivative(J, self.manipulator._jacobian_derivative(q), pinv_full_row_rank(J))
-
-    def distribution_fields(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
-        J = self.manipulator._jacobian(q)
-        dJ = self.manipulator._jacobian_derivative(q)
-        return np.swapaxes(J, -1, -2), np.swapaxes(dJ, -2, -3)
 
     def symbolic(self) -> sp.Matrix:
         J = self.manipulator.symbolic().J
@@ -112,13 +107,6 @@ class WeightedPseudoinverse(GeneralizedInverse):
         dA_pinv = pinv_derivative(A, dA, pinv_full_row_rank(A))
         dG: FloatArray = np.einsum("ab,...bik->...aik", self._L_inv_T, dA_pinv)
         return dG
-
-    def distribution_fields(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """``W⁻¹Jᵀ`` (same span as ``G``) and its exact derivative ``W⁻¹ ∂Jᵀ``."""
-        W_inv = self._L_inv_T @ self._L_inv_T.T
-        F = W_inv @ np.swapaxes(self.manipulator._jacobian(q), -1, -2)
-        dF = np.einsum("ab,...ibk->...aik", W_inv, self.manipulator._jacobian_derivative(q))
-        return F, dF
 
     def symbolic(self) -> sp.Matrix:
         J = self.manipulator.symbolic().J

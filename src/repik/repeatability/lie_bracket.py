@@ -1,16 +1,45 @@
 """The numeric Lie bracket condition (eq. (4), Frobenius' involutivity test).
 
 Read the columns ``g₁ … g_m`` of ``G`` as vector fields on joint space. ``G`` is
-repeatable on an open set iff every bracket ``[g_i, g_j] = (∂g_j/∂q) g_i − (∂g_i/∂q) g_j``
-lies in ``span(G)`` (Shamir & Yomdin). The residual of a bracket is its component
-orthogonal to ``span(G)``, normalised by ``‖g_i‖‖g_j‖`` so that it can be compared
-across manipulators; for the pseudoinverse the fields are the columns of ``Jᵀ``
-(same span, exact derivatives).
+repeatable on an open set iff every bracket ``[g_i, g_j]`` lies in ``span(G)``
+(Shamir & Yomdin). The test brackets the columns of ``G`` itself, never a rescaled
+spanning set, so that the residual measures the inverse the arm runs.
 
-Accuracy. Inverses with analytic derivatives (pseudoinverse, weighted, augmented)
-give residuals at round-off, ``O(1e-15)``; the default threshold is then ``1e-9``.
-Others use central differences with step ``1e-5`` (truncation ``O(1e-10)``), and the
-threshold is ``1e-6``.
+The residual. For a pair ``i < j`` the bracket is the difference of two terms,
+``b = t − s`` with ``t = (∂g_j/∂q) g_i`` and ``s = (∂g_i/∂q) g_j``. Its part outside
+``span(G)`` is ``P b`` with ``P = I − G J``, the projector onto ``null(J)`` along
+``span(G)`` (``J G = I``; ``P`` needs no metric, and ``b ∈ span(G)`` iff ``P b = 0``).
+For each joint ``a``::
+
+    ρ_a = |(P b)_a| / ( |(P t)_a| + |(P s)_a| + η ((I + |G||J|) (|∂g_i| + |∂g_j|) σ)_a )
+
+and the residual of the pair is ``max_a ρ_a``, a number in ``[0, 1)``: the fraction
+of the two terms' part across ``span(G)`` that fails to cancel. It is ``0`` for a
+repeatable inverse and of order one when the terms do not cancel at all, whatever
+the size of the drift that results (measure that with a simulation). In the ``η``
+term (:data:`ROUNDOFF_SHARE`) ``|·|`` is taken entry by entry and ``σ_k = Σ_l |G_kl|``,
+so ``(|∂g_i| σ)_a`` bounds ``|(∂g_i/∂q) g_l|`` for every column ``l`` and
+``I + |G||J|`` bounds ``P`` before cancellation: parts across ``span(G)`` below ``η`` of
+what the derivatives of ``G`` could give count as round-off, so terms that vanish
+exactly (``(∂g_i/∂q) g_j = 0``, or ``P t = 0`` when ``span(G)`` is a coordinate plane)
+read as ``≈ 0`` rather than ``0/0``.
+
+Invariances, exact by construction: every entry of row ``a`` scales by ``d_a`` under a
+change of joint units ``q → D q`` (``D`` diagonal, or a permutation), so ``ρ`` cannot
+shrink by choosing units; scaling all task coordinates by one factor scales every
+term alike (scaling one task coordinate alone changes only the round-off term); a
+weighted pseudoinverse gives the same residual for ``W`` and ``cW`` (``G`` is the
+same). The residual ``‖P b‖/(‖g_i‖‖g_j‖)`` of earlier versions had units of
+1/joint and shrank under such changes, so anisotropic weights could hide a drift.
+
+Verdicts. ``residual ≤ repeatable_below`` is *repeatable*, ``residual ≥
+not_repeatable_above`` is *not repeatable*, anything between is *undecided* (the
+derivatives are not accurate enough to tell). Inverses with analytic derivatives
+(pseudoinverse, weighted, augmented, designed) have residuals at round-off,
+``O(1e-12)`` or below: thresholds ``1e-9`` and ``1e-6`` (:data:`ANALYTIC`). Others use
+the fourth-order central differences of :meth:`GeneralizedInverse.derivative`
+(error ``O(1e-12)`` of ``‖∂G‖``): thresholds ``1e-7`` and ``1e-5``
+(:data:`FINITE_DIFFERENCE`).
 """
 
 from __future__ import annotations
@@ -26,16 +55,59 @@ from repik.errors import InputError
 from repik.inverses.base import GeneralizedInverse
 from repik.region import Box
 
-ANALYTIC_TOL = 1e-9
-FINITE_DIFFERENCE_TOL = 1e-6
+ROUNDOFF_SHARE = 1e-3  # η: cross-span parts below η of the terms' size count as round-off
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """The residuals at or below which an inverse is repeatable, at or above which it is
+    not; between them the test is undecided."""
+
+    repeatable_below: float
+    not_repeatable_above: float
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.repeatable_below < self.not_repeatable_above:
+            raise InputError(
+                "thresholds: need 0 ≤ repeatable_below < not_repeatable_above, got "
+                f"{self.repeatable_below:g} and {self.not_repeatable_above:g}"
+            )
+
+    def classify(self, residual: float) -> bool | None:
+        """``True`` (repeatable), ``False`` (not) or ``None`` (undecided)."""
+        if residual <= self.repeatable_below:
+            return True
+        if residual >= self.not_repeatable_above:
+            return False
+        return None
+
+
+ANALYTIC = Thresholds(1e-9, 1e-6)
+FINITE_DIFFERENCE = Thresholds(1e-7, 1e-5)
+
+
+def verdict_word(repeatable: bool | None) -> str:
+    """``"repeatable"``, ``"NOT repeatable"`` or ``"undecided"``."""
+    return {True: "repeatable", False: "NOT repeatable", None: "undecided"}[repeatable]
+
+
+def has_analytic_derivative(inverse: GeneralizedInverse) -> bool:
+    """Whether the inverse overrides the finite-difference :meth:`derivative`."""
+    return type(inverse).derivative is not GeneralizedInverse.derivative
+
+
+def thresholds_for(inverse: GeneralizedInverse) -> Thresholds:
+    """:data:`ANALYTIC` or :data:`FINITE_DIFFERENCE`, by how ``inverse`` differentiates."""
+    return ANALYTIC if has_analytic_derivative(inverse) else FINITE_DIFFERENCE
 
 
 @dataclass(frozen=True)
 class LieBracketReport:
     """Outcome of the numeric Lie bracket test over a set of configurations.
 
-    ``residuals[k, p]`` is the normalised residual of pair ``pairs[p]`` at
-    ``points[k]``; the verdict ``repeatable`` is ``max_residual ≤ tol``.
+    ``residuals[k, p]`` is the residual of pair ``pairs[p]`` at ``points[k]`` (see the
+    module docstring); ``repeatable`` is ``True``, ``False`` or ``None`` (undecided) by
+    ``thresholds``; ``worst_point`` and ``worst_pair`` give the largest residual.
     """
 
     inverse: str
@@ -45,37 +117,49 @@ class LieBracketReport:
     max_residual: float
     worst_point: FloatArray
     worst_pair: tuple[int, int] | None
-    tol: float
+    thresholds: Thresholds
     derivatives: str
-    repeatable: bool
+    repeatable: bool | None
 
     @property
     def verdict(self) -> str:
-        word = "repeatable" if self.repeatable else "NOT repeatable"
+        """One line: the verdict, the largest residual against the thresholds, and where."""
+        where = np.array2string(self.worst_point, precision=4)
         return (
-            f"{self.inverse}: {word} (max normalised bracket residual "
-            f"{self.max_residual:.3e} vs tol {self.tol:.0e}, {self.derivatives} derivatives)"
+            f"{self.inverse}: {verdict_word(self.repeatable)} (max bracket residual "
+            f"{self.max_residual:.3e}; repeatable ≤ {self.thresholds.repeatable_below:.0e}, "
+            f"not ≥ {self.thresholds.not_repeatable_above:.0e}; {self.derivatives} "
+            f"derivatives; worst at q = {where})"
         )
 
 
 def bracket_residuals(inverse: GeneralizedInverse, q: ArrayLike) -> FloatArray:
-    """Normalised residuals of every ``[g_i, g_j]``, ``i < j``: ``(..., n) → (..., m(m−1)/2)``."""
+    """The residual of every ``[g_i, g_j]``, ``i < j`` (module docstring):
+    ``(..., n) → (..., m(m−1)/2)``, each in ``[0, 1)``."""
     q = inverse.manipulator.check_q(q)
-    F, dF = inverse.distribution_fields(q)  # (..., n, m), (..., n, m, n)
-    m = F.shape[-1]
-    Q, _ = np.linalg.qr(F)
-    norms = np.linalg.norm(F, axis=-2)
+    G = inverse(q)  # (..., n, m); raises at singular configurations
+    dG = inverse.derivative(q)  # (..., n, m, n)
+    J = inverse.manipulator.jacobian(q)
+    P = np.eye(inverse.n) - G @ J
+    P_bound = np.eye(inverse.n) + np.abs(G) @ np.abs(J)  # |P| without cancellation
+    size = np.abs(dG) @ np.abs(G).sum(axis=-1)[..., None, :, None]  # (..., n, m, 1)
     out = []
-    for i, j in combinations(range(m), 2):
-        bracket = np.einsum("...ak,...k->...a", dF[..., :, j, :], F[..., :, i]) - np.einsum(
-            "...ak,...k->...a", dF[..., :, i, :], F[..., :, j]
-        )
-        inside = np.einsum("...ab,...b->...a", Q, np.einsum("...ba,...b->...a", Q, bracket))
-        residual = np.linalg.norm(bracket - inside, axis=-1)
-        out.append(residual / (norms[..., i] * norms[..., j]))
+    for i, j in combinations(range(inverse.m), 2):
+        t = np.einsum("...ak,...k->...a", dG[..., :, j, :], G[..., :, i])
+        s = np.einsum("...ak,...k->...a", dG[..., :, i, :], G[..., :, j])
+        Pt, Ps = _apply(P, t), _apply(P, s)
+        scale = _apply(P_bound, size[..., :, i, 0] + size[..., :, j, 0])
+        denominator = np.abs(Pt) + np.abs(Ps) + ROUNDOFF_SHARE * scale
+        ratio = np.abs(Pt - Ps) / np.where(denominator > 0, denominator, 1.0)
+        out.append(ratio.max(axis=-1))
     if not out:
         return np.zeros((*q.shape[:-1], 0))
     return np.stack(out, axis=-1)
+
+
+def _apply(M: FloatArray, v: FloatArray) -> FloatArray:
+    out: FloatArray = np.einsum("...ab,...b->...a", M, v)
+    return out
 
 
 def check_lie_bracket(
@@ -84,12 +168,13 @@ def check_lie_bracket(
     *,
     samples: int = 256,
     seed: int | None = 0,
-    tol: float | None = None,
+    thresholds: Thresholds | None = None,
 ) -> LieBracketReport:
     """The Lie bracket test at configurations ``where`` (``(k, n)`` or ``(n,)``) or at
     ``samples`` uniform random points of a :class:`~repik.region.Box`.
 
-    Raises a :class:`~repik.errors.SingularityError` if a point is singular for ``G``.
+    ``thresholds`` defaults to :func:`thresholds_for` the inverse. Raises a
+    :class:`~repik.errors.SingularityError` if a point is singular for ``G``.
     """
     if isinstance(where, Box):
         samples = count(samples, "samples")
@@ -102,9 +187,8 @@ def check_lie_bracket(
         if points.shape[0] == 0:
             raise InputError("where: give at least one configuration")
     inverse.check_regular(points)
-    analytic = type(inverse).derivative is not GeneralizedInverse.derivative
-    if tol is None:
-        tol = ANALYTIC_TOL if analytic else FINITE_DIFFERENCE_TOL
+    analytic = has_analytic_derivative(inverse)
+    thresholds = thresholds or thresholds_for(inverse)
     residuals = bracket_residuals(inverse, points)
     pairs = tuple(combinations(range(inverse.m), 2))
     if residuals.size:
@@ -120,7 +204,7 @@ def check_lie_bracket(
         max_residual=max_residual,
         worst_point=worst,
         worst_pair=worst_pair,
-        tol=tol,
-        derivatives="analytic" if analytic else "central-difference",
-        repeatable=max_residual <= tol,
+        thresholds=thresholds,
+        derivatives="analytic" if analytic else "finite-difference",
+        repeatable=thresholds.classify(max_residual),
     )

@@ -2,9 +2,9 @@
 
 :func:`check_figures` takes a :class:`~repik.experiment.check.CheckReport` and writes
 
-- ``check_residual_histogram``: the normalised Lie bracket residual (the largest over
-  the pairs of columns) at the sample points that were evaluated, on a log axis with
-  log-spaced bins, and the verdict's tolerance;
+- ``check_residual_histogram``: the Lie bracket residual (the largest over the pairs
+  of columns) at the sample points that were evaluated, on a log axis with
+  log-spaced bins, and the verdict's two thresholds;
 - for 3-joint arms, ``check_residual_map``: the residual over the region's last two
   free joints (the other joint at the check's start), log colour scale, singular cells
   left blank, with the start and the sample's worst point (projected); for one free
@@ -19,7 +19,7 @@ and the figures say so.
 from __future__ import annotations
 
 import pathlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -45,10 +45,13 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from repik.experiment.check import CheckReport
+    from repik.repeatability.lie_bracket import Thresholds
 
 GRID = 60
 BINS_PER_DECADE = 4
 TOL_LINE: dict[str, Any] = {"color": "#D55E00", "linestyle": "--", "linewidth": 1.2}
+REPEATABLE_LINE: dict[str, Any] = {"color": "#009E73", "linestyle": ":", "linewidth": 1.4}
+RESIDUAL_LABEL = "Lie bracket residual (uncancelled share)"
 
 
 def check_figures(report: CheckReport, out_dir: str | pathlib.Path) -> list[pathlib.Path]:
@@ -76,9 +79,9 @@ def _histogram(report: CheckReport) -> Figure:
     if b.singular or b.undefined:
         label += f" ({b.singular} singular, {b.undefined} undefined left out)"
     ax.hist(values, bins=[float(e) for e in edges], color="#0072B2", alpha=0.8, label=label)
-    ax.axvline(b.tol, label=f"tolerance {b.tol:.0e} ({b.derivatives})", **TOL_LINE)
+    _thresholds(ax.axvline, b.thresholds, f" ({b.derivatives})")
     ax.set_xscale("log")
-    ax.set_xlabel("normalised Lie bracket residual (largest over the pairs)")
+    ax.set_xlabel(f"{RESIDUAL_LABEL}, largest over the pairs")
     ax.set_ylabel("sample points")
     ax.set_title(report.verdict.split(" (")[0], fontsize="medium")
     ax.grid(True, which="major", alpha=0.3)
@@ -100,7 +103,7 @@ def _map(report: CheckReport) -> Figure:
     fig = new_figure(6.4, 4.6)
     ax = fig.add_subplot()
     if len(shown) == 1:
-        _line(ax, axes[0], residual, b.tol)
+        _line(ax, axes[0], residual, b.thresholds)
         ax.set_xlabel(labels[shown[0]])
     else:
         i, j = shown
@@ -140,15 +143,23 @@ def _colour_map(fig: Figure, ax: Axes, mesh: Sequence[np.ndarray], values: np.nd
     shown = np.ma.masked_invalid(values)  # singular cells stay blank
     image = ax.pcolormesh(mesh[0], mesh[1], shown, shading="auto", cmap="viridis",
                           norm=LogNorm(vmin=low, vmax=high))  # fmt: skip
-    fig.colorbar(image, ax=ax, label="normalised Lie bracket residual")
+    fig.colorbar(image, ax=ax, label=RESIDUAL_LABEL)
 
 
-def _line(ax: Axes, x: np.ndarray, residual: np.ndarray, tol: float) -> None:
+def _line(ax: Axes, x: np.ndarray, residual: np.ndarray, thresholds: Thresholds) -> None:
     ax.plot(x, floored(residual)[0], color="#0072B2", label="residual")
-    ax.axhline(tol, label=f"tolerance {tol:.0e}", **TOL_LINE)
+    _thresholds(ax.axhline, thresholds, "")
     ax.set_yscale("log")
-    ax.set_ylabel("normalised Lie bracket residual")
+    ax.set_ylabel(RESIDUAL_LABEL)
     ax.grid(True, which="major", alpha=0.3)
+
+
+def _thresholds(line: Callable[..., Any], thresholds: Thresholds, note: str) -> None:
+    """The two verdict thresholds; between them the test is undecided."""
+    line(thresholds.repeatable_below, **REPEATABLE_LINE,
+         label=f"repeatable below {thresholds.repeatable_below:.0e}{note}")  # fmt: skip
+    line(thresholds.not_repeatable_above, **TOL_LINE,
+         label=f"not repeatable above {thresholds.not_repeatable_above:.0e}")  # fmt: skip
 
 
 def _value(value: float, unit: str) -> str:
