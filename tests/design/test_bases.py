@@ -6,10 +6,12 @@ import math
 
 import numpy as np
 import pytest
+import sympy as sp
 
 from repik.design.bases import build_basis, check_span, from_functions
 from repik.design.basis import GradientSpan
-from repik.errors import InputError, UnknownNameError
+from repik.design.engine import design
+from repik.errors import InputError, RepikError, UnknownNameError
 from repik.inverses import null_vector
 from repik.manipulators import PlanarChain, ppr_arm
 from repik.region import Box
@@ -103,3 +105,33 @@ def test_check_span_refuses_dependent_gradients() -> None:
     Nb = np.einsum("pn,pnk->pk", n_J, B)[:, None, :]
     with pytest.raises(InputError, match="linearly dependent"):
         check_span(B, Nb, basis.labels)
+
+
+LEGENDRE_REGION = Box([0.0, 0.0, -np.pi / 12], [1.0, 1.0, np.pi / 12])
+
+
+def legendre_antiderivative(degree: int, shift: float = 0.0) -> sp.Expr:
+    """``g`` with ``∂g/∂θ₃ = shift + P_degree(θ₃/a)``, ``a = π/12``: with ``shift = 0`` its
+    gradient vanishes at the ``degree`` Gauss–Legendre nodes in ``θ₃`` and nowhere else
+    on most of the region (up to 0.375/√2 between them)."""
+    x, q3, a = sp.Symbol("x"), ppr_arm().symbols[2], sp.pi / 12
+    return sp.integrate(shift + sp.legendre(degree, x), x).subs(x, q3 / a) * a
+
+
+@pytest.mark.parametrize("others", [[], ["q1"], ["q1", "q2"]])
+def test_a_function_invisible_at_the_nodes_is_refused(others: list[str]) -> None:
+    basis = [*others, legendre_antiderivative(12)]
+    with pytest.raises(InputError, match=rf"basis function {len(others) + 1} .*cannot see it"):
+        design(ppr_arm(), basis, LEGENDRE_REGION, rule="gauss-legendre", points=12, verify=None)
+    # with other nodes the same basis designs (or is refused for a reason of its own)
+    try:
+        design(ppr_arm(), basis, LEGENDRE_REGION, rule="gauss-legendre", points=13, verify=None)
+    except RepikError as exc:
+        assert "cannot see" not in str(exc)
+
+
+def test_gradients_equal_at_the_nodes_only_are_refused() -> None:
+    """``∂g/∂θ₃ = 1 + P₁₂`` equals ``∂θ₃/∂θ₃`` at the 12 nodes: dependent there only."""
+    basis = ["q1", "q3", legendre_antiderivative(12, shift=1.0)]
+    with pytest.raises(InputError, match="cannot tell them apart"):
+        design(ppr_arm(), basis, LEGENDRE_REGION, rule="gauss-legendre", points=12, verify=None)

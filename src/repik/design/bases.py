@@ -272,35 +272,89 @@ def _revolute(manipulator: Manipulator, j: int) -> bool:
     return str(manipulator.joint_kinds[j]).upper().startswith("R")
 
 
-def check_span(B: FloatArray, b: FloatArray, labels: Sequence[str], tol: float = 1e-10) -> None:
-    """Refuse bases that cannot augment ``J``: ``B (P, n, N)``, ``b = N_Jᵀ B`` as ``(P, r, N)``.
+def check_span(
+    B: FloatArray,
+    b: FloatArray,
+    labels: Sequence[str],
+    tol: float = 1e-10,
+    *,
+    between: tuple[FloatArray, FloatArray, FloatArray] | None = None,
+) -> None:
+    """Refuse bases that cannot augment ``J``: ``B (P, n, N)``, ``b = N_Jᵀ B`` as ``(P, r, N)``
+    at the nodes; ``between = (points (Q, n), B (Q, n, N), b (Q, r, N))`` at an
+    independent sample.
 
     A function whose gradient (or a combination of gradients) lies in the row space of
-    ``J`` at every node (``N_Jᵀ∇h ≡ 0``) makes ``[J; vᵀ]`` singular along that
-    direction; linearly dependent gradients make the coefficients non-unique.
+    ``J`` everywhere (``N_Jᵀ∇h ≡ 0``) makes ``[J; vᵀ]`` singular along that direction;
+    linearly dependent gradients make the coefficients non-unique. A function or
+    combination that is degenerate at every node but not at a point of ``between`` is
+    invisible to the quadrature (the cost would not see it): refused too, naming the
+    point, since only more or other nodes can resolve it.
     """
-    scale = np.linalg.norm(B, axis=1).max(axis=0)  # (N,)
+    everywhere = B if between is None else np.concatenate([B, between[1]])
+    scale = np.linalg.norm(everywhere, axis=1).max(axis=0)  # (N,)
     N = B.shape[-1]
     for i in range(N):
-        if scale[i] == 0 or np.abs(b[..., i]).max() <= tol * scale[i]:
-            raise InputError(
-                f"basis function {i + 1} ({labels[i]}): its gradient lies in the row space of "
-                "J at every node (N_Jᵀ∇h ≡ 0), so it cannot augment J; drop it from the basis"
-            )
-    # The rank tests use at most RANK_NODES nodes drawn at random (a stride would alias a
-    # tensor grid): a dependence that holds there but not on the whole region would be a
-    # coincidence of measure zero.
-    if B.shape[0] > RANK_NODES:
-        keep = np.random.default_rng(0).choice(B.shape[0], RANK_NODES, replace=False)
-        B, b = B[keep], b[keep]
-    if _rank(B.reshape(-1, N) / scale, tol) < N:
-        raise InputError("basis: the gradients are linearly dependent on the region")
-    rank = _rank(b.reshape(-1, N) / scale, COMBINATION_TOL)
-    if rank < N:
+        if scale[i] > 0 and np.abs(b[..., i]).max() > tol * scale[i]:
+            continue
+        if between is not None and scale[i] > 0:
+            seen = np.abs(between[2][..., i]).max(axis=-1)
+            if seen.max() > tol * scale[i]:
+                where = np.array2string(between[0][int(np.argmax(seen))], precision=4)
+                raise InputError(
+                    f"basis function {i + 1} ({labels[i]}): N_Jᵀ∇h vanishes at every "
+                    f"quadrature node but not at q = {where}, so the quadrature cannot see "
+                    "it; raise the quadrature points or change the rule"
+                )
         raise InputError(
-            f"basis: {N - rank} combination(s) of the gradients lie in the row space of J at "
-            "every node (functions of the task coordinates alone); drop such functions"
+            f"basis function {i + 1} ({labels[i]}): its gradient lies in the row space of "
+            "J at every node (N_Jᵀ∇h ≡ 0), so it cannot augment J; drop it from the basis"
         )
+    _check_rank(B, scale, tol, "the gradients are linearly dependent", between, 1)
+    _check_rank(
+        b, scale, COMBINATION_TOL,
+        "combination(s) of the gradients lie in the row space of J", between, 2,
+    )  # fmt: skip
+
+
+def _check_rank(
+    M: FloatArray,
+    scale: FloatArray,
+    tol: float,
+    what: str,
+    between: tuple[FloatArray, FloatArray, FloatArray] | None,
+    part: int,
+) -> None:
+    """Refuse if ``M (P, ·, N)`` has rank below ``N`` at the nodes: as aliasing if the
+    ``part`` of ``between`` has full rank, as a degenerate basis otherwise."""
+    N = M.shape[-1]
+    missing = N - _rank(_subsample(M).reshape(-1, N) / scale, tol)
+    if missing == 0:
+        return
+    if (
+        between is not None
+        and _rank(_subsample(np.concatenate([M, between[part]])).reshape(-1, N) / scale, tol) == N
+    ):
+        raise InputError(
+            f"basis: {missing} {what} at every quadrature node but not on an independent "
+            f"sample of {between[0].shape[0]} points, so the quadrature cannot tell them "
+            "apart; raise the quadrature points or change the rule"
+        )
+    if part == 1:
+        raise InputError(f"basis: {what} on the region")
+    raise InputError(
+        f"basis: {missing} {what} at every node (functions of the task coordinates alone); "
+        "drop such functions"
+    )
+
+
+def _subsample(M: FloatArray) -> FloatArray:
+    """At most ``RANK_NODES`` rows drawn at random (a stride would alias a tensor grid): a
+    dependence that holds there but not on the whole set would be a coincidence of
+    measure zero."""
+    if M.shape[0] <= RANK_NODES:
+        return M
+    return M[np.random.default_rng(0).choice(M.shape[0], RANK_NODES, replace=False)]
 
 
 def _rank(M: FloatArray, tol: float) -> int:

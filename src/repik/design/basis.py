@@ -105,7 +105,8 @@ class GradientSpan:
         ``quadrature`` (any rule over ``region``) overrides ``quadrature_points``
         (Gauss–Legendre points per free joint); ``check=False`` skips refusing
         gradients in the row space of ``J`` (for scoring fixed baselines). The margin
-        constraints hold at the nodes and at ``extra_constraint_points (Q, n)``.
+        constraints hold at the nodes and at ``extra_constraint_points (Q, n)``, which
+        also serve :func:`~repik.design.bases.check_span` as the independent sample.
         """
         _check_setting(manipulator, region, desired, quadrature_points)
         functions = as_basis(basis, manipulator.n)
@@ -125,18 +126,20 @@ class GradientSpan:
         K = np.swapaxes(G_d(nodes), -1, -2) @ B
         N_J = null_space_basis_for(manipulator, region, nodes)
         Nb = np.swapaxes(N_J, -1, -2) @ B
-        if check:
-            check_span(B, Nb, functions.labels)
         points, C_B, C_Nb = nodes, B, Nb
+        between = None
         if extra_constraint_points is not None:
             extra = as_float_array(extra_constraint_points, "extra_constraint_points")
             with np.errstate(all="ignore"):
                 E_B = functions.gradients(extra)
             _check_finite(E_B, extra, functions.labels)
-            E_N = null_space_basis_for(manipulator, region, extra)
+            E_Nb = np.swapaxes(null_space_basis_for(manipulator, region, extra), -1, -2) @ E_B
+            between = (extra, E_B, E_Nb)
             points = np.concatenate([nodes, extra])
             C_B = np.concatenate([B, E_B])
-            C_Nb = np.concatenate([Nb, np.swapaxes(E_N, -1, -2) @ E_B])
+            C_Nb = np.concatenate([Nb, E_Nb])
+        if check:
+            check_span(B, Nb, functions.labels, between=between)
         return cls(manipulator, functions, G_d, region, quadrature, B, K, Nb, points, C_B, C_Nb)
 
     @property
