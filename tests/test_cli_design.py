@@ -130,6 +130,18 @@ def test_design_prints_the_table(designed: tuple[Path, str]) -> None:
     assert printed.rstrip().endswith(f"wrote 7 file(s) to {out}/")
 
 
+def test_the_table_warns_when_the_verification_path_leaves_the_region(
+    designed: tuple[Path, str],
+) -> None:
+    """TINY_PPR's region fixes d₁ = d₂ = 0, so every circle leaves it at once."""
+    out, printed = designed
+    assert "WARNING: the verification path leaves the region at s = 0" in printed
+    verification = json.loads((out / "design.json").read_text())["verification"]
+    assert verification["left_region_at_s"] < 0.01  # the first sample after the start
+    assert verification["left_region_joint"] in ("d1", "d2")
+    assert 0 < verification["path_margin"] <= 1
+
+
 def test_design_json_to_stdout_equals_the_file(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -98,6 +98,18 @@ class Box:
     def center(self) -> FloatArray:
         return (self.lower + self.upper) / 2
 
+    def first_exit(self, q: ArrayLike, rtol: float = 1e-9) -> tuple[int, int] | None:
+        """The first row of ``q: (k, n)`` outside the box and the first joint out there,
+        or ``None``; bounds are widened by ``rtol`` times each joint's width (at least 1)."""
+        q = np.atleast_2d(np.asarray(q, dtype=np.float64))
+        tol = rtol * np.maximum(self.upper - self.lower, 1.0)
+        out = (q < self.lower - tol) | (q > self.upper + tol)
+        rows = np.flatnonzero(np.any(out, axis=1))
+        if rows.size == 0:
+            return None
+        row = int(rows[0])
+        return row, int(np.flatnonzero(out[row])[0])
+
     def sample(self, size: int, seed: int | None = 0) -> FloatArray:
         """``size`` uniform random configurations in the box: ``(size, n)``."""
         size = count(size, "size")

@@ -4,8 +4,11 @@
 (:func:`baseline_costs`: the best constant gradient and locking each set of ``r``
 joints), runs the numeric Lie bracket test with analytic derivatives, and drives the
 designed and the desired inverse around :func:`verification_circle` from a start in the
-region (adaptive DOP853), reporting the drift per cycle and the largest joint-space
-distance between the two over the first cycle.
+region (adaptive DOP853), reporting the drift per cycle, the largest joint-space
+distance between the two over the first cycle, the smallest margin of the designed
+inverse along its path, and where that path first leaves the region (the margin is
+certified only inside). Without a given radius the circle is the largest of
+:data:`RADII` along which the desired inverse's first cycle stays in the region.
 """
 
 from __future__ import annotations
@@ -26,9 +29,11 @@ from repik.inverses.augmented import AugmentedInverse
 from repik.manipulators.base import Manipulator
 from repik.repeatability.lie_bracket import check_lie_bracket
 from repik.simulation.paths import Circle, Path
-from repik.simulation.simulate import simulate
+from repik.simulation.simulate import SimulationResult, simulate
 
 Optimiser = Callable[[GradientSpan, float, int], tuple[FloatArray, object]]
+RADII = (0.05, 0.025, 0.0125, 0.00625)  # m: the default circles, largest first
+REGION_RTOL = 1e-9  # of each joint's width (at least 1): leaving the region
 
 
 @dataclass(frozen=True)
@@ -36,13 +41,15 @@ class VerifyOptions:
     """What :func:`design` checks after optimising (see the module docstring, item 3).
 
     ``start``: the circle's start configuration (default: the region's centre);
-    ``radius`` (m) and ``cycles`` of the circle, in the plane of the first two position
-    coordinates (normal ``+z`` for 3-D positions); ``lbc_samples`` random points of the
-    region for the Lie bracket test; ``baselines`` and ``simulate`` switch those parts.
+    ``radius`` (m; ``None``: the largest of :data:`RADII` that keeps the desired
+    inverse in the region) and ``cycles`` of the circle, in the plane of the first two
+    position coordinates (normal ``+z`` for 3-D positions); ``lbc_samples`` random
+    points of the region for the Lie bracket test; ``baselines`` and ``simulate``
+    switch those parts.
     """
 
     start: FloatArray | None = None
-    radius: float = 0.05
+    radius: float | None = None
     cycles: int = 3
     lbc_samples: int = 128
     baselines: bool = True
@@ -56,7 +63,10 @@ class Verification:
     ``baselines``: name → cost (``None`` where that inverse is singular in the region);
     ``drift``: ``‖q_end,k − q_0‖`` per cycle of ``path`` from ``q0``;
     ``desired_drift`` the same for the desired inverse; ``max_distance_to_desired``:
-    ``max_s ‖q_design(s) − q_desired(s)‖`` over the first cycle.
+    ``max_s ‖q_design(s) − q_desired(s)‖`` over the first cycle; ``path_margin`` the
+    smallest ``margin(q)`` of the designed inverse along its path; ``left_region_at_s``
+    (m) and ``left_region_joint`` where that path first leaves the region (``None``
+    if it stays inside).
     """
 
     baselines: Mapping[str, float | None]
@@ -68,6 +78,9 @@ class Verification:
     drift: FloatArray | None = None
     desired_drift: FloatArray | None = None
     max_distance_to_desired: float | None = None
+    path_margin: float | None = None
+    left_region_at_s: float | None = None
+    left_region_joint: str | None = None
     note: str = ""
 
 
@@ -94,15 +107,15 @@ def verify_design(
     arm = inverse.manipulator
     if arm.position_dim < 2:
         return _replace(base, note="no drift check: the task has fewer than 2 positions")
-    path = verification_circle(arm, q0, options.radius)
-    say(f"simulating {options.cycles} cycles of a {options.radius:g} m circle")
     try:
-        mine = simulate(inverse, path, q0, cycles=options.cycles, speed=options.radius)
-        theirs = simulate(span.desired, path, q0, cycles=1, speed=options.radius)
+        path, theirs = _desired_run(span, q0, options.radius, say)
+        say(f"simulating {options.cycles} cycles of a {path.radius:g} m circle")
+        mine = simulate(inverse, path, q0, cycles=options.cycles, speed=path.radius)
     except RepikError as exc:
-        return _replace(base, path=path, q0=q0, note=f"drift check failed: {exc}")
+        return _replace(base, q0=q0, note=f"drift check failed: {exc}")
     first, other = mine.first_cycle, theirs.first_cycle
     distance = float(np.linalg.norm(mine.q[first] - theirs.q[other], axis=-1).max())
+    leaving = region.first_exit(mine.q, REGION_RTOL)
     return _replace(
         base,
         path=path,
@@ -110,7 +123,27 @@ def verify_design(
         drift=np.asarray(mine.drift),
         desired_drift=np.asarray(theirs.drift),
         max_distance_to_desired=distance,
+        path_margin=float(np.min(inverse.margin(mine.q))),
+        left_region_at_s=None if leaving is None else float(mine.s[leaving[0]]),
+        left_region_joint=None if leaving is None else arm.joint_names[leaving[1]],
     )
+
+
+def _desired_run(
+    span: GradientSpan, q0: FloatArray, radius: float | None, say: Callable[[str], None]
+) -> tuple[Circle, SimulationResult]:
+    """The verification circle and one cycle of the desired inverse along it: of
+    ``radius``, or the largest of :data:`RADII` along which it stays in the region
+    (the largest when none does)."""
+    arm, region = span.manipulator, span.region
+    runs = []
+    for candidate in RADII if radius is None else (radius,):
+        path = verification_circle(arm, q0, candidate)
+        runs.append((path, simulate(span.desired, path, q0, cycles=1, speed=candidate)))
+        if radius is not None or region.first_exit(runs[-1][1].q, REGION_RTOL) is None:
+            return runs[-1]
+        say(f"the desired inverse leaves the region on the {candidate:g} m circle")
+    return runs[0]
 
 
 def _replace(v: Verification, **changes: object) -> Verification:

@@ -194,7 +194,7 @@ def _verify(root: Table, arm: Manipulator, region: Box, source: str) -> VerifyOp
         flags[key] = value
     return VerifyOptions(
         start=start,
-        radius=table.number("radius", 0.05, positive=True),
+        radius=table.number("radius", positive=True) if "radius" in table else None,
         cycles=table.integer("cycles", 3, minimum=1),
         lbc_samples=table.integer("lbc_samples", 128, minimum=1),
         baselines=flags["baselines"],

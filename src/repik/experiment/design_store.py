@@ -31,6 +31,7 @@ from repik.errors import InputError, RepikError
 from repik.experiment.design_file import DesignRun
 from repik.experiment.fields import Table
 from repik.experiment.robots import read_robot
+from repik.files import write_file
 from repik.manipulators.base import Manipulator
 from repik.region import Box
 
@@ -253,6 +254,9 @@ def design_document(run: DesignRun) -> dict[str, Any]:
             "cycles": None if verification.drift is None else int(verification.drift.shape[0]),
             "desired_drift": as_list(verification.desired_drift),
             "max_distance_to_desired": verification.max_distance_to_desired,
+            "path_margin": verification.path_margin,
+            "left_region_at_s": verification.left_region_at_s,
+            "left_region_joint": verification.left_region_joint,
             "lbc_samples": verification.lbc_samples,
             "note": verification.note,
         },
@@ -280,6 +284,5 @@ def pde_summary(pde: Any) -> dict[str, Any]:
 
 def save_design(document: dict[str, Any], path: str | os.PathLike[str]) -> pathlib.Path:
     """Write the sealed ``document`` as JSON (indent 2); returns the path."""
-    target = pathlib.Path(path)
-    target.write_text(json.dumps(document, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    return target
+    text = json.dumps(document, indent=2, allow_nan=False) + "\n"
+    return write_file(path, text)

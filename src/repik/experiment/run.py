@@ -5,8 +5,9 @@ Every control is simulated around the path (:func:`repik.simulation.simulate`, o
 scored by the numeric Lie bracket test (:func:`repik.repeatability.check_lie_bracket`)
 over the neighbourhood of the start :func:`lbc_region`: the box ``q0 ± 0.1`` in every
 joint (rad for R joints, m for P joints), at :data:`LBC_SAMPLES` uniform random points
-drawn with seed :data:`LBC_SEED`. ``lbc_residual`` is the largest normalised bracket
-residual there: round-off (``≲ 1e-12``) for a repeatable inverse.
+drawn with seed :data:`LBC_SEED`. ``lbc_residual`` is the largest bracket residual
+there (:mod:`repik.repeatability.lie_bracket`): round-off (``≲ 1e-12``) for a repeatable
+inverse, of order one when the bracket's terms do not cancel.
 """
 
 from __future__ import annotations
@@ -14,8 +15,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
-
-import numpy as np
 
 from repik import __version__
 from repik.errors import InputError, SingularityError
@@ -131,12 +130,8 @@ def _left_region(control: ControlSpec, simulation: SimulationResult) -> float | 
     region = getattr(control.inverse, "region", None)
     if region is None:
         return None
-    width = np.maximum(region.upper - region.lower, 1.0)
-    tol = REGION_TOL * width
-    outside = np.any(
-        (simulation.q < region.lower - tol) | (simulation.q > region.upper + tol), axis=1
-    )
-    return float(simulation.s[np.argmax(outside)]) if np.any(outside) else None
+    leaving = region.first_exit(simulation.q, REGION_TOL)
+    return None if leaving is None else float(simulation.s[leaving[0]])
 
 
 def _simulate(experiment: Experiment, control: ControlSpec) -> SimulationResult:

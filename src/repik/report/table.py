@@ -117,6 +117,13 @@ def design_table(run: DesignRun) -> str:
                 f"{_drifts(v.desired_drift if v.desired_drift is not None else np.zeros(0))})"
             )
             lines.append(f"max ‖q − q_desired‖   {v.max_distance_to_desired:.4g} over cycle 1")
+            lines.append(f"margin along the path {v.path_margin:.4f}  ({v.path!r})")
+        if v.left_region_at_s is not None:
+            lines.append(
+                f"WARNING: the verification path leaves the region at s = "
+                f"{v.left_region_at_s:.4g} m ({v.left_region_joint}); the certified margin "
+                "does not cover the rest of it"
+            )
         if v.note:
             lines.append(v.note)
         if v.baselines:
