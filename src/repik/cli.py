@@ -7,6 +7,7 @@ on standard error and exit status 2, with no traceback and no files written.
 from __future__ import annotations
 
 import argparse
+import io
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -271,9 +272,12 @@ def _drift(args: argparse.Namespace) -> int:
     )  # fmt: skip
     data = result.results_dict()
     out = prepare_output_dir(out_dir, force=args.force)
-    with (out / "drift.npz").open("wb") as handle:
-        np.savez_compressed(handle, allow_pickle=False, **result.arrays())
-    (out / "results.json").write_text(dumps(data), encoding="utf-8")
+    from repik.files import write_file
+
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, allow_pickle=False, **result.arrays())
+    write_file(out / "drift.npz", buffer.getvalue())
+    write_file(out / "results.json", dumps(data))
     written = [out / "drift.npz", out / "results.json"]
     if not args.no_figures:
         from repik.report.figures_drift import drift_figures
@@ -359,11 +363,12 @@ def _write(
     name: str = "results.json",
 ) -> None:
     """Write ``data`` as ``name`` and the figures into ``out_dir``, then print what was asked."""
+    from repik.files import write_file
     from repik.report.output import prepare_output_dir
     from repik.report.results import dumps
 
     out = prepare_output_dir(out_dir, force=args.force)
-    (out / name).write_text(dumps(data), encoding="utf-8")
+    write_file(out / name, dumps(data))
     written = [out / name]
     if not args.no_figures:
         _reporter(args)("drawing figures")

@@ -11,6 +11,7 @@ greyscale); other keys take the remaining ones in order.
 
 from __future__ import annotations
 
+import io
 import itertools
 import math
 import pathlib
@@ -22,6 +23,7 @@ import numpy as np
 
 from repik._validation import FloatArray
 from repik.errors import InputError
+from repik.files import write_file
 from repik.simulation.simulate import SimulationResult
 
 if TYPE_CHECKING:
@@ -118,13 +120,14 @@ def new_figure(width: float, height: float) -> Figure:
 
 def save(fig: Figure, out_dir: pathlib.Path, name: str) -> list[pathlib.Path]:
     """Write ``name.png`` (``DPI``) and ``name.svg``; reproducible (no timestamps)."""
-    png, svg = out_dir / f"{name}.png", out_dir / f"{name}.svg"
     import matplotlib
 
-    fig.savefig(png, dpi=DPI, metadata={"Software": None})
+    png, svg = io.BytesIO(), io.BytesIO()
+    fig.savefig(png, format="png", dpi=DPI, metadata={"Software": None})
     with matplotlib.rc_context({"svg.hashsalt": "repik"}):  # stable element ids in the SVG
-        fig.savefig(svg, metadata={"Date": None})
-    return [png, svg]
+        fig.savefig(svg, format="svg", metadata={"Date": None})
+    return [write_file(out_dir / f"{name}.png", png.getvalue()),
+            write_file(out_dir / f"{name}.svg", svg.getvalue())]  # fmt: skip
 
 
 def pretty(name: str) -> str:

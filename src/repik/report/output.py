@@ -4,7 +4,9 @@ A folder that repik creates gets a marker file, :data:`MARKER`. repik writes int
 folder only if it is new, empty, or carries the marker (a previous repik run); any
 other non-empty folder is refused unless ``force`` is given. Even with ``force``,
 repik only writes its own file names, never deletes anything, and does not mark the
-folder, so the next run needs ``--force`` again.
+folder, so the next run needs ``--force`` again. Every file is written by
+:func:`repik.files.write_file`: whole or not at all, and a symbolic link at one of its
+names is replaced, never followed.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from repik.errors import InputError
+from repik.files import write_file
 
 MARKER = ".repik-output"
 
@@ -24,7 +27,7 @@ def prepare_output_dir(path: str | Path, *, force: bool = False) -> Path:
     try:
         out.mkdir(parents=True, exist_ok=True)
         if ours:  # a user's folder written into with --force stays the user's
-            (out / MARKER).write_text("This folder holds repik output; repik may overwrite it.\n")
+            write_file(out / MARKER, "This folder holds repik output; repik may overwrite it.\n")
     except OSError as exc:
         raise InputError(f"--out {out}: cannot write there ({exc.strerror})") from None
     return out
