@@ -69,7 +69,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     best = min(finite, key=lambda k: finite[k])
     print(f"  cost {result.cost:.6e} (± {result.cost_error:.1e}); best baseline {best}: "
           f"{finite[best]:.6e} ({finite[best] / result.cost:.2f}× the design)")  # fmt: skip
-    print(f"  certified margin {result.margin.margin:.4f} on {result.margin.sample_size} points")
+    print(
+        f"  certified margin {result.margin.certified} "
+        f"({result.margin.proof and result.margin.proof.status}), "
+        f"observed_min {result.margin.observed_min:.4f}"
+    )
     print(f"  Lie bracket residual {v.lbc_residual:.1e}; drift over 5 cycles of the 0.1 m "
           f"circle {np.max(v.drift):.1e} (pseudoinverse: {v.desired_drift[0]:.3f} rad in one); "
           f"max ‖q − q_pinv‖ over cycle 1: {v.max_distance_to_desired:.3f} rad")  # fmt: skip

@@ -387,7 +387,7 @@ def test_the_design_is_repeatable_and_clear_of_singularities(swept: DesignRun) -
     assert verification is not None and verification.drift is None  # simulate = false
     assert verification.lbc_residual < 1e-12
     # The direct design's margin on this region (README): 0.9825.
-    assert 0.98 < result.margin.margin <= 1.0
+    assert 0.98 < result.margin.observed_min <= 1.0
 
 
 def test_a_design_on_a_few_nodes_per_joint() -> None:

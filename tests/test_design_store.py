@@ -92,7 +92,8 @@ def test_the_document_holds_the_documented_keys(run: DesignRun, document: dict[s
     assert document["desired"] == {"inverse": "pseudoinverse"}
     assert document["basis"] == list(run.spec.families)
     assert document["cost"] == run.result.cost
-    assert document["margin"] == run.result.margin.margin == document["margins"]["certified"]
+    assert document["margin"] == run.result.margin.certified == document["margins"]["certified"]
+    assert document["margins"]["observed_min"] == run.result.margin.observed_min
     coefficients = np.array(document["coefficients"])
     assert coefficients.shape == (5, 1)
     np.testing.assert_array_equal(coefficients, run.result.coefficients)

@@ -77,7 +77,7 @@ def test_ppr_cost_decreases_to_method_1_and_never_below() -> None:
         result = design(ppr_arm(), families, PPR_REGION, points=32, verify=None)
         costs.append(result.cost)
         assert result.cost >= METHOD1_COST * (1 - 1e-10)
-        assert result.margin.margin > 0.98
+        assert result.margin.observed_min > 0.98
     assert all(b <= a * (1 + 1e-12) for a, b in itertools.pairwise(costs))
     assert costs[1] == pytest.approx(METHOD1_COST, rel=1e-3)  # the 0.1 %, degree 3
     assert costs[-1] == pytest.approx(METHOD1_COST, rel=1e-9)  # what degree 7 reaches
@@ -112,11 +112,11 @@ def test_active_margin_constraint_is_met_and_certified() -> None:
     arm, box = PlanarChain("RRR", [1.0, 0.8, 0.6]), Box([0.1, 0.8, 0.5], [0.9, 1.6, 1.3])
     desired = WeightedPseudoinverse(arm, [1.0, 1.0, 100.0])
     free = design(arm, [{"kind": "linear"}], box, desired=desired, points=8, verify=None)
-    eps = free.margin.margin + 0.05
+    eps = free.margin.observed_min + 0.05
     tight = design(
         arm, [{"kind": "linear"}], box, desired=desired, points=8, epsilon=eps, verify=None
     )
-    assert tight.margin.margin == pytest.approx(eps, abs=1e-6)  # active, and certified
+    assert tight.margin.observed_min == pytest.approx(eps, abs=1e-6)  # active, and certified
     assert tight.cost > free.cost
     # For the PPR over [−π/12, π/12] no constant gradient has |n_J·v|/‖v‖ ≥ 0.99 (max 0.983).
     with pytest.raises(DesignError, match="no feasible"):
@@ -129,7 +129,7 @@ def test_safety_region_is_checked_too() -> None:
         ppr_arm(), [{"kind": "linear"}], PPR_REGION, points=16, safety_region=wide, verify=None
     )
     assert result.margin.safety_margin is not None
-    assert result.margin.safety_margin < result.margin.margin
+    assert result.margin.safety_margin < result.margin.observed_min
 
 
 def test_r2_design_is_repeatable_and_beats_the_baselines() -> None:
@@ -140,7 +140,7 @@ def test_r2_design_is_repeatable_and_beats_the_baselines() -> None:
     assert v is not None and v.drift is not None and v.desired_drift is not None
     finite = [c for c in v.baselines.values() if c is not None]
     assert finite and result.cost < min(finite)
-    assert result.margin.margin >= 0.05
+    assert result.margin.observed_min >= 0.05
     assert v.lbc_residual < 1e-10
     assert np.all(v.drift < 1e-10) and v.desired_drift[0] > 1e-5
     assert result.cost_error < 1e-2 * result.cost
@@ -171,7 +171,7 @@ def test_panda_polynomial_design_beats_baselines_and_returns() -> None:
     v = result.verification
     assert v is not None and v.drift is not None
     assert result.cost < min(c for c in v.baselines.values() if c is not None)
-    assert result.margin.margin > 0.05
+    assert result.margin.observed_min > 0.05
     assert v.lbc_residual < 1e-12
     assert np.all(v.drift < 1e-9)
     # the same circle from the same start, integrated here independently
@@ -185,16 +185,16 @@ def test_r2_active_epsilon_is_certified_as_the_smallest_principal_cosine() -> No
     desired = WeightedPseudoinverse(ARM4, [1.0, 1.0, 30.0, 100.0])
     kwargs = {"desired": desired, "rule": "sobol", "points": 256, "verify": None}
     free = design(ARM4, [{"kind": "linear"}], BOX4, **kwargs)
-    eps = free.margin.margin + 0.02
+    eps = free.margin.observed_min + 0.02
     tight = design(ARM4, [{"kind": "linear"}], BOX4, epsilon=eps, **kwargs)
-    assert tight.margin.meets_epsilon and tight.margin.margin >= eps * (1 - 1e-6)
+    assert tight.margin.meets_epsilon and tight.margin.observed_min >= eps * (1 - 1e-6)
     assert tight.cost > free.cost
     # the certificate is σ_min(N_Jᵀ Q) for an orthonormal Q of span V, computed here anew
-    q = tight.margin.at[None]
+    q = tight.margin.observed_at[None]
     Q, _ = np.linalg.qr(tight.inverse.gradients(q)[0])
     N = np.linalg.svd(ARM4.jacobian(q)[0])[2][2:].T  # an orthonormal basis of the null space
     smallest = np.linalg.svd(N.T @ Q, compute_uv=False).min()
-    assert tight.margin.margin == pytest.approx(smallest, rel=1e-9)
+    assert tight.margin.observed_min == pytest.approx(smallest, rel=1e-9)
 
 
 def test_a_basis_with_a_non_finite_gradient_is_refused() -> None:

@@ -1,22 +1,27 @@
-"""The margin certificate of a design: the algorithmic margin checked where the optimiser
-never looked.
+"""The margin certificate of a design: the algorithmic margin proven on the region, and
+observed where the optimiser never looked.
 
 The optimiser imposes ``|n_J·v|/‖v‖ ≥ ε`` at the quadrature nodes and at
 :func:`constraint_sample` (``r > 1``: ``det(VᵀN_J)/√det(VᵀV) ≥ ε``);
 :func:`certify_margin` then evaluates the designed inverse's own ``algorithmic_margin``
 (``σ_min(N_Jᵀ V̂)``, ``V̂`` the column-normalised ``V``; ``|n_J·v|/‖v‖`` for ``r = 1``) on
 :func:`dense_sample`, independent of both, and refuses the design if ``det(VᵀN_J)``
-changes sign there (an algorithmic singularity between the nodes).
+changes sign there (an algorithmic singularity between the nodes), refines the
+smallest value by local minimisation (:func:`refine_minimum`: the honest
+``observed_min``), and :func:`with_proof` adds the proof of :mod:`repik.design.proof`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import itertools
+from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.optimize import minimize
 
 from repik._validation import FloatArray
 from repik.design.basis import GradientSpan
+from repik.design.proof import MarginProof, prove_margin
 from repik.errors import DesignError, InputError
 from repik.inverses.augmented import AugmentedInverse
 from repik.region import Box
@@ -25,7 +30,10 @@ CERTIFY_POINTS = 2**14  # dense independent sample for the margin (Sobol, other 
 CERTIFY_SEED = 7919
 CONSTRAINT_POINTS = 2**12  # where the margin is imposed besides the nodes (another seed)
 CONSTRAINT_SEED = 104729
-MEETS_RTOL = 1e-6  # the certified margin meets ε unless below ε(1 − MEETS_RTOL)
+MEETS_RTOL = 1e-6  # the observed margin meets ε unless below ε(1 − MEETS_RTOL)
+REFINE_STARTS = 8  # local minimisations of the margin from the worst points
+VERTEX_DIM = 10  # all 2^d vertices up to this many free joints, a sample beyond
+VERTEX_SAMPLE = 1024
 
 
 @dataclass(frozen=True)
@@ -34,22 +42,37 @@ class MarginCertificate:
     the smallest principal cosine ``σ_min(N_Jᵀ Q)`` between ``span V`` and the null
     space (:func:`principal_margin`, independent of how ``A`` spans ``V``).
 
-    ``margin`` and ``at``: the smallest value on ``sample_size`` points of the region
-    independent of the nodes and where it occurs; ``node_margin`` the smallest at the
-    nodes; ``safety_*`` the same on the larger ``safety_region`` when one was given;
-    ``meets_epsilon``: whether ``margin ≥ ε`` (to ``MEETS_RTOL``) — the optimiser imposes
-    ε only at its constraint points, so the certificate says whether it holds between.
+    ``proof``: the branch-and-bound proof (:mod:`repik.design.proof`); ``certified`` is
+    its lower bound when proven, else ``None`` — only a proof certifies.
+    ``observed_min`` and ``observed_at``: the smallest margin found, a sample of
+    ``sample_size`` points (``sample_min`` at ``sample_at``) together with the region's
+    vertices (a sample of them beyond ``VERTEX_DIM`` free joints) and face centres,
+    refined by bounded local minimisation from the worst of them; an upper bound of the
+    true minimum, never below ``certified``. ``node_margin``: the smallest at the nodes;
+    ``safety_*``: the sampled margin on the larger ``safety_region`` (not proven);
+    ``meets_epsilon``: whether ``observed_min ≥ ε`` (to ``MEETS_RTOL``).
     """
 
     epsilon: float
-    margin: float
-    at: FloatArray
+    observed_min: float
+    observed_at: FloatArray
+    sample_min: float
+    sample_at: FloatArray
     sample_size: int
     node_margin: float
     safety_region: Box | None = None
     safety_margin: float | None = None
     safety_at: FloatArray | None = None
-    meets_epsilon: bool = True
+    proof: MarginProof | None = None
+
+    @property
+    def certified(self) -> float | None:
+        """The proven lower bound on the whole region, or ``None`` (not proven)."""
+        return self.proof.bound if self.proof is not None and self.proof.proven else None
+
+    @property
+    def meets_epsilon(self) -> bool:
+        return self.observed_min >= self.epsilon * (1 - MEETS_RTOL)
 
 
 def certify_margin(
@@ -60,7 +83,8 @@ def certify_margin(
     safety_region: Box | None,
     inverse: AugmentedInverse,
 ) -> MarginCertificate:
-    """Check the margin on a dense sample independent of the nodes; see :class:`MarginCertificate`.
+    """Sample and refine the margin (no proof yet: :func:`with_proof`); see
+    :class:`MarginCertificate`.
 
     Raises :class:`DesignError` if ``det(VᵀN_J)`` changes sign (an algorithmic
     singularity between the nodes).
@@ -68,6 +92,7 @@ def certify_margin(
     coefficients = A if span.r > 1 else A[:, 0]
     node = float(np.min(principal_margin(span, coefficients, span.nodes)))
     margin, at, size = _sample_margin(span, coefficients, sign, span.region, inverse)
+    observed, observed_at = refine_minimum(span, coefficients, span.region, at)
     safety_margin = safety_at = None
     if safety_region is not None:
         if safety_region.n != span.region.n:
@@ -76,9 +101,70 @@ def certify_margin(
             span, coefficients, sign, safety_region, inverse
         )
     return MarginCertificate(
-        epsilon, margin, at, size, node, safety_region, safety_margin, safety_at,
-        meets_epsilon=margin >= epsilon * (1 - MEETS_RTOL),
+        epsilon, observed, observed_at, margin, at, size, node, safety_region, safety_margin,
+        safety_at,
     )  # fmt: skip
+
+
+def with_proof(
+    certificate: MarginCertificate, span: GradientSpan, A: FloatArray, seconds: float
+) -> MarginCertificate:
+    """``certificate`` with the proof of ``margin ≥ ε`` on the region (a refuting
+    configuration also lowers ``observed_min``)."""
+    proof = prove_margin(
+        span.manipulator, span.basis, A[:, 0], span.region, certificate.epsilon, seconds=seconds
+    )
+    out = replace(certificate, proof=proof)
+    value = proof.counterexample_margin
+    if value is not None and proof.counterexample is not None and value < out.observed_min:
+        out = replace(out, observed_min=value, observed_at=proof.counterexample)
+    return out
+
+
+def refine_minimum(
+    span: GradientSpan, coefficients: FloatArray, region: Box, worst: FloatArray
+) -> tuple[float, FloatArray]:
+    """The smallest margin from ``worst``, the region's vertices and face centres and
+    the worst sample points, refined by L-BFGS-B within the box: ``(value, q)``."""
+    free = list(region.free)
+    if not free:
+        return float(principal_margin(span, coefficients, region.lower[None])[0]), region.lower
+    starts = np.concatenate([worst[None], region_corners(region), worst_points(
+        span, coefficients.reshape(span.size, -1), region, REFINE_STARTS)])  # fmt: skip
+    values = principal_margin(span, coefficients, starts)
+    best_value, best_q = float(values.min()), starts[int(np.argmin(values))]
+    bounds = list(zip(region.lower[free], region.upper[free], strict=True))
+    for k in np.argsort(values)[:REFINE_STARTS]:
+        q = starts[k].copy()
+
+        def f(x: FloatArray, q: FloatArray = q) -> float:
+            q[free] = x
+            return float(principal_margin(span, coefficients, q[None])[0])
+
+        result = minimize(f, starts[k][free], method="L-BFGS-B", bounds=bounds)
+        point = starts[k].copy()
+        point[free] = np.clip(result.x, region.lower[free], region.upper[free])
+        value = float(principal_margin(span, coefficients, point[None])[0])
+        if value < best_value:
+            best_value, best_q = value, point
+    return best_value, best_q
+
+
+def region_corners(region: Box) -> FloatArray:
+    """The vertices of the box over its free joints (``VERTEX_SAMPLE`` random ones beyond
+    ``VERTEX_DIM`` free joints) and the centres of its faces: ``(k, n)``."""
+    free = list(region.free)
+    d = len(free)
+    if d <= VERTEX_DIM:
+        bits = np.array(list(itertools.product((0, 1), repeat=d)), dtype=float)
+    else:
+        bits = np.random.default_rng(CERTIFY_SEED).integers(0, 2, (VERTEX_SAMPLE, d)).astype(float)
+    vertices = np.tile(region.lower, (bits.shape[0], 1))
+    vertices[:, free] = region.lower[free] + bits * (region.upper - region.lower)[free]
+    faces = np.tile(region.center, (2 * d, 1))
+    for i, j in enumerate(free):
+        faces[2 * i, j], faces[2 * i + 1, j] = region.lower[j], region.upper[j]
+    return np.concatenate([vertices, faces])
 
 
 def _sample_margin(

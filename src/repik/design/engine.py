@@ -14,13 +14,15 @@ Then, independently of the optimiser (:mod:`repik.design.certificate`,
 1. the integration error is estimated by re-evaluating the optimum's cost on a rule
    of half the resolution (an independent Sobol scramble, or half the Gauss–Legendre
    points per joint);
-2. the margin is *certified* on a dense sample of the region independent of the nodes
-   (and optionally of a larger safety region): the smallest margin (``|n_J·v|/‖v‖``;
-   for ``r > 1`` the smallest principal cosine between ``span V`` and the null space)
-   and where it occurs, and no sign change of ``det(VᵀN_J)``; where it falls below ε
-   between the constraint points, those worst points join the constraints and the
-   design is optimised again (up to ``RECUT_ROUNDS`` times; the certificate says
-   whether ε is met in the end);
+2. the margin (``|n_J·v|/‖v‖``; for ``r > 1`` the smallest principal cosine between
+   ``span V`` and the null space) is *observed* on a dense sample of the region
+   independent of the nodes, with the region's vertices and face centres, refined by
+   local minimisation (and sampled on an optional larger safety region), with no sign
+   change of ``det(VᵀN_J)``; where it falls below ε between the constraint points,
+   those worst points join the constraints and the design is optimised again (up to
+   ``RECUT_ROUNDS`` times); then it is *certified* by a branch-and-bound proof of
+   ``margin ≥ ε`` on the whole region (:mod:`repik.design.proof`), or the certificate
+   says why not;
 3. :class:`Verification`: the costs of simple baselines (the best constant gradient,
    locking joints ``h = q_i``), the numeric Lie bracket residual (analytic
    derivatives: round-off for a repeatable inverse), and the drift over a few cycles
@@ -43,9 +45,11 @@ from repik.design.certificate import (
     MarginCertificate,
     certify_margin,
     constraint_sample,
+    with_proof,
     worst_points,
 )
 from repik.design.direct import FEASIBILITY_TOL, Run, best_run, solve_slsqp, starting_points
+from repik.design.proof import PROOF_SECONDS
 from repik.design.subspace import minimise_unconstrained, solve_subspace
 from repik.design.verification import (
     Verification,
@@ -117,13 +121,15 @@ def design(
     starts: int = 2,
     verify: VerifyOptions | None = DEFAULT_VERIFY,
     progress: Callable[[str], None] | None = None,
+    proof_seconds: float = PROOF_SECONDS,
 ) -> DesignResult:
     """Design the repeatable inverse nearest to ``desired`` (default the pseudoinverse).
 
     ``basis``: a :class:`GradientBasis`, family tables (``[{"kind": "linear"}, …]``, see
     :func:`~repik.design.bases.build_basis`) or scalar functions; ``epsilon``: required
     margin; ``rule``/``points``/``seed``: the quadrature (:meth:`Box.quadrature`);
-    ``starts``: optimiser starts; ``verify=None`` skips the verification. Raises
+    ``starts``: optimiser starts; ``verify=None`` skips the verification;
+    ``proof_seconds``: the budget of the margin proof. Raises
     :class:`~repik.errors.DesignError` when no feasible design is found or the design
     is singular in the region.
     """
@@ -152,6 +158,8 @@ def design(
         # the margin smallest too, and optimise again.
         extra = np.concatenate([extra, worst_points(span, A, region, RECUT_POINTS)])
     report = OptimiserReport(**{**vars(report), "seconds": time.perf_counter() - began})
+    say("proving the margin")
+    certificate = with_proof(certificate, span, A, proof_seconds)
     cost = span.cost(A if manipulator.r > 1 else A[:, 0])
     coarse = _coarse_cost(span, A, seed)
     verification = None

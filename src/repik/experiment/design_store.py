@@ -3,7 +3,10 @@
 The document (``format = "repik-design"``, ``version = 1``) holds the robot table (as
 in experiment files; a URDF ``file`` made absolute), the region, the desired inverse,
 the basis (the family tables, and the product terms and expressions they expand to),
-the coefficients ``A`` (N×r), the cost and its error estimate, the certified margin,
+the coefficients ``A`` (N×r), the cost and its error estimate, the margin (``certified``:
+the proven bound or ``null``; ``observed_min``: the refined sample; see
+:func:`margin_status`, which reads old files' sampled ``certified`` as "sampled, not
+proven"),
 the baselines, the Lie bracket residual, the drift, the sweep and timings, and a
 ``sha256`` over everything else. :func:`load_design` refuses a file that is not
 JSON, has another format or version, misses keys, has the wrong shapes or a checksum
@@ -27,6 +30,7 @@ from repik import __version__
 from repik._validation import FloatArray
 from repik.design.bases import GradientBasis, build_basis
 from repik.design.designed import DesignedInverse
+from repik.design.proof import MarginProof
 from repik.errors import InputError, RepikError
 from repik.experiment.design_file import DesignRun
 from repik.experiment.fields import Table
@@ -217,11 +221,15 @@ def design_document(run: DesignRun) -> dict[str, Any]:
             "nodes": result.quadrature.size,
             "seed": result.quadrature.seed,
         },
-        "margin": margin.margin,
+        "margin": margin.certified,
         "margins": {
             "epsilon": margin.epsilon,
-            "certified": margin.margin,
-            "at": as_list(margin.at),
+            "certified": margin.certified,
+            "proof": proof_summary(margin.proof),
+            "observed_min": margin.observed_min,
+            "observed_at": as_list(margin.observed_at),
+            "sample_min": margin.sample_min,
+            "sample_at": as_list(margin.sample_at),
             "sample_size": margin.sample_size,
             "node_margin": margin.node_margin,
             "meets_epsilon": margin.meets_epsilon,
@@ -264,6 +272,42 @@ def design_document(run: DesignRun) -> dict[str, Any]:
         "timings_s": dict(run.timings_s),
     }
     return seal(document)
+
+
+def proof_summary(proof: MarginProof | None) -> dict[str, Any] | None:
+    """The margin proof as JSON: status, bound, boxes, method, seconds and what is left."""
+    if proof is None:
+        return None
+    box = proof.unresolved
+    return {
+        "status": proof.status,
+        "bound": proof.bound,
+        "boxes": proof.boxes,
+        "method": proof.method,
+        "seconds": proof.seconds,
+        "reason": proof.reason,
+        "unresolved": None
+        if box is None
+        else {"lower": as_list(box.lower), "upper": as_list(box.upper)},
+        "unresolved_bound": proof.unresolved_bound,
+        "counterexample": as_list(proof.counterexample),
+        "counterexample_margin": proof.counterexample_margin,
+    }
+
+
+def margin_status(document: dict[str, Any]) -> str:
+    """One line on a design file's margin: proven (bound, boxes, time), not proven (and
+    why, with the observed minimum), or, for files written before the proof existed,
+    "sampled, not proven" (their ``certified`` value was a sample minimum)."""
+    margins = document.get("margins") or {}
+    proof = margins.get("proof")
+    if proof is None:
+        return f"margin {margins.get('certified', document.get('margin'))}: sampled, not proven"
+    observed = f"observed minimum {margins['observed_min']:.4f}"
+    if proof["status"] == "proven":
+        return (f"certified margin ≥ {proof['bound']:.4f} (proven: {proof['boxes']} boxes, "
+                f"{proof['seconds']:.1f} s); {observed}")  # fmt: skip
+    return f"margin not proven ({proof['status']}: {proof['reason']}); {observed}"
 
 
 def pde_summary(pde: Any) -> dict[str, Any]:

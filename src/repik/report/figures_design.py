@@ -116,7 +116,7 @@ def _margin_map(run: DesignRun) -> Figure:
     result, spec = run.result, run.spec
     region, inverse = spec.region, result.inverse
     free = region.free
-    at = result.margin.at  # the slice goes through the certificate's smallest margin
+    at = result.margin.observed_at  # the slice goes through the smallest observed margin
     fig = new_figure(6.4, 4.6)
     ax = fig.add_subplot()
     names = [pretty(name) for name in spec.manipulator.joint_names]
@@ -142,7 +142,7 @@ def _margin_map(run: DesignRun) -> Figure:
         bar = fig.colorbar(mesh, ax=ax, label="algorithmic margin |n_J·v|/‖v‖", pad=0.02)
         bar.formatter = ScalarFormatter(useOffset=False)
         bar.update_ticks()
-        start_marker(ax, at[i], at[j], label="smallest on the certificate sample")
+        start_marker(ax, at[i], at[j], label="smallest observed margin")
         others = [k for k in range(len(at)) if k not in (i, j)]
         if others:
             shown = ", ".join(f"{names[k]} = {at[k]:.4g}" for k in others)
@@ -151,5 +151,7 @@ def _margin_map(run: DesignRun) -> Figure:
         ax.set_xlabel(names[i])
         ax.set_ylabel(names[j])
         ax.legend(fontsize=7, loc="upper right")
-    ax.set_title(f"margin of the design: certified min {result.margin.margin:.4f} (ε = {eps:g})")
+    ax.set_title(
+        f"margin of the design: observed min {result.margin.observed_min:.4f} (ε = {eps:g})"
+    )
     return fig

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
+    from repik.design.certificate import MarginCertificate
     from repik.experiment import ExperimentResult
     from repik.experiment.design_file import DesignRun
     from repik.paper import PaperReproduction
@@ -87,28 +88,41 @@ def _drifts(drift: np.ndarray) -> str:
     return " ".join(f"{x:.3g}" if x >= 1e-6 else f"{x:.0e}" for x in drift)
 
 
+def _certified(margin: MarginCertificate) -> str:
+    proof = margin.proof
+    if proof is not None and margin.certified is not None:
+        return (f"certified margin      ≥ {margin.certified:.4f} on the whole region (proven: "
+                f"{proof.boxes} boxes, {proof.seconds:.1f} s)")  # fmt: skip
+    if proof is None:
+        return "certified margin      none: not proven"
+    return f"certified margin      none: NOT PROVEN ({proof.status}: {proof.reason})"
+
+
 def design_table(run: DesignRun) -> str:
     """The design, its certificate and verification, the sweep and the PDE, as text."""
     spec, result = run.spec, run.result
     arm, margin, v = spec.manipulator, result.margin, result.verification
-    where = np.array2string(margin.at, precision=4, separator=", ")
+    where = np.array2string(margin.observed_at, precision=4, separator=", ")
     lines = [
         f"{arm.name}: n = {arm.n}, m = {arm.m}, r = {arm.r}; desired {spec.desired.name}; "
         f"{result.basis.size} basis functions; {result.quadrature.size} nodes "
         f"({result.quadrature.rule})",
         "",
         f"cost ∫‖G_r − G_d‖²   {result.cost:.6e}  (± {result.cost_error:.1e}, half resolution)",
-        f"certified margin      {margin.margin:.4f} at q = {where}  "
-        f"({margin.sample_size} points; ε = {margin.epsilon:g}; nodes {margin.node_margin:.4f})",
+        _certified(margin),
+        f"observed_min          {margin.observed_min:.4f} at q = {where}  "
+        f"({margin.sample_size} points, vertices, faces, local minimisation; ε = "
+        f"{margin.epsilon:g}; nodes {margin.node_margin:.4f})",
     ]
     if not margin.meets_epsilon:
         lines.append(
-            f"WARNING: the certified margin {margin.margin:.4f} is below ε = {margin.epsilon:g} "
+            f"WARNING: the observed margin {margin.observed_min:.4f} is below "
+            f"ε = {margin.epsilon:g} "
             "between the constraint points (after re-optimising with them); raise the "
             "quadrature points or lower ε"
         )
     if margin.safety_margin is not None:
-        lines.append(f"safety-region margin  {margin.safety_margin:.4f}")
+        lines.append(f"safety-region margin  {margin.safety_margin:.4f} (sampled, not proven)")
     if v is not None:
         lines.append(f"Lie bracket residual  {v.lbc_residual:.2e}  ({v.lbc_samples} points)")
         if v.drift is not None:

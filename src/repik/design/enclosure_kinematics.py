@@ -1,0 +1,178 @@
+"""Interval jets of ``J(q)`` over boxes, and of the null vector ``n_J`` for ``r = 1``.
+
+The same formulas as the arms' numeric kinematics, in the arithmetic of
+:mod:`repik.design.interval_jet`, so that the result encloses ``J`` and ``∂J/∂q_k``
+for every ``q`` of each box:
+
+- :class:`~repik.manipulators.planar.PlanarChain`: headings ``φ_i = Σ_{j≤i} (offset_j +
+  [R_j] q_j)``, revolute column ``k`` ``Σ_{i≥k} s_i e⊥_i``, prismatic column ``e_k`` (the
+  arm snaps ``cos``/``sin`` of offsets within 1e-15 of 0, ±1, which the enclosures'
+  ``TRIG_SLACK`` covers);
+- :class:`~repik.manipulators.spatial.SerialChain`: the frames ``T_i = F_i M_i(q_i)``
+  and the columns ``[a_j × (p − o_j); a_j]`` (revolute) or ``[a_j; 0]`` (prismatic).
+
+:func:`cofactor_null_vector` is the generalized cross product of the ``m`` rows of
+``J`` (``c_i = (−1)^i det J_{∖i}``, Laplace expansion along the last row, sharing the
+minors), a null vector of ``J`` with ``‖c‖ = √det(JJᵀ)``: ``n_J = ±c/‖c‖``.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from repik._validation import FloatArray
+from repik.design.affine import AffineForm as Jet
+from repik.manipulators.base import Manipulator
+from repik.manipulators.planar import PlanarChain
+from repik.manipulators.spatial import SerialChain
+
+Rows = list[list[Jet]]  # J as rows of scalar jets, each of the boxes' shape
+
+
+def supports(manipulator: Manipulator) -> bool:
+    """Whether :func:`jacobian_jets` knows this arm's kinematics."""
+    return type(manipulator) in (PlanarChain, SerialChain)
+
+
+def jacobian_jets(manipulator: Manipulator, q: list[Jet]) -> Rows:
+    """``J`` (m rows of n jets) over the boxes whose joints are ``q`` (:func:`variables`)."""
+    if isinstance(manipulator, PlanarChain):
+        return _planar(manipulator, q)
+    assert isinstance(manipulator, SerialChain)
+    return _serial(manipulator, q)
+
+
+def _planar(arm: PlanarChain, q: list[Jet]) -> Rows:
+    revolute = [k == "R" for k in arm.joint_kinds]
+    zero = q[0] * 0.0
+    heading, e, perp, seg = zero, [], [], []
+    for i, rev in enumerate(revolute):
+        heading = heading + float(arm.offsets[i])
+        if rev:
+            heading = heading + q[i]
+        c, s = heading.cos(), heading.sin()
+        e.append((c, s))
+        perp.append((-s, c))
+        seg.append(zero + float(arm.lengths[i]) if rev else q[i] + float(arm.lengths[i]))
+    columns = []
+    for k, rev in enumerate(revolute):
+        if not rev:
+            columns.append(list(e[k]))
+            continue
+        tail = [zero, zero]
+        for i in range(k, arm.n):
+            tail = [tail[a] + seg[i] * perp[i][a] for a in range(2)]
+        columns.append(tail)
+    rows = [[columns[k][a] for k in range(arm.n)] for a in range(2)]
+    if arm.task == "pose":
+        rows.append([zero + float(rev) for rev in revolute])
+    return rows
+
+
+def _serial(arm: SerialChain, q: list[Jet]) -> Rows:
+    zero = q[0] * 0.0
+    R: list[list[Jet]] = [[zero + float(arm.base[a, b]) for b in range(3)] for a in range(3)]
+    t: list[Jet] = [zero + float(arm.base[a, 3]) for a in range(3)]
+    axes, origins = [], []
+    for i, joint in enumerate(arm.joints):
+        R, t = _compose_constant(R, t, joint.origin)
+        axes.append([_dot_constant(R[a], joint.axis) for a in range(3)])
+        origins.append(t)
+        if joint.kind == "P":
+            t = [t[a] + _dot_jets(R[a], [q[i] * float(x) for x in joint.axis]) for a in range(3)]
+        else:
+            M = _rotation(joint.axis, q[i].cos(), q[i].sin())
+            R = [[_dot_jets(R[a], [M[b][col] for b in range(3)]) for col in range(3)]
+                 for a in range(3)]  # fmt: skip
+    _, p = _compose_constant(R, t, arm.tip)
+    columns = []
+    for kind, a, o in zip(arm.joint_kinds, axes, origins, strict=True):
+        if kind == "R":
+            columns.append(_cross(a, [p[k] - o[k] for k in range(3)]) + a)
+        else:
+            columns.append([*a, zero, zero, zero])
+    return [[columns[k][row] for k in range(arm.n)] for row in arm.task.rows]
+
+
+def _compose_constant(
+    R: list[list[Jet]], t: list[Jet], C: FloatArray
+) -> tuple[list[list[Jet]], list[Jet]]:
+    """``[R t] · C`` for a constant 4×4 ``C``."""
+    out_R = [[_dot_constant(R[a], C[:3, b]) for b in range(3)] for a in range(3)]
+    out_t = [_dot_constant(R[a], C[:3, 3]) + t[a] for a in range(3)]
+    return out_R, out_t
+
+
+def _dot_constant(x: list[Jet], c: FloatArray) -> Jet:
+    """``Σ_k x_k c_k``, skipping exact zeros of ``c``."""
+    terms = [x[k] * float(c[k]) for k in range(len(x)) if c[k] != 0.0]
+    return _total(terms, x[0] * 0.0)
+
+
+def _dot_jets(x: list[Jet], y: list[Jet | float]) -> Jet:
+    terms = []
+    for a, b in zip(x, y, strict=True):
+        if isinstance(b, Jet) or b != 0.0:
+            terms.append(a * b)
+    return _total(terms, x[0] * 0.0)
+
+
+def _total(terms: list[Jet], zero: Jet) -> Jet:
+    out = terms[0] if terms else zero
+    for term in terms[1:]:
+        out = out + term
+    return out
+
+
+def _rotation(axis: FloatArray, c: Jet, s: Jet) -> list[list[Jet | float]]:
+    """Rodrigues ``M = c(I − aaᵀ) + s[a]× + aaᵀ``, constant entries kept as floats."""
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    M: list[list[Jet | float]] = []
+    for a in range(3):
+        row: list[Jet | float] = []
+        for b in range(3):
+            outer = float(axis[a] * axis[b])
+            coefficient = float(a == b) - outer
+            terms = []
+            if coefficient:
+                terms.append(c * coefficient)
+            if K[a, b]:
+                terms.append(s * float(K[a, b]))
+            if not terms:
+                row.append(outer)
+            else:
+                entry = _total(terms, terms[0])
+                row.append(entry + outer if outer else entry)
+        M.append(row)
+    return M
+
+
+def _cross(a: list[Jet], b: list[Jet]) -> list[Jet]:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def cofactor_null_vector(J: Rows) -> list[Jet]:
+    """``c_i = (−1)^i det(J without column i)`` for ``J`` of ``m`` rows and ``m + 1`` columns."""
+    m, n = len(J), len(J[0])
+    minors: dict[tuple[int, ...], Jet] = {(j,): J[0][j] for j in range(n)}
+    for k in range(1, m):
+        nxt: dict[tuple[int, ...], Jet] = {}
+        for S in itertools.combinations(range(n), k + 1):
+            total = None
+            for p, j in enumerate(S):
+                term = J[k][j] * minors[S[:p] + S[p + 1 :]]
+                sign_odd = (k + p) % 2 == 1
+                if total is None:
+                    total = -term if sign_odd else term
+                else:
+                    total = total - term if sign_odd else total + term
+            assert total is not None
+            nxt[S] = total
+        minors = nxt
+    out = []
+    for i in range(n):
+        minor = minors[tuple(j for j in range(n) if j != i)]
+        out.append(-minor if i % 2 else minor)
+    return out
