@@ -93,6 +93,8 @@ def certify_margin(
     node = float(np.min(principal_margin(span, coefficients, span.nodes)))
     margin, at, size = _sample_margin(span, coefficients, sign, span.region, inverse)
     observed, observed_at = refine_minimum(span, coefficients, span.region, at)
+    if observed > margin:  # the same point, evaluated by another route (an ulp apart)
+        observed, observed_at = margin, at
     safety_margin = safety_at = None
     if safety_region is not None:
         if safety_region.n != span.region.n:

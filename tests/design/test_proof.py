@@ -1,0 +1,168 @@
+"""The margin proof: affine enclosures against dense sampling, the bound against an
+independent dense search plus local minimisation, planted near-singularities.
+
+Independent references: the arms' own numeric ``J`` and ``n_J`` (SVD null space) and
+the basis's own gradients, on dense random points of each box; SciPy's bounded
+``minimize`` started here from the worst of a fresh random sample.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from repik.design.affine import variables
+from repik.design.bases import build_basis
+from repik.design.basis import null_space_basis_for
+from repik.design.enclosure import MarginEnclosure
+from repik.design.engine import design
+from repik.design.proof import prove_margin
+from repik.experiment.design_store import margin_status
+from repik.manipulators import PlanarChain, panda, ppr_arm
+from repik.region import Box
+
+PPR_REGION = Box([0, 0, -np.pi / 12], [0, 0, np.pi / 12])
+ARM3 = PlanarChain("RRR", [1.0, 0.8, 0.6])
+BOX3 = Box([0.1, 0.8, 0.5], [0.9, 1.6, 1.3])
+
+
+def true_margin(arm, basis, a, region, q):  # type: ignore[no-untyped-def]
+    v = basis.gradients(q) @ a
+    n = null_space_basis_for(arm, region, q)[..., 0]
+    return np.abs(np.sum(n * v, axis=-1)) / np.linalg.norm(v, axis=-1)
+
+
+def dense_minimum(arm, basis, a, region, seed=0):  # type: ignore[no-untyped-def]
+    """Random points plus bounded local minimisation from the worst ten."""
+    free = list(region.free)
+    q = region.sample(20000, seed=seed)
+    values = true_margin(arm, basis, a, region, q)
+    best = float(values.min())
+    for k in np.argsort(values)[:10]:
+        start = q[k].copy()
+
+        def f(x, base=start):  # type: ignore[no-untyped-def]
+            base[free] = x
+            return float(true_margin(arm, basis, a, region, base[None])[0])
+
+        bounds = list(zip(region.lower[free], region.upper[free], strict=True))
+        best = min(best, float(minimize(f, q[k][free], bounds=bounds).fun))
+    return best
+
+
+@pytest.mark.parametrize("arm_name", ["ppr", "rrr", "panda"])
+def test_affine_enclosure_contains_the_margin_on_dense_points(arm_name: str) -> None:
+    rng = np.random.default_rng(5)
+    if arm_name == "ppr":
+        arm, region, fam = (
+            ppr_arm(),
+            PPR_REGION,
+            [{"kind": "polynomial", "joints": ["q3"], "degree": 5}, {"kind": "linear"}],
+        )
+    elif arm_name == "rrr":
+        arm, region, fam = ARM3, BOX3, [{"kind": "linear"}, {"kind": "trigonometric", "order": 2}]
+    else:
+        q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+        arm, region, fam = (
+            panda(),
+            Box(q0 - 0.3, q0 + 0.3),
+            [{"kind": "linear"}, {"kind": "polynomial", "degree": 2}],
+        )
+    basis = build_basis(fam, arm.n, region=region, manipulator=arm)
+    a = rng.normal(size=basis.size) * 0.05
+    a[: arm.n] += 1.0
+    enclosure = MarginEnclosure.build(arm, basis, a, region)
+    centre = region.sample(64, seed=1)
+    half = 0.01 * (region.upper - region.lower)
+    lo, hi = np.maximum(centre - half, region.lower), np.minimum(centre + half, region.upper)
+    form = enclosure.over(lo, hi, region.free)
+    lower, upper = form.lower(), form.upper()
+    positive = lower > 0  # there the margin keeps its sign and |m| ∈ [lower, upper]
+    assert positive.mean() > 0.2  # random coefficients: many boxes straddle a sign change
+    for _ in range(20):
+        q = lo + rng.random(lo.shape) * (hi - lo)
+        m = true_margin(arm, basis, a, region, q)[positive]
+        assert np.all(m >= lower[positive]) and np.all(m <= upper[positive])
+    assert np.median(upper[positive] - lower[positive]) < 0.2  # not vacuous
+
+
+def test_affine_forms_enclose_products_and_functions_of_a_box() -> None:
+    lo, hi = np.array([[0.2, -0.4]]), np.array([[0.5, 0.3]])
+    x, y = variables(lo, hi, (0, 1))
+    f = ((x * y).cos() + (x * x + 1.0).sqrt()) / (y.sin() + 2.0)
+    grid = np.stack(np.meshgrid(np.linspace(0.2, 0.5, 201), np.linspace(-0.4, 0.3, 201)), -1)
+    X, Y = grid[..., 0], grid[..., 1]
+    exact = (np.cos(X * Y) + np.sqrt(X * X + 1)) / (np.sin(Y) + 2)
+    assert f.lower()[0] <= exact.min() and exact.max() <= f.upper()[0]
+    assert f.upper()[0] - f.lower()[0] < 3 * (exact.max() - exact.min())  # not vacuous
+
+
+@pytest.mark.parametrize("which", ["ppr", "rrr"])
+def test_proven_bound_never_exceeds_dense_search_and_observed_min(which: str) -> None:
+    if which == "ppr":
+        fam = [{"kind": "linear"}, {"kind": "polynomial", "joints": ["q3"], "degree": 7}]
+        result = design(ppr_arm(), fam, PPR_REGION, points=32, epsilon=0.05, verify=None)
+    else:
+        fam = [{"kind": "linear"}, {"kind": "polynomial", "degree": 2}]
+        result = design(ARM3, fam, BOX3, points=8, epsilon=0.05, verify=None)
+    margin = result.margin
+    assert margin.proof is not None and margin.proof.proven and margin.certified is not None
+    assert margin.certified >= 0.05
+    reference = dense_minimum(result.manipulator, result.basis, result.coefficients[:, 0],
+                              result.region)  # fmt: skip
+    assert margin.certified <= reference
+    assert margin.certified <= margin.observed_min <= margin.sample_min
+    assert margin.observed_min == pytest.approx(reference, abs=1e-6)
+
+
+def planted(depth: float) -> tuple[PlanarChain, object, np.ndarray, Box]:
+    """The PPR arm with ``v = ∇(θ₃ − β d₂ … )`` tuned so that the margin dips to
+    ``depth`` only near the corner θ₃ = 0 of the box."""
+    arm, region = ppr_arm(), Box([0, 0, 0.0], [0, 0, np.pi / 12])
+    basis = build_basis([{"kind": "linear"}], 3, region=region, manipulator=arm)
+    # v = (0, β, 1): n_J·v/‖v‖ = (1 − β cos θ₃)/(√2 √(1+β²)), smallest at θ₃ = 0.
+    t = 0.0  # the margin is smallest where cos θ₃ is largest: the corner θ₃ = 0
+    target = depth * np.sqrt(2)
+    # solve (1 − β c)/√(1+β²) = target for β > 0 (decreasing in β near this root)
+    from scipy.optimize import brentq
+
+    beta = brentq(lambda b: (1 - b * np.cos(t)) / np.sqrt(1 + b * b) - target, 0.0, 1 / np.cos(t))
+    # the linear family's θ₃ term is the Legendre P₁ of θ₃ scaled to the box: ∇ = 1/s
+    s = np.pi / 24
+    return arm, basis, np.array([0.0, beta, s]), region
+
+
+def test_planted_near_singularity_is_proven_only_after_subdividing() -> None:
+    arm, basis, a, region = planted(0.0502)
+    proof = prove_margin(arm, basis, a, region, 0.05, seconds=60)
+    reference = dense_minimum(arm, basis, a, region)
+    assert reference == pytest.approx(0.0502, abs=1e-6)
+    assert proof.proven and proof.bound is not None and 0.05 <= proof.bound <= reference
+    easy = prove_margin(*planted(0.3), 0.05, seconds=60)
+    assert easy.proven and easy.boxes == 1  # far above ε: one box
+    assert proof.boxes > 4  # just above ε: the corner was subdivided
+
+
+def test_planted_singularity_below_epsilon_is_refused_with_the_configuration() -> None:
+    arm, basis, a, region = planted(0.049)
+    proof = prove_margin(arm, basis, a, region, 0.05, seconds=60)
+    assert proof.status == "refuted" and proof.counterexample is not None
+    assert true_margin(arm, basis, a, region, proof.counterexample[None])[0] < 0.05
+    assert "q = [" in proof.reason
+
+
+def test_unsupported_designs_say_so_plainly() -> None:
+    basis = build_basis(
+        [
+            {"kind": "expressions", "h": ["q3**2"]},
+        ],
+        3,
+    )
+    proof = prove_margin(ppr_arm(), basis, np.array([1.0]), PPR_REGION, 0.05)
+    assert proof.status == "unsupported" and "expression" in proof.reason
+
+
+def test_old_design_files_read_as_sampled_not_proven() -> None:
+    old = {"margin": 0.98, "margins": {"epsilon": 0.05, "certified": 0.98}}
+    assert margin_status(old) == "margin 0.98: sampled, not proven"
