@@ -26,7 +26,7 @@ from repik.design.enclosure import METHOD, MarginEnclosure, unsupported
 from repik.manipulators.base import Manipulator
 from repik.region import Box
 
-PROOF_SECONDS = 120.0  # budget of one proof (the Panda example takes far less)
+PROOF_SECONDS = 60.0  # budget of one proof
 PROOF_BOXES = 2_000_000  # budget of boxes bounded
 PROOF_FLOOR = 0.1  # for ε = 0: the goal is this fraction of the smallest centre margin
 BATCH = 512  # boxes bounded at once
