@@ -8,14 +8,18 @@ the basis's own gradients, on dense random points of each box; SciPy's bounded
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from repik.design.affine import variables
+from repik.design.affine import AffineForm, variables
 from repik.design.bases import build_basis
 from repik.design.basis import null_space_basis_for
 from repik.design.enclosure import MarginEnclosure
+from repik.design.enclosure_kinematics import jacobian_jets
+from repik.design.enclosure_null import null_vector, preconditioner
 from repik.design.engine import design
 from repik.design.proof import prove_margin
 from repik.experiment.design_store import margin_status
@@ -85,6 +89,70 @@ def test_affine_enclosure_contains_the_margin_on_dense_points(arm_name: str) -> 
         m = true_margin(arm, basis, a, region, q)[positive]
         assert np.all(m >= lower[positive]) and np.all(m <= upper[positive])
     assert np.median(upper[positive] - lower[positive]) < 0.2  # not vacuous
+
+
+@pytest.mark.parametrize("half", [0.003, 0.02])
+def test_preconditioned_null_vector_encloses_the_null_vector_on_dense_points(
+    half: float,
+) -> None:
+    """``n(q) = n₀ + N₀ y`` is the null vector of ``J(q)`` (SVD) scaled so that it lies
+    in ``n₀ + range N₀``; at dense points ``q = c + δ ⊙ ε`` of each box it must lie
+    within ``r`` of the linear part ``x₀ + g·ε`` (the affine promise, not just the hull)."""
+    arm = panda()
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+    region = Box(q0 - 0.3, q0 + 0.3)
+    centre = region.sample(32, seed=2)
+    lo, hi = centre - half, centre + half
+    J = jacobian_jets(arm, variables(lo, hi, region.free))
+    n = null_vector(J)
+    x0 = np.stack([x.x0 for x in n], axis=-1)
+    g = np.stack([x.g for x in n], axis=-2)  # (B, n, d)
+    r = np.stack([x.r for x in n], axis=-1)
+    assert np.all(np.isfinite(r))
+    J0 = np.stack([np.stack([x.x0 for x in row], axis=-1) for row in J], axis=-2)
+    n0, N0, _ = preconditioner(J0)
+    frame = np.concatenate([n0[..., None], N0], axis=-1)  # [n₀ N₀], (B, n, n)
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        eps = rng.uniform(-1, 1, lo.shape)
+        eps[: len(eps) // 2] = np.sign(eps[: len(eps) // 2])  # vertices, where it is worst
+        q = centre + half * eps
+        u = np.linalg.svd(arm.jacobian(q))[2][..., -1, :]  # unit null vector
+        beta = np.linalg.solve(frame, u[..., None])[..., 0, 0]
+        exact = u / beta[..., None]
+        linear = x0 + np.einsum("bkd,bd->bk", g, eps)
+        assert np.all(np.abs(exact - linear) <= r + 1e-12)
+    assert np.median(r) < 2 * half  # not vacuous (the components are of order 0.1 to 1)
+
+
+@pytest.mark.parametrize("scale", [0.01, 0.05])
+def test_null_vector_of_an_exactly_affine_J_holds_the_second_order_term(scale: float) -> None:
+    """``J(ε) = J₀ + Σ_k J_k ε_k`` exactly (no remainder), so only the Neumann bound of
+    ``y + b`` covers the null vector's curvature: at vertices it must still hold."""
+    rng = np.random.default_rng(7)
+    B, m, d = 16, 4, 3
+    J0 = rng.normal(size=(B, m, m + 1))
+    Jk = scale * rng.normal(size=(B, m, m + 1, d))
+    rows = [[AffineForm(J0[:, a, b], Jk[:, a, b], np.zeros(B)) for b in range(m + 1)]
+            for a in range(m)]  # fmt: skip
+    n = null_vector(rows)
+    x0 = np.stack([x.x0 for x in n], axis=-1)
+    g = np.stack([x.g for x in n], axis=-2)
+    r = np.stack([x.r for x in n], axis=-1)
+    n0, N0, _ = preconditioner(J0)
+    frame = np.concatenate([n0[..., None], N0], axis=-1)
+    finite = np.all(np.isfinite(r), axis=-1)
+    assert finite.mean() > 0.5
+    gap = 0.0
+    for eps in itertools.product([-1.0, 1.0], repeat=d):
+        e = np.array(eps)
+        u = np.linalg.svd(J0 + Jk @ e)[2][..., -1, :]
+        beta = np.linalg.solve(frame, u[..., None])[..., 0, 0]
+        exact = u / beta[..., None]
+        miss = np.abs(exact - (x0 + g @ e)) - r
+        assert np.all(miss[finite] <= 1e-12)
+        gap = max(gap, float(np.max((np.abs(exact - (x0 + g @ e)) / r)[finite])))
+    assert gap > 0.01  # the second-order term is really there to be covered
 
 
 def test_affine_forms_enclose_products_and_functions_of_a_box() -> None:

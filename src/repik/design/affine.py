@@ -28,7 +28,7 @@ TRIG_SLACK = 1e-15  # absolute error allowed for the library cos and sin (a few 
 TINY = 1e-300  # absorbs underflow
 
 
-def _up(x: FloatArray) -> FloatArray:
+def up(x: FloatArray) -> FloatArray:
     """``x`` rounded up generously: a sum of a few rounded non-negative terms."""
     return np.asarray(x * (1 + 8 * EPS) + TINY)
 
@@ -48,31 +48,31 @@ class AffineForm:
     @property
     def radius(self) -> FloatArray:
         """``R = Σ|g_k| + r``: the form lies in ``[x₀ − R, x₀ + R]``."""
-        return _up(_abs_sum(self.g) + self.r)
+        return up(_abs_sum(self.g) + self.r)
 
     def lower(self) -> FloatArray:
         """``min`` over the box: ``x₀ − R`` rounded down (NaN as ``−∞``)."""
-        low = np.nextafter(self.x0 - _up(self.radius), -np.inf)
+        low = np.nextafter(self.x0 - up(self.radius), -np.inf)
         return np.asarray(np.where(np.isnan(low), -np.inf, low))
 
     def upper(self) -> FloatArray:
-        high = np.nextafter(self.x0 + _up(self.radius), np.inf)
+        high = np.nextafter(self.x0 + up(self.radius), np.inf)
         return np.asarray(np.where(np.isnan(high), np.inf, high))
 
-    def __add__(self, other: AffineForm | float) -> AffineForm:
+    def __add__(self, other: AffineForm | float | FloatArray) -> AffineForm:
         if isinstance(other, AffineForm):
             x0, g = self.x0 + other.x0, self.g + other.g
             size = np.abs(self.x0) + np.abs(other.x0) + _abs_sum(self.g) + _abs_sum(other.g)
-            return AffineForm(x0, g, _up(self.r + other.r + EPS * size))
+            return AffineForm(x0, g, up(self.r + other.r + EPS * size))
         x0 = self.x0 + other
-        return AffineForm(x0, self.g, _up(self.r + EPS * (np.abs(self.x0) + abs(other))))
+        return AffineForm(x0, self.g, up(self.r + EPS * (np.abs(self.x0) + np.abs(other))))
 
     __radd__ = __add__
 
     def __neg__(self) -> AffineForm:
         return AffineForm(-self.x0, -self.g, self.r)
 
-    def __sub__(self, other: AffineForm | float) -> AffineForm:
+    def __sub__(self, other: AffineForm | float | FloatArray) -> AffineForm:
         return self + (-other)
 
     def __mul__(self, other: AffineForm | float | FloatArray) -> AffineForm:
@@ -80,13 +80,13 @@ class AffineForm:
             c = np.asarray(other, dtype=np.float64)
             size = np.abs(c) * (np.abs(self.x0) + _abs_sum(self.g))
             return AffineForm(
-                self.x0 * c, self.g * c[..., None], _up(self.r * np.abs(c) + EPS * size)
+                self.x0 * c, self.g * c[..., None], up(self.r * np.abs(c) + EPS * size)
             )
         x0, y0 = self.x0, other.x0
         g = x0[..., None] * other.g + y0[..., None] * self.g
         size = np.abs(x0 * y0) + np.abs(x0) * _abs_sum(other.g) + np.abs(y0) * _abs_sum(self.g)
         r = np.abs(x0) * other.r + np.abs(y0) * self.r + self.radius * other.radius
-        return AffineForm(x0 * y0, g, _up(r + 2 * EPS * size))
+        return AffineForm(x0 * y0, g, up(r + 2 * EPS * size))
 
     __rmul__ = __mul__
 
@@ -135,7 +135,7 @@ class AffineForm:
         with np.errstate(invalid="ignore"):
             r = np.abs(slope) * self.r + np.asarray(second) * R * R / 2 + rounding
         r = np.where(np.isnan(r), np.inf, r)
-        return AffineForm(value, slope[..., None] * self.g, _up(r))
+        return AffineForm(value, slope[..., None] * self.g, up(r))
 
 
 def total(items: Sequence[AffineForm]) -> AffineForm:
@@ -178,4 +178,4 @@ def combine(x: AffineForm, a: FloatArray) -> AffineForm:
     x0 = np.sum(terms.x0, axis=-1)
     g = np.sum(terms.g, axis=-2)
     size = np.sum(np.abs(terms.x0), axis=-1) + np.sum(np.abs(terms.g), axis=(-2, -1))
-    return AffineForm(x0, g, _up(np.sum(terms.r, axis=-1) + count * EPS * size))
+    return AffineForm(x0, g, up(np.sum(terms.r, axis=-1) + count * EPS * size))

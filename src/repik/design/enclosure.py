@@ -1,15 +1,15 @@
 """A rigorous enclosure of the algorithmic margin ``|n_J·v|/‖v‖`` over boxes (``r = 1``).
 
-With ``c`` the generalized cross product of the rows of ``J`` (a null vector of ``J``,
-:func:`~repik.design.enclosure_kinematics.cofactor_null_vector`) and ``v = B(q) a``,
+With ``n`` a null vector of ``J`` over each box (:func:`~repik.design.enclosure_null.
+null_vector`, preconditioned at the box's centre) and ``v = B(q) a``,
 
-    m(q) = σ (c·v)/(‖c‖ ‖v‖),
+    m(q) = σ (n·v)/(‖n‖ ‖v‖) ≤ |n_J·v|/‖v‖,
 
-``σ = ±1`` the sign at the region's centre, is ``|n_J·v|/‖v‖`` wherever it is positive.
-:meth:`MarginEnclosure.over` evaluates ``m`` in the affine arithmetic of
-:mod:`repik.design.affine` over boxes; its lower end is a lower bound of ``m`` on each
-box (first order in the box's size: the minimum of the linear part at a vertex,
-minus a remainder quadratic in the size).
+``σ = ±1`` the sign of ``n·v`` at the box's centre (any sign gives a lower bound of
+the margin; this one makes it tight). :meth:`MarginEnclosure.over` evaluates ``m``
+in the affine arithmetic of :mod:`repik.design.affine` over boxes; its lower end is a
+lower bound of the margin on each box (first order in the box's size: the minimum of
+the linear part at a vertex, minus a remainder quadratic in the size).
 """
 
 from __future__ import annotations
@@ -22,7 +22,8 @@ from repik._validation import FloatArray
 from repik.design.affine import AffineForm, total, variables
 from repik.design.bases import GradientBasis
 from repik.design.enclosure_basis import gradient_forms
-from repik.design.enclosure_kinematics import cofactor_null_vector, jacobian_jets, supports
+from repik.design.enclosure_kinematics import jacobian_jets, supports
+from repik.design.enclosure_null import null_vector
 from repik.design.terms import ProductTerms
 from repik.manipulators.base import Manipulator
 from repik.region import Box
@@ -49,31 +50,30 @@ class MarginEnclosure:
     terms: ProductTerms
     a: FloatArray
     region: Box
-    sign: float
 
     @classmethod
     def build(
         cls, manipulator: Manipulator, basis: GradientBasis, a: FloatArray, region: Box
     ) -> MarginEnclosure:
-        """The enclosure with ``σ`` from the region's centre; raises ``ValueError`` with the
-        reason of :func:`unsupported`."""
+        """The enclosure; raises ``ValueError`` with the reason of :func:`unsupported`."""
         reason = unsupported(manipulator, basis)
         if reason is not None:
             raise ValueError(reason)
         assert basis.terms is not None
-        probe = cls(manipulator, basis.terms, np.asarray(a, dtype=float), region, 1.0)
-        centre = region.center[None]
-        value = float(probe.over(centre, centre, ()).x0[0])
-        return cls(manipulator, basis.terms, probe.a, region, 1.0 if value >= 0 else -1.0)
+        return cls(manipulator, basis.terms, np.asarray(a, dtype=float), region)
 
     def over(self, lower: FloatArray, upper: FloatArray, free: tuple[int, ...]) -> AffineForm:
         """``m`` over boxes ``lower, upper (B, n)``, noise symbols for the joints ``free``."""
+        with np.errstate(invalid="ignore"):  # ∞·0 in unbounded remainders: NaN, read as ∞
+            return self._over(lower, upper, free)
+
+    def _over(self, lower: FloatArray, upper: FloatArray, free: tuple[int, ...]) -> AffineForm:
         q = variables(lower, upper, free)
-        c = cofactor_null_vector(jacobian_jets(self.manipulator, q))
+        n = null_vector(jacobian_jets(self.manipulator, q))
         v = gradient_forms(self.terms, self.a, lower, upper, free)
-        dot = total([x * y for x, y in zip(c, v, strict=True)])
-        norms = (total([x.square() for x in c]) * total([y.square() for y in v])).sqrt()
-        return (dot * self.sign) / norms
+        dot = total([x * y for x, y in zip(n, v, strict=True)])
+        norms = (total([x.square() for x in n]) * total([y.square() for y in v])).sqrt()
+        return (dot * np.where(dot.x0 < 0, -1.0, 1.0)) / norms
 
     def lower_bounds(self, lower: FloatArray, upper: FloatArray) -> tuple[FloatArray, FloatArray]:
         """For boxes ``(B, n)``: a lower bound of ``m`` on each ``(B,)`` and ``|∂m/∂ε_k|``,

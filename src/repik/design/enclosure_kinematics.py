@@ -1,8 +1,8 @@
-"""Interval jets of ``J(q)`` over boxes, and of the null vector ``n_J`` for ``r = 1``.
+"""Affine enclosures of ``J(q)`` over boxes.
 
-The same formulas as the arms' numeric kinematics, in the arithmetic of
-:mod:`repik.design.interval_jet`, so that the result encloses ``J`` and ``∂J/∂q_k``
-for every ``q`` of each box:
+The same formulas as the arms' numeric kinematics, in the affine arithmetic of
+:mod:`repik.design.affine`, so that the result encloses ``J(q)`` for every ``q`` of
+each box:
 
 - :class:`~repik.manipulators.planar.PlanarChain`: headings ``φ_i = Σ_{j≤i} (offset_j +
   [R_j] q_j)``, revolute column ``k`` ``Σ_{i≥k} s_i e⊥_i``, prismatic column ``e_k`` (the
@@ -11,14 +11,10 @@ for every ``q`` of each box:
 - :class:`~repik.manipulators.spatial.SerialChain`: the frames ``T_i = F_i M_i(q_i)``
   and the columns ``[a_j × (p − o_j); a_j]`` (revolute) or ``[a_j; 0]`` (prismatic).
 
-:func:`cofactor_null_vector` is the generalized cross product of the ``m`` rows of
-``J`` (``c_i = (−1)^i det J_{∖i}``, Laplace expansion along the last row, sharing the
-minors), a null vector of ``J`` with ``‖c‖ = √det(JJᵀ)``: ``n_J = ±c/‖c‖``.
+The null vector of ``J`` is in :mod:`repik.design.enclosure_null`.
 """
 
 from __future__ import annotations
-
-import itertools
 
 import numpy as np
 
@@ -151,28 +147,3 @@ def _rotation(axis: FloatArray, c: Jet, s: Jet) -> list[list[Jet | float]]:
 
 def _cross(a: list[Jet], b: list[Jet]) -> list[Jet]:
     return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-
-
-def cofactor_null_vector(J: Rows) -> list[Jet]:
-    """``c_i = (−1)^i det(J without column i)`` for ``J`` of ``m`` rows and ``m + 1`` columns."""
-    m, n = len(J), len(J[0])
-    minors: dict[tuple[int, ...], Jet] = {(j,): J[0][j] for j in range(n)}
-    for k in range(1, m):
-        nxt: dict[tuple[int, ...], Jet] = {}
-        for S in itertools.combinations(range(n), k + 1):
-            total = None
-            for p, j in enumerate(S):
-                term = J[k][j] * minors[S[:p] + S[p + 1 :]]
-                sign_odd = (k + p) % 2 == 1
-                if total is None:
-                    total = -term if sign_odd else term
-                else:
-                    total = total - term if sign_odd else total + term
-            assert total is not None
-            nxt[S] = total
-        minors = nxt
-    out = []
-    for i in range(n):
-        minor = minors[tuple(j for j in range(n) if j != i)]
-        out.append(-minor if i % 2 else minor)
-    return out
