@@ -61,7 +61,7 @@ def test_an_interrupted_write_leaves_nothing(
 
 
 def test_a_missing_folder_is_one_line(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="nowhere/x.json: cannot write there"):
+    with pytest.raises(InputError, match=r"nowhere/x\.json: cannot write there"):
         write_file(tmp_path / "nowhere" / "x.json", "{}")
 
 

@@ -1,0 +1,91 @@
+"""A rigorous enclosure of the algorithmic margin ``|n_J·v|/‖v‖`` over boxes (``r = 1``).
+
+With ``n`` a null vector of ``J`` over each box (:func:`~repik.design.enclosure_null.
+null_vector`, preconditioned at the box's centre) and ``v = B(q) a``,
+
+    m(q) = σ (n·v)/(‖n‖ ‖v‖) ≤ |n_J·v|/‖v‖,
+
+``σ = ±1`` the sign of ``n·v`` at the box's centre (any sign gives a lower bound of
+the margin; this one makes it tight). :meth:`MarginEnclosure.over` evaluates ``m``
+in the affine arithmetic of :mod:`repik.design.affine` over boxes; its lower end is a
+lower bound of the margin on each box (first order in the box's size: the minimum of
+the linear part at a vertex, minus a remainder quadratic in the size).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from repik._validation import FloatArray
+from repik.design.affine import AffineForm, total, variables
+from repik.design.bases import GradientBasis
+from repik.design.enclosure_basis import gradient_forms
+from repik.design.enclosure_kinematics import jacobian_jets, supports
+from repik.design.enclosure_null import null_vector
+from repik.design.terms import ProductTerms
+from repik.manipulators.base import Manipulator
+from repik.region import Box
+
+METHOD = "affine arithmetic (outward-rounded) on J, n_J and ∇h, branch and bound"
+
+
+def unsupported(manipulator: Manipulator, basis: GradientBasis) -> str | None:
+    """Why no enclosure exists for this design, or ``None`` when there is one."""
+    if manipulator.r != 1:
+        return f"the proof covers one degree of redundancy; this arm has r = {manipulator.r}"
+    if not supports(manipulator):
+        return f"no interval kinematics for {type(manipulator).__name__} arms"
+    if basis.functions or basis.terms is None:
+        return "expression basis functions have no enclosure (only product terms)"
+    return None
+
+
+@dataclass(frozen=True, eq=False)
+class MarginEnclosure:
+    """The margin of ``v = B(q) a`` for ``manipulator`` (``r = 1``) over boxes of ``region``."""
+
+    manipulator: Manipulator
+    terms: ProductTerms
+    a: FloatArray
+    region: Box
+
+    @classmethod
+    def build(
+        cls, manipulator: Manipulator, basis: GradientBasis, a: FloatArray, region: Box
+    ) -> MarginEnclosure:
+        """The enclosure; raises ``ValueError`` with the reason of :func:`unsupported`."""
+        reason = unsupported(manipulator, basis)
+        if reason is not None:
+            raise ValueError(reason)
+        assert basis.terms is not None
+        return cls(manipulator, basis.terms, np.asarray(a, dtype=float), region)
+
+    def over(self, lower: FloatArray, upper: FloatArray, free: tuple[int, ...]) -> AffineForm:
+        """``m`` over boxes ``lower, upper (B, n)``, noise symbols for the joints ``free``."""
+        with np.errstate(invalid="ignore"):  # ∞·0 in unbounded remainders: NaN, read as ∞
+            return self._over(lower, upper, free)
+
+    def _over(self, lower: FloatArray, upper: FloatArray, free: tuple[int, ...]) -> AffineForm:
+        q = variables(lower, upper, free)
+        n = null_vector(jacobian_jets(self.manipulator, q))
+        v = gradient_forms(self.terms, self.a, lower, upper, free)
+        dot = total([x * y for x, y in zip(n, v, strict=True)])
+        norms = (total([x.square() for x in n]) * total([y.square() for y in v])).sqrt()
+        return (dot * np.where(dot.x0 < 0, -1.0, 1.0)) / norms
+
+    def lower_bounds(self, lower: FloatArray, upper: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """For boxes ``(B, n)``: a lower bound of ``m`` on each ``(B,)`` and ``|∂m/∂ε_k|``,
+        the reach of each free joint's noise symbol ``(B, d)`` (where to split; NaN where
+        the bound is not finite, as the linear part then says nothing)."""
+        form = self.over(lower, upper, self.region.free)
+        bound = form.lower()
+        with np.errstate(invalid="ignore"):
+            reach = np.where(np.isfinite(bound)[:, None], np.abs(form.g), np.nan)
+        return bound, reach
+
+    def at_points(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Enclosures ``[lo, hi]`` of ``m`` at the configurations ``q (B, n)``."""
+        form = self.over(q, q, ())
+        return form.lower(), form.upper()
