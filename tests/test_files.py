@@ -1,16 +1,27 @@
-"""Writing output files: atomic, never through a symbolic link, one-line errors."""
+"""Input files read within bounds, output files written whole and never through a link,
+and every failure of the CLI in one line."""
 
 from __future__ import annotations
 
 import errno
 import os
+import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from repik.cli import main
 from repik.errors import InputError
-from repik.files import UMASK, write_file
+from repik.files import (
+    CAP_VARIABLE,
+    INPUT_CAPS,
+    MIB,
+    UMASK,
+    FileReadError,
+    read_input,
+    write_file,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -77,3 +88,131 @@ def test_repik_run_does_not_write_through_a_planted_link(tmp_path: Path) -> None
     assert main([*args, "--no-figures"]) == 0
     assert precious.read_text() == "the user's data\n"
     assert not (out / "results.json").is_symlink()
+
+
+# --- reading ----------------------------------------------------------------------------
+
+
+def test_reads_a_regular_file(tmp_path: Path) -> None:
+    path = tmp_path / "a.toml"
+    path.write_bytes(b"x = 1\n")
+    assert read_input(path, "TOML") == b"x = 1\n"
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "folder"])
+def test_strange_files_are_refused_before_they_are_read(tmp_path: Path, kind: str) -> None:
+    if kind == "fifo":
+        path, what = tmp_path / "pipe.toml", "a named pipe"
+        os.mkfifo(path)  # opening it for reading would wait for a writer forever
+    elif kind == "device":
+        path, what = Path("/dev/zero"), "a character device"  # endless
+    else:
+        path, what = tmp_path, "a folder"
+    with pytest.raises(FileReadError, match=f"cannot read the file: it is {what}"):
+        read_input(path, "design")
+
+
+def test_the_cap_and_the_variable_that_raises_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = tmp_path / "big.toml"
+    path.write_bytes(b"#" * (INPUT_CAPS["TOML"] * MIB + 1))
+    with pytest.raises(FileReadError, match=r"larger than the 4 MiB cap for TOML files"):
+        read_input(path, "TOML")
+    monkeypatch.setenv(CAP_VARIABLE, "5")
+    assert len(read_input(path, "TOML")) == INPUT_CAPS["TOML"] * MIB + 1
+    monkeypatch.setenv(CAP_VARIABLE, "lots")
+    with pytest.raises(InputError, match="REPIK_MAX_INPUT_MIB='lots'"):
+        read_input(path, "TOML")
+
+
+def one_line_exit_2(capsys: pytest.CaptureFixture[str], argv: list[str], pattern: str) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert re.search(pattern, err), err
+
+
+def test_cli_strange_inputs_are_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    os.mkfifo(tmp_path / "pipe.toml")
+    out = tmp_path / "out"
+    one_line_exit_2(capsys, ["run", str(tmp_path / "pipe.toml"), "--out", str(out)],
+                    "pipe.toml: cannot read the file: it is a named pipe")  # fmt: skip
+    one_line_exit_2(capsys, ["check", "/dev/urandom"], "a character device")
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    experiment = (ROOT / "examples" / "ppr_square.toml").read_text(encoding="utf-8")
+    experiment += f'\n[[control]]\nname = "d"\ninverse = "design"\nfile = "{deep}"\n'
+    (tmp_path / "e.toml").write_text(experiment, encoding="utf-8")
+    one_line_exit_2(capsys, ["run", str(tmp_path / "e.toml"), "--out", str(out)],
+                    "deep.json: not a design file \\(JSON nested too deeply\\)")  # fmt: skip
+    nested = tmp_path / "nested.toml"
+    nested.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
+    one_line_exit_2(capsys, ["run", str(nested), "--out", str(out)], "nested")
+    assert not out.exists()
+
+
+def test_deep_expressions_are_refused_naming_the_key(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    text = (ROOT / "examples" / "three_link_circle.toml").read_text(encoding="utf-8")
+    for expression in ("q1*" * 600 + "q1", "-" * 1990 + "q1"):
+        path = tmp_path / "deep.toml"
+        path.write_text(text.replace('h = "q1 + q2 + q3"', f'h = "{expression}"'))
+        argv = ["run", str(path), "--out", str(tmp_path / "o")]
+        one_line_exit_2(capsys, argv, r"control\[3\]\.h: expression .*deeper than 100 levels")
+
+
+def test_an_internal_error_is_one_line_with_a_hint(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import repik.experiment
+
+    def broken(*args: object) -> None:
+        raise ZeroDivisionError("x" * 10_000)
+
+    monkeypatch.setattr(repik.experiment, "load_experiment", broken)
+    assert main(["run", str(ROOT / "examples" / "ppr_square.toml")]) == 1
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert err.startswith("repik: internal error: ZeroDivisionError: xxx")
+    assert "more characters" in err and len(err) < 600
+    assert main(["--debug", "run", str(ROOT / "examples" / "ppr_square.toml")]) == 1
+    assert "Traceback" in capsys.readouterr().err
+
+
+def test_sizes_are_bounded_before_any_work(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    text = (ROOT / "examples" / "three_link_circle.toml").read_text(encoding="utf-8")
+    cases = [
+        ("cycles = 3", "cycles = 1000000000", r"\[path\]\.cycles: must be at most 10000"),
+        ("speed = 1.0", "speed = 1e300", r"speed: must be in \[1e-06, 1000\]"),
+        ("method = \"DOP853\"\nrtol = 1e-12\natol = 1e-12", 'method = "rk4"\n'
+         "steps_per_cycle = 100000000000", "steps_per_cycle: must be at most 1000000"),
+    ]  # fmt: skip
+    for old, new, pattern in cases:
+        assert old in text
+        (tmp_path / "big.toml").write_text(text.replace(old, new), encoding="utf-8")
+        one_line_exit_2(capsys, ["run", str(tmp_path / "big.toml"), "--out", str(tmp_path / "o")],
+                        pattern)  # fmt: skip
+    example = str(ROOT / "examples" / "three_link_circle.toml")
+    for argv, pattern in [
+        (["--starts", "1000000000"], r"--starts must be in 1…10000000"),
+        (["--starts", "10", "--seed", "-1"], r"--seed must be in 0…"),
+        (["--starts", "10", "--cycles", "0"], r"--cycles must be in 1…10000"),
+        (["--starts", "10000000"], r"= 3e\+10 steps per control.*--force-large"),
+    ]:
+        one_line_exit_2(capsys, ["drift", example, *argv, "--out", str(tmp_path / "d")], pattern)
+    assert not (tmp_path / "o").exists() and not (tmp_path / "d").exists()
+
+
+def test_box_with_one_number_as_the_readme_writes_it(tmp_path: Path) -> None:
+    example = str(ROOT / "examples" / "three_link_circle.toml")
+    argv = ["drift", example, "--starts", "8", "--cycles", "1", "--box", "0.05", "--quiet"]
+    assert main([*argv, "--no-figures", "--out", str(tmp_path / "d")]) == 0
+    starts = np.load(tmp_path / "d" / "drift.npz")["starts"]
+    q0 = np.array([0.2, 1.0, 0.8])
+    assert np.all(np.abs(starts - q0) <= 0.05)

@@ -33,6 +33,7 @@ FUNCTIONS: dict[str, sp.Function] = {
 }
 CONSTANTS: dict[str, sp.Expr] = {"pi": sp.pi, "e": sp.E}
 MAX_LENGTH = 2000
+MAX_DEPTH = 100  # nested operations: far beyond any formula, well within Python's stack
 _BINARY = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow)
 _JOINT = re.compile(r"q([1-9][0-9]*)$")
 
@@ -47,9 +48,29 @@ def parse_expression(text: str, n: int) -> sp.Expr:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         raise InputError(f"cannot parse expression {text!r}: {exc.msg}") from None
+    except (RecursionError, MemoryError):  # the parser's own stack
+        raise InputError(f"expression {_short(text)}: nested too deeply") from None
+    if _depth(tree.body) > MAX_DEPTH:
+        raise InputError(
+            f"expression {_short(text)}: nested deeper than {MAX_DEPTH} levels of operations"
+        )
     expr = _Translator(n, text).visit(tree.body)
     check_finite_real(expr, f"expression {text!r}")
     return expr
+
+
+def _depth(node: ast.AST) -> int:
+    """The depth of the tree under ``node``, without recursion."""
+    deepest, stack = 0, [(node, 1)]
+    while stack:
+        item, depth = stack.pop()
+        deepest = max(deepest, depth)
+        stack.extend((child, depth + 1) for child in ast.iter_child_nodes(item))
+    return deepest
+
+
+def _short(text: str) -> str:
+    return repr(text) if len(text) <= 60 else repr(text[:40] + "…")
 
 
 def check_finite_real(expr: sp.Expr, what: str) -> None:

@@ -1,4 +1,9 @@
-"""Writing a file without losing anyone's: a whole new file or none, never through a link.
+"""Reading input files within bounds, and writing output files without losing anyone's.
+
+:func:`read_input` reads only regular files (a named pipe, device, socket or folder is
+refused before it is opened, so nothing waits or reads forever) and at most the cap of
+their kind, :data:`INPUT_CAPS` (MiB), which the environment variable
+``REPIK_MAX_INPUT_MIB`` raises for every kind at once.
 
 :func:`write_file` writes into a fresh temporary file beside the target and renames it
 onto the target name (``os.replace``). The rename is atomic, so an interrupted or
@@ -11,10 +16,70 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
 from pathlib import Path
 
 from repik.errors import InputError
+
+MIB = 2**20
+INPUT_CAPS = {"TOML": 4, "design": 64, "URDF": 8, "starts": 256}  # MiB, by kind of file
+CAP_VARIABLE = "REPIK_MAX_INPUT_MIB"
+KINDS = {
+    stat.S_IFIFO: "a named pipe", stat.S_IFCHR: "a character device",
+    stat.S_IFBLK: "a block device", stat.S_IFSOCK: "a socket", stat.S_IFDIR: "a folder",
+}  # fmt: skip
+
+
+class FileReadError(InputError):
+    """An input file that cannot be read; ``reason`` is the message without the path."""
+
+    def __init__(self, path: str, reason: str) -> None:
+        self.path, self.reason = path, reason
+        super().__init__(f"{path}: {reason}")
+
+
+def input_cap(kind: str) -> int:
+    """The cap in bytes for files of ``kind`` (a key of :data:`INPUT_CAPS`)."""
+    raised = os.environ.get(CAP_VARIABLE, "").strip()
+    mib = INPUT_CAPS[kind]
+    if raised:
+        try:
+            mib = max(mib, int(raised))
+        except ValueError:
+            raise InputError(f"{CAP_VARIABLE}={raised!r}: must be a whole number of MiB") from None
+    return mib * MIB
+
+
+def read_input(path: str | os.PathLike[str], kind: str) -> bytes:
+    """The bytes of the regular file ``path``, at most :func:`input_cap` of ``kind``.
+
+    Raises :class:`FileReadError` for a file that is missing, unreadable, not a regular
+    file, or larger than the cap.
+    """
+    name = os.fspath(path)
+    cap = input_cap(kind)
+    try:
+        _regular(name, os.stat(name).st_mode)
+        handle = os.open(name, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        raise FileReadError(name, f"cannot read the file: {exc.strerror or exc}") from None
+    with os.fdopen(handle, "rb") as stream:
+        _regular(name, os.fstat(stream.fileno()).st_mode)  # it may have changed since
+        data = stream.read(cap + 1)
+    if len(data) > cap:
+        raise FileReadError(
+            name,
+            f"larger than the {cap // MIB} MiB cap for {kind} files; refused (set "
+            f"{CAP_VARIABLE} to raise it)",
+        )
+    return data
+
+
+def _regular(name: str, mode: int) -> None:
+    if not stat.S_ISREG(mode):
+        what = KINDS.get(stat.S_IFMT(mode), "not a regular file")
+        raise FileReadError(name, f"cannot read the file: it is {what}, not a regular file")
 
 
 def write_file(path: str | os.PathLike[str], data: str | bytes) -> Path:

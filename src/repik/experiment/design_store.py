@@ -35,7 +35,7 @@ from repik.errors import InputError, RepikError
 from repik.experiment.design_file import DesignRun
 from repik.experiment.fields import Table
 from repik.experiment.robots import read_robot
-from repik.files import write_file
+from repik.files import FileReadError, read_input, write_file
 from repik.manipulators.base import Manipulator
 from repik.region import Box
 
@@ -98,15 +98,17 @@ def load_design(
     """Load and check ``design.json``; with ``manipulator``, the design must be for it."""
     source = os.fspath(path)
     try:
-        text = pathlib.Path(source).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DesignFileError(source, f"cannot read the file: {exc.strerror or exc}") from None
+        text = read_input(source, "design").decode("utf-8")
+    except FileReadError as exc:
+        raise DesignFileError(source, exc.reason) from None
     except UnicodeDecodeError:
         raise DesignFileError(source, "not a design file (not UTF-8 text)") from None
     try:
         document = json.loads(text, parse_constant=_no_constant, parse_float=_finite)
     except json.JSONDecodeError as exc:
         raise DesignFileError(source, f"not a design file (invalid JSON: {exc})") from None
+    except RecursionError:
+        raise DesignFileError(source, "not a design file (JSON nested too deeply)") from None
     except ValueError as exc:
         raise DesignFileError(source, f"corrupt design file: {exc}") from None
     if not isinstance(document, dict) or document.get("format") != FORMAT:

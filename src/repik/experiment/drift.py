@@ -21,6 +21,7 @@ chunks of :data:`CHUNK` starts. Singular starts are flagged, not fatal.
 
 from __future__ import annotations
 
+import io
 import os
 import pathlib
 import time
@@ -37,6 +38,7 @@ from repik.errors import InputError, UnknownNameError
 from repik.experiment.controls import ControlSpec
 from repik.experiment.robots import joint_limits
 from repik.experiment.spec import Experiment, plain
+from repik.files import FileReadError, read_input
 from repik.simulation.batch import BatchResult, integrate_batch
 from repik.simulation.starts import project_starts, sample_box
 from repik.simulation.tableaus import FIXED_METHODS
@@ -195,14 +197,19 @@ def load_starts(file: str | os.PathLike[str], n: int) -> FloatArray:
     if suffix not in (".npy", ".csv"):
         raise InputError(f"starts file {path}: must be a .npy or .csv file, got {suffix!r}")
     try:
+        raw = read_input(path, "starts")
+    except FileReadError as exc:
+        raise InputError(f"starts file {path}: {exc.reason}") from None
+    try:
         if suffix == ".npy":
-            data = np.load(path, allow_pickle=False)
+            data = np.load(io.BytesIO(raw), allow_pickle=False)
         else:
-            data = np.loadtxt(path, delimiter=",", ndmin=2, dtype=np.float64)
+            text = io.StringIO(raw.decode("utf-8"))
+            data = np.loadtxt(text, delimiter=",", ndmin=2, dtype=np.float64)
         q = np.asarray(data, dtype=np.float64)
-    except OSError as exc:
-        raise InputError(f"starts file {path}: cannot read it ({exc.strerror or exc})") from None
-    except ValueError as exc:
+    except UnicodeDecodeError:
+        raise InputError(f"starts file {path}: not UTF-8 text") from None
+    except (ValueError, TypeError, EOFError) as exc:
         reason = " ".join(str(exc).split())
         raise InputError(f"starts file {path}: not an array of numbers ({reason})") from None
     if q.ndim == 1 and q.shape[0] == n:

@@ -20,6 +20,7 @@ import numpy as np
 
 from repik._validation import FloatArray
 from repik.errors import InputError
+from repik.files import FileReadError, read_input
 
 __all__ = ["ExperimentError", "Table"]
 
@@ -116,17 +117,37 @@ class Table:
             raise self.error(name, f"unknown value {shown}; valid choices: {', '.join(choices)}")
         return value
 
-    def number(self, name: str, default: float | None = None, *, positive: bool = False) -> float:
+    def number(
+        self,
+        name: str,
+        default: float | None = None,
+        *,
+        positive: bool = False,
+        within: tuple[float, float] | None = None,
+    ) -> float:
         value = self.get(name, default)
         if not is_number(value) or not np.isfinite(value) or (positive and value <= 0):
             kind = "a positive finite number" if positive else "a finite number"
             raise self.error(name, f"must be {kind}, got {describe(value)}")
+        if within is not None and not within[0] <= value <= within[1]:
+            raise self.error(
+                name, f"must be in [{within[0]:g}, {within[1]:g}], got {describe(value)}"
+            )
         return float(value)
 
-    def integer(self, name: str, default: int | None = None, *, minimum: int = 0) -> int:
+    def integer(
+        self,
+        name: str,
+        default: int | None = None,
+        *,
+        minimum: int = 0,
+        maximum: int | None = None,
+    ) -> int:
         value = self.get(name, default)
         if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
             raise self.error(name, f"must be an integer ≥ {minimum}, got {describe(value)}")
+        if maximum is not None and value > maximum:
+            raise self.error(name, f"must be at most {maximum}, got {describe(value)}")
         return value
 
     def numbers(self, name: str) -> FloatArray:
@@ -189,12 +210,11 @@ def read_toml(path: str | os.PathLike[str]) -> tuple[dict[str, Any], str, pathli
     """The parsed TOML file ``path``, its name and its folder; one-line errors."""
     source = os.fspath(path)
     try:
-        with pathlib.Path(source).open("rb") as handle:
-            data = tomllib.load(handle)
-    except OSError as exc:
-        raise ExperimentError(
-            f"cannot read the file: {exc.strerror or exc}", source=source
-        ) from None
+        data = tomllib.loads(read_input(source, "TOML").decode("utf-8"))
+    except FileReadError as exc:
+        raise ExperimentError(exc.reason, source=source) from None
+    except RecursionError:
+        raise ExperimentError("invalid TOML: nested too deeply", source=source) from None
     except tomllib.TOMLDecodeError as exc:
         raise ExperimentError(f"invalid TOML: {exc}", source=source) from None
     except UnicodeDecodeError:

@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import io
 import os
-import pathlib
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -43,6 +42,7 @@ import numpy as np
 
 from repik._validation import FloatArray
 from repik.errors import InputError
+from repik.files import FileReadError, read_input
 from repik.manipulators.base import JointKind
 from repik.manipulators.joints import JointSpec
 from repik.manipulators.spatial import SerialChain
@@ -120,12 +120,10 @@ def _read(source: str | bytes | os.PathLike[str]) -> tuple[bytes, str]:
     elif isinstance(source, str | os.PathLike):
         label = os.fspath(source)
         try:
-            with pathlib.Path(label).open("rb") as handle:
-                data = handle.read(MAX_BYTES + 1)
-        except OSError as exc:
-            raise RobotDescriptionError(
-                f"{label}: cannot read the URDF file: {exc.strerror or exc}"
-            ) from None
+            data = read_input(label, "URDF")
+        except FileReadError as exc:
+            reason = exc.reason.removeprefix("cannot read the file: ")
+            raise RobotDescriptionError(f"{label}: cannot read the URDF file: {reason}") from None
     else:
         raise RobotDescriptionError(
             f"source must be a path or URDF text, got {type(source).__name__}"
