@@ -9,29 +9,61 @@ from __future__ import annotations
 import argparse
 import io
 import sys
+import traceback
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from repik import __version__
-from repik.errors import RepikError
+from repik.errors import InputError, RepikError
+from repik.limits import MAX_CYCLES, MAX_DRIFT_WORK, MAX_STARTS
 
 EXIT_USAGE = 2
+EXIT_INTERNAL = 1
+MESSAGE_CHARS = 400  # a longer error line is cut (a huge user value would flood the terminal)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``repik`` script; returns the exit status."""
+    """Entry point of the ``repik`` script; returns the exit status.
+
+    Every failure is one line on stderr: exit 2 for bad input (a :class:`RepikError`,
+    input nested too deeply, a job too large for memory), 1 for an internal error (with
+    the traceback only under ``--debug``), 130 on Ctrl-C. Warnings of the libraries
+    underneath stay off stderr unless ``--debug`` is given.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
+    handler: Callable[[argparse.Namespace], int] = args.handler
     try:
-        handler: Callable[[argparse.Namespace], int] = args.handler
-        return handler(args)
+        with warnings.catch_warnings():
+            if not args.debug:
+                warnings.simplefilter("ignore")
+            return handler(args)
     except RepikError as exc:
-        print(f"repik: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        return _fail(f"error: {exc}", EXIT_USAGE)
+    except RecursionError:
+        return _fail("error: the input is nested too deeply to read", EXIT_USAGE)
+    except MemoryError:
+        return _fail("error: out of memory: the job is too large for this machine", EXIT_USAGE)
     except KeyboardInterrupt:
-        print("repik: interrupted", file=sys.stderr)
-        return 130
+        return _fail("interrupted", 130)
+    except Exception as exc:  # anything else is a bug: say so in one line
+        if args.debug:
+            traceback.print_exc()
+        hint = "" if args.debug else "; rerun with --debug for the traceback"
+        return _fail(
+            f"internal error: {type(exc).__name__}: {exc} (please report it{hint})", EXIT_INTERNAL
+        )
+
+
+def _fail(message: str, status: int) -> int:
+    """Print ``repik: message`` as one line, cut to :data:`MESSAGE_CHARS`; return ``status``."""
+    line = " ".join(message.split())
+    if len(line) > MESSAGE_CHARS:
+        line = f"{line[:MESSAGE_CHARS]}… ({len(line) - MESSAGE_CHARS} more characters)"
+    print(f"repik: {line}", file=sys.stderr)
+    return status
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,6 +76,11 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     parser.add_argument("--version", action="version", version=f"repik {__version__}")
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        help="show library warnings, and the traceback of an internal error",
+    )
     commands = parser.add_subparsers(title="commands", required=True, metavar="COMMAND")
     _add_reproduce(commands)
     _add_run(commands)
@@ -181,6 +218,11 @@ def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "--control", action="append", metavar="NAME", help="only this control (repeatable)"
     )
     sub.add_argument(
+        "--force-large",
+        action="store_true",
+        help=f"run a job of more than {MAX_DRIFT_WORK:.0e} integrator steps per control",
+    )
+    sub.add_argument(
         "--joints",
         type=int,
         nargs=2,
@@ -190,6 +232,17 @@ def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     _common(sub, None)
     sub.set_defaults(handler=_drift)
+
+
+def _bounded(option: str, value: int | None, maximum: int, minimum: int = 1) -> None:
+    """Refuse ``value`` (``None``: not given) outside ``[minimum, maximum]``."""
+    if value is not None and not minimum <= value <= maximum:
+        raise InputError(f"{option} must be in {minimum}…{maximum}, got {value}")
+
+
+def _box(half_widths: list[float]) -> float | list[float]:
+    """``--box 0.3`` is one half-width for every joint, as the README writes it."""
+    return half_widths[0] if len(half_widths) == 1 else half_widths
 
 
 def _reporter(args: argparse.Namespace) -> Callable[[str], None]:
@@ -205,6 +258,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     from repik.report.results import paper_results
     from repik.report.table import paper_table
 
+    _bounded("--cycles", args.cycles, MAX_CYCLES)
     check_output_dir(args.out, force=args.force)
     region = tuple(args.region) if args.region is not None else PAPER_REGION
     repro = reproduce_paper(
@@ -247,27 +301,35 @@ def _run(args: argparse.Namespace) -> int:
 def _drift(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from repik.errors import InputError
     from repik.experiment import load_experiment
     from repik.experiment.drift import HALF_WIDTH, drift_map, drift_table, load_starts
     from repik.report.output import prepare_output_dir
     from repik.report.results import dumps
 
+    _bounded("--cycles", args.cycles, MAX_CYCLES)
+    _bounded("--starts", args.starts, MAX_STARTS)
+    _bounded("--seed", args.seed, 2**63 - 1, minimum=0)
     experiment = load_experiment(args.experiment)
     if args.cycles is not None:
         experiment = experiment.with_cycles(args.cycles)
     n = experiment.manipulator.n
     if len(set(args.joints)) != 2 or not all(1 <= j <= n for j in args.joints):
         raise InputError(f"--joints {args.joints[0]} {args.joints[1]}: need two joints of 1…{n}")
-    if args.starts is not None and args.starts < 1:
-        raise InputError(f"--starts must be at least 1, got {args.starts}")
     if args.from_file is not None and args.box is not None:
         raise InputError("--box sets the box of drawn starts (--starts), not of --from-file")
     starts = None if args.from_file is None else load_starts(args.from_file, n)
+    count = args.starts if starts is None else starts.shape[0]
+    work = count * experiment.cycles * experiment.integrator.steps_per_cycle
+    if work > MAX_DRIFT_WORK and not args.force_large:
+        raise InputError(
+            f"{count} starts × {experiment.cycles} cycles × "
+            f"{experiment.integrator.steps_per_cycle} steps = {work:.2g} steps per control, "
+            f"more than {MAX_DRIFT_WORK:.0e}; pass --force-large to run it anyway"
+        )
     out_dir = _default_out(args, args.experiment, "-drift")
     result = drift_map(
         experiment, starts, count=args.starts or 1, seed=args.seed, mode=args.mode,
-        half_width=HALF_WIDTH if args.box is None else args.box, controls=args.control,
+        half_width=HALF_WIDTH if args.box is None else _box(args.box), controls=args.control,
         progress=_reporter(args),
     )  # fmt: skip
     data = result.results_dict()

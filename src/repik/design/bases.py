@@ -17,6 +17,7 @@ exact (:class:`~repik.design.terms.ProductTerms` or SymPy) and batched.
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -192,6 +193,9 @@ def _family_rows(
         low = _integer(family.get("min_degree", 2), f"{where}.min_degree", 1)
         if low > degree:
             raise InputError(f"{where}: min_degree = {low} exceeds degree = {degree}")
+        k = len(joints)  # products of total degree low … degree in k joints, counted first
+        size = math.comb(degree + k, k) - math.comb(low - 1 + k, k)
+        _check_size(size, f"{where}.degree", f"degree {degree} in {k} joint(s)")
         rows = []
         for total in range(low, degree + 1):
             for combo in itertools.combinations_with_replacement(joints, total):
@@ -210,6 +214,7 @@ def _family_rows(
                 "is prismatic (use a polynomial family for it)"
             )
     top = _integer(family.get("order"), f"{where}.order", 1)
+    _check_size(2 * top * len(joints), f"{where}.order", f"order {top} in {len(joints)} joint(s)")
     rows = []
     for j in joints:
         for k in range(1, top + 1):
@@ -251,6 +256,13 @@ def _joints(value: Any, n: int, where: str, manipulator: Manipulator | None) -> 
             valid = ", ".join(names + [a for a in arm_names if a not in names])
             raise InputError(f"{where}.joints: unknown joint {item!r}; valid: {valid} or 1..{n}")
     return sorted(out)
+
+
+def _check_size(size: int, key: str, what: str) -> None:
+    if size > MAX_TERMS:
+        raise InputError(
+            f"{key}: {what} gives {size} functions, more than the {MAX_TERMS} a basis may have"
+        )
 
 
 def _integer(value: Any, key: str, minimum: int) -> int:

@@ -43,6 +43,7 @@ from repik.experiment.robots import read_robot
 from repik.experiment.spec import plain
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.registry import make_inverse
+from repik.limits import MAX_CYCLES, RADIUS_MAX
 from repik.manipulators.base import Manipulator
 from repik.region import Box
 from repik.repeatability.lie_bracket import (
@@ -233,9 +234,7 @@ def parse_check(
     name, inverse = _inverse(root.table("inverse"), arm, where)
     table = root.table("check") if "check" in root else Table({}, "[check]", source)
     table.only(CHECK_KEYS)
-    samples = table.integer("samples", 512, minimum=1)
-    if samples > MAX_SAMPLES:
-        raise table.error("samples", f"must be at most {MAX_SAMPLES}, got {samples}")
+    samples = table.integer("samples", 512, minimum=1, maximum=MAX_SAMPLES)
     start = region.center
     if "start" in table:
         start = table.vector("start", arm.n, f"joint values of {arm.name}")
@@ -249,7 +248,8 @@ def parse_check(
             )
     return CheckSpec(
         plain(data), arm, region, inverse, name, samples, table.integer("seed", 0), start,
-        table.number("radius", 0.05, positive=True), table.integer("cycles", 3, minimum=1),
+        table.number("radius", 0.05, positive=True, within=(0, RADIUS_MAX)),
+        table.integer("cycles", 3, minimum=1, maximum=MAX_CYCLES),
         source,
     )  # fmt: skip
 

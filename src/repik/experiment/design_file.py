@@ -35,6 +35,7 @@ from repik.experiment.robots import read_robot
 from repik.experiment.spec import plain
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.registry import make_inverse
+from repik.limits import MAX_CYCLES, MAX_OPTIMISER_STARTS, MAX_POINTS, RADIUS_MAX
 from repik.manipulators.base import Manipulator
 from repik.region import RULES, Box
 
@@ -122,11 +123,11 @@ def parse_design_spec(
     quad = root.table("quadrature") if "quadrature" in root else Table({}, "[quadrature]", source)
     quad.only(("rule", "points", "seed"))
     rule = quad.choice("rule", ("auto", *RULES), "auto")
-    points = quad.integer("points", minimum=1) if "points" in quad else None
+    points = quad.integer("points", minimum=1, maximum=MAX_POINTS) if "points" in quad else None
     seed = quad.integer("seed", 0)
     opt = root.table("optimiser") if "optimiser" in root else Table({}, "[optimiser]", source)
     opt.only(("starts",))
-    starts = opt.integer("starts", 2, minimum=1)
+    starts = opt.integer("starts", 2, minimum=1, maximum=MAX_OPTIMISER_STARTS)
     verify = _verify(root, arm, region, source)
     depends_on = _pde(root, arm)
     figures = root.table("figures") if "figures" in root else Table({}, "[figures]", source)
@@ -194,9 +195,13 @@ def _verify(root: Table, arm: Manipulator, region: Box, source: str) -> VerifyOp
         flags[key] = value
     return VerifyOptions(
         start=start,
-        radius=table.number("radius", positive=True) if "radius" in table else None,
-        cycles=table.integer("cycles", 3, minimum=1),
-        lbc_samples=table.integer("lbc_samples", 128, minimum=1),
+        radius=(
+            table.number("radius", positive=True, within=(0, RADIUS_MAX))
+            if "radius" in table
+            else None
+        ),
+        cycles=table.integer("cycles", 3, minimum=1, maximum=MAX_CYCLES),
+        lbc_samples=table.integer("lbc_samples", 128, minimum=1, maximum=MAX_POINTS),
         baselines=flags["baselines"],
         simulate=flags["simulate"],
     )

@@ -14,6 +14,7 @@ from repik._validation import FloatArray
 from repik.experiment.fields import Table
 from repik.experiment.robots import joint_limits
 from repik.inverses.base import SINGULARITY_TOL, kinematic_margin
+from repik.limits import MAX_CYCLES, MAX_STEPS_PER_CYCLE, SPEED_RANGE
 from repik.manipulators.base import Manipulator
 from repik.simulation.paths import DIRECTIONS, REL_TOL, Circle, Path, Polygon
 from repik.simulation.simulate import METHODS
@@ -71,7 +72,8 @@ def read_path(table: Table, arm: Manipulator, q0: FloatArray) -> tuple[Path, flo
     if "start" in table:
         _check_start(table, start)
     path = _circle(table, start) if kind == "circle" else _polygon(table, start)
-    return path, table.number("speed", 1.0, positive=True), table.integer("cycles", 1, minimum=1)
+    speed = table.number("speed", 1.0, positive=True, within=SPEED_RANGE)
+    return path, speed, table.integer("cycles", 1, minimum=1, maximum=MAX_CYCLES)
 
 
 def read_integrator(table: Table, pieces: int = 1) -> Integrator:
@@ -82,7 +84,9 @@ def read_integrator(table: Table, pieces: int = 1) -> Integrator:
     kind = "fixed" if method in FIXED_METHODS else "adaptive"
     table.only(INTEGRATOR_KEYS[kind], f" for the {kind}-step method {method}")
     if kind == "fixed":
-        steps = table.integer("steps_per_cycle", default.steps_per_cycle, minimum=1)
+        steps = table.integer(
+            "steps_per_cycle", default.steps_per_cycle, minimum=1, maximum=MAX_STEPS_PER_CYCLE
+        )
         if steps < pieces:
             raise table.error(
                 "steps_per_cycle",

@@ -1,0 +1,18 @@
+"""Upper bounds on the size of a job, checked before any work or allocation.
+
+Files and command lines are checked against these bounds when they are read, so that a
+typing slip (``cycles = 1000000000``) ends in one line instead of a run that never
+finishes or exhausts memory. Each bound is far above what the examples and benchmarks
+use; the README lists them.
+"""
+
+from __future__ import annotations
+
+MAX_CYCLES = 10_000  # cycles of a path (run, drift, design verification, check)
+MAX_STEPS_PER_CYCLE = 1_000_000  # fixed-step integrator steps per cycle
+MAX_STARTS = 10_000_000  # starts of a drift map
+MAX_DRIFT_WORK = 10**9  # starts × cycles × steps of one control of a drift map
+MAX_POINTS = 2**22  # quadrature nodes, Sobol points, Lie bracket samples in all
+MAX_OPTIMISER_STARTS = 1_000
+SPEED_RANGE = (1e-6, 1e3)  # m/s along a path
+RADIUS_MAX = 100.0  # m: a check or verification circle
