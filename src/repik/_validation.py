@@ -13,10 +13,18 @@ FloatArray = NDArray[np.float64]
 
 
 def as_float_array(value: ArrayLike, name: str) -> FloatArray:
-    """``value`` as a float64 array, or an :class:`InputError` naming ``name``."""
+    """``value`` as a float64 array, or an :class:`InputError` naming ``name``: real
+    numbers only (no strings, no complex values, which NumPy would cut to their real part)."""
     try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+        raw = np.asarray(value)
+        if np.iscomplexobj(raw):
+            raise InputError(f"{name} must be real numbers, got complex values")
+        if raw.dtype.kind in "USVMm":
+            raise InputError(f"{name} must be an array of numbers, got text or dates")
+        array = np.asarray(raw, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError) as exc:
+        if isinstance(exc, InputError):
+            raise
         raise InputError(f"{name} must be an array of numbers ({exc})") from None
     if not np.all(np.isfinite(array)):
         raise InputError(f"{name} contains NaN or infinite values")

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from repik._validation import FloatArray
+from repik._validation import FloatArray, as_float_array
 from repik.errors import InputError, SingularityError
 from repik.fast import _drivers, _single
 from repik.fast._engine import unpack, workspace_size
@@ -83,9 +83,9 @@ class CompiledInverse:
         Not thread-safe (one preallocated workspace per object).
         """
         if type(q) is not np.ndarray or q.dtype is not F64:  # cheap checks that spare the
-            q = np.asarray(q, dtype=np.float64)  # common misses numba's slow TypeError
+            q = _real(q, "q")  # common misses numba's slow TypeError
         if type(xdot) is not np.ndarray or xdot.dtype is not F64:
-            xdot = np.asarray(xdot, dtype=np.float64)
+            xdot = _real(xdot, "xdot")
         out = np.empty(self.n)
         try:  # any 1-D float64 array goes straight in; the kernel checks the lengths
             status = self._kernel(q, xdot, out, self._F, self._I, self._one)
@@ -104,6 +104,8 @@ class CompiledInverse:
         if self._buf is None:  # near-singular or not finite: the chunk kernel decides exactly
             self._buf = np.zeros(int(workspace_size(unpack(self._F, self._I))))  # JF padding: 0
         q, xdot = _vector(q, "q"), _vector(xdot, "xdot")  # one layout: no kernel variants
+        for value, name in ((q, "q"), (xdot, "xdot")):
+            as_float_array(value, name)  # the fast path's NaN test also sends NaN input here
         if _drivers.velocity(q, xdot, out, self._F, self._I, self._buf) == 1.0:
             raise SingularityError(f"G does not exist at q = {q.tolist()}", q=q)
         return out
@@ -113,16 +115,19 @@ class CompiledInverse:
         return _single.velocity()
 
     def matrix(self, q: ArrayLike) -> FloatArray:
-        """``G(q)``: ``(..., n) → (..., n, m)``; NaN where singular."""
+        """``G(q)``: ``(..., n) → (..., n, m)``; NaN where singular (the contract for
+        batches: singular rows are NaN, never an error). NaN, inf or complex ``q`` is an
+        :class:`~repik.errors.InputError`."""
         Q = self._batch(q, "q", self.n)
         out = np.empty((Q.shape[0], self.n, self.m))
         _drivers.matrices(Q, out, self._F, self._I)
         return out.reshape((*np.shape(q)[:-1], self.n, self.m))
 
     def velocities(self, q: ArrayLike, xdot: ArrayLike) -> FloatArray:
-        """``q̇_b = G(q_b) ẋ_b``: ``(B, n), (B, m) or (m,) → (B, n)``; NaN rows where singular."""
+        """``q̇_b = G(q_b) ẋ_b``: ``(B, n), (B, m) or (m,) → (B, n)``; NaN rows where singular
+        (never an error); NaN, inf or complex input is an :class:`~repik.errors.InputError`."""
         Q = self._batch(q, "q", self.n, ndim=2)
-        X = np.asarray(xdot, dtype=np.float64)
+        X = as_float_array(xdot, "xdot")
         if X.shape == (self.m,):
             X = np.broadcast_to(X, (Q.shape[0], self.m))
         if X.shape != (Q.shape[0], self.m):
@@ -173,7 +178,7 @@ class CompiledInverse:
     def _batch(
         self, value: ArrayLike, name: str, size: int, ndim: int | None = None
     ) -> FloatArray:
-        array = np.asarray(value, dtype=np.float64)
+        array = as_float_array(value, name)
         if array.ndim < 1 or array.shape[-1] != size or (ndim is not None and array.ndim != ndim):
             shape = f"(B, {size})" if ndim == 2 else f"(..., {size})"
             raise InputError(f"{name} must have shape {shape}, got {array.shape}")
@@ -181,6 +186,15 @@ class CompiledInverse:
 
     def __repr__(self) -> str:
         return f"<CompiledInverse of {self.inverse!r}>"
+
+
+def _real(value: Any, name: str) -> FloatArray:
+    """``value`` as float64, refusing complex values (NumPy would drop their imaginary part)
+    and text; finiteness is left to the kernel, whose slow path refuses NaN and inf."""
+    array = np.asarray(value)
+    if array.dtype.kind not in "biuf":
+        return as_float_array(array, name)  # raises, or converts an object array of numbers
+    return np.asarray(array, dtype=np.float64)
 
 
 def _vector(value: Any, name: str) -> FloatArray:
