@@ -8,6 +8,7 @@ use; the README lists them.
 
 from __future__ import annotations
 
+MAX_JOINTS = 64  # joints of a chain (a robot file's chain is checked before it is built)
 MAX_CYCLES = 10_000  # cycles of a path (run, drift, design verification, check)
 MAX_STEPS_PER_CYCLE = 1_000_000  # fixed-step integrator steps per cycle
 MAX_STARTS = 10_000_000  # starts of a drift map

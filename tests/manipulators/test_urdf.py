@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from repik.errors import InputError
+from repik.limits import MAX_JOINTS
 from repik.manipulators.urdf import MAX_BYTES, RobotDescriptionError, load_urdf
 
 CONFIGURATIONS = 30
@@ -348,3 +349,17 @@ def test_meshes_and_external_files_are_never_opened(tmp_path: Path) -> None:
     text = urdf_text(*CHAIN).replace('<link name="b"/>', f'<link name="b">{mesh}</link>')
     chain = load_urdf(text, base="a", tip="e", task=["x", "y"])
     assert chain.n == 3
+
+
+def test_a_chain_longer_than_the_bound_is_refused_before_it_is_built() -> None:
+    links = "".join(f'<link name="l{i}"/>' for i in range(MAX_JOINTS + 2))
+    joints = "".join(
+        f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>'
+        '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+        for i in range(MAX_JOINTS + 1)
+    )
+    text = f'<robot name="long">{links}{joints}</robot>'
+    with pytest.raises(RobotDescriptionError, match=f"has {MAX_JOINTS + 1} joints; at most"):
+        load_urdf(text, base="l0", tip=f"l{MAX_JOINTS + 1}", task="position")
+    chain = load_urdf(text, base="l0", tip=f"l{MAX_JOINTS}", task="position")
+    assert chain.n == MAX_JOINTS

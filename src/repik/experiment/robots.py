@@ -14,6 +14,7 @@ import numpy as np
 
 from repik.errors import InputError
 from repik.experiment.fields import Table, describe
+from repik.limits import MAX_JOINTS
 from repik.manipulators.base import Manipulator
 from repik.manipulators.builtin import MODELS
 from repik.manipulators.dh import CONVENTIONS, dh_chain
@@ -51,6 +52,8 @@ def read_robot(table: Table, folder: pathlib.Path | None = None) -> Manipulator:
 
 def _joints(table: Table) -> str:
     joints = table.text("joints")
+    if len(joints) > MAX_JOINTS:
+        raise table.error("joints", f"at most {MAX_JOINTS} joints, got {len(joints)}")
     if not joints or set(joints) - {"R", "P"}:
         raise table.error(
             "joints", f"must be one letter per joint, 'R' or 'P' (e.g. 'RRR'), got {joints!r}"

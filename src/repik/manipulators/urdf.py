@@ -31,6 +31,7 @@ The chain's world frame is the ``base`` link's frame.
 
 from __future__ import annotations
 
+import collections
 import io
 import os
 from collections.abc import Iterator, Mapping, Sequence
@@ -43,6 +44,7 @@ import numpy as np
 from repik._validation import FloatArray
 from repik.errors import InputError
 from repik.files import FileReadError, read_input
+from repik.limits import MAX_JOINTS
 from repik.manipulators.base import JointKind
 from repik.manipulators.joints import JointSpec
 from repik.manipulators.spatial import SerialChain
@@ -103,6 +105,11 @@ def load_urdf(
     robot, joints = _parse(data, label)
     links = _link_names(robot)
     path = _chain(joints, links, base, tip, label)
+    if len(path) > MAX_JOINTS:
+        raise RobotDescriptionError(
+            f"{label}: the chain from {base!r} to {tip!r} has {len(path)} joints; at most "
+            f"{MAX_JOINTS} are supported"
+        )
     locks = _check_locks(lock or {}, {j.name: j for j in joints}, label)
     specs, tip_transform = _fold(path, locks, label)
     return SerialChain(specs, tip=tip_transform, task=task, name=name or robot.name)
@@ -193,7 +200,7 @@ def _parse(data: bytes, label: str) -> tuple[Any, list[_Joint]]:
         # what _check_structure leaves to the parser: numbers, e.g. xyz="0 0 one"
         raise RobotDescriptionError(f"{label}: malformed URDF: {exc}") from None
     for what, names in (("links", _link_names(robot)), ("joints", [j.name for j in joints])):
-        twice = sorted({n for n in names if names.count(n) > 1})
+        twice = sorted(n for n, k in collections.Counter(names).items() if k > 1)  # linear
         if twice:
             raise RobotDescriptionError(f"{label}: malformed URDF: two {what} named {twice[0]!r}")
     return robot, joints
