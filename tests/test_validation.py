@@ -41,3 +41,15 @@ def test_the_compiled_inverse_refuses_nan_and_complex() -> None:
     with pytest.raises(InputError, match="q contains NaN"):
         G.matrix([Q, [np.nan, 0.0, 0.0]])
     np.testing.assert_allclose(G.velocity(list(Q), [1.0, 0.0]), G.velocity(Q, [1.0, 0.0]))
+
+
+@pytest.mark.parametrize(
+    ("weights", "message"),
+    [([1, 1e308, 1], "eigenvalues must lie in"), ([1, 1e-308, 1], "eigenvalues must lie in"),
+     ([1, 1e15, 1], "condition number 1e\\+15 exceeds")],
+)  # fmt: skip
+def test_weights_that_leave_no_correct_digit_are_refused(
+    weights: list[float], message: str
+) -> None:
+    with pytest.raises(InputError, match=message):
+        repik.WeightedPseudoinverse(ARM, weights)

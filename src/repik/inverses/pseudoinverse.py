@@ -22,6 +22,9 @@ from repik.errors import InputError
 from repik.inverses.base import GeneralizedInverse
 from repik.manipulators.base import Manipulator
 
+WEIGHT_RANGE = (1e-100, 1e100)  # W's eigenvalues: far from under- and overflow
+MAX_WEIGHT_RATIO = 1e14  # W's condition number
+
 
 def pinv_full_row_rank(J: FloatArray) -> FloatArray:
     """``J⁺`` for full-row-rank ``J: (..., m, n)`` by QR of ``Jᵀ``: ``(..., n, m)``."""
@@ -91,6 +94,17 @@ class WeightedPseudoinverse(GeneralizedInverse):
             L = np.linalg.cholesky(W)
         except np.linalg.LinAlgError:
             raise InputError("weights: W must be positive definite") from None
+        eigenvalues = np.linalg.eigvalsh(W)
+        if not (eigenvalues[0] >= WEIGHT_RANGE[0] and eigenvalues[-1] <= WEIGHT_RANGE[1]):
+            raise InputError(
+                f"weights: W's eigenvalues must lie in [{WEIGHT_RANGE[0]:g}, "
+                f"{WEIGHT_RANGE[1]:g}], got {eigenvalues[0]:.3g} … {eigenvalues[-1]:.3g}"
+            )
+        if eigenvalues[-1] > MAX_WEIGHT_RATIO * eigenvalues[0]:
+            raise InputError(
+                f"weights: W's condition number {eigenvalues[-1] / eigenvalues[0]:.2g} exceeds "
+                f"{MAX_WEIGHT_RATIO:g}; G would keep no correct digit"
+            )
         self.W = W
         self._L_inv_T = np.linalg.inv(L).T
 
