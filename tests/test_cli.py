@@ -110,7 +110,7 @@ def test_never_overwrites_a_users_folder(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["reproduce", "--cycles", "0"], "cycles must be a positive integer"),
+        (["reproduce", "--cycles", "0"], "--cycles must be in 1…10000, got 0"),
         (["reproduce", "--region", "1", "0"], "0 < b − a < 2π"),
         (["reproduce", "--r-max", "1.5"], "r_max must lie in (0, 1)"),
         (["reproduce", "--r-max", "0"], "r_max must lie in (0, 1)"),
