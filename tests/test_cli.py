@@ -216,7 +216,7 @@ def test_drift_writes_arrays_results_and_figures(
         (["--starts", "4", "--control", "nope"], "unknown control 'nope'"),
         (["--starts", "4", "--box", "-0.1"], "half_width must be"),
         (["--starts", "4", "--box", "0.1", "0.2"], "one per joint"),
-        (["--starts", "0"], "--starts must be at least 1"),
+        (["--starts", "0"], "--starts must be in 1…10000000"),
         (["--starts", "4", "--joints", "1", "4"], "--joints 1 4"),
         (["--starts", "4", "--mode", "sideways"], "invalid choice: 'sideways'"),
         (["--from-file", "STARTS", "--box", "0.1"], "--box sets the box"),

@@ -216,3 +216,27 @@ def test_box_with_one_number_as_the_readme_writes_it(tmp_path: Path) -> None:
     starts = np.load(tmp_path / "d" / "drift.npz")["starts"]
     q0 = np.array([0.2, 1.0, 0.8])
     assert np.all(np.abs(starts - q0) <= 0.05)
+
+
+@pytest.mark.parametrize("failure", [KeyboardInterrupt, OSError, ZeroDivisionError])
+def test_a_command_that_fails_while_writing_leaves_the_old_output(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, failure: type[BaseException]
+) -> None:
+    import repik.report.figures_run
+
+    example = str(ROOT / "examples" / "ppr_square.toml")
+    out = tmp_path / "out"
+    assert main(["run", example, "--out", str(out), "--quiet", "--no-figures"]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise failure(28, "No space left on device") if failure is OSError else failure()
+
+    monkeypatch.setattr(repik.report.figures_run, "run_figures", broken)
+    status = main(["run", example, "--out", str(out), "--quiet"])
+    assert status == {KeyboardInterrupt: 130, OSError: 2, ZeroDivisionError: 1}[failure]
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no staging folder left
+    fresh = tmp_path / "fresh"
+    assert main(["run", example, "--out", str(fresh), "--quiet"]) != 0
+    assert not fresh.exists()

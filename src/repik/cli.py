@@ -17,6 +17,7 @@ from typing import Any
 
 from repik import __version__
 from repik.errors import InputError, RepikError
+from repik.files import write_file
 from repik.limits import MAX_CYCLES, MAX_DRIFT_WORK, MAX_STARTS
 
 EXIT_USAGE = 2
@@ -303,8 +304,6 @@ def _drift(args: argparse.Namespace) -> int:
 
     from repik.experiment import load_experiment
     from repik.experiment.drift import HALF_WIDTH, drift_map, drift_table, load_starts
-    from repik.report.output import prepare_output_dir
-    from repik.report.results import dumps
 
     _bounded("--cycles", args.cycles, MAX_CYCLES)
     _bounded("--starts", args.starts, MAX_STARTS)
@@ -333,24 +332,19 @@ def _drift(args: argparse.Namespace) -> int:
         progress=_reporter(args),
     )  # fmt: skip
     data = result.results_dict()
-    out = prepare_output_dir(out_dir, force=args.force)
-    from repik.files import write_file
 
-    buffer = io.BytesIO()
-    np.savez_compressed(buffer, allow_pickle=False, **result.arrays())
-    write_file(out / "drift.npz", buffer.getvalue())
-    write_file(out / "results.json", dumps(data))
-    written = [out / "drift.npz", out / "results.json"]
-    if not args.no_figures:
-        from repik.report.figures_drift import drift_figures
+    def files(out: Path) -> list[Path]:
+        buffer = io.BytesIO()
+        np.savez_compressed(buffer, allow_pickle=False, **result.arrays())
+        written = [write_file(out / "drift.npz", buffer.getvalue())]
+        if not args.no_figures:
+            from repik.report.figures_drift import drift_figures
 
-        _reporter(args)("drawing figures")
-        written += drift_figures(result, out, joints=[j - 1 for j in args.joints])
-    if args.json:
-        sys.stdout.write(dumps(data))
-    elif not args.quiet:
-        print(drift_table(result))
-        print(f"wrote {len(written)} file(s) to {out}/")
+            _reporter(args)("drawing figures")
+            written += drift_figures(result, out, joints=[j - 1 for j in args.joints])
+        return written
+
+    _write(args, out_dir, data, files, drift_table(result), always=True)
     return 0
 
 
@@ -423,23 +417,26 @@ def _write(
     figures: Callable[[Path], list[Path]],
     table: str,
     name: str = "results.json",
+    *,
+    always: bool = False,
 ) -> None:
-    """Write ``data`` as ``name`` and the figures into ``out_dir``, then print what was asked."""
-    from repik.files import write_file
-    from repik.report.output import prepare_output_dir
+    """Write ``data`` as ``name`` and the files of ``figures`` (called unless
+    ``--no-figures``, or ``always``) into ``out_dir`` all at once (staged: nothing is
+    written there if one of them fails), then print what was asked."""
+    from repik.report.output import staged_output
     from repik.report.results import dumps
 
-    out = prepare_output_dir(out_dir, force=args.force)
-    write_file(out / name, dumps(data))
-    written = [out / name]
-    if not args.no_figures:
-        _reporter(args)("drawing figures")
-        written += figures(out)
+    with staged_output(out_dir, force=args.force) as stage:
+        written = [write_file(stage / name, dumps(data))]
+        if always or not args.no_figures:
+            if not always:
+                _reporter(args)("drawing figures")
+            written += figures(stage)
     if args.json:
         sys.stdout.write(dumps(data))
     elif not args.quiet:
         print(table)
-        print(f"wrote {len(written)} file(s) to {out}/")
+        print(f"wrote {len(written)} file(s) to {Path(out_dir)}/")
 
 
 if __name__ == "__main__":  # pragma: no cover
