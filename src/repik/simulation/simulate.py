@@ -233,7 +233,11 @@ def _run_piece(setup: _Setup, q_start: FloatArray, cycle: int, index: int) -> tu
     def rhs(t: float, q: FloatArray) -> FloatArray:
         last[:] = [t, q]
         xdot[: path.dim] = speed * path._tangent(piece, np.asarray(a + speed * t))
-        return np.asarray(setup.inverse._evaluate(q) @ xdot)
+        with np.errstate(all="ignore"):
+            qdot = np.asarray(setup.inverse._evaluate(q) @ xdot)
+        if not np.all(np.isfinite(qdot)):
+            raise _NotFinite
+        return qdot
 
     try:
         sol = solve_ivp(
@@ -243,6 +247,16 @@ def _run_piece(setup: _Setup, q_start: FloatArray, cycle: int, index: int) -> tu
     except np.linalg.LinAlgError as exc:
         s_stop = s0 + speed * float(last[0])
         raise _singularity(setup, last[1], s_stop, f"linear algebra failed: {exc}") from None
+    except _NotFinite:
+        s_stop = s0 + speed * float(last[0])
+        where = np.array2string(np.asarray(last[1]), precision=9, separator=", ")
+        raise SingularityError(
+            f"G(q)ẋ is not finite at s = {s_stop:.9g} m, q = {where}: the inverse "
+            f"{_describe(setup.inverse)} is undefined there (e.g. sqrt or log of a negative "
+            "number)",
+            q=np.array(last[1], dtype=np.float64),
+            s=s_stop,
+        ) from None
     if sol.status == 1:
         s_stop = s0 + speed * float(sol.t_events[0][0])
         raise _singularity(setup, sol.y_events[0][0], s_stop, "margin below singularity_tol")
@@ -302,6 +316,16 @@ def _margins(inverse: GeneralizedInverse, q: FloatArray) -> tuple[float, ...]:
     kin = float(kinematic_margin(inverse.manipulator._jacobian(q)))
     alg = inverse.algorithmic_margin(q)
     return (kin,) if alg is None else (kin, float(alg))
+
+
+class _NotFinite(Exception):
+    """Raised by the right-hand side when ``G(q) ẋ`` is NaN or infinite."""
+
+
+def _describe(inverse: GeneralizedInverse) -> str:
+    """The inverse as its users wrote it (``h = …`` for augmented inverses), cut short."""
+    text = repr(inverse)
+    return text if len(text) <= 120 else text[:117] + "…"
 
 
 def _singularity(setup: _Setup, q: FloatArray, s: float, reason: str) -> SingularityError:
