@@ -16,7 +16,9 @@ integrator (:func:`~repik.simulation.batch.integrate_batch`, the experiment's
 ``[integrator]`` when it is fixed-step, else ``"rk4"`` at 1000 steps per cycle), in
 chunks of :data:`CHUNK` starts. Singular starts are flagged, not fatal.
 :meth:`DriftMap.results_dict` is the ``results.json`` summary and
-:meth:`DriftMap.arrays` the arrays of ``drift.npz``.
+:meth:`DriftMap.arrays` the arrays of ``drift.npz``, where NaN is the one fill value:
+the rows of a start left out (``valid`` false) and the cycles from a control's singular
+stop on (``singular`` true, ``s_stop`` where) hold NaN.
 """
 
 from __future__ import annotations
