@@ -38,7 +38,7 @@ from repik.design.verification import verification_circle
 from repik.errors import SingularityError
 from repik.experiment.controls import NAME, PARAMETERS, inverse_parameters
 from repik.experiment.design_file import read_box
-from repik.experiment.fields import Table, read_toml
+from repik.experiment.fields import Table, nesting_guarded, read_toml
 from repik.experiment.robots import read_robot
 from repik.experiment.spec import plain
 from repik.inverses.base import GeneralizedInverse
@@ -218,6 +218,7 @@ def load_check(path: str | os.PathLike[str]) -> CheckSpec:
     return parse_check(data, source, folder=folder)
 
 
+@nesting_guarded
 def parse_check(
     data: Mapping[str, Any],
     source: str = "<dict>",

@@ -30,7 +30,7 @@ from repik.design.verification import VerifyOptions
 from repik.errors import DesignError, InputError
 from repik.experiment.controls import PARAMETERS as INVERSE_PARAMETERS
 from repik.experiment.controls import inverse_parameters
-from repik.experiment.fields import ExperimentError, Table, read_toml
+from repik.experiment.fields import ExperimentError, Table, nesting_guarded, read_toml
 from repik.experiment.robots import read_robot
 from repik.experiment.spec import plain
 from repik.inverses.base import GeneralizedInverse
@@ -96,6 +96,7 @@ def load_design_spec(path: str | os.PathLike[str]) -> DesignSpec:
     return parse_design_spec(data, source, folder=folder)
 
 
+@nesting_guarded
 def parse_design_spec(
     data: Mapping[str, Any],
     source: str = "<dict>",

@@ -27,6 +27,7 @@ import io
 import os
 import pathlib
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -204,10 +205,12 @@ def load_starts(file: str | os.PathLike[str], n: int) -> FloatArray:
         raise InputError(f"starts file {path}: {exc.reason}") from None
     try:
         if suffix == ".npy":
-            data = np.load(io.BytesIO(raw), allow_pickle=False)
+            data = np.load(_checked_npy(raw, path), allow_pickle=False)
         else:
             text = io.StringIO(raw.decode("utf-8"))
-            data = np.loadtxt(text, delimiter=",", ndmin=2, dtype=np.float64)
+            with warnings.catch_warnings():  # an empty file: the shape check below says so
+                warnings.simplefilter("ignore", UserWarning)
+                data = np.loadtxt(text, delimiter=",", ndmin=2, dtype=np.float64)
         q = np.asarray(data, dtype=np.float64)
     except UnicodeDecodeError:
         raise InputError(f"starts file {path}: not UTF-8 text") from None
@@ -224,6 +227,28 @@ def load_starts(file: str | os.PathLike[str], n: int) -> FloatArray:
     if not np.all(np.isfinite(q)):
         raise InputError(f"starts file {path}: contains NaN or infinite values")
     return q
+
+
+def _checked_npy(raw: bytes, path: pathlib.Path) -> io.BytesIO:
+    """``raw`` as a stream once its ``.npy`` header promises a plain numeric array no
+    larger than the data that follows (a header can claim any size)."""
+    stream = io.BytesIO(raw)
+    try:
+        version = np.lib.format.read_magic(stream)
+        read = np.lib.format.read_array_header_1_0 if version == (1, 0) else (
+            np.lib.format.read_array_header_2_0)  # fmt: skip
+        shape, _, dtype = read(stream, max_header_size=10_000)
+    except (ValueError, SyntaxError, TypeError, EOFError) as exc:
+        raise InputError(f"starts file {path}: not a .npy array ({exc})") from None
+    if dtype.kind not in "biuf" or dtype.fields is not None:
+        raise InputError(f"starts file {path}: must hold real numbers, got dtype {dtype}")
+    size = int(np.prod(shape, dtype=object)) * dtype.itemsize
+    if size > len(raw) - stream.tell():
+        raise InputError(
+            f"starts file {path}: its header claims shape {shape}, more than the file holds"
+        )
+    stream.seek(0)
+    return stream
 
 
 def _controls(experiment: Experiment, names: Sequence[str] | None) -> list[ControlSpec]:

@@ -9,12 +9,13 @@ behind a key are re-raised with that key in front (:meth:`Table.building`).
 
 from __future__ import annotations
 
+import functools
 import os
 import pathlib
 import tomllib
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, TypeVar, cast
 
 import numpy as np
 
@@ -33,6 +34,24 @@ class ExperimentError(InputError):
         self.source = source
         text = ": ".join(part for part in (source, key, message) if part)
         super().__init__(" ".join(text.splitlines()))
+
+
+Parse = TypeVar("Parse", bound=Callable[..., Any])
+
+
+def nesting_guarded(parse: Parse) -> Parse:
+    """``parse(data, source, …)`` with a :class:`RecursionError` (a document nested deeper
+    than Python's stack, which only a dict built in Python can be) turned into one line
+    naming ``source``."""
+
+    @functools.wraps(parse)
+    def guarded(data: Any, source: str = "<dict>", *args: Any, **kwargs: Any) -> Any:
+        try:
+            return parse(data, source, *args, **kwargs)
+        except RecursionError:
+            raise ExperimentError("the document is nested too deeply", source=source) from None
+
+    return cast(Parse, guarded)
 
 
 class Table:

@@ -15,7 +15,7 @@ from typing import Any
 from repik._validation import FloatArray
 from repik.errors import InputError
 from repik.experiment.controls import ControlSpec, read_controls
-from repik.experiment.fields import Table, read_toml
+from repik.experiment.fields import Table, nesting_guarded, read_toml
 from repik.experiment.robots import read_robot
 from repik.experiment.sections import Integrator, read_integrator, read_path, read_start
 from repik.manipulators.base import Manipulator
@@ -64,6 +64,7 @@ def load_experiment(path: str | os.PathLike[str]) -> Experiment:
     return parse_experiment(data, source, folder=folder)
 
 
+@nesting_guarded
 def parse_experiment(
     data: Mapping[str, Any],
     source: str = "<dict>",
