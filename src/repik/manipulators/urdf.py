@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import collections
 import io
+import logging
 import os
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -185,10 +186,13 @@ def _check_structure(root: Any, label: str) -> None:
 
 
 def _parse(data: bytes, label: str) -> tuple[Any, list[_Joint]]:
-    """yourdfpy's robot model of the (checked) document, and its joints."""
+    """yourdfpy's robot model of the (checked) document, and its joints (yourdfpy's log
+    lines are silenced: its problems come back as one error line, or not at all)."""
     _check_xml(data, label)
     import yourdfpy
 
+    parser_log = logging.getLogger("yourdfpy")
+    was_disabled, parser_log.disabled = parser_log.disabled, True  # its lines are not ours
     try:
         urdf = yourdfpy.URDF.load(
             io.BytesIO(data), build_scene_graph=False, build_collision_scene_graph=False,
@@ -199,6 +203,8 @@ def _parse(data: bytes, label: str) -> tuple[Any, list[_Joint]]:
     except (AttributeError, KeyError, TypeError, ValueError, IndexError) as exc:
         # what _check_structure leaves to the parser: numbers, e.g. xyz="0 0 one"
         raise RobotDescriptionError(f"{label}: malformed URDF: {exc}") from None
+    finally:
+        parser_log.disabled = was_disabled
     for what, names in (("links", _link_names(robot)), ("joints", [j.name for j in joints])):
         twice = sorted(n for n, k in collections.Counter(names).items() if k > 1)  # linear
         if twice:
