@@ -240,3 +240,31 @@ def test_a_command_that_fails_while_writing_leaves_the_old_output(
     fresh = tmp_path / "fresh"
     assert main(["run", example, "--out", str(fresh), "--quiet"]) != 0
     assert not fresh.exists()
+
+
+def test_ctrl_c_ends_a_run_with_one_line_and_nothing_written(tmp_path: Path) -> None:
+    """SIGINT to a running ``repik run`` (the Panda's five adaptive cycles take seconds):
+    exit 130, "repik: interrupted", no output folder and no staging folder."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "repik.cli", "run",
+               str(ROOT / "examples" / "panda_circle.toml"), "--out", str(out)]  # fmt: skip
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                               text=True)  # fmt: skip
+    try:
+        assert process.stderr is not None
+        for line in process.stderr:  # wait until it is simulating
+            if "simulating" in line:
+                break
+        time.sleep(0.5)
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=60)
+    finally:
+        process.kill()
+    assert process.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "repik: interrupted" and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
