@@ -248,3 +248,22 @@ def test_drift_errors_are_one_line_from_the_command_line(tmp_path: Path) -> None
     result = run_cli("drift", path, "--starts", "4", "--control", "nope", "--out", str(out))
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
     assert "unknown control 'nope'" in result.stderr and not out.exists()
+
+
+def test_a_failing_control_exits_3_and_keeps_the_others(tmp_path: Path) -> None:
+    text = EXAMPLE.read_text(encoding="utf-8") + (
+        '\n[[control]]\nname = "undefined"\ninverse = "augmented"\n'
+        'h = "q2*sqrt(q1 - 0.19) + q3"\n'
+    )
+    (tmp_path / "e.toml").write_text(text, encoding="utf-8")
+    out = tmp_path / "out"
+    result = run_cli("run", str(tmp_path / "e.toml"), "--out", str(out), "--no-figures")
+    assert result.returncode == 3
+    assert result.stderr.strip().splitlines()[-1] == (
+        "repik: 1 control(s) failed ('undefined'); the others' results are written"
+    )
+    assert "FAILED: control 'undefined'" in result.stdout
+    controls = json.loads((out / "results.json").read_text())["controls"]
+    assert controls["pinv"]["error"] is None and len(controls["pinv"]["drift"]) == 3
+    assert controls["undefined"]["drift"] is None
+    assert controls["undefined"]["error"].startswith("control 'undefined': G(q)ẋ is not finite")

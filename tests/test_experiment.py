@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import repik
-from repik.errors import InputError, KinematicSingularityError, PathError
+from repik.errors import InputError, PathError
 from repik.experiment import (
     LBC_HALF_WIDTH,
     Experiment,
@@ -25,6 +25,7 @@ from repik.experiment import (
 )
 from repik.inverses import AugmentedInverse, Pseudoinverse, WeightedPseudoinverse
 from repik.manipulators import PlanarChain
+from repik.report.table import run_table
 from repik.simulation import Circle, Polygon
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -138,8 +139,9 @@ def test_results_dict_has_exactly_the_documented_shape(three_link: ExperimentRes
     for name, entry in results["controls"].items():
         assert list(entry) == [
             "end_of_cycle", "drift", "max_joint_speed", "max_tracking_error", "lbc_residual",
-            "left_design_region_at_s",
+            "left_design_region_at_s", "error", "stopped_at_s",
         ]  # fmt: skip
+        assert entry["error"] is None and entry["stopped_at_s"] is None
         sim = three_link.control(name).simulation
         assert entry["end_of_cycle"] == sim.end_of_cycle.tolist()
         assert all(type(x) is float for row in entry["end_of_cycle"] for x in row)
@@ -245,12 +247,36 @@ def test_lbc_region_is_the_documented_box() -> None:
     np.testing.assert_allclose(box.upper, experiment.q0 + LBC_HALF_WIDTH)
 
 
-def test_a_singularity_on_the_way_names_the_control() -> None:
+def test_a_singularity_on_the_way_is_recorded_with_the_control_and_where() -> None:
     # A circle of radius 0.67 m outwards from f(q0), |f(q0)| = 2.24 m: it leaves the 3 m reach.
     text = _edit(BASE_3R, "center = [0.6, 1.7]", "center = [1.2, 2.65]")
-    experiment = parse_experiment(tomllib.loads(text))
-    with pytest.raises(KinematicSingularityError, match=r"^control 'pinv': kinematic singularity"):
-        run_experiment(experiment)
+    result = run_experiment(parse_experiment(tomllib.loads(text)))
+    (failure,) = result.failures
+    assert failure.name == "pinv" and failure.simulation is None
+    assert failure.error is not None
+    assert failure.error.startswith("control 'pinv': kinematic singularity")
+    assert failure.stopped_at_s is not None and 0 < failure.stopped_at_s < 2 * np.pi * 0.67
+    entry = result.results_dict()["controls"]["pinv"]
+    assert entry["error"] == failure.error and entry["drift"] is None
+
+
+def test_a_second_control_failing_keeps_the_first_controls_results() -> None:
+    """The three-link example with a fourth control whose h is undefined for q1 < 0.19,
+    which the circle reaches: the other three are complete and equal to a run without it."""
+    text = THREE_LINK.read_text(encoding="utf-8") + (
+        '\n[[control]]\nname = "undefined"\ninverse = "augmented"\nh = "q2*sqrt(q1 - 0.19) + q3"\n'
+    )
+    result = run_experiment(parse_experiment(tomllib.loads(text)))
+    assert [f.name for f in result.failures] == ["undefined"]
+    assert "not finite at s = " in str(result.control("undefined").error)
+    alone = run_experiment(load_experiment(THREE_LINK))
+    for name in ("pinv", "wpinv", "keep-orientation"):
+        np.testing.assert_array_equal(
+            result.control(name).simulation.end_of_cycle,
+            alone.control(name).simulation.end_of_cycle,
+        )
+    table = run_table(result)
+    assert "FAILED at s = " in table and "FAILED: control 'undefined'" in table
 
 
 # --- bad files ---------------------------------------------------------------------------------

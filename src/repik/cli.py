@@ -22,6 +22,7 @@ from repik.limits import MAX_CYCLES, MAX_DRIFT_WORK, MAX_STARTS
 
 EXIT_USAGE = 2
 EXIT_INTERNAL = 1
+EXIT_FAILED = 3  # some controls failed; the others' results were written
 MESSAGE_CHARS = 400  # a longer error line is cut (a huge user value would flood the terminal)
 
 
@@ -296,6 +297,11 @@ def _run(args: argparse.Namespace) -> int:
         return run_figures(controls, out, joint_names=arm.joint_names, task_names=arm.task_names)
 
     _write(args, out_dir, result.results_dict(), figures, run_table(result))
+    if result.failures:
+        names = ", ".join(repr(f.name) for f in result.failures)
+        _fail(f"{len(result.failures)} control(s) failed ({names}); the others' results "
+              "are written", EXIT_FAILED)  # fmt: skip
+        return EXIT_FAILED
     return 0
 
 

@@ -94,11 +94,14 @@ Results
 ``results_dict()`` is ``{"repik_version", "experiment": the file as read,
 "controls": {name: {"end_of_cycle": [[q per joint] per cycle], "drift": [‖q_end − q0‖
 per cycle], "max_joint_speed", "max_tracking_error", "lbc_residual",
-"left_design_region_at_s"}}}`` in plain JSON floats. ``lbc_residual`` is the numeric Lie
-bracket residual (eq. (4)) maximised over 64 random points (seed 0) of the box
-``q0 ± 0.1`` in every joint; ``left_design_region_at_s`` is, for a designed inverse, the
-first arclength where the joints leave its design region (``null`` if they never do, and
-for every other inverse).
+"left_design_region_at_s", "error", "stopped_at_s"}}}`` in plain JSON floats.
+``lbc_residual`` is the numeric Lie bracket residual (eq. (4)) maximised over 64 random
+points (seed 0) of the box ``q0 ± 0.1`` in every joint (``null`` if that box holds a
+singular point); ``left_design_region_at_s`` is, for a designed inverse, the first
+arclength where the joints leave its design region (``null`` if they never do, and for
+every other inverse). A control that fails (a singularity, or an inverse undefined on
+the way) does not stop the others: its ``error`` is the one-line message and
+``stopped_at_s`` the arclength of the stop, its other values ``null``.
 """
 
 from repik.experiment.controls import PARAMETERS, ControlSpec

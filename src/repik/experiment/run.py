@@ -34,23 +34,34 @@ REGION_TOL = 1e-9  # relative to the region's widths (at least 1)
 
 @dataclass(frozen=True, eq=False)
 class ControlResult:
-    """One control's simulation and its Lie bracket residual near the start."""
+    """One control's simulation and its Lie bracket residual near the start, or, for a
+    control that failed, ``simulation = None`` with its one-line ``error`` and the
+    arclength ``stopped_at_s`` (m) where it stopped (``None`` if not on the path)."""
 
     name: str
-    simulation: SimulationResult
-    lbc_residual: float
+    simulation: SimulationResult | None
+    lbc_residual: float | None
     left_design_region_at_s: float | None = None  # a designed inverse outside its region
+    error: str | None = None
+    stopped_at_s: float | None = None
+
+    @property
+    def failed(self) -> bool:
+        return self.simulation is None
 
     def summary(self) -> dict[str, Any]:
-        """The control's entry of the results file, in plain JSON types."""
+        """The control's entry of the results file, in plain JSON types (``null`` where a
+        failed control has no value)."""
         sim = self.simulation
         return {
-            "end_of_cycle": sim.end_of_cycle.tolist(),
-            "drift": sim.drift.tolist(),
-            "max_joint_speed": float(sim.max_joint_speed),
-            "max_tracking_error": float(sim.max_tracking_error),
-            "lbc_residual": float(self.lbc_residual),
+            "end_of_cycle": None if sim is None else sim.end_of_cycle.tolist(),
+            "drift": None if sim is None else sim.drift.tolist(),
+            "max_joint_speed": None if sim is None else float(sim.max_joint_speed),
+            "max_tracking_error": None if sim is None else float(sim.max_tracking_error),
+            "lbc_residual": None if self.lbc_residual is None else float(self.lbc_residual),
             "left_design_region_at_s": self.left_design_region_at_s,
+            "error": self.error,
+            "stopped_at_s": self.stopped_at_s,
         }
 
 
@@ -63,8 +74,14 @@ class ExperimentResult:
 
     @property
     def simulations(self) -> dict[str, SimulationResult]:
-        """Each control's simulation by name, in the order of the file."""
-        return {result.name: result.simulation for result in self.controls}
+        """Each control's simulation by name, in the order of the file (failed ones left
+        out)."""
+        return {r.name: r.simulation for r in self.controls if r.simulation is not None}
+
+    @property
+    def failures(self) -> tuple[ControlResult, ...]:
+        """The controls that failed, in the order of the file."""
+        return tuple(r for r in self.controls if r.failed)
 
     def control(self, name: str) -> ControlResult:
         """The result of the control called ``name``."""
@@ -93,8 +110,9 @@ def run_experiment(
 ) -> ExperimentResult:
     """Simulate and test every control of ``experiment``; ``progress`` receives status lines.
 
-    A control that meets a singularity raises the simulator's
-    :class:`~repik.errors.SingularityError` with the control's name in front.
+    A control that meets a singularity does not stop the others: its
+    :class:`ControlResult` records the error (the control's name in front) and where it
+    stopped, and :attr:`ExperimentResult.failures` lists it.
     """
     say = progress or _silent
     results = tuple(_run_control(experiment, control, say) for control in experiment.controls)
@@ -107,14 +125,21 @@ def _run_control(
     say(f"{control.name}: simulating {experiment.cycles} cycle(s) of {experiment.path!r}")
     try:
         simulation = _simulate(experiment, control)
-        report = check_lie_bracket(
-            control.inverse, lbc_region(experiment), samples=LBC_SAMPLES, seed=LBC_SEED
-        )
     except SingularityError as exc:
-        raise type(exc)(f"control {control.name!r}: {exc}", q=exc.q, s=exc.s) from exc
+        message = f"control {control.name!r}: {exc}"
+        say(f"{control.name}: FAILED: {exc}")
+        return ControlResult(control.name, None, None, error=message, stopped_at_s=exc.s)
+    try:
+        residual: float | None = check_lie_bracket(
+            control.inverse, lbc_region(experiment), samples=LBC_SAMPLES, seed=LBC_SEED
+        ).max_residual
+    except SingularityError as exc:  # the box about q0 holds a singular point
+        say(f"{control.name}: no Lie bracket residual: {exc}")
+        residual = None
+    shown = "undefined" if residual is None else f"{residual:.3e}"
     say(
         f"{control.name}: drift after cycle {experiment.cycles} = {simulation.drift[-1]:.3e}, "
-        f"Lie bracket residual near q0 = {report.max_residual:.3e}"
+        f"Lie bracket residual near q0 = {shown}"
     )
     left = _left_region(control, simulation)
     if left is not None:
@@ -122,7 +147,7 @@ def _run_control(
             f"{control.name}: WARNING: the joints leave the design's region at s = {left:.4g} m; "
             "its margin is certified only inside"
         )
-    return ControlResult(control.name, simulation, report.max_residual, left)
+    return ControlResult(control.name, simulation, residual, left)
 
 
 def _left_region(control: ControlSpec, simulation: SimulationResult) -> float | None:

@@ -61,11 +61,18 @@ def run_table(result: ExperimentResult) -> str:
         _row(["control", "LBC residual", "max ‖q̇‖", "max track err", "drift per cycle"], widths)
     ]
     for name, block in result.results_dict()["controls"].items():
+        if block["error"] is not None:
+            where = (
+                "" if block["stopped_at_s"] is None else f" at s = {block['stopped_at_s']:.4g} m"
+            )
+            lines.append(_row([name, f"FAILED{where}"], widths))
+            continue
+        residual = block["lbc_residual"]
         lines.append(
             _row(
                 [
                     name,
-                    f"{block['lbc_residual']:.3e}",
+                    "undefined" if residual is None else f"{residual:.3e}",
                     f"{block['max_joint_speed']:.4g}",
                     f"{block['max_tracking_error']:.2e}",
                     _drifts(np.asarray(block["drift"])),
@@ -73,6 +80,8 @@ def run_table(result: ExperimentResult) -> str:
                 widths,
             )
         )
+    for failure in result.failures:
+        lines.append(f"FAILED: {failure.error}")
     return "\n".join(lines)
 
 
