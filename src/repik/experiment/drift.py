@@ -303,6 +303,12 @@ def _run(
     end = np.full((N, K, n), np.nan)
     singular, s_stop = np.zeros(N, dtype=bool), np.full(N, np.nan)
     rows, first, used, clock = np.flatnonzero(valid), None, "numpy", time.perf_counter()
+    if backend != "numpy" and not _ANNOUNCED:
+        _ANNOUNCED.append(True)
+        say(
+            "integrating with the compiled kernels: the first drift map after installing "
+            "repik compiles them (about a minute, once); later runs load them from the cache"
+        )
     for begin in range(0, len(rows), max(1, chunk)):
         part = rows[begin : begin + chunk]
         batch: BatchResult = integrate_batch(
@@ -323,6 +329,9 @@ def _run(
         )
     drift = np.linalg.norm(end - q[:, None], axis=-1)
     return ControlDrift(control.name, end, drift, singular, s_stop, first), used
+
+
+_ANNOUNCED: list[bool] = []  # the compile note is said once per process
 
 
 def _summary(control: ControlDrift, starts: FloatArray) -> dict[str, Any]:
