@@ -252,7 +252,8 @@ def test_drift_errors_are_one_line_from_the_command_line(tmp_path: Path) -> None
 
 def test_a_failing_control_exits_3_and_keeps_the_others(tmp_path: Path) -> None:
     text = EXAMPLE.read_text(encoding="utf-8") + (
-        '\n[[control]]\nname = "undefined"\ninverse = "augmented"\nh = "q2*sqrt(q1 - 0.19) + q3"\n'
+        '\n[[control]]\nname = "undefined"\ninverse = "augmented"\n'
+        'h = "q2*sqrt(q1 - 0.19)**3 + q3"\n'
     )
     (tmp_path / "e.toml").write_text(text, encoding="utf-8")
     out = tmp_path / "out"

@@ -264,11 +264,12 @@ def test_a_second_control_failing_keeps_the_first_controls_results() -> None:
     """The three-link example with a fourth control whose h is undefined for q1 < 0.19,
     which the circle reaches: the other three are complete and equal to a run without it."""
     text = THREE_LINK.read_text(encoding="utf-8") + (
-        '\n[[control]]\nname = "undefined"\ninverse = "augmented"\nh = "q2*sqrt(q1 - 0.19) + q3"\n'
+        '\n[[control]]\nname = "undefined"\ninverse = "augmented"\n'
+        'h = "q2*sqrt(q1 - 0.19)**3 + q3"\n'
     )
     result = run_experiment(parse_experiment(tomllib.loads(text)))
     assert [f.name for f in result.failures] == ["undefined"]
-    assert "not finite at s = " in str(result.control("undefined").error)
+    assert "not finite at or just after s = " in str(result.control("undefined").error)
     alone = run_experiment(load_experiment(THREE_LINK))
     for name in ("pinv", "wpinv", "keep-orientation"):
         np.testing.assert_array_equal(

@@ -315,7 +315,7 @@ def test_refused_documents_through_the_cli_are_exit_2_one_line_nothing_written(
     folder = tmp_path_factory.mktemp("cli")
     try:
         text = tomli_w.dumps(document)
-    except (TypeError, ValueError):  # not representable in TOML (None, NaN keys, …)
+    except (TypeError, ValueError, RecursionError):  # not writable as TOML (None, depth, …)
         return
     (folder / "x.toml").write_text(text, encoding="utf-8")
     capsys.readouterr()

@@ -335,14 +335,17 @@ def test_stable_surface_values_are_none_on_a_singular_leaf() -> None:
 
 
 def test_an_inverse_undefined_along_the_path_names_where() -> None:
-    """``h = q2·sqrt(q1 − 0.19) + q3`` from ``q1 = 0.2``: the circle takes ``q1`` below 0.19,
-    where the gradient is NaN; the error names the arclength and a ``q`` with ``q1`` at
+    """``h = q2·sqrt(q1 − 0.19)³ + q3`` from ``q1 = 0.2``: the circle takes ``q1`` below 0.19,
+    where the gradient (finite up to there) is NaN; the error names the arclength and a
+    ``q`` with ``q1`` at
     0.19 (to the solver's last step), not "q contains NaN"."""
     arm = PlanarChain("RRR", [1.0, 1.0, 1.0])
     q0 = np.array([0.2, 1.0, 0.8])
-    inverse = AugmentedInverse(arm, "q2*sqrt(q1 - 0.19) + q3")
+    inverse = AugmentedInverse(arm, "q2*sqrt(q1 - 0.19)**3 + q3")
     path = Circle([0.6, 1.7], arm.fk(q0))
-    with pytest.raises(SingularityError, match=r"G\(q\)ẋ is not finite at s = .*sqrt") as info:
+    with pytest.raises(
+        SingularityError, match=r"G\(q\)ẋ is not finite at or just after s = .*sqrt"
+    ) as info:
         simulate(inverse, path, q0)
     q_stop = np.asarray(info.value.q)
     assert info.value.s is not None and 0 < info.value.s < path.length

@@ -31,6 +31,7 @@ from repik.errors import (
     InputError,
     KinematicSingularityError,
     PathError,
+    RepikError,
     SingularityError,
     UnknownNameError,
 )
@@ -230,13 +231,17 @@ def _run_piece(setup: _Setup, q_start: FloatArray, cycle: int, index: int) -> tu
     xdot = np.zeros(setup.inverse.m)
     last: list[Any] = [0.0, q_start]  # the last (t, q) the solver asked about
 
+    nonfinite = [False]  # whether G(q)ẋ was NaN or infinite somewhere (the solver then fails)
+
     def rhs(t: float, q: FloatArray) -> FloatArray:
         last[:] = [t, q]
+        if not np.all(np.isfinite(q)):  # a stage after a NaN: the inverse is not asked
+            nonfinite[0] = True
+            return np.full_like(q, np.nan)
         xdot[: path.dim] = speed * path._tangent(piece, np.asarray(a + speed * t))
         with np.errstate(all="ignore"):
             qdot = np.asarray(setup.inverse._evaluate(q) @ xdot)
-        if not np.all(np.isfinite(qdot)):
-            raise _NotFinite
+        nonfinite[0] |= not np.all(np.isfinite(qdot))
         return qdot
 
     try:
@@ -247,22 +252,14 @@ def _run_piece(setup: _Setup, q_start: FloatArray, cycle: int, index: int) -> tu
     except np.linalg.LinAlgError as exc:
         s_stop = s0 + speed * float(last[0])
         raise _singularity(setup, last[1], s_stop, f"linear algebra failed: {exc}") from None
-    except _NotFinite:
-        s_stop = s0 + speed * float(last[0])
-        where = np.array2string(np.asarray(last[1]), precision=9, separator=", ")
-        raise SingularityError(
-            f"G(q)ẋ is not finite at s = {s_stop:.9g} m, q = {where}: the inverse "
-            f"{_describe(setup.inverse)} is undefined there (e.g. sqrt or log of a negative "
-            "number)",
-            q=np.array(last[1], dtype=np.float64),
-            s=s_stop,
-        ) from None
     if sol.status == 1:
         s_stop = s0 + speed * float(sol.t_events[0][0])
         raise _singularity(setup, sol.y_events[0][0], s_stop, "margin below singularity_tol")
     if sol.status != 0 or not np.all(np.isfinite(sol.y)):
         good = np.flatnonzero(np.all(np.isfinite(sol.y), axis=0))[-1]
         s_stop = s0 + speed * float(sol.t[good])
+        if nonfinite[0]:
+            raise _not_finite(setup, sol.y[:, good], s_stop)
         raise _singularity(setup, sol.y[:, good], s_stop, f"integration stopped: {sol.message}")
     s_local = np.linspace(a, b, setup.samples)
     q = np.asarray(sol.sol((s_local - a) / speed).T)
@@ -318,19 +315,30 @@ def _margins(inverse: GeneralizedInverse, q: FloatArray) -> tuple[float, ...]:
     return (kin,) if alg is None else (kin, float(alg))
 
 
-class _NotFinite(Exception):
-    """Raised by the right-hand side when ``G(q) ẋ`` is NaN or infinite."""
-
-
-def _describe(inverse: GeneralizedInverse) -> str:
-    """The inverse as its users wrote it (``h = …`` for augmented inverses), cut short."""
-    text = repr(inverse)
-    return text if len(text) <= 120 else text[:117] + "…"
+def _not_finite(setup: _Setup, q: FloatArray, s: float) -> SingularityError:
+    """The error for ``G(q) ẋ`` turning NaN or infinite after the last good ``q`` at ``s``:
+    it names the inverse as its user wrote it (``h = …``), cut short."""
+    inverse = repr(setup.inverse)
+    inverse = inverse if len(inverse) <= 120 else inverse[:117] + "…"
+    where = np.array2string(np.asarray(q), precision=9, separator=", ")
+    return SingularityError(
+        f"G(q)ẋ is not finite at or just after s = {s:.9g} m, q = {where}: the inverse {inverse} "
+        "is undefined there (e.g. sqrt or log of a negative number)",
+        q=np.array(q, dtype=np.float64), s=s,
+    )  # fmt: skip
 
 
 def _singularity(setup: _Setup, q: FloatArray, s: float, reason: str) -> SingularityError:
-    """The error for a stop at ``q`` and cumulative arclength ``s``, by the smaller margin."""
+    """The error for a stop at ``q`` and cumulative arclength ``s``, by the smaller margin
+    (or, where ``G(q)`` itself is NaN or infinite, :func:`_not_finite`)."""
     q = np.array(q, dtype=np.float64)
+    with np.errstate(all="ignore"):
+        try:
+            undefined = not np.all(np.isfinite(setup.inverse._evaluate(q[None])))
+        except (np.linalg.LinAlgError, RepikError):
+            undefined = False
+    if undefined:
+        return _not_finite(setup, q, s)
     cycle, s_in = divmod(s, setup.path.length)
     where = (
         f"at s = {s:.9g} m (cycle {int(cycle) + 1}, s = {s_in:.9g} m into it), "
