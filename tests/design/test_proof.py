@@ -13,12 +13,13 @@ import itertools
 import numpy as np
 import pytest
 from scipy.optimize import minimize
+from scipy.spatial.transform import Rotation
 
 from repik.design.affine import AffineForm, variables
 from repik.design.bases import build_basis
 from repik.design.basis import null_space_basis_for
 from repik.design.enclosure import MarginEnclosure
-from repik.design.enclosure_kinematics import jacobian_jets
+from repik.design.enclosure_kinematics import jacobian_jets, null_space_rows
 from repik.design.enclosure_null import null_vector, preconditioner
 from repik.design.engine import design
 from repik.design.proof import prove_margin
@@ -91,6 +92,56 @@ def test_affine_enclosure_contains_the_margin_on_dense_points(arm_name: str) -> 
     assert np.median(upper[positive] - lower[positive]) < 0.2  # not vacuous
 
 
+def _hat(p: np.ndarray) -> np.ndarray:
+    zero = np.zeros(p.shape[:-1])
+    x, y, z = p[..., 0], p[..., 1], p[..., 2]
+    return np.stack([np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1),
+                     np.stack([-y, x, zero], -1)], -2)  # fmt: skip
+
+
+def link_frame_jacobian(arm, q):  # type: ignore[no-untyped-def]
+    """``J'' = A⁻¹ T⁻¹ J`` from the arm's own geometric Jacobian and pose: the spatial
+    twists (``T⁻¹``, reference point from the tip to the origin) seen from the frame
+    ``X = base F₁ M₁(q₁)`` (``A⁻¹``), with SciPy's rotation for ``M₁``."""
+    J = arm.geometric_jacobian(q)
+    p = arm.pose(q)[..., :3, 3]
+    eye, zero = np.broadcast_to(np.eye(3), (*q.shape[:-1], 3, 3)), np.zeros((*q.shape[:-1], 3, 3))
+    T_inv = np.block([[eye, _hat(p)], [zero, eye]])
+    joint = arm.joints[0]
+    M = np.zeros((*q.shape[:-1], 4, 4))
+    M[..., :3, :3] = Rotation.from_rotvec(q[..., :1] * joint.axis).as_matrix()
+    M[..., 3, 3] = 1.0
+    X = arm.base @ joint.origin @ M
+    Rt = np.swapaxes(X[..., :3, :3], -1, -2)
+    A_inv = np.block([[Rt, -Rt @ _hat(X[..., :3, 3])], [zero, Rt]])
+    return A_inv @ T_inv @ J
+
+
+def test_link_frame_rows_hold_the_reference_and_share_the_null_space() -> None:
+    """``J''`` of :func:`null_space_rows` against the reference at vertices and random
+    points of Panda boxes (within ``r`` of the linear part), and ``J n'' = 0``."""
+    arm = panda()
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+    region = Box(q0 - 0.3, q0 + 0.3)
+    half = 0.05
+    centre = region.sample(32, seed=3)
+    rows = null_space_rows(arm, variables(centre - half, centre + half, region.free))
+    x0 = np.array([[x.x0 for x in row] for row in rows]).transpose(2, 0, 1)  # (B, 6, 7)
+    g = np.array([[x.g for x in row] for row in rows]).transpose(2, 0, 1, 3)
+    r = np.array([[x.r for x in row] for row in rows]).transpose(2, 0, 1)
+    rng = np.random.default_rng(6)
+    for k in range(20):
+        eps = rng.choice([-1.0, 1.0], centre.shape) if k % 2 else rng.uniform(-1, 1, centre.shape)
+        q = centre + half * eps
+        reference = link_frame_jacobian(arm, q)
+        linear = x0 + np.einsum("bijd,bd->bij", g, eps)
+        assert np.all(np.abs(reference - linear) <= r + 1e-12)
+        null = np.linalg.svd(reference)[2][..., -1, :]
+        assert np.max(np.abs(arm.jacobian(q) @ null[..., None])) < 1e-12
+    assert np.all(np.abs(g[..., 0]) == 0) and np.all(np.abs(g[..., 6]) == 0)  # no q₁, q₇
+    assert np.median(r) < 0.2 * np.median(np.abs(g).sum(-1))  # not vacuous
+
+
 @pytest.mark.parametrize("half", [0.003, 0.02])
 def test_preconditioned_null_vector_encloses_the_null_vector_on_dense_points(
     half: float,
@@ -104,7 +155,7 @@ def test_preconditioned_null_vector_encloses_the_null_vector_on_dense_points(
     centre = region.sample(32, seed=2)
     lo, hi = centre - half, centre + half
     J = jacobian_jets(arm, variables(lo, hi, region.free))
-    n = null_vector(J)
+    n = null_vector(J).components()
     x0 = np.stack([x.x0 for x in n], axis=-1)
     g = np.stack([x.g for x in n], axis=-2)  # (B, n, d)
     r = np.stack([x.r for x in n], axis=-1)
@@ -128,17 +179,22 @@ def test_preconditioned_null_vector_encloses_the_null_vector_on_dense_points(
 @pytest.mark.parametrize("scale", [0.01, 0.05])
 def test_null_vector_of_an_exactly_affine_J_holds_the_second_order_term(scale: float) -> None:
     """``J(ε) = J₀ + Σ_k J_k ε_k`` exactly (no remainder), so only the Neumann bound of
-    ``y + b`` covers the null vector's curvature: at vertices it must still hold."""
+    ``y + b`` covers the null vector's curvature: at vertices it must still hold, and so
+    must ``n·v`` (``v`` exactly affine too) and ``‖n‖²`` in their rearranged forms."""
     rng = np.random.default_rng(7)
     B, m, d = 16, 4, 3
     J0 = rng.normal(size=(B, m, m + 1))
     Jk = scale * rng.normal(size=(B, m, m + 1, d))
     rows = [[AffineForm(J0[:, a, b], Jk[:, a, b], np.zeros(B)) for b in range(m + 1)]
             for a in range(m)]  # fmt: skip
-    n = null_vector(rows)
+    null = null_vector(rows)
+    n = null.components()
     x0 = np.stack([x.x0 for x in n], axis=-1)
     g = np.stack([x.g for x in n], axis=-2)
     r = np.stack([x.r for x in n], axis=-1)
+    v0, Vk = rng.normal(size=(B, m + 1)), scale * rng.normal(size=(B, m + 1, d))
+    dot = null.dot([AffineForm(v0[:, k], Vk[:, k], np.zeros(B)) for k in range(m + 1)])
+    norm2 = null.norm2()
     n0, N0, _ = preconditioner(J0)
     frame = np.concatenate([n0[..., None], N0], axis=-1)
     finite = np.all(np.isfinite(r), axis=-1)
@@ -152,6 +208,11 @@ def test_null_vector_of_an_exactly_affine_J_holds_the_second_order_term(scale: f
         miss = np.abs(exact - (x0 + g @ e)) - r
         assert np.all(miss[finite] <= 1e-12)
         gap = max(gap, float(np.max((np.abs(exact - (x0 + g @ e)) / r)[finite])))
+        for form, value in [
+            (dot, np.sum(exact * (v0 + Vk @ e), -1)),
+            (norm2, np.sum(exact**2, -1)),
+        ]:
+            assert np.all((np.abs(value - (form.x0 + form.g @ e)) <= form.r + 1e-12)[finite])
     assert gap > 0.01  # the second-order term is really there to be covered
 
 

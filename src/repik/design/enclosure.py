@@ -1,15 +1,18 @@
 """A rigorous enclosure of the algorithmic margin ``|n_J·v|/‖v‖`` over boxes (``r = 1``).
 
 With ``n`` a null vector of ``J`` over each box (:func:`~repik.design.enclosure_null.
-null_vector`, preconditioned at the box's centre) and ``v = B(q) a``,
+null_vector`, preconditioned at the box's centre, of the rows of
+:func:`~repik.design.enclosure_kinematics.null_space_rows`) and ``v = B(q) a``,
 
     m(q) = σ (n·v)/(‖n‖ ‖v‖) ≤ |n_J·v|/‖v‖,
 
 ``σ = ±1`` the sign of ``n·v`` at the box's centre (any sign gives a lower bound of
 the margin; this one makes it tight). :meth:`MarginEnclosure.over` evaluates ``m``
-in the affine arithmetic of :mod:`repik.design.affine` over boxes; its lower end is a
-lower bound of the margin on each box (first order in the box's size: the minimum of
-the linear part at a vertex, minus a remainder quadratic in the size).
+in the affine arithmetic of :mod:`repik.design.affine` over boxes (``n·v`` and
+``‖n‖²`` as :meth:`~repik.design.enclosure_null.NullVector.dot` and ``norm2``
+rearrange them); its lower end is a lower bound of the margin on each box (first
+order in the box's size: the minimum of the linear part at a vertex, minus a
+remainder quadratic in the size).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from repik._validation import FloatArray
 from repik.design.affine import AffineForm, total, variables
 from repik.design.bases import GradientBasis
 from repik.design.enclosure_basis import gradient_forms
-from repik.design.enclosure_kinematics import jacobian_jets, supports
+from repik.design.enclosure_kinematics import null_space_rows, supports
 from repik.design.enclosure_null import null_vector
 from repik.design.terms import ProductTerms
 from repik.manipulators.base import Manipulator
@@ -64,26 +67,33 @@ class MarginEnclosure:
 
     def over(self, lower: FloatArray, upper: FloatArray, free: tuple[int, ...]) -> AffineForm:
         """``m`` over boxes ``lower, upper (B, n)``, noise symbols for the joints ``free``."""
-        with np.errstate(invalid="ignore"):  # ∞·0 in unbounded remainders: NaN, read as ∞
-            return self._over(lower, upper, free)
+        return self._over(lower, upper, free)[0]
 
-    def _over(self, lower: FloatArray, upper: FloatArray, free: tuple[int, ...]) -> AffineForm:
+    def _over(
+        self, lower: FloatArray, upper: FloatArray, free: tuple[int, ...]
+    ) -> tuple[AffineForm, FloatArray]:
+        with np.errstate(invalid="ignore"):  # ∞·0 in unbounded remainders: NaN, read as ∞
+            return self._margin(lower, upper, free)
+
+    def _margin(
+        self, lower: FloatArray, upper: FloatArray, free: tuple[int, ...]
+    ) -> tuple[AffineForm, FloatArray]:
         q = variables(lower, upper, free)
-        n = null_vector(jacobian_jets(self.manipulator, q))
+        n = null_vector(null_space_rows(self.manipulator, q))
         v = gradient_forms(self.terms, self.a, lower, upper, free)
-        dot = total([x * y for x, y in zip(n, v, strict=True)])
-        norms = (total([x.square() for x in n]) * total([y.square() for y in v])).sqrt()
-        return (dot * np.where(dot.x0 < 0, -1.0, 1.0)) / norms
+        dot = n.dot(v)
+        norms = (n.norm2() * total([y.square() for y in v])).sqrt()
+        return (dot * np.where(dot.x0 < 0, -1.0, 1.0)) / norms, n.reach
 
     def lower_bounds(self, lower: FloatArray, upper: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """For boxes ``(B, n)``: a lower bound of ``m`` on each ``(B,)`` and ``|∂m/∂ε_k|``,
-        the reach of each free joint's noise symbol ``(B, d)`` (where to split; NaN where
-        the bound is not finite, as the linear part then says nothing)."""
-        form = self.over(lower, upper, self.region.free)
+        """For boxes ``(B, n)``: a lower bound of ``m`` on each ``(B,)`` and the reach of
+        each free joint's noise symbol ``(B, d)``, where to split: ``Σ_ij |∂E_ij/∂ε_k|``
+        (:class:`~repik.design.enclosure_null.NullVector`: what makes the null vector's
+        remainder) plus ``|∂m/∂ε_k|`` where the bound is finite."""
+        form, system = self._over(lower, upper, self.region.free)
         bound = form.lower()
-        with np.errstate(invalid="ignore"):
-            reach = np.where(np.isfinite(bound)[:, None], np.abs(form.g), np.nan)
-        return bound, reach
+        own = np.where(np.isfinite(bound)[:, None], np.abs(form.g), 0.0)
+        return bound, system + own
 
     def at_points(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Enclosures ``[lo, hi]`` of ``m`` at the configurations ``q (B, n)``."""

@@ -11,7 +11,9 @@ each box:
 - :class:`~repik.manipulators.spatial.SerialChain`: the frames ``T_i = F_i M_i(q_i)``
   and the columns ``[a_j × (p − o_j); a_j]`` (revolute) or ``[a_j; 0]`` (prismatic).
 
-The null vector of ``J`` is in :mod:`repik.design.enclosure_null`.
+:func:`null_space_rows` gives, where it can, a matrix ``J'' = A(q)⁻¹ J`` with the same
+null space that varies less over a box; the null vector of ``J`` is in
+:mod:`repik.design.enclosure_null`.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from repik._validation import FloatArray
+from repik.design.affine import EPS, AffineForm
 from repik.design.affine import AffineForm as Jet
 from repik.manipulators.base import Manipulator
 from repik.manipulators.planar import PlanarChain
@@ -147,3 +150,47 @@ def _rotation(axis: FloatArray, c: Jet, s: Jet) -> list[list[Jet | float]]:
 
 def _cross(a: list[Jet], b: list[Jet]) -> list[Jet]:
     return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def null_space_rows(manipulator: Manipulator, q: list[Jet]) -> Rows:
+    """Rows with the null space of ``J`` at every ``q`` of the boxes: for an
+    all-revolute serial chain with the full pose task, ``J''`` of :func:`_link_frame`;
+    otherwise ``J`` itself (:func:`jacobian_jets`)."""
+    if isinstance(manipulator, SerialChain) and _full_pose(manipulator):
+        return _link_frame(manipulator, q)
+    return jacobian_jets(manipulator, q)
+
+
+def _full_pose(arm: SerialChain) -> bool:
+    return sorted(arm.task.rows) == list(range(6)) and set(arm.joint_kinds) == {"R"}
+
+
+def _link_frame(arm: SerialChain, q: list[Jet]) -> Rows:
+    """The twists ``[o'_j × a'_j; a'_j]`` of the joints in the frame ``X = base F₁ M₁(q₁)``
+    of the first moving link, ``(o'_j, a'_j)`` from ``F₂ M₂ ⋯ F_j`` (so column ``j``
+    depends on ``q₂ … q_{j−1}`` only); column 1 is ``[0; a₁/κ]`` with ``M₁⁻¹a₁ = a₁/κ``,
+    ``κ = ‖a₁‖² + cos q₁ (1 − ‖a₁‖²)`` (exactly, for the float axis).
+
+    ``J = [[I, −[p]×], [0, I]] [[cof R_X, [t_X]× R_X], [0, R_X]] J''`` exactly (the point
+    velocity of the tip ``p`` from the spatial twists, ``(R u) × (R w) = cof(R)(u × w)``
+    for every 3×3 ``R``), and both factors are invertible (``R_X`` is a product of
+    rotations orthogonal to within rounding), so ``J''`` has the null space of ``J``.
+    """
+    zero = q[0] * 0.0
+    first = arm.joints[0].axis
+    norm2 = float(first @ first)
+    slack = 4 * EPS * norm2  # the rounding of ‖a₁‖²
+    exact_norm2 = AffineForm(zero.x0 + norm2, zero.g, zero.r + slack)
+    kappa = q[0].cos() * (exact_norm2 * -1.0 + 1.0) + exact_norm2
+    inverse = kappa.reciprocal()
+    columns = [[zero, zero, zero, *(inverse * float(x) for x in first)]]
+    R = [[zero + float(a == b) for b in range(3)] for a in range(3)]
+    t = [zero, zero, zero]
+    for i, joint in enumerate(arm.joints[1:], start=1):
+        R, t = _compose_constant(R, t, joint.origin)
+        axis = [_dot_constant(R[a], joint.axis) for a in range(3)]
+        columns.append(_cross(t, axis) + axis)
+        M = _rotation(joint.axis, q[i].cos(), q[i].sin())
+        R = [[_dot_jets(R[a], [M[b][col] for b in range(3)]) for col in range(3)]
+             for a in range(3)]  # fmt: skip
+    return [[columns[k][row] for k in range(arm.n)] for row in range(6)]

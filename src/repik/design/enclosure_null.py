@@ -18,9 +18,16 @@ a well-conditioned system, where expanding ``det`` of the minors of ``J`` (the
 cofactor vector) piles up the remainders of hundreds of products. Where
 ``‖E‖_w ≥ 1`` the remainder is ``∞``.
 ``n ≠ 0`` is not assumed: the margin divides by ``‖n‖``, whose enclosure must exclude 0.
+
+:class:`NullVector` keeps ``n₀``, ``N₀`` and ``y`` apart, so that ``n·v`` and ``‖n‖²``
+(:meth:`NullVector.dot`, :meth:`NullVector.norm2`) see the remainder of ``y`` only
+through the part of ``v`` off ``n₀`` and through ``‖y‖²`` (``n₀ ⊥ N₀`` to rounding):
+summing the squares of the components of ``n`` would count it at first order, twice.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -30,9 +37,62 @@ from repik.design.affine import EPS, AffineForm, combine, stack, up
 Rows = list[list[AffineForm]]  # m rows of n forms, each of the boxes' shape (B,)
 
 
-def null_vector(J: Rows) -> list[AffineForm]:
-    """``n(q) = n₀ + N₀ y`` (module docstring): ``n`` forms ``(B,)``, a null vector of
-    ``J(q)`` for every ``q`` of each box where its remainder is finite."""
+@dataclass(frozen=True, eq=False)
+class NullVector:
+    """``n = n₀ + N₀ y``: ``n₀ (B, n)``, ``N₀ (B, n, m)`` floats, ``y`` forms ``(B, m)``."""
+
+    n0: FloatArray
+    N0: FloatArray
+    y: AffineForm
+    reach: FloatArray  # Σ_ij |∂E_ij/∂ε_k| (B, d): how much each joint moves the system
+
+    def components(self) -> list[AffineForm]:
+        """``n_k``, ``k = 1 … n``: forms ``(B,)``."""
+        return [combine(self.y, self.N0[..., k, :]) + self.n0[..., k] for k in range(self.n)]
+
+    @property
+    def n(self) -> int:
+        return int(self.N0.shape[-2])
+
+    def dot(self, v: list[AffineForm]) -> AffineForm:
+        """``n·v = n₀·v + y·(N₀ᵀv)``: the remainder of ``y`` is weighted by the part of
+        ``v`` off ``n₀`` only."""
+        values = stack(v)
+        off = stack([combine(values, self.N0[..., j]) for j in range(self.N0.shape[-1])])
+        return combine(values, self.n0) + _sum_forms(self.y * off)
+
+    def norm2(self) -> AffineForm:
+        """``‖n‖² = n₀·n₀ + 2 y·(N₀ᵀn₀) + yᵀ(N₀ᵀN₀)y`` (the constants enclosed with their
+        rounding): second order in the remainder of ``y``."""
+        m = self.N0.shape[-1]
+        n0 = _constant(self.n0, self.y)
+        frame = [_constant(self.N0[..., j], self.y) for j in range(m)]
+        cross = stack([combine(n0, self.N0[..., j]) for j in range(m)])
+        out = combine(n0, self.n0) + _sum_forms(self.y * cross) * 2.0
+        for i in range(m):
+            gram = stack([combine(frame[i], self.N0[..., j]) for j in range(m)])  # row i
+            out = out + _sum_forms(self.y * gram) * _item(self.y, i)
+        return out
+
+
+def _item(x: AffineForm, i: int) -> AffineForm:
+    return AffineForm(x.x0[..., i], x.g[..., i, :], x.r[..., i])
+
+
+def _sum_forms(x: AffineForm) -> AffineForm:
+    """``Σ`` over the last value axis."""
+    return combine(x, np.ones(x.x0.shape))
+
+
+def _constant(values: FloatArray, like: AffineForm) -> AffineForm:
+    """Exact constants ``values (B, k)`` as forms in the noise symbols of ``like``."""
+    d = like.g.shape[-1]
+    return AffineForm(values, np.zeros((*values.shape, d)), np.zeros(values.shape))
+
+
+def null_vector(J: Rows) -> NullVector:
+    """``n(q) = n₀ + N₀ y`` (module docstring), a null vector of ``J(q)`` for every ``q``
+    of each box where the remainder of ``y`` is finite."""
     m = len(J)
     J0 = np.stack([np.stack([x.x0 for x in row], axis=-1) for row in J], axis=-2)  # (B, m, n)
     n0, N0, C = preconditioner(J0)
@@ -47,7 +107,8 @@ def null_vector(J: Rows) -> list[AffineForm]:
     norm_b = np.max(up(np.stack([_magnitude(x) for x in b], axis=-1) / w), axis=-1)
     rho = up(_neumann_remainder(norm_E, norm_b)[..., None] * w)  # (B, m)
     y = stack([AffineForm(-x.x0, -x.g, up(x.r + rho[..., i])) for i, x in enumerate(b)])
-    return [combine(y, N0[..., k, :]) + n0[..., k] for k in range(N0.shape[-2])]
+    reach = sum(np.abs(e.g) for row in E for e in row)
+    return NullVector(n0, N0, y, np.asarray(reach))
 
 
 def preconditioner(J0: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
