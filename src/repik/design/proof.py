@@ -29,7 +29,7 @@ from repik.region import Box
 PROOF_SECONDS = 60.0  # budget of one proof
 PROOF_BOXES = 2_000_000  # budget of boxes bounded
 PROOF_FLOOR = 0.1  # for ε = 0: the goal is this fraction of the smallest centre margin
-BATCH = 512  # boxes bounded at once
+BATCH = 2048  # boxes bounded at once
 
 PROVEN, NOT_PROVEN, REFUTED, UNSUPPORTED = "proven", "not proven", "refuted", "unsupported"
 
@@ -163,7 +163,8 @@ class _Search:
         """Bisect each box along the free joint with the largest reach (the widest one
         where a reach is not finite)."""
         width = (hi - lo)[:, self.free]
-        key = np.where(np.all(np.isfinite(reach), axis=1)[:, None], reach, width)
+        usable = np.all(np.isfinite(reach), axis=1) & (np.sum(reach, axis=1) > 0)
+        key = np.where(usable[:, None], reach, width)
         joint = np.asarray(self.free)[np.argmax(key, axis=1)]
         rows = np.arange(lo.shape[0])
         middle = (lo[rows, joint] + hi[rows, joint]) / 2
