@@ -84,8 +84,10 @@ class AffineForm:
             )
         x0, y0 = self.x0, other.x0
         g = x0[..., None] * other.g + y0[..., None] * self.g
-        size = np.abs(x0 * y0) + np.abs(x0) * _abs_sum(other.g) + np.abs(y0) * _abs_sum(self.g)
-        r = np.abs(x0) * other.r + np.abs(y0) * self.r + self.radius * other.radius
+        spread_x, spread_y = _abs_sum(self.g), _abs_sum(other.g)  # each reduced once
+        size = np.abs(x0 * y0) + np.abs(x0) * spread_y + np.abs(y0) * spread_x
+        radii = up(spread_x + self.r) * up(spread_y + other.r)  # the two radii R
+        r = np.abs(x0) * other.r + np.abs(y0) * self.r + radii
         return AffineForm(x0 * y0, g, up(r + 2 * EPS * size))
 
     __rmul__ = __mul__
