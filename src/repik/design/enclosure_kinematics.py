@@ -28,6 +28,7 @@ from repik.manipulators.planar import PlanarChain
 from repik.manipulators.spatial import SerialChain
 
 Rows = list[list[Jet]]  # J as rows of scalar jets, each of the boxes' shape
+ORTHOGONAL = 1e-3  # how far from a rotation (and a unit axis) the link-frame rows allow
 
 
 def supports(manipulator: Manipulator) -> bool:
@@ -162,7 +163,16 @@ def null_space_rows(manipulator: Manipulator, q: list[Jet]) -> Rows:
 
 
 def _full_pose(arm: SerialChain) -> bool:
-    return sorted(arm.task.rows) == list(range(6)) and set(arm.joint_kinds) == {"R"}
+    """All six task rows, all joints revolute, and ``base F₁`` a rotation and ``a₁`` a
+    unit vector to within ``ORTHOGONAL`` (so that ``R_X`` of :func:`_link_frame` has
+    singular values within about ``1e-3`` of 1: invertible; the arms' constructors
+    already hold rotations to about ``1e-5``)."""
+    if sorted(arm.task.rows) != list(range(6)) or set(arm.joint_kinds) != {"R"}:
+        return False
+    R = (arm.base @ arm.joints[0].origin)[:3, :3]
+    axis = arm.joints[0].axis
+    gram = np.max(np.abs(R.T @ R - np.eye(3)))
+    return bool(gram < ORTHOGONAL and abs(float(axis @ axis) - 1.0) < ORTHOGONAL)
 
 
 def _link_frame(arm: SerialChain, q: list[Jet]) -> Rows:
@@ -173,8 +183,9 @@ def _link_frame(arm: SerialChain, q: list[Jet]) -> Rows:
 
     ``J = [[I, −[p]×], [0, I]] [[cof R_X, [t_X]× R_X], [0, R_X]] J''`` exactly (the point
     velocity of the tip ``p`` from the spatial twists, ``(R u) × (R w) = cof(R)(u × w)``
-    for every 3×3 ``R``), and both factors are invertible (``R_X`` is a product of
-    rotations orthogonal to within rounding), so ``J''`` has the null space of ``J``.
+    for every 3×3 ``R``), and both factors are invertible (``R_X = (base F₁) M₁`` with
+    both factors near rotations, :func:`_full_pose`), so ``J''`` has the null space of
+    ``J``.
     """
     zero = q[0] * 0.0
     first = arm.joints[0].axis
