@@ -1,5 +1,6 @@
 """The margin proof: affine enclosures against dense sampling, the bound against an
-independent dense search plus local minimisation, planted near-singularities.
+independent dense search plus local minimisation (PPR, 3R and a Panda box),
+planted near-singularities.
 
 Independent references: the arms' own numeric ``J`` and ``n_J`` (SVD null space) and
 the basis's own gradients, on dense random points of each box; SciPy's bounded
@@ -227,11 +228,16 @@ def test_affine_forms_enclose_products_and_functions_of_a_box() -> None:
     assert f.upper()[0] - f.lower()[0] < 3 * (exact.max() - exact.min())  # not vacuous
 
 
-@pytest.mark.parametrize("which", ["ppr", "rrr"])
+@pytest.mark.parametrize("which", ["ppr", "rrr", "panda"])
 def test_proven_bound_never_exceeds_dense_search_and_observed_min(which: str) -> None:
     if which == "ppr":
         fam = [{"kind": "linear"}, {"kind": "polynomial", "joints": ["q3"], "degree": 7}]
         result = design(ppr_arm(), fam, PPR_REGION, points=32, epsilon=0.05, verify=None)
+    elif which == "panda":  # seven free joints, the null vector from link-frame twists
+        q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+        fam = [{"kind": "linear"}, {"kind": "polynomial", "degree": 2}]
+        box = Box(q0 - 0.2, q0 + 0.2)
+        result = design(panda(), fam, box, points=64, epsilon=0.05, verify=None)
     else:
         fam = [{"kind": "linear"}, {"kind": "polynomial", "degree": 2}]
         result = design(ARM3, fam, BOX3, points=8, epsilon=0.05, verify=None)
