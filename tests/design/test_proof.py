@@ -20,6 +20,7 @@ from repik.design.affine import AffineForm, variables
 from repik.design.bases import build_basis
 from repik.design.basis import null_space_basis_for
 from repik.design.enclosure import MarginEnclosure
+from repik.design.enclosure_basis import gradient_forms
 from repik.design.enclosure_kinematics import jacobian_jets, null_space_rows
 from repik.design.enclosure_null import null_vector, preconditioner
 from repik.design.engine import design
@@ -91,6 +92,37 @@ def test_affine_enclosure_contains_the_margin_on_dense_points(arm_name: str) -> 
         m = true_margin(arm, basis, a, region, q)[positive]
         assert np.all(m >= lower[positive]) and np.all(m <= upper[positive])
     assert np.median(upper[positive] - lower[positive]) < 0.2  # not vacuous
+
+
+@pytest.mark.parametrize("arm_name", ["rrr", "panda"])
+def test_gradient_forms_hold_the_basis_gradients_at_dense_points(arm_name: str) -> None:
+    """``v = Σ_t a_t ∇h_t`` over boxes (constant factors left out of the products)
+    against the basis's own gradients at vertices and random points: within ``r`` of
+    the linear part at each point."""
+    if arm_name == "rrr":
+        arm, region = ARM3, BOX3
+        fam = [{"kind": "linear"}, {"kind": "trigonometric", "order": 2},
+               {"kind": "polynomial", "degree": 3}]  # fmt: skip
+    else:
+        q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+        arm, region = panda(), Box(q0 - 0.3, q0 + 0.3)
+        fam = [{"kind": "linear"}, {"kind": "polynomial", "degree": 3}]
+    basis = build_basis(fam, arm.n, region=region, manipulator=arm)
+    assert basis.terms is not None
+    rng = np.random.default_rng(8)
+    a = rng.normal(size=basis.size)
+    centre = region.sample(32, seed=4)
+    half = 0.05 * (region.upper - region.lower)
+    v = gradient_forms(basis.terms, a, centre - half, centre + half, region.free)
+    x0 = np.stack([x.x0 for x in v], -1)
+    g = np.stack([x.g for x in v], -2)
+    r = np.stack([x.r for x in v], -1)
+    for k in range(20):
+        eps = rng.choice([-1.0, 1.0], centre.shape) if k % 2 else rng.uniform(-1, 1, centre.shape)
+        exact = basis.gradients(centre + half * eps) @ a
+        linear = x0 + np.einsum("bkd,bd->bk", g, eps[:, list(region.free)])
+        assert np.all(np.abs(exact - linear) <= r + 1e-12)
+    assert np.median(r) < 0.5 * np.median(np.abs(g).sum(-1))  # not vacuous
 
 
 def _hat(p: np.ndarray) -> np.ndarray:

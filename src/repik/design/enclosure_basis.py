@@ -7,8 +7,11 @@ Each term is ``h_t = Π_j φ_tj(q_j)`` (:mod:`repik.design.terms`): Legendre fac
 
     v_j = Σ_t a_t φ'_tj Π_{i≠j} φ_ti
 
-(prefix and suffix products, so no factor is divided out), the sum over ``t`` taken
-on the affine forms, so the cancellations between terms are kept.
+over the non-constant factors of each term only (``P₀ = 1`` is exact and
+``P₀' = 0``): the terms' factors are laid out in slots, one per non-constant factor,
+and multiplied by prefix and suffix products over the slots (so no factor is divided
+out); the sum over ``t`` is taken on the affine forms, so the cancellations between
+terms are kept.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from repik._validation import FloatArray
 from repik.design.affine import AffineForm, combine, stack, variables
@@ -31,25 +35,58 @@ def gradient_forms(
 ) -> list[AffineForm]:
     """``v_j``, ``j = 1 … n``, over boxes ``lower, upper (B, n)``: ``n`` forms ``(B,)``."""
     q = variables(lower, upper, free)
+    tables = [_factors(terms, j, q[j]) for j in range(terms.n)]
+    slots = _slots(terms)
+    one, zero = _constant(q[0], 1.0), _constant(q[0], 0.0)
     F, D = [], []
-    for j in range(terms.n):
-        values, slopes = _factors(terms, j, q[j])
-        F.append(values)
-        D.append(slopes)
-    n = terms.n
-    prefix: list[AffineForm | None] = [None] * n
-    suffix: list[AffineForm | None] = [None] * n
-    for j in range(1, n):
-        prefix[j] = _times(prefix[j - 1], F[j - 1])
-        back = n - 1 - j
+    for column in slots.T:
+        pairs = [tables[j][_key(terms, t, j)] if j >= 0 else (one, zero)
+                 for t, j in enumerate(column.tolist())]  # fmt: skip
+        F.append(stack([p[0] for p in pairs]))
+        D.append(stack([p[1] for p in pairs]))
+    count = len(F)
+    prefix: list[AffineForm | None] = [None] * count
+    suffix: list[AffineForm | None] = [None] * count
+    for s in range(1, count):
+        prefix[s] = _times(prefix[s - 1], F[s - 1])
+        back = count - 1 - s
         suffix[back] = _times(suffix[back + 1], F[back + 1])
-    out = []
-    for j in range(n):
-        product = D[j]
-        for part in (prefix[j], suffix[j]):
+    parts = []
+    for s in range(count):
+        product = D[s]
+        for part in (prefix[s], suffix[s]):
             if part is not None:
                 product = product * part
-        out.append(combine(product, a))
+        parts.append(product)
+    return [_gradient(parts, slots, a, j, zero) for j in range(terms.n)]
+
+
+def _slots(terms: ProductTerms) -> NDArray[np.intp]:
+    """``(T, S)``: the joints of each term's non-constant factors (``−1`` pads), ``S`` the
+    most any term has; constant factors (``P₀ = 1``) are left out of the products."""
+    active = (terms.kinds != LEGENDRE) | (terms.orders > 0)
+    width = max(1, int(active.sum(axis=1).max()))
+    out = np.full((terms.size, width), -1, dtype=np.intp)
+    for t, row in enumerate(active):
+        joints = np.flatnonzero(row)
+        out[t, : joints.size] = joints
+    return out
+
+
+def _key(terms: ProductTerms, t: int, j: int) -> tuple[int, int]:
+    return int(terms.kinds[t, j]), int(terms.orders[t, j])
+
+
+def _gradient(
+    parts: list[AffineForm], slots: NDArray[np.intp], a: FloatArray, j: int, zero: AffineForm
+) -> AffineForm:
+    """``v_j = Σ_s Σ_{t: slot s of t is j} a_t φ'_tj Π_{other slots} φ_t``."""
+    out = zero
+    for s, part in enumerate(parts):
+        rows = np.flatnonzero(slots[:, s] == j)
+        if rows.size:
+            picked = AffineForm(part.x0[..., rows], part.g[..., rows, :], part.r[..., rows])
+            out = out + combine(picked, a[rows])
     return out
 
 
@@ -57,8 +94,11 @@ def _times(x: AffineForm | None, y: AffineForm) -> AffineForm:
     return y if x is None else x * y
 
 
-def _factors(terms: ProductTerms, j: int, q: AffineForm) -> tuple[AffineForm, AffineForm]:
-    """Every term's factor in joint ``j`` and its derivative: two forms ``(B, T)``."""
+def _factors(
+    terms: ProductTerms, j: int, q: AffineForm
+) -> dict[tuple[int, int], tuple[AffineForm, AffineForm]]:
+    """Each factor in joint ``j`` that some term uses, and its derivative, by
+    ``(kind, order)``: forms of the boxes' shape ``(B,)``."""
     kinds, orders = terms.kinds[:, j], terms.orders[:, j]
     table: dict[tuple[int, int], tuple[AffineForm, AffineForm]] = {}
     legendre = kinds == LEGENDRE
@@ -74,8 +114,7 @@ def _factors(terms: ProductTerms, j: int, q: AffineForm) -> tuple[AffineForm, Af
             angle = q * float(k)
             c, s = angle.cos(), angle.sin()
             table[kind, k] = (c, s * float(-k)) if kind == COS else (s, c * float(k))
-    keys = list(zip(kinds.tolist(), orders.tolist(), strict=True))
-    return stack([table[key][0] for key in keys]), stack([table[key][1] for key in keys])
+    return table
 
 
 def _constant(like: AffineForm, value: float) -> AffineForm:
