@@ -4,8 +4,10 @@
 (``r = 1``, product-term bases, planar and serial arms; :mod:`repik.design.enclosure`).
 It keeps a stack of boxes, bounds the margin below on each
 (:meth:`~repik.design.enclosure.MarginEnclosure.lower_bounds`), accepts the boxes
-whose bound reaches the goal and bisects the others along the joint whose noise
-symbol reaches furthest, so it subdivides only where the bound is too low. The goal is
+whose bound reaches the goal and bisects the others along the joint with the largest
+reach (how far its noise symbol moves the null vector's linear system and the margin;
+the widest joint where no joint has any), so it subdivides only where the bound is
+too low. The goal is
 ``ε``; for ``ε = 0``, ``PROOF_FLOOR`` times the smallest margin seen at a box centre
 (so that the margin is still proven positive). A box centre whose margin is
 certainly below ``ε`` refutes ``ε`` (the configuration is named); a proof that has not
@@ -161,7 +163,7 @@ class _Search:
         self, lo: FloatArray, hi: FloatArray, reach: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
         """Bisect each box along the free joint with the largest reach (the widest one
-        where a reach is not finite)."""
+        where a reach is not finite or all reaches are 0)."""
         width = (hi - lo)[:, self.free]
         usable = np.all(np.isfinite(reach), axis=1) & (np.sum(reach, axis=1) > 0)
         key = np.where(usable[:, None], reach, width)
