@@ -18,7 +18,7 @@ from scipy.optimize import minimize
 from repik.design.bases import build_basis
 from repik.design.basis import GradientSpan
 from repik.design.designed import DesignedInverse
-from repik.design.engine import design
+from repik.design.engine import PROOF_ROOM, design
 from repik.design.subspace import _margin_values
 from repik.design.verification import VerifyOptions, verification_circle
 from repik.errors import DesignError
@@ -116,7 +116,9 @@ def test_active_margin_constraint_is_met_and_certified() -> None:
     tight = design(
         arm, [{"kind": "linear"}], box, desired=desired, points=8, epsilon=eps, verify=None
     )
-    assert tight.margin.observed_min == pytest.approx(eps, abs=1e-6)  # active, and certified
+    # active at ε(1 + PROOF_ROOM), the room that lets the proof of ε close
+    assert tight.margin.observed_min == pytest.approx(eps * (1 + PROOF_ROOM), abs=1e-6)
+    assert tight.margin.certified is not None and tight.margin.certified >= eps
     assert tight.cost > free.cost
     # For the PPR over [−π/12, π/12] no constant gradient has |n_J·v|/‖v‖ ≥ 0.99 (max 0.983).
     with pytest.raises(DesignError, match="no feasible"):

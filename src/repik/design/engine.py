@@ -5,9 +5,11 @@
 inverse and any :class:`~repik.design.bases.GradientBasis`, on a
 :class:`~repik.region.Quadrature` (tensor Gauss–Legendre for few free joints, scrambled
 Sobol points for many), subject to the algorithmic-singularity margin
-``|n_J·v|/‖v‖ ≥ ε`` at the nodes and a constraint sample (``r > 1``:
-``det(VᵀN_J)/√det(VᵀV) ≥ ε``, the product of the cosines of the principal angles
-between ``span V`` and the null space, a smooth lower bound on the smallest).
+``|n_J·v|/‖v‖ ≥ ε(1 + PROOF_ROOM)`` at the nodes and a constraint sample (``r > 1``:
+``det(VᵀN_J)/√det(VᵀV)``, the product of the cosines of the principal angles between
+``span V`` and the null space, a smooth lower bound on the smallest): where that
+constraint is active the margin would touch ε and no finite proof could show
+``margin ≥ ε``, so the optimiser keeps a 1 % room above it.
 Then, independently of the optimiser (:mod:`repik.design.certificate`,
 :mod:`repik.design.verification`):
 
@@ -64,6 +66,7 @@ from repik.region import Box, Quadrature
 
 DEFAULT_VERIFY = VerifyOptions()
 RECUT_ROUNDS = 2  # re-optimisations with the certificate's worst points as constraints
+PROOF_ROOM = 0.01  # the optimiser imposes ε(1 + PROOF_ROOM): room for the proof of ε
 RECUT_POINTS = 256
 START_SPREAD = 0.05  # relative size of the perturbed starts around the least-squares fit
 
@@ -148,7 +151,7 @@ def design(
             extra_constraint_points=extra,
         )  # fmt: skip
         say("optimising")
-        A, report = _optimise(span, epsilon, starts)
+        A, report = _optimise(span, epsilon * (1 + PROOF_ROOM), starts)
         inverse = span.inverse(A if manipulator.r > 1 else A[:, 0])
         say("certifying the margin")
         certificate = certify_margin(span, A, report.sign, epsilon, safety_region, inverse)
