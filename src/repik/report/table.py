@@ -101,7 +101,7 @@ def _certified(margin: MarginCertificate) -> str:
     proof = margin.proof
     if proof is not None and margin.certified is not None:
         return (f"certified margin      ≥ {margin.certified:.4f} on the whole region (proven: "
-                f"{proof.boxes} boxes, {proof.seconds:.1f} s)")  # fmt: skip
+                f"{proof.boxes} box{'' if proof.boxes == 1 else 'es'}, {proof.seconds:.1f} s)")  # fmt: skip
     if proof is None:
         return "certified margin      none: not proven"
     return f"certified margin      none: NOT PROVEN ({proof.status}: {proof.reason})"
