@@ -100,8 +100,9 @@ def _drifts(drift: np.ndarray) -> str:
 def _certified(margin: MarginCertificate) -> str:
     proof = margin.proof
     if proof is not None and margin.certified is not None:
+        boxes = f"{proof.boxes} box{'' if proof.boxes == 1 else 'es'}"
         return (f"certified margin      ≥ {margin.certified:.4f} on the whole region (proven: "
-                f"{proof.boxes} box{'' if proof.boxes == 1 else 'es'}, {proof.seconds:.1f} s)")  # fmt: skip
+                f"{boxes}, {proof.seconds:.1f} s)")  # fmt: skip
     if proof is None:
         return "certified margin      none: not proven"
     return f"certified margin      none: NOT PROVEN ({proof.status}: {proof.reason})"
