@@ -268,3 +268,16 @@ def test_ctrl_c_ends_a_run_with_one_line_and_nothing_written(tmp_path: Path) -> 
     assert process.returncode == 130, err
     assert err.strip().splitlines()[-1] == "repik: interrupted" and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_drift_map_larger_than_free_memory_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import repik.cli
+
+    monkeypatch.setattr(repik.cli, "_free_memory", lambda: 2**20)  # 1 MiB free
+    example = str(ROOT / "examples" / "three_link_circle.toml")
+    argv = ["drift", example, "--starts", "10000", "--out", str(tmp_path / "d")]
+    # 32 B × 10⁴ starts × (3 + 3) cycles × 3 joints × 3 controls = 17 MB
+    one_line_exit_2(capsys, argv, r"about 16 MiB of memory .*than the 1 MiB free.*--force-large")
+    assert not (tmp_path / "d").exists()

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import os
 import sys
 import traceback
 import warnings
@@ -22,6 +23,7 @@ from repik.limits import MAX_CYCLES, MAX_DRIFT_WORK, MAX_STARTS
 
 EXIT_USAGE = 2
 EXIT_INTERNAL = 1
+DRIFT_BYTES_PER_VALUE = 8 * 4  # float64 ends, drifts, the npz copy and its compression
 EXIT_FAILED = 3  # some controls failed; the others' results were written
 MESSAGE_CHARS = 400  # a longer error line is cut (a huge user value would flood the terminal)
 
@@ -242,6 +244,18 @@ def _bounded(option: str, value: int | None, maximum: int, minimum: int = 1) -> 
         raise InputError(f"{option} must be in {minimum}…{maximum}, got {value}")
 
 
+def _free_memory() -> int | None:
+    """Bytes of memory available now (``None`` where the system does not say)."""
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def _size(nbytes: float) -> str:
+    return f"{nbytes / 2**30:.1f} GiB" if nbytes >= 2**30 else f"{nbytes / 2**20:.0f} MiB"
+
+
 def _box(half_widths: list[float]) -> float | list[float]:
     """``--box 0.3`` is one half-width for every joint, as the README writes it."""
     return half_widths[0] if len(half_widths) == 1 else half_widths
@@ -330,6 +344,14 @@ def _drift(args: argparse.Namespace) -> int:
             f"{count} starts × {experiment.cycles} cycles × "
             f"{experiment.integrator.steps_per_cycle} steps = {work:.2g} steps per control, "
             f"more than {MAX_DRIFT_WORK:.0e}; pass --force-large to run it anyway"
+        )
+    controls = len(args.control or experiment.controls)
+    need = DRIFT_BYTES_PER_VALUE * count * (experiment.cycles + 3) * n * controls
+    free = _free_memory()
+    if free is not None and need > free and not args.force_large:
+        raise InputError(
+            f"{count} starts would need about {_size(need)} of memory for their results, "
+            f"more than the {_size(free)} free; pass --force-large to run it anyway"
         )
     out_dir = _default_out(args, args.experiment, "-drift")
     result = drift_map(
