@@ -102,7 +102,11 @@ def test_drift_maps_separate_repeatable_and_drifting_controls(projected) -> None
     assert data["drift_map"]["mode"] == "project" and data["drift_map"]["method"] == "rk4"
     arrays = projected.arrays()
     assert arrays["drift"].shape == (3, 12, 3) and arrays["end_of_cycle"].shape == (3, 12, 3, 3)
-    assert "keep-orientation" in drift_table(projected)
+    table = drift_table(projected)
+    assert "keep-orientation" in table and "after each cycle k = 1 … 3" in table
+    medians = np.median(pinv.drift, axis=0)  # every start completed
+    row = next(line for line in table.splitlines()[5:] if line.startswith("pinv "))
+    assert row.split()[1:] == [f"{x:.3e}" for x in medians]
 
 
 def test_relative_mode_reproduces_the_experiment_for_the_nominal_start() -> None:

@@ -357,21 +357,35 @@ def _finite_max(values: FloatArray) -> float | None:
 
 
 def drift_table(result: DriftMap) -> str:
-    """Per-control completed and singular counts and first-cycle drift quantiles, as text."""
+    """Per-control completed and singular counts and first-cycle drift quantiles, and the
+    median drift after every cycle when there are several (ten at most: the first and
+    last five), as text."""
     widths = [20, 10, 9, 13, 11, 11]
     head = ["control", "completed", "singular", "median drift", "q95", "max"]
     lines = [
         f"drift ‖q_end(1) − q₀‖ after the first cycle, {result.mode} mode",
         _row(head, widths),
     ]
-    for name, block in result.results_dict()["controls"].items():
+    blocks = result.results_dict()["controls"]
+    for name, block in blocks.items():
         cells = [name, str(block["completed"]), str(block["singular"])]
         cells += [_num(block[key]) for key in ("median", "q95", "max")]
         lines.append(_row(cells, widths))
+    if result.cycles > 1:
+        lines.append(f"median drift ‖q_end(k) − q₀‖ after each cycle k = 1 … {result.cycles}")
+        for name, block in blocks.items():
+            median = block["median"]
+            shown = "—" if median is None else " ".join(f"{x:.3e}" for x in _cut(median))
+            lines.append(_row([name, shown], [20, 60]))
     failed = int((~result.valid).sum())
     if result.mode == "project" and failed:
         lines.append(f"{failed} start(s) did not project onto the path's start and were left out")
     return "\n".join(lines)
+
+
+def _cut(values: list[float], most: int = 10) -> list[float]:
+    """At most ``most`` values: the first and last halves of a longer list."""
+    return values if len(values) <= most else values[: most // 2] + values[-most // 2 :]
 
 
 def _num(values: list[float] | None) -> str:
