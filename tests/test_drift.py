@@ -169,3 +169,19 @@ def test_starts_files(tmp_path: Path) -> None:
         load_starts(tmp_path / "missing.npy", 3)
     with pytest.raises(InputError, match=r"\.npy or \.csv"):
         load_starts(tmp_path / "s.txt", 3)
+
+
+def test_singular_starts_carry_their_kind() -> None:
+    """A wide box in relative mode: some starts lose the path or meet a singularity."""
+    result = drift_map(three_link(), count=60, seed=1, half_width=0.8, mode="relative")
+    data = result.results_dict()["controls"]
+    assert sum(block["singular"] for block in data.values()) > 0
+    table = drift_table(result)
+    for control in result.controls:
+        block = data[control.name]
+        counts = block["singular_by_kind"]
+        assert sum(counts.values()) == block["singular"] == int(control.singular.sum())
+        flagged = [k is not None for k in control.kinds]
+        assert flagged == control.singular.tolist()
+        if block["singular"]:
+            assert f"{control.name}: {block['singular']} singular start(s) (" in table

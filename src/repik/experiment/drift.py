@@ -64,6 +64,7 @@ class ControlDrift:
     singular: NDArray[np.bool_]  # (N,)
     s_stop: FloatArray  # (N,) arclength of the stop, NaN where none
     first_error: str | None  # the message of the first singular start
+    kinds: tuple[str | None, ...] = ()  # (N,) "kinematic", "algorithmic", "lost" or None
 
     def __post_init__(self) -> None:
         freeze_arrays(self)
@@ -303,6 +304,7 @@ def _run(
     end = np.full((N, K, n), np.nan)
     singular, s_stop = np.zeros(N, dtype=bool), np.full(N, np.nan)
     rows, first, used, clock = np.flatnonzero(valid), None, "numpy", time.perf_counter()
+    kinds: list[str | None] = [None] * N
     if backend != "numpy" and not _ANNOUNCED:
         _ANNOUNCED.append(True)
         say(
@@ -322,15 +324,18 @@ def _run(
             batch.backend,
         )
         first = first or next((str(e) for e in batch.errors if e is not None), None)
+        for row, kind in zip(part, batch.kinds, strict=True):
+            kinds[row] = kind
         done = begin + len(part)
         say(
             f"{control.name}: {done}/{len(rows)} start(s), {K} cycle(s) of {method} at "
             f"{steps} steps ({time.perf_counter() - clock:.1f} s)"
         )
     drift = np.linalg.norm(end - q[:, None], axis=-1)
-    return ControlDrift(control.name, end, drift, singular, s_stop, first), used
+    return ControlDrift(control.name, end, drift, singular, s_stop, first, tuple(kinds)), used
 
 
+SINGULAR_KINDS = ("kinematic", "algorithmic", "lost")  # as in BatchResult.kinds
 _ANNOUNCED: list[bool] = []  # the compile note is said once per process
 
 
@@ -339,6 +344,7 @@ def _summary(control: ControlDrift, starts: FloatArray) -> dict[str, Any]:
     done = np.flatnonzero(control.completed)
     drift = control.drift[done]
     stats: dict[str, Any] = {"completed": len(done), "singular": int(control.singular.sum())}
+    stats["singular_by_kind"] = {kind: control.kinds.count(kind) for kind in SINGULAR_KINDS}
     for p in QUANTILES:
         key = "median" if p == 50 else f"q{p:02d}"
         stats[key] = np.percentile(drift, p, axis=0).tolist() if len(done) else None
@@ -377,6 +383,13 @@ def drift_table(result: DriftMap) -> str:
             median = block["median"]
             shown = "—" if median is None else " ".join(f"{x:.3e}" for x in _cut(median))
             lines.append(_row([name, shown], [20, 60]))
+    for name, block in blocks.items():
+        if block["singular"]:
+            kinds = ", ".join(f"{k} {n}" for k, n in block["singular_by_kind"].items() if n)
+            lines.append(
+                f"{name}: {block['singular']} singular start(s) ({kinds}); the first: "
+                f"{block['first_singularity']}"
+            )
     failed = int((~result.valid).sum())
     if result.mode == "project" and failed:
         lines.append(f"{failed} start(s) did not project onto the path's start and were left out")
