@@ -9,6 +9,6 @@ if importlib.util.find_spec("pinocchio") is None:
         "pip install -e '.[test]'"
     )
 
-from benchmarks.run_all import main  # noqa: E402  (after the check above)
+from benchmarks.run_all import main  # after the check above
 
 main()
