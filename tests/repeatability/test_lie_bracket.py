@@ -227,3 +227,34 @@ def test_verdicts_agree_with_measured_drift(seed: int) -> None:
             assert drift.min() > 1e-9, (name, drift, report.verdict)
         verdicts.add(report.repeatable)
     assert verdicts == {True, False}
+
+
+class FiniteDifferenceAugmented(AugmentedInverse):
+    """An augmented inverse whose derivative is the base class's finite differences."""
+
+    derivative = GeneralizedInverse.derivative
+
+
+@pytest.mark.parametrize("h", ["sin(3*q1)*cos(2*q2) + q3**3", "exp(q1)*q2 + q3"])
+def test_finite_differences_near_a_singularity_do_not_fake_a_drift(h: str) -> None:
+    """The box holds points within 5e-3 of an algorithmic singularity, where the largest
+    step's stencil reaches across it (residual 1.7e-2 there); the smaller steps see the
+    truth, which the analytic derivative confirms."""
+    arm, box = three_link(), Box([-1.0, 0.3, 0.3], [1.0, 1.5, 1.5])
+    analytic = check_lie_bracket(AugmentedInverse(arm, h), box)
+    numeric = check_lie_bracket(FiniteDifferenceAugmented(arm, h), box)
+    assert analytic.repeatable is True and numeric.derivatives == "finite-difference"
+    assert numeric.repeatable is True, numeric.verdict
+
+
+def test_an_undefined_point_never_hides_a_drift_nor_makes_a_verdict() -> None:
+    arm = three_link()
+
+    def w(q: np.ndarray) -> np.ndarray:
+        return np.stack([np.sqrt(0.5 - q[..., 0]), 0 * q[..., 0]], axis=-1)
+
+    inverse = NullSpaceInverse(arm, w)
+    report = check_lie_bracket(inverse, [[0.4999999, 1.0, 1.0], [0.2, 1.0, 1.0]])
+    assert report.repeatable is False  # the defined point drifts
+    lone = check_lie_bracket(inverse, [[0.4999999, 1.0, 1.0]])
+    assert lone.undefined == 1 and lone.repeatable is None and "undefined" in lone.verdict

@@ -141,15 +141,21 @@ class GeneralizedInverse(ABC):
         return None
 
     def derivative(self, q: ArrayLike) -> FloatArray:
-        """``∂G/∂q_k`` as ``(..., n, m, n)``; finite differences unless overridden:
-        ``(G(q − 2h) − 8 G(q − h) + 8 G(q + h) − G(q + 2h)) / 12h`` along each joint."""
+        """``∂G/∂q_k`` as ``(..., n, m, n)``; :meth:`finite_difference` at ``FD_STEP``
+        unless overridden."""
+        return self.finite_difference(q, FD_STEP)
+
+    def finite_difference(self, q: ArrayLike, step: float) -> FloatArray:
+        """``∂G/∂q_k`` as ``(..., n, m, n)`` by
+        ``(G(q − 2h) − 8 G(q − h) + 8 G(q + h) − G(q + 2h)) / 12h`` along each joint, with
+        ``h = step`` (NaN where a stencil point leaves ``G``'s domain)."""
         q = self.manipulator.check_q(q)
-        steps = FD_STEP * np.eye(self.n)
         G = self._evaluate
-        columns = [
-            (G(q - 2 * e) - G(q + 2 * e) + 8 * (G(q + e) - G(q - e))) / (12 * FD_STEP)
-            for e in steps
-        ]
+        with np.errstate(all="ignore"):
+            columns = [
+                (G(q - 2 * e) - G(q + 2 * e) + 8 * (G(q + e) - G(q - e))) / (12 * step)
+                for e in step * np.eye(self.n)
+            ]
         return np.stack(columns, axis=-1)
 
     @abstractmethod

@@ -37,9 +37,13 @@ not_repeatable_above`` is *not repeatable*, anything between is *undecided* (the
 derivatives are not accurate enough to tell). Inverses with analytic derivatives
 (pseudoinverse, weighted, augmented, designed) have residuals at round-off,
 ``O(1e-12)`` or below: thresholds ``1e-9`` and ``1e-6`` (:data:`ANALYTIC`). Others use
-the fourth-order central differences of :meth:`GeneralizedInverse.derivative`
-(error ``O(1e-12)`` of ``‖∂G‖``): thresholds ``1e-7`` and ``1e-5``
-(:data:`FINITE_DIFFERENCE`).
+the fourth-order central differences of :meth:`GeneralizedInverse.finite_difference`
+at each step of :data:`FD_STEPS`, keeping the smallest residual (errors of ``O(1e-12)``
+of ``‖∂G‖`` where ``G`` varies slowly on the scale of the step; the smaller steps keep
+that near a singularity): thresholds ``1e-7`` and ``1e-5`` (:data:`FINITE_DIFFERENCE`).
+Points where the residual cannot be computed (``undefined``) never make a verdict
+"repeatable": with a residual above ``not_repeatable_above`` elsewhere it is "not
+repeatable", else "undecided".
 """
 
 from __future__ import annotations
@@ -56,6 +60,7 @@ from repik.inverses.base import GeneralizedInverse
 from repik.region import Box
 
 ROUNDOFF_SHARE = 1e-3  # η: cross-span parts below η of the terms' size count as round-off
+FD_STEPS = (1e-3, 1e-4, 1e-5)  # finite-difference steps tried; the smallest residual is kept
 
 
 @dataclass(frozen=True)
@@ -106,8 +111,9 @@ class LieBracketReport:
     """Outcome of the numeric Lie bracket test over a set of configurations.
 
     ``residuals[k, p]`` is the residual of pair ``pairs[p]`` at ``points[k]`` (see the
-    module docstring); ``repeatable`` is ``True``, ``False`` or ``None`` (undecided) by
-    ``thresholds``; ``worst_point`` and ``worst_pair`` give the largest residual.
+    module docstring; NaN where undefined); ``repeatable`` is ``True``, ``False`` or
+    ``None`` (undecided) by ``thresholds``; ``worst_point`` and ``worst_pair`` give the
+    largest finite residual.
     """
 
     inverse: str
@@ -120,40 +126,60 @@ class LieBracketReport:
     thresholds: Thresholds
     derivatives: str
     repeatable: bool | None
+    undefined: int = 0  # points where a residual is NaN (left out of the maximum)
 
     @property
     def verdict(self) -> str:
         """One line: the verdict, the largest residual against the thresholds, and where."""
         where = np.array2string(self.worst_point, precision=4)
+        left_out = f"; {self.undefined} point(s) undefined" if self.undefined else ""
         return (
             f"{self.inverse}: {verdict_word(self.repeatable)} (max bracket residual "
             f"{self.max_residual:.3e}; repeatable ≤ {self.thresholds.repeatable_below:.0e}, "
             f"not ≥ {self.thresholds.not_repeatable_above:.0e}; {self.derivatives} "
-            f"derivatives; worst at q = {where})"
+            f"derivatives; worst at q = {where}{left_out})"
         )
 
 
 def bracket_residuals(inverse: GeneralizedInverse, q: ArrayLike) -> FloatArray:
     """The residual of every ``[g_i, g_j]``, ``i < j`` (module docstring):
-    ``(..., n) → (..., m(m−1)/2)``, each in ``[0, 1)``."""
+    ``(..., n) → (..., m(m−1)/2)``, each in ``[0, 1)``; NaN where it cannot be computed
+    (a finite-difference stencil outside ``G``'s domain at every step).
+
+    Finite differences are taken with each step of :data:`FD_STEPS` and the smallest
+    residual kept: a truncation or round-off error only raises it (near a singularity
+    the largest step reaches across it), while a bracket that does not cancel keeps it
+    large at every step.
+    """
     q = inverse.manipulator.check_q(q)
     G = inverse(q)  # (..., n, m); raises at singular configurations
-    dG = inverse.derivative(q)  # (..., n, m, n)
     J = inverse.manipulator.jacobian(q)
-    P = np.eye(inverse.n) - G @ J
-    P_bound = np.eye(inverse.n) + np.abs(G) @ np.abs(J)  # |P| without cancellation
+    if has_analytic_derivative(inverse):
+        return _residuals(G, inverse.derivative(q), J)
+    out = _residuals(G, inverse.finite_difference(q, FD_STEPS[0]), J)
+    for step in FD_STEPS[1:]:
+        out = np.fmin(out, _residuals(G, inverse.finite_difference(q, step), J))
+    return out
+
+
+def _residuals(G: FloatArray, dG: FloatArray, J: FloatArray) -> FloatArray:
+    """The residuals from ``G (..., n, m)``, ``∂G (..., n, m, n)`` and ``J (..., m, n)``."""
+    n, m = G.shape[-2:]
+    P = np.eye(n) - G @ J
+    P_bound = np.eye(n) + np.abs(G) @ np.abs(J)  # |P| without cancellation
     size = np.abs(dG) @ np.abs(G).sum(axis=-1)[..., None, :, None]  # (..., n, m, 1)
     out = []
-    for i, j in combinations(range(inverse.m), 2):
+    for i, j in combinations(range(m), 2):
         t = np.einsum("...ak,...k->...a", dG[..., :, j, :], G[..., :, i])
         s = np.einsum("...ak,...k->...a", dG[..., :, i, :], G[..., :, j])
         Pt, Ps = _apply(P, t), _apply(P, s)
         scale = _apply(P_bound, size[..., :, i, 0] + size[..., :, j, 0])
         denominator = np.abs(Pt) + np.abs(Ps) + ROUNDOFF_SHARE * scale
-        ratio = np.abs(Pt - Ps) / np.where(denominator > 0, denominator, 1.0)
+        with np.errstate(invalid="ignore"):
+            ratio = np.abs(Pt - Ps) / np.where(denominator > 0, denominator, 1.0)
         out.append(ratio.max(axis=-1))
     if not out:
-        return np.zeros((*q.shape[:-1], 0))
+        return np.zeros((*G.shape[:-2], 0))
     return np.stack(out, axis=-1)
 
 
@@ -191,11 +217,15 @@ def check_lie_bracket(
     thresholds = thresholds or thresholds_for(inverse)
     residuals = bracket_residuals(inverse, points)
     pairs = tuple(combinations(range(inverse.m), 2))
-    if residuals.size:
-        k, p = np.unravel_index(int(np.argmax(residuals)), residuals.shape)
+    finite = np.isfinite(residuals)
+    undefined = int(np.count_nonzero(~np.all(finite, axis=-1))) if residuals.size else 0
+    worst, worst_pair, max_residual = points[0], None, 0.0 if finite.all() else np.nan
+    if finite.any():
+        k, p = np.unravel_index(int(np.argmax(np.where(finite, residuals, -1.0))), finite.shape)
         worst, worst_pair, max_residual = points[k], pairs[p], float(residuals[k, p])
-    else:
-        worst, worst_pair, max_residual = points[0], None, 0.0
+    repeatable = thresholds.classify(max_residual)
+    if undefined and repeatable is not False:
+        repeatable = None
     return LieBracketReport(
         inverse=getattr(inverse, "label", inverse.name),
         points=points,
@@ -206,5 +236,6 @@ def check_lie_bracket(
         worst_pair=worst_pair,
         thresholds=thresholds,
         derivatives="analytic" if analytic else "finite-difference",
-        repeatable=thresholds.classify(max_residual),
+        repeatable=repeatable,
+        undefined=undefined,
     )
