@@ -4,8 +4,11 @@ and every failure of the CLI in one line."""
 from __future__ import annotations
 
 import errno
+import json
 import os
 import re
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -281,3 +284,51 @@ def test_a_drift_map_larger_than_free_memory_is_refused(
     # 32 B × 10⁴ starts × (3 + 3) cycles × 3 joints × 3 controls = 17 MB
     one_line_exit_2(capsys, argv, r"about 16 MiB of memory .*than the 1 MiB free.*--force-large")
     assert not (tmp_path / "d").exists()
+
+
+def test_out_as_a_link_to_another_file_system(tmp_path: Path) -> None:
+    """The staging folder goes where the link points, so the moves are renames there."""
+    elsewhere = Path("/dev/shm") if Path("/dev/shm").is_dir() else tmp_path / "elsewhere"
+    real = Path(tempfile.mkdtemp(dir=elsewhere)) / "out"
+    try:
+        link = tmp_path / "link"
+        link.symlink_to(real)
+        example = str(ROOT / "examples" / "ppr_check.toml")
+        assert main(["check", example, "--out", str(link), "--quiet", "--no-figures"]) == 0
+        assert sorted(p.name for p in real.iterdir()) == [".repik-output", "results.json"]
+    finally:
+        shutil.rmtree(real.parent, ignore_errors=True)
+
+
+def test_nothing_moves_when_a_name_is_taken(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    example = str(ROOT / "examples" / "ppr_check.toml")
+    ours = tmp_path / "ours"
+    assert main(["check", example, "--out", str(ours), "--quiet"]) == 0
+    (ours / "results.json").unlink()
+    (ours / "results.json").mkdir()  # a folder where a file goes
+    before = sorted(p.name for p in ours.iterdir())
+    argv = ["check", example, "--out", str(ours), "--quiet"]
+    one_line_exit_2(capsys, argv, "results.json there is a folder")
+    assert sorted(p.name for p in ours.iterdir()) == before
+    users = tmp_path / "users"
+    users.mkdir()
+    (users / "results.json").write_text("my precious notes\n")
+    argv = ["check", example, "--out", str(users), "--force", "--no-figures", "--quiet"]
+    one_line_exit_2(capsys, argv, "results.json already exists in this folder")
+    assert (users / "results.json").read_text() == "my precious notes\n"
+    assert sorted(p.name for p in users.iterdir()) == ["results.json"]
+
+
+def test_every_control_failing_still_writes_the_results(tmp_path: Path) -> None:
+    text = (ROOT / "examples" / "three_link_circle.toml").read_text(encoding="utf-8")
+    head = text.split("[[control]]")[0]
+    control = (
+        '[[control]]\nname = "bad"\ninverse = "augmented"\nh = "q1 + q2 + q3 + sqrt(0.33 - q1)"\n'
+    )
+    (tmp_path / "e.toml").write_text(head + control, encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "e.toml"), "--out", str(out), "--quiet"]) == 3
+    controls = json.loads((out / "results.json").read_text())["controls"]
+    assert controls["bad"]["error"].startswith("control 'bad': algorithmic singularity")

@@ -7,8 +7,9 @@ repik only writes its own file names, never deletes anything, and does not mark 
 folder, so the next run needs ``--force`` again. Every file is written by
 :func:`repik.files.write_file`: whole or not at all, and a symbolic link at one of its
 names is replaced, never followed. :func:`staged_output` gathers a command's files in a
-staging folder beside the target and moves them in only once all are written, so an
-error or Ctrl-C on the way leaves the target as it was.
+staging folder on the target's file system and moves them in only once all are written
+and none would replace a folder or a user's file, so an error or Ctrl-C on the way
+leaves the target as it was.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from repik.errors import InputError
 from repik.files import write_file
 
 MARKER = ".repik-output"
+MARKER_TEXT = "This folder holds repik output; repik may overwrite it.\n"
 
 
 def prepare_output_dir(path: str | Path, *, force: bool = False) -> Path:
@@ -34,7 +36,7 @@ def prepare_output_dir(path: str | Path, *, force: bool = False) -> Path:
     try:
         out.mkdir(parents=True, exist_ok=True)
         if ours:  # a user's folder written into with --force stays the user's
-            write_file(out / MARKER, "This folder holds repik output; repik may overwrite it.\n")
+            write_file(out / MARKER, MARKER_TEXT)
     except OSError as exc:
         raise InputError(f"--out {out}: cannot write there ({exc.strerror})") from None
     return out
@@ -56,28 +58,53 @@ def check_output_dir(path: str | Path, *, force: bool = False) -> None:
 def staged_output(path: str | Path, *, force: bool = False) -> Iterator[Path]:
     """A fresh staging folder for a command's output files, moved into ``path`` at the end.
 
-    ``path`` is checked as by :func:`check_output_dir` first. When the block ends
-    normally, ``path`` is prepared (:func:`prepare_output_dir`), each staged file is
-    renamed onto its name there (a link at that name is replaced, not followed) and the
-    staging folder removed; when it raises (or is interrupted), the staging folder and
-    what it holds are removed and ``path`` is left as it was.
+    ``path`` is checked as by :func:`check_output_dir` first. The staging folder lies on
+    the same file system as ``path`` (inside it when it exists, else beside where it
+    will be, links resolved), so the final moves are renames. When the block ends
+    normally, every staged name is checked against ``path`` first: a folder of that name
+    there, or (in a folder repik did not create, written into with ``force``) a file of
+    that name, refuses the whole output with one line and nothing moved, so a user's
+    file is never replaced. Then ``path`` is prepared (:func:`prepare_output_dir`) and
+    each file renamed onto its name (a link at that name is replaced, not followed).
+    When the block raises (or is interrupted), the staging folder is removed and
+    ``path`` is left as it was.
     """
     check_output_dir(path, force=force)
     target = Path(path)
+    real = Path(os.path.realpath(target))
+    ours = not real.is_dir() or not any(real.iterdir()) or (real / MARKER).exists()
     try:
-        beside = _existing_ancestor(target.absolute().parent)
-        stage = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".partial", dir=beside))
+        where = real if real.is_dir() else _existing_ancestor(real.parent)
+        stage = Path(tempfile.mkdtemp(prefix=".repik-", suffix=".partial", dir=where))
     except OSError as exc:
         raise InputError(f"--out {target}: cannot write there ({exc.strerror})") from None
     try:
         yield stage
-        out = prepare_output_dir(target, force=force)
-        for item in sorted(stage.iterdir()):
-            os.replace(item, out / item.name)
+        names = sorted(item.name for item in stage.iterdir())
+        _check_names(target, real, names, ours)
+        real.mkdir(parents=True, exist_ok=True)
+        if ours:  # as prepare_output_dir: a user's folder written into with force stays theirs
+            write_file(real / MARKER, MARKER_TEXT)
+        for name in names:
+            os.replace(stage / name, real / name)
     except OSError as exc:
         raise InputError(f"--out {target}: cannot write there ({exc.strerror})") from None
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+
+
+def _check_names(target: Path, real: Path, names: list[str], ours: bool) -> None:
+    """Refuse before moving anything if a staged name would replace a folder, or a file
+    in a folder that is not repik's."""
+    for name in names:
+        there = real / name
+        if there.is_dir() and not there.is_symlink():
+            raise InputError(f"--out {target}: {name} there is a folder; nothing was written")
+        if not ours and (there.exists() or there.is_symlink()):
+            raise InputError(
+                f"--out {target}: {name} already exists in this folder, which repik did not "
+                "create; nothing was written (move it, or choose another folder)"
+            )
 
 
 def _existing_ancestor(folder: Path) -> Path:
