@@ -203,8 +203,13 @@ def test_a_pose_task_holds_the_orientation_and_the_augmented_inverse_returns() -
     for control in result.controls:
         np.testing.assert_allclose(control.simulation.x[:, 2], 2.6, rtol=0, atol=1e-9)
     np.testing.assert_allclose(fixed.simulation.q[:, 1], 0.9, rtol=0, atol=1e-9)
-    assert len(lines) == 4 and all("\n" not in line for line in lines)
-    assert lines[0].startswith("pinv: simulating 2 cycle(s)") and "fix-q2" in lines[-1]
+    assert len(lines) == 5 and all("\n" not in line for line in lines)
+    tip = np.asarray(result.experiment.manipulator.fk(result.experiment.q0))
+    assert lines[0] == (
+        f"f(q0) = [{', '.join(f'{x:.6g}' for x in tip)}]; the path is "
+        f"{result.experiment.path.length:.6g} m long, closed"
+    )
+    assert lines[1].startswith("pinv: simulating 2 cycle(s)") and "fix-q2" in lines[-1]
 
 
 def test_offsets_and_gradients_and_full_weight_matrices() -> None:

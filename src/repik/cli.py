@@ -307,6 +307,8 @@ def _run(args: argparse.Namespace) -> int:
         from repik.report.figures_run import run_figures
 
         controls = {c: (c, sim) for c, sim in result.simulations.items()}
+        if not controls:  # every control failed: results.json alone says how
+            return []
         arm = experiment.manipulator
         return run_figures(controls, out, joint_names=arm.joint_names, task_names=arm.task_names)
 

@@ -24,7 +24,7 @@ from repik._validation import FloatArray, as_vector
 from repik.design.bases import build_basis
 from repik.design.basis import GradientSpan
 from repik.design.certificate import dense_sample
-from repik.errors import DesignError, RepikError
+from repik.errors import DesignError, RepikError, SingularityError
 from repik.inverses.augmented import AugmentedInverse
 from repik.manipulators.base import Manipulator
 from repik.repeatability.lie_bracket import check_lie_bracket
@@ -137,12 +137,24 @@ def _desired_run(
     (the largest when none does)."""
     arm, region = span.manipulator, span.region
     runs = []
+    failure: RepikError | None = None
     for candidate in RADII if radius is None else (radius,):
         path = verification_circle(arm, q0, candidate)
-        runs.append((path, simulate(span.desired, path, q0, cycles=1, speed=candidate)))
-        if radius is not None or region.first_exit(runs[-1][1].q, REGION_RTOL) is None:
+        try:
+            run = simulate(span.desired, path, q0, cycles=1, speed=candidate)
+        except SingularityError as exc:  # try a smaller circle, or report the first failure
+            if radius is not None:
+                raise
+            failure = failure or exc
+            say(f"the desired inverse fails on the {candidate:g} m circle: {exc}")
+            continue
+        runs.append((path, run))
+        if radius is not None or region.first_exit(run.q, REGION_RTOL) is None:
             return runs[-1]
         say(f"the desired inverse leaves the region on the {candidate:g} m circle")
+    if not runs:
+        assert failure is not None
+        raise failure
     return runs[0]
 
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from repik import __version__
-from repik.errors import InputError, SingularityError
+from repik.errors import InputError, RepikError, SingularityError
 from repik.experiment.controls import ControlSpec
 from repik.experiment.spec import Experiment, plain
 from repik.region import Box
@@ -127,10 +127,11 @@ def _run_control(
     say(f"{control.name}: simulating {experiment.cycles} cycle(s) of {experiment.path!r}")
     try:
         simulation = _simulate(experiment, control)
-    except SingularityError as exc:
+    except RepikError as exc:  # a singularity on the way, or an inverse undefined there
         message = f"control {control.name!r}: {exc}"
         say(f"{control.name}: FAILED: {exc}")
-        return ControlResult(control.name, None, None, error=message, stopped_at_s=exc.s)
+        stop = exc.s if isinstance(exc, SingularityError) else None
+        return ControlResult(control.name, None, None, error=message, stopped_at_s=stop)
     try:
         residual: float | None = check_lie_bracket(
             control.inverse, lbc_region(experiment), samples=LBC_SAMPLES, seed=LBC_SEED

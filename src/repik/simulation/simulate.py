@@ -258,7 +258,7 @@ def _run_piece(setup: _Setup, q_start: FloatArray, cycle: int, index: int) -> tu
     if sol.status != 0 or not np.all(np.isfinite(sol.y)):
         good = np.flatnonzero(np.all(np.isfinite(sol.y), axis=0))[-1]
         s_stop = s0 + speed * float(sol.t[good])
-        if nonfinite[0]:
+        if nonfinite[0] and min(_margins(setup.inverse, sol.y[:, good])) > HEALTHY_MARGIN:
             raise _not_finite(setup, sol.y[:, good], s_stop)
         raise _singularity(setup, sol.y[:, good], s_stop, f"integration stopped: {sol.message}")
     s_local = np.linspace(a, b, setup.samples)
@@ -313,6 +313,9 @@ def _margins(inverse: GeneralizedInverse, q: FloatArray) -> tuple[float, ...]:
     kin = float(kinematic_margin(inverse.manipulator._jacobian(q)))
     alg = inverse.algorithmic_margin(q)
     return (kin,) if alg is None else (kin, float(alg))
+
+
+HEALTHY_MARGIN = 1e-6  # a NaN stage after a state this far from any singularity: G undefined
 
 
 def _not_finite(setup: _Setup, q: FloatArray, s: float) -> SingularityError:
