@@ -267,3 +267,16 @@ def test_a_failing_control_exits_3_and_keeps_the_others(tmp_path: Path) -> None:
     assert controls["pinv"]["error"] is None and len(controls["pinv"]["drift"]) == 3
     assert controls["undefined"]["drift"] is None
     assert controls["undefined"]["error"].startswith("control 'undefined': G(q)ẋ is not finite")
+
+
+def test_help_names_the_file_each_command_prints_and_the_default_folder(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    for command, printed, suffix in [("design", "design.json", "-design"),
+                                     ("run", "results.json", "-results"),
+                                     ("drift", "results.json", "-drift")]:  # fmt: skip
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        text = " ".join(capsys.readouterr().out.split())
+        assert f"print {printed} to standard output" in text
+        assert f"default: the file's name with {suffix} for its extension" in text

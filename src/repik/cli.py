@@ -24,6 +24,7 @@ from repik.limits import MAX_CYCLES, MAX_DRIFT_WORK, MAX_STARTS
 EXIT_USAGE = 2
 EXIT_INTERNAL = 1
 DRIFT_BYTES_PER_VALUE = 8 * 4  # float64 ends, drifts, the npz copy and its compression
+OUT_SUFFIXES = {"run": "-results", "drift": "-drift", "design": "-design", "check": "-check"}
 EXIT_FAILED = 3  # some controls failed; the others' results were written
 MESSAGE_CHARS = 400  # a longer error line is cut (a huge user value would flood the terminal)
 
@@ -94,16 +95,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _common(sub: argparse.ArgumentParser, default_out: str | None) -> None:
-    out_help = "output folder" + (f" (default: {default_out})" if default_out else "")
+def _common(
+    sub: argparse.ArgumentParser,
+    default_out: str | None,
+    *,
+    out_note: str = "",
+    results: str = "results.json",
+) -> None:
+    out_help = "output folder" + (f" (default: {default_out})" if default_out else out_note)
     sub.add_argument("--out", metavar="DIR", default=default_out, help=out_help)
     sub.add_argument(
         "--force",
         action="store_true",
-        help="write into a non-empty folder that repik did not create (never deletes files)",
+        help="write into a non-empty folder that repik did not create (never deletes or "
+        "replaces a file there)",
     )
     sub.add_argument("--quiet", action="store_true", help="no progress or table output")
-    sub.add_argument("--json", action="store_true", help="print results.json to standard output")
+    sub.add_argument("--json", action="store_true", help=f"print {results} to standard output")
     sub.add_argument("--no-figures", action="store_true", help="skip the figures")
 
 
@@ -157,7 +165,10 @@ def _add_file_command(
     output options."""
     sub = commands.add_parser(name, help=help, description=description)
     sub.add_argument(dest, metavar=metavar, help=what)
-    _common(sub, None)
+    suffix = OUT_SUFFIXES[name]
+    _common(sub, None, out_note=f" (default: the file's name with {suffix} for its "
+            "extension, in the working directory)",
+            results="design.json" if name == "design" else "results.json")  # fmt: skip
     sub.set_defaults(handler=handler)
     return sub
 
@@ -234,7 +245,8 @@ def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         metavar=("I", "J"),
         help="the two joints (1…n) of the drift map figure (default: 1 2)",
     )
-    _common(sub, None)
+    _common(sub, None, out_note=" (default: the file's name with -drift for its extension, "
+            "in the working directory)")  # fmt: skip
     sub.set_defaults(handler=_drift)
 
 
@@ -300,7 +312,7 @@ def _run(args: argparse.Namespace) -> int:
     from repik.report.table import run_table
 
     experiment = load_experiment(args.experiment)
-    out_dir = _default_out(args, args.experiment, "-results")
+    out_dir = _default_out(args, args.experiment, OUT_SUFFIXES["run"])
     result = run_experiment(experiment, progress=_reporter(args))
 
     def figures(out: Path) -> list[Path]:
@@ -355,7 +367,7 @@ def _drift(args: argparse.Namespace) -> int:
             f"{count} starts would need about {_size(need)} of memory for their results, "
             f"more than the {_size(free)} free; pass --force-large to run it anyway"
         )
-    out_dir = _default_out(args, args.experiment, "-drift")
+    out_dir = _default_out(args, args.experiment, OUT_SUFFIXES["drift"])
     result = drift_map(
         experiment, starts, count=args.starts or 1, seed=args.seed, mode=args.mode,
         half_width=HALF_WIDTH if args.box is None else _box(args.box), controls=args.control,
@@ -398,7 +410,7 @@ def _design(args: argparse.Namespace) -> int:
     from repik.report.table import design_table
 
     spec = load_design_spec(args.design)
-    out_dir = _default_out(args, args.design, "-design")
+    out_dir = _default_out(args, args.design, OUT_SUFFIXES["design"])
     run = run_design(spec, progress=_reporter(args))
 
     def figures(out: Path) -> list[Path]:
@@ -428,7 +440,7 @@ def _check(args: argparse.Namespace) -> int:
     from repik.experiment.check import check_table, load_check, run_check
 
     spec = load_check(args.check)
-    out_dir = _default_out(args, args.check, "-check")
+    out_dir = _default_out(args, args.check, OUT_SUFFIXES["check"])
     report = run_check(spec, progress=_reporter(args))
 
     def figures(out: Path) -> list[Path]:
