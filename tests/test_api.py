@@ -58,3 +58,18 @@ def test_the_batched_engine_is_exported() -> None:
     for name in ("BatchResult", "DriftMap", "drift_map", "integrate_batch", "simulate_fixed"):
         assert name in repik.__all__, name
     assert repik.integrate_batch is repik.simulation.integrate_batch
+
+
+def test_the_top_level_api_covers_arms_and_the_design_engine() -> None:
+    import types
+
+    import repik.design.engine
+
+    assert isinstance(repik.design, types.ModuleType)  # the package is not shadowed
+    assert repik.design_inverse is repik.design.engine.design
+    for name in ("panda", "iiwa14", "dh_chain", "load_urdf", "SerialChain", "DesignResult",
+                 "MarginCertificate", "DesignedInverse", "design_inverse"):  # fmt: skip
+        doc = repik.__doc__ or ""
+        assert name in repik.__all__, name
+        assert f":func:`{name}`" in doc or f":class:`{name}`" in doc, name
+    assert sorted(set(repik.__all__) - set(dir(repik))) == []

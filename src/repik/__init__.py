@@ -2,14 +2,19 @@
 
 The pipeline, one front door per workflow:
 
-- models: :class:`PlanarChain`, :func:`ppr_arm` (``fk``, ``jacobian`` on ``(..., n)``);
+- models: :class:`PlanarChain`, :func:`ppr_arm`, :class:`SerialChain` with the built-in
+  :func:`panda` and :func:`iiwa14`, :func:`dh_chain` and :func:`load_urdf` (``fk``,
+  ``jacobian`` on ``(..., n)``);
 - inverses ``G(q)`` with ``J G = I``: :class:`Pseudoinverse`,
   :class:`WeightedPseudoinverse`, :class:`NullSpaceInverse` (eq. (5)),
   :class:`AugmentedInverse` (eqs. (12)–(15), repeatable by construction);
 - analysis: :func:`check_lie_bracket` (numeric, eq. (4)) and :func:`check_symbolic`
   (exact brackets, eq. (8) and the general integrability condition);
-- design: :func:`design_method1` (the PDE method for the PPR arm, eqs. (20)–(28)) and
-  :func:`design_direct` / :func:`paper_direct_design` (eqs. (16), (29)–(34));
+- design: :func:`design_inverse` (the engine: the repeatable inverse nearest to a desired
+  one for any arm and basis, with a :class:`MarginCertificate`; a :class:`DesignResult`
+  holding a :class:`DesignedInverse`), :func:`design_method1` (the PDE method for the
+  PPR arm, eqs. (20)–(28)) and :func:`design_direct` / :func:`paper_direct_design`
+  (eqs. (16), (29)–(34));
 - simulation: :func:`simulate` on closed :class:`Polygon` / :class:`Circle` paths,
   :func:`simulate_fixed` and the batched :func:`integrate_batch` at fixed steps;
 - the paper end to end: :func:`reproduce_paper`; experiment files:
@@ -24,7 +29,11 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0"
 
+from repik.design.certificate import MarginCertificate
+from repik.design.designed import DesignedInverse
 from repik.design.direct import DirectResult, design_direct, paper_direct_design, region_cost
+from repik.design.engine import DesignResult
+from repik.design.engine import design as design_inverse
 from repik.design.method1 import Method1Result, design_method1
 from repik.errors import (
     AlgorithmicSingularityError,
@@ -46,7 +55,16 @@ from repik.inverses import (
     make_inverse,
     null_vector,
 )
-from repik.manipulators import Manipulator, PlanarChain, ppr_arm
+from repik.manipulators import (
+    Manipulator,
+    PlanarChain,
+    SerialChain,
+    dh_chain,
+    iiwa14,
+    panda,
+    ppr_arm,
+)
+from repik.manipulators.urdf import load_urdf
 from repik.paper import PaperReproduction, reproduce_paper
 from repik.region import Box
 from repik.repeatability.lie_bracket import LieBracketReport, check_lie_bracket
@@ -70,6 +88,8 @@ __all__ = [
     "Box",
     "Circle",
     "DesignError",
+    "DesignResult",
+    "DesignedInverse",
     "DirectResult",
     "DriftMap",
     "ExperimentResult",
@@ -78,6 +98,7 @@ __all__ = [
     "KinematicSingularityError",
     "LieBracketReport",
     "Manipulator",
+    "MarginCertificate",
     "Method1Result",
     "NullSpaceInverse",
     "PaperReproduction",
@@ -87,6 +108,7 @@ __all__ = [
     "Pseudoinverse",
     "RepikError",
     "ScalarFunction",
+    "SerialChain",
     "SimulationResult",
     "SingularityError",
     "SymbolicReport",
@@ -95,12 +117,17 @@ __all__ = [
     "check_lie_bracket",
     "check_symbolic",
     "design_direct",
+    "design_inverse",
     "design_method1",
+    "dh_chain",
     "drift_map",
+    "iiwa14",
     "integrate_batch",
     "load_experiment",
+    "load_urdf",
     "make_inverse",
     "null_vector",
+    "panda",
     "paper_direct_design",
     "paper_square",
     "ppr_arm",
