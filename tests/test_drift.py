@@ -20,7 +20,7 @@ from repik.experiment import (
 from repik.experiment.drift import drift_map, drift_table, load_starts
 from repik.report.figures_drift import check_joints, drift_figures
 from repik.report.results import dumps
-from repik.simulation import project_starts, simulate_fixed
+from repik.simulation import integrate_batch, project_starts, simulate_fixed
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 FIXED = '[integrator]\nmethod = "rk4"\nsteps_per_cycle = 120\n'
@@ -185,3 +185,24 @@ def test_singular_starts_carry_their_kind() -> None:
         assert flagged == control.singular.tolist()
         if block["singular"]:
             assert f"{control.name}: {block['singular']} singular start(s) (" in table
+
+
+def test_the_integration_error_is_estimated_and_a_drift_below_it_is_flagged() -> None:
+    """RK4 at 40 steps a cycle: the repeatable control's 'drift' is the integrator's error.
+    The step-doubling estimate is checked against an independent reference, the same
+    starts at 4× the steps (for order 4, ‖q(h) − q(h/2)‖ / ‖q(h) − q(h/4)‖ = 240/255)."""
+    experiment = three_link('[integrator]\nmethod = "rk4"\nsteps_per_cycle = 40\n').with_cycles(1)
+    result = drift_map(experiment, count=8, seed=2, half_width=0.05, mode="relative")
+    data = result.results_dict()["controls"]
+    keep, pinv = data["keep-orientation"], data["pinv"]
+    assert keep["below_integration_error"] and not pinv["below_integration_error"]
+    assert "keep-orientation: its median drift is within 3×" in drift_table(result)
+    control = result.control("keep-orientation")
+    estimate = control.integration_error[:, 0]
+    assert estimate.shape == (8,) and np.all(estimate > 1e-9)
+    reference = integrate_batch(
+        experiment.controls[2].inverse, experiment.path, result.starts, cycles=1,
+        speed=experiment.speed, steps_per_cycle=160, method="rk4", relative=True,
+    )  # fmt: skip
+    truth = np.linalg.norm(control.end_of_cycle[:, 0] - reference.end_of_cycle[:, 0], axis=-1)
+    np.testing.assert_allclose(estimate / truth, 240 / 255, rtol=0.05)

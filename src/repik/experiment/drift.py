@@ -29,7 +29,7 @@ import pathlib
 import time
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -65,6 +65,8 @@ class ControlDrift:
     s_stop: FloatArray  # (N,) arclength of the stop, NaN where none
     first_error: str | None  # the message of the first singular start
     kinds: tuple[str | None, ...] = ()  # (N,) "kinematic", "algorithmic", "lost" or None
+    integration_error: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    # (S, cycles): step-doubling estimates on S completed starts (NaN where one stopped)
 
     def __post_init__(self) -> None:
         freeze_arrays(self)
@@ -332,9 +334,37 @@ def _run(
             f"{steps} steps ({time.perf_counter() - clock:.1f} s)"
         )
     drift = np.linalg.norm(end - q[:, None], axis=-1)
-    return ControlDrift(control.name, end, drift, singular, s_stop, first, tuple(kinds)), used
+    error = _integration_error(experiment, control, q, end, mode, integrator)
+    result = ControlDrift(control.name, end, drift, singular, s_stop, first, tuple(kinds), error)
+    return result, used
 
 
+def _integration_error(
+    experiment: Experiment,
+    control: ControlSpec,
+    q: FloatArray,
+    end: FloatArray,
+    mode: str,
+    integrator: tuple[str, int, str],
+) -> FloatArray:
+    """Step doubling on up to :data:`ERROR_STARTS` completed starts (evenly spaced):
+    ``‖q_end(k; h) − q_end(k; h/2)‖`` per checked start and cycle, ``(S, cycles)``. For a
+    method of order ``p`` that is ``(1 − 2⁻ᵖ)`` times the error of the run itself."""
+    method, steps, backend = integrator
+    done = np.flatnonzero(np.all(np.isfinite(end), axis=(1, 2)))
+    if done.size == 0:
+        return np.zeros((0, experiment.cycles))
+    rows = done[np.linspace(0, done.size - 1, min(ERROR_STARTS, done.size)).astype(int)]
+    fine = integrate_batch(
+        control.inverse, experiment.path, q[rows], cycles=experiment.cycles,
+        speed=experiment.speed, steps_per_cycle=2 * steps, method=method, backend=backend,
+        relative=mode == "relative",
+    )  # fmt: skip
+    return np.asarray(np.linalg.norm(fine.end_of_cycle - end[rows], axis=-1))
+
+
+ERROR_STARTS = 32  # completed starts rerun at half the step for the error estimate
+BELOW_ERROR = 3.0  # a drift within this many times the error estimate is not resolved
 SINGULAR_KINDS = ("kinematic", "algorithmic", "lost")  # as in BatchResult.kinds
 _ANNOUNCED: list[bool] = []  # the compile note is said once per process
 
@@ -355,6 +385,16 @@ def _summary(control: ControlDrift, starts: FloatArray) -> dict[str, Any]:
         for i in order
     ]
     stats["first_singularity"] = control.first_error
+    error = control.integration_error
+    finite = error[np.all(np.isfinite(error), axis=1)]
+    stats["integration_error"] = {
+        "starts_checked": int(finite.shape[0]),
+        "median": np.median(finite, axis=0).tolist() if finite.size else None,
+        "max": finite.max(axis=0).tolist() if finite.size else None,
+    }
+    stats["below_integration_error"] = bool(
+        finite.size and len(done) and stats["median"][-1] <= BELOW_ERROR * finite[:, -1].max()
+    )
     return stats
 
 
@@ -363,9 +403,9 @@ def _finite_max(values: FloatArray) -> float | None:
 
 
 def drift_table(result: DriftMap) -> str:
-    """Per-control completed and singular counts and first-cycle drift quantiles, and the
+    """Per-control completed and singular counts and first-cycle drift quantiles, the
     median drift after every cycle when there are several (ten at most: the first and
-    last five), as text."""
+    last five), and a note where the drift is below the integration error, as text."""
     widths = [20, 10, 9, 13, 11, 11]
     head = ["control", "completed", "singular", "median drift", "q95", "max"]
     lines = [
@@ -384,6 +424,15 @@ def drift_table(result: DriftMap) -> str:
             shown = "—" if median is None else " ".join(f"{x:.3e}" for x in _cut(median))
             lines.append(_row([name, shown], [20, 60]))
     for name, block in blocks.items():
+        error = block["integration_error"]
+        if block["below_integration_error"]:
+            lines.append(
+                f"{name}: its median drift is within {BELOW_ERROR:g}× the integration error "
+                f"(step doubling on {error['starts_checked']} starts: at most "
+                f"{error['max'][-1]:.1e} after cycle {result.cycles}): {result.method} at "
+                f"{result.steps_per_cycle} steps per cycle does not resolve it (more steps "
+                "do, unless both are at round-off)"
+            )
         if block["singular"]:
             kinds = ", ".join(f"{k} {n}" for k, n in block["singular_by_kind"].items() if n)
             lines.append(
