@@ -662,3 +662,34 @@ def test_the_document_may_be_any_mapping() -> None:
     assert isinstance(experiment, Experiment)
     assert experiment.raw["path"]["vertices"] == [[4.0, 0.0], [4.0, 3.0], [1.0, 3.0]]
     assert math.isclose(experiment.path.length, 12.0)
+
+
+def test_paths_relative_to_the_start_equal_the_absolute_ones() -> None:
+    """PPR from q = 0: f(q0) = (1, 0), so the square's vertices are offsets (3, 0), (3, 3),
+    (0, 3); the 3R circle's centre is f(q0) + offset."""
+    absolute = parse_experiment(tomllib.loads(BASE_PPR))
+    text = _edit(BASE_PPR, f"vertices = {VERTS}", "vertex_offsets = [[3, 0], [3, 3], [0, 3]]")
+    relative = parse_experiment(tomllib.loads(text))
+    np.testing.assert_array_equal(relative.path.vertices, absolute.path.vertices)
+    arm_3r = parse_experiment(tomllib.loads(BASE_3R))
+    offset = np.array([0.6, 1.7]) - arm_3r.manipulator.fk(arm_3r.q0)
+    text = _edit(BASE_3R, CENTER, f"center_offset = [{float(offset[0])!r}, {float(offset[1])!r}]")
+    circle = parse_experiment(tomllib.loads(text)).path
+    np.testing.assert_allclose(circle.center, arm_3r.path.center, rtol=0, atol=1e-15)
+    assert circle.radius == pytest.approx(arm_3r.path.radius, rel=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("base", "old", "new", "key"),
+    [
+        (BASE_3R, CENTER, CENTER + "\ncenter_offset = [0.1, 0.0]", "both"),
+        (BASE_3R, CENTER, "", r"missing required key \(or center_offset"),
+        (BASE_3R, CENTER, "center_offset = [0.0, 0.0]", "is zero"),
+        (BASE_PPR, f"vertices = {VERTS}", "", r"missing required key \(or vertex_offsets"),
+    ],
+)
+def test_relative_and_absolute_keys_exclude_each_other(
+    base: str, old: str, new: str, key: str
+) -> None:
+    with pytest.raises(ExperimentError, match=key):
+        parse_experiment(tomllib.loads(_edit(base, old, new)))

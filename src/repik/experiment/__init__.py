@@ -51,13 +51,14 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
     point ``p₀``, the position part of ``f(q)`` (2-D for planar arms, 2- or 3-D for
     spatial ones); the other task coordinates are held at their start values.
 
-    - circle: ``center`` (a point, required, ≠ ``p₀``), the circle about it through
-      ``p₀``; ``direction`` (``"ccw"``, default, or ``"cw"``). A 3-D circle also needs
+    - circle: ``center`` (a point, ≠ ``p₀``), or ``center_offset`` (the centre minus
+      ``p₀``, nonzero), exactly one of them: the circle about it through ``p₀``; ``direction`` (``"ccw"``, default, or ``"cw"``). A 3-D circle also needs
       ``normal`` (3 numbers, nonzero): the normal of its plane, which must hold both
       ``p₀`` and the centre (``normal ⊥ p₀ − center``, to 1e-9 in the cosine; the
       error proposes the centre moved into that plane); ``"ccw"`` is counterclockwise
       seen from the tip of the normal. ``normal`` is an error for 2-D paths.
-    - polygon: ``vertices`` (list of points, required): the corners after ``p₀``,
+    - polygon: ``vertices`` (list of points), or ``vertex_offsets`` (each corner minus
+      ``p₀``), exactly one of them: the corners after ``p₀``,
       not repeating it (the polygon closes back to ``p₀`` by itself); no zero-length
       edge, and ``p₀`` with the vertices must not all lie on one line.
     - ``start`` (a point, optional): ``p₀`` written out as a check; it must equal

@@ -21,8 +21,17 @@ from repik.simulation.simulate import METHODS
 from repik.simulation.tableaus import FIXED_METHODS
 
 PATH_KEYS: dict[str, tuple[str, ...]] = {
-    "circle": ("kind", "center", "normal", "direction", "start", "speed", "cycles"),
-    "polygon": ("kind", "vertices", "start", "speed", "cycles"),
+    "circle": (
+        "kind",
+        "center",
+        "center_offset",
+        "normal",
+        "direction",
+        "start",
+        "speed",
+        "cycles",
+    ),
+    "polygon": ("kind", "vertices", "vertex_offsets", "start", "speed", "cycles"),
 }
 INTEGRATOR_KEYS = {"adaptive": ("method", "rtol", "atol"), "fixed": ("method", "steps_per_cycle")}
 START_TOL = 1e-9  # m: the simulator's default start_tol
@@ -113,7 +122,14 @@ def _check_start(table: Table, start: FloatArray) -> None:
 
 def _circle(table: Table, start: FloatArray) -> Circle:
     d = start.shape[0]
-    center = table.vector("center", d, "the circle's centre in m")
+    _one_of(table, "center", "center_offset")
+    if "center_offset" in table:
+        offset = table.vector("center_offset", d, "the centre's offset from f(q0) in m")
+        if np.linalg.norm(offset) <= START_TOL:
+            raise table.error("center_offset", "is zero: the radius would be zero")
+        center = start + offset
+    else:
+        center = table.vector("center", d, "the circle's centre in m")
     direction = table.choice("direction", DIRECTIONS, "ccw")
     if np.linalg.norm(start - center) <= START_TOL:
         raise table.error(
@@ -152,18 +168,31 @@ def _normal(table: Table, start: FloatArray, center: FloatArray) -> FloatArray:
 
 
 def _polygon(table: Table, start: FloatArray) -> Polygon:
-    vertices = table.points("vertices", start.shape[0])
-    with table.building("vertices"):
+    key = _one_of(table, "vertices", "vertex_offsets")
+    vertices = table.points(key, start.shape[0])
+    if key == "vertex_offsets":
+        vertices = vertices + start
+    with table.building(key):
         polygon = Polygon.from_vertices(start, vertices)
     spread = polygon.vertices - start
     scale = max(1.0, float(np.abs(spread).max()))
     if np.linalg.matrix_rank(spread, tol=REL_TOL * scale) < 2:
         raise table.error(
-            "vertices",
+            key,
             "the start f(q0) and the vertices lie on one line: the polygon encloses no "
             "area and every control retraces its way back",
         )
     return polygon
+
+
+def _one_of(table: Table, absolute: str, relative: str) -> str:
+    """The one of the two keys the table gives (absolute, or relative to f(q0))."""
+    given = [key for key in (absolute, relative) if key in table]
+    if not given:
+        raise table.error(absolute, f"missing required key (or {relative}, relative to f(q0))")
+    if len(given) == 2:
+        raise table.error(absolute, f"give one of {absolute} and {relative}, not both")
+    return given[0]
 
 
 def _point(p: FloatArray, digits: int = 10) -> str:
