@@ -52,7 +52,8 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
     spatial ones); the other task coordinates are held at their start values.
 
     - circle: ``center`` (a point, ≠ ``p₀``), or ``center_offset`` (the centre minus
-      ``p₀``, nonzero), exactly one of them: the circle about it through ``p₀``; ``direction`` (``"ccw"``, default, or ``"cw"``). A 3-D circle also needs
+      ``p₀``, nonzero), exactly one of them: the circle about it through ``p₀``;
+      ``direction`` (``"ccw"``, default, or ``"cw"``). A 3-D circle also needs
       ``normal`` (3 numbers, nonzero): the normal of its plane, which must hold both
       ``p₀`` and the centre (``normal ⊥ p₀ − center``, to 1e-9 in the cosine; the
       error proposes the centre moved into that plane); ``"ccw"`` is counterclockwise
