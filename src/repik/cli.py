@@ -92,6 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_drift(commands)
     _add_design(commands)
     _add_check(commands)
+    _add_inspect(commands)
     return parser
 
 
@@ -193,6 +194,28 @@ def _add_run(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
         ),
         handler=_run,
     )  # fmt: skip
+
+
+def _add_inspect(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    sub = commands.add_parser(
+        "inspect",
+        help="what an experiment file builds, without simulating (writes nothing)",
+        description=(
+            "Print the arm, q0 and f(q0), the Jacobian's conditioning there, the joint "
+            "limits, the path and its closed length, the integrator and every control's "
+            "margin at q0; nothing is simulated or written."
+        ),
+    )
+    sub.add_argument("experiment", metavar="EXPERIMENT.toml", help="experiment file")
+    sub.set_defaults(handler=_inspect)
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    from repik.experiment import load_experiment
+    from repik.report.inspect import inspect_table
+
+    print(inspect_table(load_experiment(args.experiment)))
+    return 0
 
 
 def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
