@@ -564,3 +564,26 @@ def _expect(data: dict[str, Any], key: str, also: tuple[str, ...], folder: Path 
     assert info.value.key == key and "\n" not in message
     for fragment in also:
         assert fragment in message, message
+
+
+def test_a_centre_nearly_in_the_plane_is_projected_when_asked() -> None:
+    """The Panda circle's centre raised 1e-6 m off the horizontal plane through f(q0):
+    refused as it is (the message names the fix), moved back onto the plane, with a note,
+    under in_plane = "project"; 1 m off is too far to project."""
+    text = PANDA_CIRCLE.read_text(encoding="utf-8")
+    exact = parse_experiment(tomllib.loads(text))
+    raised = text.replace(
+        "center = [0.373724040111762, 0.0, 0.515513206152051]",
+        "center = [0.373724040111762, 0.0, 0.515514206152051]",
+    )
+    with pytest.raises(ExperimentError, match=r'in_plane = "project"'):
+        parse_experiment(tomllib.loads(raised))
+    asked = 'normal = [0.0, 0.0, 1.0]\nin_plane = "project"'
+    projected = parse_experiment(tomllib.loads(raised.replace("normal = [0.0, 0.0, 1.0]", asked)))
+    np.testing.assert_allclose(projected.path.center, exact.path.center, rtol=0, atol=1e-15)
+    (note,) = projected.notes
+    assert note.startswith("[path].center moved 1e-06 m onto the circle's plane")
+    far = raised.replace("0.515514206152051]", "1.515513206152051]")
+    far = far.replace("normal = [0.0, 0.0, 1.0]", asked)
+    with pytest.raises(ExperimentError, match="is not ⊥ start − centre"):
+        parse_experiment(tomllib.loads(far))

@@ -56,7 +56,9 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
       ``direction`` (``"ccw"``, default, or ``"cw"``). A 3-D circle also needs
       ``normal`` (3 numbers, nonzero): the normal of its plane, which must hold both
       ``p₀`` and the centre (``normal ⊥ p₀ − center``, to 1e-9 in the cosine; the
-      error proposes the centre moved into that plane); ``"ccw"`` is counterclockwise
+      error proposes the centre moved into that plane, and ``in_plane = "project"``
+      moves a centre at most 1e-3 off in the cosine onto it, with a note in
+      ``Experiment.notes``); ``"ccw"`` is counterclockwise
       seen from the tip of the normal. ``normal`` is an error for 2-D paths.
     - polygon: ``vertices`` (list of points), or ``vertex_offsets`` (each corner minus
       ``p₀``), exactly one of them: the corners after ``p₀``,

@@ -115,6 +115,8 @@ def run_experiment(
     stopped, and :attr:`ExperimentResult.failures` lists it.
     """
     say = progress or _silent
+    for note in experiment.notes:
+        say(f"note: {note}")
     tip = ", ".join(f"{x:.6g}" for x in experiment.manipulator.fk(experiment.q0))
     say(f"f(q0) = [{tip}]; the path is {experiment.path.length:.6g} m long, closed")
     results = tuple(_run_control(experiment, control, say) for control in experiment.controls)

@@ -26,6 +26,7 @@ PATH_KEYS: dict[str, tuple[str, ...]] = {
         "center",
         "center_offset",
         "normal",
+        "in_plane",
         "direction",
         "start",
         "speed",
@@ -36,6 +37,7 @@ PATH_KEYS: dict[str, tuple[str, ...]] = {
 INTEGRATOR_KEYS = {"adaptive": ("method", "rtol", "atol"), "fixed": ("method", "steps_per_cycle")}
 START_TOL = 1e-9  # m: the simulator's default start_tol
 PLANE_TOL = 1e-9  # |cos| of the angle between normal and start − centre: Circle's test
+PROJECT_TOL = 1e-3  # in_plane = "project" moves a centre at most this far off (in |cos|)
 
 
 @dataclass(frozen=True)
@@ -73,14 +75,18 @@ def read_start(table: Table, arm: Manipulator) -> FloatArray:
     return q0
 
 
-def read_path(table: Table, arm: Manipulator, q0: FloatArray) -> tuple[Path, float, int]:
-    """The closed path of ``[path]`` through ``f(q0)``, the speed (m/s) and the cycles."""
+def read_path(
+    table: Table, arm: Manipulator, q0: FloatArray, notes: list[str] | None = None
+) -> tuple[Path, float, int]:
+    """The closed path of ``[path]`` through ``f(q0)``, the speed (m/s) and the cycles;
+    what was adjusted on the way (``in_plane = "project"``) is appended to ``notes``."""
     kind = table.choice("kind", tuple(PATH_KEYS))
     table.only(PATH_KEYS[kind], f" for a {kind} path")
     start = arm.fk(q0)[: arm.position_dim]
     if "start" in table:
         _check_start(table, start)
-    path = _circle(table, start) if kind == "circle" else _polygon(table, start)
+    notes = [] if notes is None else notes
+    path = _circle(table, start, notes) if kind == "circle" else _polygon(table, start)
     speed = table.number("speed", 1.0, positive=True, within=SPEED_RANGE)
     return path, speed, table.integer("cycles", 1, minimum=1, maximum=MAX_CYCLES)
 
@@ -120,7 +126,7 @@ def _check_start(table: Table, start: FloatArray) -> None:
         )
 
 
-def _circle(table: Table, start: FloatArray) -> Circle:
+def _circle(table: Table, start: FloatArray, notes: list[str]) -> Circle:
     d = start.shape[0]
     _one_of(table, "center", "center_offset")
     if "center_offset" in table:
@@ -135,25 +141,40 @@ def _circle(table: Table, start: FloatArray) -> Circle:
         raise table.error(
             "center", f"is the start point f(q0) = {_point(start)}: the radius is zero"
         )
-    normal = _normal(table, start, center) if d == 3 else None
-    if d == 2 and "normal" in table:
-        raise table.error("normal", "is only for 3-D paths; a 2-D circle lies in its plane")
+    if d == 3:
+        normal, center = _normal(table, start, center, notes)
+    else:
+        normal = None
+        for key in ("normal", "in_plane"):
+            if key in table:
+                raise table.error(key, "is only for 3-D paths; a 2-D circle lies in its plane")
     with table.building("center"):
         return Circle(center, start, direction, normal=normal)
 
 
-def _normal(table: Table, start: FloatArray, center: FloatArray) -> FloatArray:
-    """The 3-D circle's plane normal, ⊥ ``start − center`` (the plane holds both points)."""
+def _normal(
+    table: Table, start: FloatArray, center: FloatArray, notes: list[str]
+) -> tuple[FloatArray, FloatArray]:
+    """The 3-D circle's unit plane normal, ⊥ ``start − center`` (the plane holds both
+    points), and the centre: with ``in_plane = "project"`` a centre at most
+    :data:`PROJECT_TOL` off that plane (in the cosine) is moved onto it, with a note."""
     normal = table.vector("normal", 3, "the normal of the circle's plane")
+    project = table.choice("in_plane", ("exact", "project"), "exact") == "project"
     size = float(np.linalg.norm(normal))
     if size == 0.0:
         raise table.error("normal", "must be a nonzero vector")
     unit = normal / size
     offset = start - center
     cosine = float(unit @ offset) / float(np.linalg.norm(offset))
+    height = float(unit @ offset)
+    fixed = center + height * unit  # the centre moved into the plane through the start
+    if PLANE_TOL < abs(cosine) <= PROJECT_TOL and project:
+        notes.append(
+            f"[path].center moved {abs(height):.3g} m onto the circle's plane through f(q0): "
+            f"{_point(fixed, 12)}"
+        )
+        return unit, fixed
     if abs(cosine) > PLANE_TOL:
-        height = float(unit @ offset)
-        fixed = center + height * unit  # the centre moved into the plane through the start
         hint = (
             f"e.g. center = {_point(fixed, 12)}"
             if np.linalg.norm(start - fixed) > START_TOL
@@ -162,9 +183,11 @@ def _normal(table: Table, start: FloatArray, center: FloatArray) -> FloatArray:
         raise table.error(
             "normal",
             f"is not ⊥ start − centre: f(q0) = {_point(start)} lies {height:.3g} m off the "
-            f"plane through the centre; the circle's plane must hold both points ({hint})",
+            f"plane through the centre; the circle's plane must hold both points ({hint}"
+            + ("" if project else '; or in_plane = "project" for a centre nearly in it')
+            + ")",
         )
-    return unit
+    return unit, center
 
 
 def _polygon(table: Table, start: FloatArray) -> Polygon:

@@ -37,6 +37,7 @@ class Experiment:
     integrator: Integrator
     controls: tuple[ControlSpec, ...]
     source: str = "<dict>"
+    notes: tuple[str, ...] = ()  # what parsing adjusted (a centre projected onto its plane)
 
     def __post_init__(self) -> None:
         self.q0.setflags(write=False)
@@ -81,14 +82,17 @@ def parse_experiment(
     where = None if folder is None else pathlib.Path(folder)
     arm = read_robot(root.table("robot"), where)
     q0 = read_start(root.table("start"), arm)
-    path, speed, cycles = read_path(root.table("path"), arm, q0)
+    notes: list[str] = []
+    path, speed, cycles = read_path(root.table("path"), arm, q0, notes)
     integrator = (
         read_integrator(root.table("integrator"), path.n_pieces)
         if "integrator" in root
         else Integrator()
     )
     controls = read_controls(root, arm, q0, where)
-    return Experiment(plain(data), arm, q0, path, speed, cycles, integrator, controls, source)
+    return Experiment(
+        plain(data), arm, q0, path, speed, cycles, integrator, controls, source, tuple(notes)
+    )
 
 
 def plain(value: Any) -> Any:

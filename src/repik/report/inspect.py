@@ -53,6 +53,7 @@ def inspect_table(experiment: Experiment) -> str:
     for control in experiment.controls:
         margin = float(control.inverse.margin(q0))
         lines.append(f"  {control.name:<20} {control.inverse.name:<24} margin {margin:.4g}")
+    lines += [f"note: {note}" for note in experiment.notes]
     return "\n".join(lines)
 
 
