@@ -20,7 +20,6 @@ from repik.files import (
     CAP_VARIABLE,
     INPUT_CAPS,
     MIB,
-    UMASK,
     FileReadError,
     read_input,
     write_file,
@@ -32,7 +31,9 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_writes_text_and_bytes_with_the_usual_mode(tmp_path: Path) -> None:
     assert write_file(tmp_path / "a.txt", "π = 3.14\n").read_text(encoding="utf-8") == "π = 3.14\n"
     assert write_file(tmp_path / "b.bin", b"\x00\x01").read_bytes() == b"\x00\x01"
-    assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o666 & ~UMASK
+    mask = os.umask(0o022)  # read here, independently of repik.files
+    os.umask(mask)
+    assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o666 & ~mask
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.bin"]
 
 

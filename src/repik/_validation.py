@@ -17,14 +17,15 @@ def as_float_array(value: ArrayLike, name: str) -> FloatArray:
     numbers only (no strings, no complex values, which NumPy would cut to their real part)."""
     try:
         raw = np.asarray(value)
-        if np.iscomplexobj(raw):
-            raise InputError(f"{name} must be real numbers, got complex values")
-        if raw.dtype.kind in "USVMm":
-            raise InputError(f"{name} must be an array of numbers, got text or dates")
+    except (TypeError, ValueError, OverflowError) as exc:  # ragged lists and the like
+        raise InputError(f"{name} must be an array of numbers ({exc})") from None
+    if np.iscomplexobj(raw):
+        raise InputError(f"{name} must be real numbers, got complex values")
+    if raw.dtype.kind in "USVMm":
+        raise InputError(f"{name} must be an array of numbers, got text or dates")
+    try:
         array = np.asarray(raw, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError) as exc:
-        if isinstance(exc, InputError):
-            raise
+    except (TypeError, ValueError, OverflowError) as exc:  # objects that are not numbers
         raise InputError(f"{name} must be an array of numbers ({exc})") from None
     if not np.all(np.isfinite(array)):
         raise InputError(f"{name} contains NaN or infinite values")

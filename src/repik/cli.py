@@ -100,10 +100,16 @@ def _common(
     sub: argparse.ArgumentParser,
     default_out: str | None,
     *,
-    out_note: str = "",
+    command: str | None = None,
     results: str = "results.json",
 ) -> None:
-    out_help = "output folder" + (f" (default: {default_out})" if default_out else out_note)
+    """``--out`` (its default ``default_out``, or named after the input file by
+    ``OUT_SUFFIXES[command]``) and the other output options."""
+    shown = default_out
+    if shown is None and command is not None:
+        suffix = OUT_SUFFIXES[command]
+        shown = f"the file's name with {suffix} for its extension, in the working directory"
+    out_help = "output folder" + (f" (default: {shown})" if shown else "")
     sub.add_argument("--out", metavar="DIR", default=default_out, help=out_help)
     sub.add_argument(
         "--force",
@@ -166,10 +172,7 @@ def _add_file_command(
     output options."""
     sub = commands.add_parser(name, help=help, description=description)
     sub.add_argument(dest, metavar=metavar, help=what)
-    suffix = OUT_SUFFIXES[name]
-    _common(sub, None, out_note=f" (default: the file's name with {suffix} for its "
-            "extension, in the working directory)",
-            results="design.json" if name == "design" else "results.json")  # fmt: skip
+    _common(sub, None, command=name, results="design.json" if name == "design" else "results.json")
     sub.set_defaults(handler=handler)
     return sub
 
@@ -268,8 +271,7 @@ def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         metavar=("I", "J"),
         help="the two joints (1…n) of the drift map figure (default: 1 2)",
     )
-    _common(sub, None, out_note=" (default: the file's name with -drift for its extension, "
-            "in the working directory)")  # fmt: skip
+    _common(sub, None, command="drift")
     sub.set_defaults(handler=_drift)
 
 

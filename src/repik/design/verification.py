@@ -33,7 +33,6 @@ from repik.simulation.simulate import SimulationResult, simulate
 
 Optimiser = Callable[[GradientSpan, float, int], tuple[FloatArray, object]]
 RADII = (0.05, 0.025, 0.0125, 0.00625)  # m: the default circles, largest first
-REGION_RTOL = 1e-9  # of each joint's width (at least 1): leaving the region
 
 
 @dataclass(frozen=True)
@@ -115,7 +114,7 @@ def verify_design(
         return _replace(base, q0=q0, note=f"drift check failed: {exc}")
     first, other = mine.first_cycle, theirs.first_cycle
     distance = float(np.linalg.norm(mine.q[first] - theirs.q[other], axis=-1).max())
-    leaving = region.first_exit(mine.q, REGION_RTOL)
+    leaving = region.first_exit(mine.q)
     return _replace(
         base,
         path=path,
@@ -149,7 +148,7 @@ def _desired_run(
             say(f"the desired inverse fails on the {candidate:g} m circle: {exc}")
             continue
         runs.append((path, run))
-        if radius is not None or region.first_exit(run.q, REGION_RTOL) is None:
+        if radius is not None or region.first_exit(run.q) is None:
             return runs[-1]
         say(f"the desired inverse leaves the region on the {candidate:g} m circle")
     if not runs:

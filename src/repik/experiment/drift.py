@@ -183,6 +183,11 @@ def drift_map(
     else:
         q, valid, residual = samples, np.ones(len(samples), bool), np.zeros(len(samples))
     method, steps = _method(experiment)
+    if backend != "numpy":
+        say(
+            "integrating with the compiled kernels: the first drift map after installing "
+            "repik compiles them (about a minute, once); later runs load them from the cache"
+        )
     runs, used = [], "numpy"
     for control in chosen:
         run, used = _run(experiment, control, q, valid, mode, (method, steps, backend), chunk, say)
@@ -307,12 +312,6 @@ def _run(
     singular, s_stop = np.zeros(N, dtype=bool), np.full(N, np.nan)
     rows, first, used, clock = np.flatnonzero(valid), None, "numpy", time.perf_counter()
     kinds: list[str | None] = [None] * N
-    if backend != "numpy" and not _ANNOUNCED:
-        _ANNOUNCED.append(True)
-        say(
-            "integrating with the compiled kernels: the first drift map after installing "
-            "repik compiles them (about a minute, once); later runs load them from the cache"
-        )
     for begin in range(0, len(rows), max(1, chunk)):
         part = rows[begin : begin + chunk]
         batch: BatchResult = integrate_batch(
@@ -366,7 +365,6 @@ def _integration_error(
 ERROR_STARTS = 32  # completed starts rerun at half the step for the error estimate
 BELOW_ERROR = 3.0  # a drift within this many times the error estimate is not resolved
 SINGULAR_KINDS = ("kinematic", "algorithmic", "lost")  # as in BatchResult.kinds
-_ANNOUNCED: list[bool] = []  # the compile note is said once per process
 
 
 def _summary(control: ControlDrift, starts: FloatArray) -> dict[str, Any]:

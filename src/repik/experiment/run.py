@@ -29,8 +29,6 @@ LBC_HALF_WIDTH = 0.1
 LBC_SAMPLES = 64
 LBC_SEED = 0
 
-REGION_TOL = 1e-9  # relative to the region's widths (at least 1)
-
 
 @dataclass(frozen=True, eq=False)
 class ControlResult:
@@ -160,7 +158,7 @@ def _left_region(control: ControlSpec, simulation: SimulationResult) -> float | 
     region = getattr(control.inverse, "region", None)
     if region is None:
         return None
-    leaving = region.first_exit(simulation.q, REGION_TOL)
+    leaving = region.first_exit(simulation.q)
     return None if leaving is None else float(simulation.s[leaving[0]])
 
 

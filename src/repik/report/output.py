@@ -28,22 +28,9 @@ MARKER = ".repik-output"
 MARKER_TEXT = "This folder holds repik output; repik may overwrite it.\n"
 
 
-def prepare_output_dir(path: str | Path, *, force: bool = False) -> Path:
-    """Check that ``path`` may be written, create it if needed, and mark it as repik's."""
-    check_output_dir(path, force=force)
-    out = Path(path)
-    ours = not out.exists() or not any(out.iterdir()) or (out / MARKER).exists()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        if ours:  # a user's folder written into with --force stays the user's
-            write_file(out / MARKER, MARKER_TEXT)
-    except OSError as exc:
-        raise InputError(f"--out {out}: cannot write there ({exc.strerror})") from None
-    return out
-
-
 def check_output_dir(path: str | Path, *, force: bool = False) -> None:
-    """The checks of :func:`prepare_output_dir` without creating anything."""
+    """Refuse ``path`` if it is not a folder, or a non-empty folder that repik did not
+    create (unless ``force``); creates nothing."""
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
@@ -64,8 +51,9 @@ def staged_output(path: str | Path, *, force: bool = False) -> Iterator[Path]:
     normally, every staged name is checked against ``path`` first: a folder of that name
     there, or (in a folder repik did not create, written into with ``force``) a file of
     that name, refuses the whole output with one line and nothing moved, so a user's
-    file is never replaced. Then ``path`` is prepared (:func:`prepare_output_dir`) and
-    each file renamed onto its name (a link at that name is replaced, not followed).
+    file is never replaced. Then ``path`` is created, marked as repik's if it is (a
+    user's folder written into with ``force`` stays the user's), and each file renamed
+    onto its name (a link at that name is replaced, not followed).
     When the block raises (or is interrupted), the staging folder is removed and
     ``path`` is left as it was.
     """
@@ -83,7 +71,7 @@ def staged_output(path: str | Path, *, force: bool = False) -> Iterator[Path]:
         names = sorted(item.name for item in stage.iterdir())
         _check_names(target, real, names, ours)
         real.mkdir(parents=True, exist_ok=True)
-        if ours:  # as prepare_output_dir: a user's folder written into with force stays theirs
+        if ours:
             write_file(real / MARKER, MARKER_TEXT)
         for name in names:
             os.replace(stage / name, real / name)

@@ -258,9 +258,9 @@ def _run_piece(setup: _Setup, q_start: FloatArray, cycle: int, index: int) -> tu
     if sol.status != 0 or not np.all(np.isfinite(sol.y)):
         good = np.flatnonzero(np.all(np.isfinite(sol.y), axis=0))[-1]
         s_stop = s0 + speed * float(sol.t[good])
-        if nonfinite[0] and min(_margins(setup.inverse, sol.y[:, good])) > HEALTHY_MARGIN:
-            raise _not_finite(setup, sol.y[:, good], s_stop)
-        raise _singularity(setup, sol.y[:, good], s_stop, f"integration stopped: {sol.message}")
+        raise _singularity(
+            setup, sol.y[:, good], s_stop, f"integration stopped: {sol.message}", nonfinite[0]
+        )
     s_local = np.linspace(a, b, setup.samples)
     q = np.asarray(sol.sol((s_local - a) / speed).T)
     q[0], q[-1] = q_start, sol.y[:, -1]
@@ -331,23 +331,26 @@ def _not_finite(setup: _Setup, q: FloatArray, s: float) -> SingularityError:
     )  # fmt: skip
 
 
-def _singularity(setup: _Setup, q: FloatArray, s: float, reason: str) -> SingularityError:
-    """The error for a stop at ``q`` and cumulative arclength ``s``, by the smaller margin
-    (or, where ``G(q)`` itself is NaN or infinite, :func:`_not_finite`)."""
+def _singularity(
+    setup: _Setup, q: FloatArray, s: float, reason: str, nan_after: bool = False
+) -> SingularityError:
+    """The error for a stop at ``q`` and cumulative arclength ``s``, by the smaller margin;
+    :func:`_not_finite` where ``G(q)`` itself is NaN or infinite, or where ``G`` turned
+    NaN just after (``nan_after``) while ``q`` is far from any singularity."""
     q = np.array(q, dtype=np.float64)
     with np.errstate(all="ignore"):
         try:
             undefined = not np.all(np.isfinite(setup.inverse._evaluate(q[None])))
         except (np.linalg.LinAlgError, RepikError):
             undefined = False
-    if undefined:
+    margins = _margins(setup.inverse, q)
+    if undefined or (nan_after and min(margins) > HEALTHY_MARGIN):
         return _not_finite(setup, q, s)
     cycle, s_in = divmod(s, setup.path.length)
     where = (
         f"at s = {s:.9g} m (cycle {int(cycle) + 1}, s = {s_in:.9g} m into it), "
         f"q = {np.array2string(q, precision=9, separator=', ')}"
     )
-    margins = _margins(setup.inverse, q)
     if len(margins) == 2 and margins[1] < margins[0]:
         return AlgorithmicSingularityError(
             f"algorithmic singularity {where}: |n_J·v|/‖v‖ = {margins[1]:.2e}, the augmented "
