@@ -10,6 +10,7 @@ behind a key are re-raised with that key in front (:meth:`Table.building`).
 from __future__ import annotations
 
 import functools
+import math
 import os
 import pathlib
 import tomllib
@@ -145,7 +146,7 @@ class Table:
         within: tuple[float, float] | None = None,
     ) -> float:
         value = self.get(name, default)
-        if not is_number(value) or not np.isfinite(value) or (positive and value <= 0):
+        if not is_number(value) or not _finite(value) or (positive and value <= 0):
             kind = "a positive finite number" if positive else "a finite number"
             raise self.error(name, f"must be {kind}, got {describe(value)}")
         if within is not None and not within[0] <= value <= within[1]:
@@ -196,6 +197,14 @@ class Table:
         if not np.all(np.isfinite(array)):
             raise self.error(name, "must be finite (no nan or inf)")
         return array
+
+
+def _finite(value: float) -> bool:
+    """Finite as a float64 (an ``int`` beyond its range, e.g. 10⁴⁰⁰, is not)."""
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
 
 
 def is_number(value: object) -> bool:
