@@ -327,7 +327,7 @@ def test_refused_documents_through_the_cli_are_exit_2_one_line_nothing_written(
     assert not (folder / "o").exists()
 
 
-@pytest.mark.parametrize("value", [-(2**63) - 1, 2**64, 10**400])
+@pytest.mark.parametrize("value", [-(2**63) - 1, -(2**64), 10**400])
 def test_an_integer_beyond_float64_or_int64_is_refused_in_one_line(value: int) -> None:
     """Found by the fuzz suite: ``rtol = -2⁶³ − 1`` reached ``np.isfinite`` as an int."""
     document = copy.deepcopy(EXAMPLES["three_link_circle"])
