@@ -22,13 +22,7 @@ The pipeline, one front door per workflow:
   :func:`drift_map`.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("repik")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0"
-
+from repik._version import __version__
 from repik.design.certificate import MarginCertificate
 from repik.design.designed import DesignedInverse
 from repik.design.direct import DirectResult, design_direct, paper_direct_design, region_cost

@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from repik import __version__
+from repik._version import __version__
 from repik.errors import InputError, RepikError
 from repik.files import write_file
 from repik.limits import MAX_CYCLES, MAX_DRIFT_WORK, MAX_STARTS

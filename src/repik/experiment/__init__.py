@@ -108,8 +108,9 @@ the way) does not stop the others: its ``error`` is the one-line message and
 ``stopped_at_s`` the arclength of the stop, its other values ``null``.
 """
 
-from repik.experiment.controls import PARAMETERS, ControlSpec
+from repik.experiment.controls import ControlSpec
 from repik.experiment.fields import ExperimentError
+from repik.experiment.inverse_keys import PARAMETERS
 from repik.experiment.run import (
     LBC_HALF_WIDTH,
     LBC_SAMPLES,

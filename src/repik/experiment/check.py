@@ -2,7 +2,7 @@
 
 Sections: ``[robot]`` exactly as in experiment files; ``[region]`` ``lower``/``upper``
 (one bound per joint); ``[inverse]`` one control-like table, ``inverse`` (one of
-:data:`~repik.experiment.controls.PARAMETERS`) with its keys (``weights``; ``h`` or
+:data:`~repik.experiment.inverse_keys.PARAMETERS`) with its keys (``weights``; ``h`` or
 ``gradient``; a design's ``file``, relative to the check file) and an optional
 ``name``; optional ``[check]`` with ``samples`` (Lie bracket points, default 512),
 ``seed`` (0), ``start`` (in the region; default its centre), ``radius`` (m, 0.05) and
@@ -32,15 +32,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from repik import __version__
 from repik._validation import FloatArray
+from repik._version import __version__
 from repik.design.verification import verification_circle
 from repik.errors import SingularityError
-from repik.experiment.controls import NAME, PARAMETERS, inverse_parameters
+from repik.experiment.controls import NAME
 from repik.experiment.design_file import read_box
-from repik.experiment.fields import Table, nesting_guarded, read_toml
+from repik.experiment.fields import Table, nesting_guarded, plain, read_toml
+from repik.experiment.inverse_keys import PARAMETERS, inverse_parameters
 from repik.experiment.robots import read_robot
-from repik.experiment.spec import plain
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.registry import make_inverse
 from repik.limits import MAX_CYCLES, RADIUS_MAX

@@ -1,7 +1,7 @@
 """The ``[[control]]`` tables of an experiment: named generalized inverses.
 
-:data:`PARAMETERS` maps each inverse name that experiment files accept (a name of
-:data:`repik.inverses.INVERSES`) to the keys it takes. The inverse is built through
+Each control names an inverse of :data:`~repik.experiment.inverse_keys.PARAMETERS`
+with the keys it takes. The inverse is built through
 :func:`repik.inverses.make_inverse`; expressions ``h`` go through the safe parser
 (:mod:`repik.expressions`) inside :class:`~repik.inverses.AugmentedInverse`. Each
 control is checked to be regular at the start configuration. ``inverse = "design"``
@@ -14,22 +14,17 @@ from __future__ import annotations
 import pathlib
 import re
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from repik._validation import FloatArray
-from repik.experiment.fields import Table, describe
+from repik.experiment.design_store import load_design
+from repik.experiment.fields import Table
+from repik.experiment.inverse_keys import PARAMETERS, inverse_parameters
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.registry import make_inverse
 from repik.manipulators.base import Manipulator
 
-PARAMETERS: dict[str, tuple[str, ...]] = {
-    "pseudoinverse": (),
-    "weighted_pseudoinverse": ("weights",),
-    "augmented": ("h", "gradient"),
-    "design": ("file",),
-}
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")
 
 
@@ -74,8 +69,6 @@ def read_control(
     kind = table.choice("inverse", tuple(PARAMETERS))
     table.only(("name", "inverse", *PARAMETERS[kind]), f" for inverse {kind!r}")
     if kind == "design":
-        from repik.experiment.design_store import load_design
-
         key = "file"
         file = pathlib.Path(table.text("file"))
         with table.building(key):
@@ -89,36 +82,6 @@ def read_control(
             inverse = make_inverse(kind, arm, **parameters)
     _check_start(table, key, inverse, q0)
     return ControlSpec(name, inverse)
-
-
-def inverse_parameters(table: Table, kind: str, arm: Manipulator) -> dict[str, Any]:
-    """The keyword arguments of :func:`~repik.inverses.make_inverse` for ``kind``."""
-    if kind == "weighted_pseudoinverse":
-        return {"weights": table.numbers("weights")}
-    if kind != "augmented":
-        return {}
-    given = [key for key in ("h", "gradient") if key in table]
-    if len(given) != 1:
-        got = "both" if given else "neither"
-        raise table.error(
-            None, f"an augmented inverse needs exactly one of h or gradient, got {got}"
-        )
-    if given == ["gradient"]:
-        return {"gradient": table.numbers("gradient")}
-    return {"h": _expressions(table, arm)}
-
-
-def _expressions(table: Table, arm: Manipulator) -> str | list[str]:
-    value = table.get("h")
-    if isinstance(value, str) or (
-        isinstance(value, list) and value and all(isinstance(item, str) for item in value)
-    ):
-        return value
-    raise table.error(
-        "h",
-        f"must be an expression in q1..q{arm.n} or a list of {arm.r} of them, "
-        f"got {describe(value)}",
-    )
 
 
 def _check_start(table: Table, key: str, inverse: GeneralizedInverse, q0: FloatArray) -> None:

@@ -28,11 +28,10 @@ from repik.design.bases import build_basis
 from repik.design.engine import DesignResult, design
 from repik.design.verification import VerifyOptions
 from repik.errors import DesignError, InputError
-from repik.experiment.controls import PARAMETERS as INVERSE_PARAMETERS
-from repik.experiment.controls import inverse_parameters
-from repik.experiment.fields import ExperimentError, Table, nesting_guarded, read_toml
+from repik.experiment.fields import ExperimentError, Table, nesting_guarded, plain, read_toml
+from repik.experiment.inverse_keys import PARAMETERS as INVERSE_PARAMETERS
+from repik.experiment.inverse_keys import inverse_parameters
 from repik.experiment.robots import read_robot
-from repik.experiment.spec import plain
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.registry import make_inverse
 from repik.limits import MAX_CYCLES, MAX_OPTIMISER_STARTS, MAX_POINTS, RADIUS_MAX

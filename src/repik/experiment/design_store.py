@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from repik import __version__
 from repik._validation import FloatArray
+from repik._version import __version__
 from repik.design.bases import GradientBasis, build_basis
 from repik.design.designed import DesignedInverse
 from repik.design.proof import MarginProof

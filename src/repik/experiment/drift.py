@@ -35,12 +35,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from repik import __version__
 from repik._validation import FloatArray, as_batch, freeze_arrays
+from repik._version import __version__
 from repik.errors import InputError, UnknownNameError
 from repik.experiment.controls import ControlSpec
+from repik.experiment.fields import plain
 from repik.experiment.robots import joint_limits
-from repik.experiment.spec import Experiment, plain
+from repik.experiment.spec import Experiment
 from repik.files import FileReadError, read_input
 from repik.simulation.batch import BatchResult, integrate_batch
 from repik.simulation.starts import project_starts, sample_box

@@ -248,3 +248,12 @@ def read_toml(path: str | os.PathLike[str]) -> tuple[dict[str, Any], str, pathli
     except UnicodeDecodeError:
         raise ExperimentError("invalid TOML: the file is not UTF-8 text", source=source) from None
     return data, source, pathlib.Path(source).parent
+
+
+def plain(value: Any) -> Any:
+    """A deep copy with mappings as ``dict`` and sequences as ``list`` (JSON-ready)."""
+    if isinstance(value, Mapping):
+        return {str(key): plain(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [plain(item) for item in value]
+    return value

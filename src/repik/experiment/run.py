@@ -16,10 +16,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from repik import __version__
+from repik._version import __version__
 from repik.errors import InputError, RepikError, SingularityError
 from repik.experiment.controls import ControlSpec
-from repik.experiment.spec import Experiment, plain
+from repik.experiment.fields import plain
+from repik.experiment.spec import Experiment
 from repik.region import Box
 from repik.repeatability.lie_bracket import check_lie_bracket
 from repik.simulation.fixed import simulate_fixed

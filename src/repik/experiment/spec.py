@@ -15,7 +15,7 @@ from typing import Any
 from repik._validation import FloatArray
 from repik.errors import InputError
 from repik.experiment.controls import ControlSpec, read_controls
-from repik.experiment.fields import Table, nesting_guarded, read_toml
+from repik.experiment.fields import Table, nesting_guarded, plain, read_toml
 from repik.experiment.robots import read_robot
 from repik.experiment.sections import Integrator, read_integrator, read_path, read_start
 from repik.manipulators.base import Manipulator
@@ -93,12 +93,3 @@ def parse_experiment(
     return Experiment(
         plain(data), arm, q0, path, speed, cycles, integrator, controls, source, tuple(notes)
     )
-
-
-def plain(value: Any) -> Any:
-    """A deep copy with mappings as ``dict`` and sequences as ``list`` (JSON-ready)."""
-    if isinstance(value, Mapping):
-        return {str(key): plain(item) for key, item in value.items()}
-    if isinstance(value, list | tuple):
-        return [plain(item) for item in value]
-    return value

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from repik import __version__
+from repik._version import __version__
 from repik.paper import ControlRun, PaperReproduction
 
 SCHEMA_NAME = "results.schema.json"

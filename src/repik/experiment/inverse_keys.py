@@ -1,0 +1,53 @@
+"""The keys each generalized inverse takes in a table, and reading them.
+
+:data:`PARAMETERS` maps each inverse name that experiment, design and check files
+accept (a name of :data:`repik.inverses.INVERSES`, plus ``design`` for a stored
+``design.json``) to the keys it takes; :func:`inverse_parameters` reads them as the
+keyword arguments of :func:`repik.inverses.make_inverse`. Expressions ``h`` are
+passed on as text, for the safe parser (:mod:`repik.expressions`) inside
+:class:`~repik.inverses.AugmentedInverse`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from repik.experiment.fields import Table, describe
+from repik.manipulators.base import Manipulator
+
+PARAMETERS: dict[str, tuple[str, ...]] = {
+    "pseudoinverse": (),
+    "weighted_pseudoinverse": ("weights",),
+    "augmented": ("h", "gradient"),
+    "design": ("file",),
+}
+
+
+def inverse_parameters(table: Table, kind: str, arm: Manipulator) -> dict[str, Any]:
+    """The keyword arguments of :func:`~repik.inverses.make_inverse` for ``kind``."""
+    if kind == "weighted_pseudoinverse":
+        return {"weights": table.numbers("weights")}
+    if kind != "augmented":
+        return {}
+    given = [key for key in ("h", "gradient") if key in table]
+    if len(given) != 1:
+        got = "both" if given else "neither"
+        raise table.error(
+            None, f"an augmented inverse needs exactly one of h or gradient, got {got}"
+        )
+    if given == ["gradient"]:
+        return {"gradient": table.numbers("gradient")}
+    return {"h": _expressions(table, arm)}
+
+
+def _expressions(table: Table, arm: Manipulator) -> str | list[str]:
+    value = table.get("h")
+    if isinstance(value, str) or (
+        isinstance(value, list) and value and all(isinstance(item, str) for item in value)
+    ):
+        return value
+    raise table.error(
+        "h",
+        f"must be an expression in q1..q{arm.n} or a list of {arm.r} of them, "
+        f"got {describe(value)}",
+    )
