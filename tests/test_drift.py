@@ -17,9 +17,10 @@ from repik.experiment import (
     parse_experiment,
     run_experiment,
 )
-from repik.experiment.drift import drift_map, drift_table, load_starts
+from repik.experiment.drift import drift_map, load_starts
 from repik.report.figures_drift import check_joints, drift_figures
 from repik.report.results import dumps
+from repik.report.table import drift_table
 from repik.simulation import integrate_batch, project_starts, simulate_fixed
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"

@@ -362,7 +362,8 @@ def _drift(args: argparse.Namespace) -> int:
     import numpy as np
 
     from repik.experiment import load_experiment
-    from repik.experiment.drift import HALF_WIDTH, drift_map, drift_table, load_starts
+    from repik.experiment.drift import HALF_WIDTH, drift_map, load_starts
+    from repik.report.table import drift_table
 
     _bounded("--cycles", args.cycles, MAX_CYCLES)
     _bounded("--starts", args.starts, MAX_STARTS)
@@ -462,7 +463,8 @@ def _add_check(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 def _check(args: argparse.Namespace) -> int:
-    from repik.experiment.check import check_table, load_check, run_check
+    from repik.experiment.check import load_check, run_check
+    from repik.report.table import check_table
 
     spec = load_check(args.check)
     out_dir = _default_out(args, args.check, OUT_SUFFIXES["check"])

@@ -152,7 +152,7 @@ class CheckReport:
         b, top = self.bracket, self.bracket.quantile(1.0)
         if top is None:
             return f"{self.spec.name}: undetermined (every sample point is singular)"
-        where = _vector(b.points[b.worst(1)[0]])
+        where = format_q(b.points[b.worst(1)[0]])
         return (
             f"{self.spec.name}: {verdict_word(b.repeatable)} (max bracket residual {top:.3e}; "
             f"repeatable ≤ {b.thresholds.repeatable_below:.0e}, not ≥ "
@@ -348,42 +348,6 @@ def drift_check(
     return DriftCheck(path, sim, None)
 
 
-def check_table(report: CheckReport) -> str:
-    """The report as text: residual statistics, worst points, drift per cycle."""
-    spec, b, arm = report.spec, report.bracket, report.spec.manipulator
-    box = ", ".join(
-        f"{name} ∈ [{lo:.4g}, {hi:.4g}]"
-        for name, lo, hi in zip(arm.joint_names, spec.region.lower, spec.region.upper, strict=True)
-    )
-    left_out = f"{b.singular} singular and {b.undefined} undefined left out"
-    lines = [
-        f"{arm.name} (n = {arm.n}, m = {arm.m}, r = {arm.r}): inverse {spec.name!r} "
-        f"({spec.inverse.name}) over {box}",
-        "",
-        f"Lie bracket residual at {b.points.shape[0]} Sobol points ({b.evaluated} evaluated, "
-        f"{left_out}; {b.derivatives} derivatives; repeatable ≤ "
-        f"{b.thresholds.repeatable_below:.0e}, not ≥ {b.thresholds.not_repeatable_above:.0e})",
-    ]
-    if b.evaluated:
-        stats = [("median", 0.5), ("90 %", 0.9), ("99 %", 0.99), ("max", 1.0)]
-        lines.append("  " + "   ".join(f"{k} {b.quantile(v):.3e}" for k, v in stats))
-        lines.append("  worst points:")
-        for k in b.worst():
-            lines.append(f"    q = {_vector(b.points[k])}   residual {b.per_point[k]:.3e}")
-    lines += [f"  verdict: {report.verdict}", ""]
-    sim, start = report.drift.simulation, _vector(spec.start)
-    lines.append(
-        f"drift on a {spec.radius:g} m circle from q = {start} ({spec.cycles} cycle(s), "
-        f"{METHOD}, rtol = atol = {RTOL:g}, {SPEED:g} m/s)"
-    )
-    if sim is None:
-        lines.append(f"  no drift: the simulation stopped: {report.drift.error}")
-    else:
-        drifts = " ".join(f"{d:.3e}" for d in sim.drift)
-        lines.append(f"  drift ‖q_k − q₀‖ per cycle   {drifts}")
-        lines.append(f"  max ‖q̇‖ (cycle 1)           {sim.max_joint_speed:.4g}")
-    return "\n".join(lines)
-
-
-def _vector(q: FloatArray) -> str:
+def format_q(q: FloatArray) -> str:
+    """A configuration as ``[q1, q2, …]`` to four decimals, for tables and verdicts."""
     return "[" + ", ".join(f"{float(v):.4f}" for v in q) + "]"

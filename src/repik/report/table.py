@@ -1,4 +1,5 @@
-"""Plain-text tables for the terminal: the reproduced paper table and a run summary."""
+"""Plain-text tables for the terminal: the reproduced paper table, and the summaries of
+``repik run``, ``repik drift``, ``repik design`` and ``repik check``."""
 
 from __future__ import annotations
 
@@ -7,10 +8,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from repik.experiment.check import METHOD, RTOL, SPEED, format_q
+from repik.experiment.drift import BELOW_ERROR
+
 if TYPE_CHECKING:
     from repik.design.certificate import MarginCertificate
     from repik.experiment import ExperimentResult
+    from repik.experiment.check import CheckReport
     from repik.experiment.design_file import DesignRun
+    from repik.experiment.drift import DriftMap
     from repik.paper import PaperReproduction
 
 
@@ -168,4 +174,93 @@ def design_table(run: DesignRun) -> str:
         )
         for item in getattr(solution, "solutions", ()):
             lines.append(f"  {item}")
+    return "\n".join(lines)
+
+
+def drift_table(result: DriftMap) -> str:
+    """Per-control completed and singular counts and first-cycle drift quantiles, the
+    median drift after every cycle when there are several (ten at most: the first and
+    last five), and a note where the drift is below the integration error, as text."""
+    widths = [20, 10, 9, 13, 11, 11]
+    head = ["control", "completed", "singular", "median drift", "q95", "max"]
+    lines = [
+        f"drift ‖q_end(1) − q₀‖ after the first cycle, {result.mode} mode",
+        _row(head, widths),
+    ]
+    blocks = result.results_dict()["controls"]
+    for name, block in blocks.items():
+        cells = [name, str(block["completed"]), str(block["singular"])]
+        cells += [_first(block[key]) for key in ("median", "q95", "max")]
+        lines.append(_row(cells, widths))
+    if result.cycles > 1:
+        lines.append(f"median drift ‖q_end(k) − q₀‖ after each cycle k = 1 … {result.cycles}")
+        for name, block in blocks.items():
+            median = block["median"]
+            shown = "—" if median is None else " ".join(f"{x:.3e}" for x in _cut(median))
+            lines.append(_row([name, shown], [20, 60]))
+    for name, block in blocks.items():
+        error = block["integration_error"]
+        if block["below_integration_error"]:
+            lines.append(
+                f"{name}: its median drift is within {BELOW_ERROR:g}× the integration error "
+                f"(step doubling on {error['starts_checked']} starts: at most "
+                f"{error['max'][-1]:.1e} after cycle {result.cycles}): {result.method} at "
+                f"{result.steps_per_cycle} steps per cycle does not resolve it (more steps "
+                "do, unless both are at round-off)"
+            )
+        if block["singular"]:
+            kinds = ", ".join(f"{k} {n}" for k, n in block["singular_by_kind"].items() if n)
+            lines.append(
+                f"{name}: {block['singular']} singular start(s) ({kinds}); the first: "
+                f"{block['first_singularity']}"
+            )
+    failed = int((~result.valid).sum())
+    if result.mode == "project" and failed:
+        lines.append(f"{failed} start(s) did not project onto the path's start and were left out")
+    return "\n".join(lines)
+
+
+def _cut(values: list[float], most: int = 10) -> list[float]:
+    """At most ``most`` values: the first and last halves of a longer list."""
+    return values if len(values) <= most else values[: most // 2] + values[-most // 2 :]
+
+
+def _first(values: list[float] | None) -> str:
+    return "—" if values is None else f"{values[0]:.3e}"
+
+
+def check_table(report: CheckReport) -> str:
+    """The report as text: residual statistics, worst points, drift per cycle."""
+    spec, b, arm = report.spec, report.bracket, report.spec.manipulator
+    box = ", ".join(
+        f"{name} ∈ [{lo:.4g}, {hi:.4g}]"
+        for name, lo, hi in zip(arm.joint_names, spec.region.lower, spec.region.upper, strict=True)
+    )
+    left_out = f"{b.singular} singular and {b.undefined} undefined left out"
+    lines = [
+        f"{arm.name} (n = {arm.n}, m = {arm.m}, r = {arm.r}): inverse {spec.name!r} "
+        f"({spec.inverse.name}) over {box}",
+        "",
+        f"Lie bracket residual at {b.points.shape[0]} Sobol points ({b.evaluated} evaluated, "
+        f"{left_out}; {b.derivatives} derivatives; repeatable ≤ "
+        f"{b.thresholds.repeatable_below:.0e}, not ≥ {b.thresholds.not_repeatable_above:.0e})",
+    ]
+    if b.evaluated:
+        stats = [("median", 0.5), ("90 %", 0.9), ("99 %", 0.99), ("max", 1.0)]
+        lines.append("  " + "   ".join(f"{k} {b.quantile(v):.3e}" for k, v in stats))
+        lines.append("  worst points:")
+        for k in b.worst():
+            lines.append(f"    q = {format_q(b.points[k])}   residual {b.per_point[k]:.3e}")
+    lines += [f"  verdict: {report.verdict}", ""]
+    sim, start = report.drift.simulation, format_q(spec.start)
+    lines.append(
+        f"drift on a {spec.radius:g} m circle from q = {start} ({spec.cycles} cycle(s), "
+        f"{METHOD}, rtol = atol = {RTOL:g}, {SPEED:g} m/s)"
+    )
+    if sim is None:
+        lines.append(f"  no drift: the simulation stopped: {report.drift.error}")
+    else:
+        drifts = " ".join(f"{d:.3e}" for d in sim.drift)
+        lines.append(f"  drift ‖q_k − q₀‖ per cycle   {drifts}")
+        lines.append(f"  max ‖q̇‖ (cycle 1)           {sim.max_joint_speed:.4g}")
     return "\n".join(lines)
