@@ -159,6 +159,20 @@ def test_ppr_pseudoinverse_statistics_match_an_independent_evaluation() -> None:
     assert worst["pair"] == ["x", "y"] and worst["residual"] == lie["max"]
 
 
+def test_the_residual_map_is_the_closed_form_over_the_last_free_joints() -> None:
+    report = check({"kind": "ppr"}, PPR_REGION, {"inverse": "pseudoinverse"}, samples=8)
+    grid = report.residual_map
+    assert grid is not None and grid.joints == (1, 2)
+    q2, q3 = np.meshgrid(*grid.axes, indexing="ij")
+    np.testing.assert_allclose(grid.axes[1][[0, -1]], [-np.pi / 12, np.pi / 12], rtol=1e-15)
+    # the PPR pseudoinverse's residual depends on q3 alone (tests/closed_forms.py)
+    np.testing.assert_allclose(grid.residual, ppr_pseudoinverse_residual(q3), rtol=1e-12)
+    assert grid.residual.shape == q2.shape
+    four = {"kind": "planar", "joints": "RRRR", "lengths": [1.0, 1.0, 1.0, 1.0]}
+    box = {"lower": [0.0, 0.5, 0.5, 0.5], "upper": [0.3, 1.0, 1.0, 1.0]}
+    assert check(four, box, {"inverse": "pseudoinverse"}, samples=8).residual_map is None
+
+
 def test_singular_points_are_counted_and_left_out() -> None:
     # h = d₁: n_J·e₁/‖e₁‖ = sin θ₃/√2, below singularity_tol = 1e-9 for |θ₃| < √2·1e-9.
     region = {"lower": [0.0, 0.0, -3e-9], "upper": [1.0, 1.0, 3e-9]}

@@ -61,6 +61,7 @@ CHECK_KEYS = ("samples", "seed", "start", "radius", "cycles")
 MAX_SAMPLES = 2**20
 CHUNK = 4096  # points per bracket evaluation (bounds the (k, n, m, n) derivative array)
 WORST = 5
+MAP_GRID = 60  # points per axis of the residual map of a 3-joint arm
 METHOD, RTOL, ATOL, SPEED = "DOP853", 1e-12, 1e-12, 1.0
 
 
@@ -138,13 +139,27 @@ class DriftCheck:
 
 
 @dataclass(frozen=True, eq=False)
+class ResidualMap:
+    """The largest Lie bracket residual over a grid of the region's last one or two free
+    ``joints`` (the others at the check's start): ``axes[i]`` the values of
+    ``joints[i]``, ``residual`` of shape ``(len(axes[0]), …)`` indexed like
+    ``meshgrid(*axes, indexing="ij")``, NaN where the point was left out."""
+
+    joints: tuple[int, ...]
+    axes: tuple[FloatArray, ...]
+    residual: FloatArray
+
+
+@dataclass(frozen=True, eq=False)
 class CheckReport:
-    """The outcome of :func:`run_check`."""
+    """The outcome of :func:`run_check`; ``residual_map`` for 3-joint arms with a free
+    joint, else ``None``."""
 
     spec: CheckSpec
     bracket: BracketCheck
     drift: DriftCheck
     timings_s: dict[str, float] = field(default_factory=dict)
+    residual_map: ResidualMap | None = None
 
     @property
     def verdict(self) -> str:
@@ -291,7 +306,28 @@ def run_check(spec: CheckSpec, progress: Callable[[str], None] | None = None) ->
     say(f"simulating {spec.cycles} cycle(s) of a {spec.radius:g} m circle")
     drift = drift_check(spec.inverse, spec.start, spec.radius, spec.cycles)
     timings["drift"] = time.perf_counter() - began
-    return CheckReport(spec, bracket, drift, timings)
+    residual_map = None
+    if spec.manipulator.n == 3 and spec.region.free:
+        began = time.perf_counter()
+        residual_map = residual_grid(spec.inverse, spec.region, spec.start)
+        timings["residual_map"] = time.perf_counter() - began
+    return CheckReport(spec, bracket, drift, timings, residual_map)
+
+
+def residual_grid(
+    inverse: GeneralizedInverse, region: Box, start: FloatArray, grid: int = MAP_GRID
+) -> ResidualMap:
+    """The :class:`ResidualMap` over ``region``'s last two (or one) free joints."""
+    joints = region.free[-2:]
+    axes = tuple(np.linspace(region.lower[j], region.upper[j], grid) for j in joints)
+    mesh = np.meshgrid(*axes, indexing="ij")
+    q = np.tile(start, (mesh[0].size, 1))
+    for j, values in zip(joints, mesh, strict=True):
+        q[:, j] = values.ravel()
+    residual = check_brackets(inverse, q).per_point.reshape(mesh[0].shape)
+    for array in (*axes, residual):
+        array.setflags(write=False)
+    return ResidualMap(tuple(joints), axes, residual)
 
 
 def inverse_margins(inverse: GeneralizedInverse, q: FloatArray) -> FloatArray:

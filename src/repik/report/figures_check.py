@@ -24,7 +24,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from repik.experiment.check import check_brackets
 from repik.report._style import (
     FLOOR,
     check_controls,
@@ -44,10 +43,9 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from repik.experiment.check import CheckReport
+    from repik.experiment.check import CheckReport, ResidualMap
     from repik.repeatability.lie_bracket import Thresholds
 
-GRID = 60
 BINS_PER_DECADE = 4
 TOL_LINE: dict[str, Any] = {"color": "#D55E00", "linestyle": "--", "linewidth": 1.2}
 REPEATABLE_LINE: dict[str, Any] = {"color": "#009E73", "linestyle": ":", "linewidth": 1.4}
@@ -60,8 +58,8 @@ def check_figures(report: CheckReport, out_dir: str | pathlib.Path) -> list[path
     files: list[pathlib.Path] = []
     if report.bracket.evaluated:
         files += save(_histogram(report), out, "check_residual_histogram")
-    if report.spec.manipulator.n == 3 and report.spec.region.free:
-        files += save(_map(report), out, "check_residual_map")
+    if report.residual_map is not None:
+        files += save(_map(report, report.residual_map), out, "check_residual_map")
     if report.drift.simulation is not None:
         files += save(_drift(report), out, "check_drift_per_cycle")
     return files
@@ -89,17 +87,12 @@ def _histogram(report: CheckReport) -> Figure:
     return fig
 
 
-def _map(report: CheckReport) -> Figure:
+def _map(report: CheckReport, grid: ResidualMap) -> Figure:
     spec, b, arm = report.spec, report.bracket, report.spec.manipulator
     labels = [unit_label(name, unit) for name, unit in zip(arm.joint_names, _units(report),
                                                            strict=True)]  # fmt: skip
-    shown = spec.region.free[-2:]
-    axes = [np.linspace(spec.region.lower[j], spec.region.upper[j], GRID) for j in shown]
+    shown, axes, residual = grid.joints, grid.axes, grid.residual
     mesh = np.meshgrid(*axes, indexing="ij")
-    q = np.tile(spec.start, (mesh[0].size, 1))
-    for j, values in zip(shown, mesh, strict=True):
-        q[:, j] = values.ravel()
-    residual = check_brackets(spec.inverse, q).per_point
     fig = new_figure(6.4, 4.6)
     ax = fig.add_subplot()
     if len(shown) == 1:
@@ -107,7 +100,7 @@ def _map(report: CheckReport) -> Figure:
         ax.set_xlabel(labels[shown[0]])
     else:
         i, j = shown
-        _colour_map(fig, ax, mesh, floored(residual)[0].reshape(mesh[0].shape))
+        _colour_map(fig, ax, mesh, floored(residual)[0])
         start_marker(ax, float(spec.start[i]), float(spec.start[j]))
         for k in b.worst(1):
             label = f"worst sample point ({b.per_point[k]:.2e}, projected)"
