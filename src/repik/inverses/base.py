@@ -19,8 +19,13 @@ A :class:`GeneralizedInverse` of a manipulator gives ``G(q)`` (n×m) for the con
    exists; ``symbolic_distribution()`` and ``symbolic_null_vector()`` give the
    cheapest exact forms for the symbolic tests.
 
-``_evaluate`` is the unchecked kernel (used inside integrators, where solver events
-watch ``margin`` instead).
+Kernel interface
+    ``_evaluate(q)`` is the unchecked kernel that ``__call__`` wraps: it takes ``q``
+    already validated (float64, ``(..., n)``) and returns ``G(q)`` as ``(..., n, m)``
+    without the singularity check (NaN or inf where ``G`` does not exist). Subclasses
+    implement it; repik's integrators, experiments and design code call it directly,
+    where solver events or an explicit margin check watch ``margin`` instead. It is
+    protected: other code calls ``__call__``.
 """
 
 from __future__ import annotations

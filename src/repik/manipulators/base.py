@@ -21,6 +21,16 @@ A :class:`Manipulator` maps joints ``q ∈ Rⁿ`` to task coordinates ``x = f(q)
    measure the orientation by the angle between orientations.
 
 Units: metres for prismatic joints and lengths, radians for revolute joints.
+
+Kernel interface
+    ``_fk(q)``, ``_jacobian(q)``, ``_jacobian_derivative(q)`` and
+    ``_task_error(q, x_desired)`` are the unchecked kernels that ``fk``, ``jacobian``,
+    ``jacobian_derivative`` and ``task_error`` wrap: they take arguments already
+    validated (float64, ``q: (..., n)``, ``x_desired: (..., m)``) and return what their
+    public counterparts do. Subclasses implement them; repik's inverses, simulation and
+    design code call them directly in their inner loops, which skips revalidating
+    arrays they built themselves. They are protected: other code calls the public
+    methods.
 """
 
 from __future__ import annotations
