@@ -9,8 +9,8 @@ import pytest
 import sympy as sp
 
 from repik.design.bases import build_basis, check_span, from_functions
-from repik.design.basis import GradientSpan
 from repik.design.engine import design
+from repik.design.span import GradientSpan
 from repik.errors import InputError, RepikError, UnknownNameError
 from repik.inverses import null_vector
 from repik.manipulators import PlanarChain, ppr_arm

@@ -12,8 +12,8 @@ import pytest
 from scipy.integrate import quad
 from scipy.optimize import minimize, minimize_scalar
 
-from repik.design.basis import GradientSpan, linear_basis
 from repik.design.direct import design_direct, paper_direct_design, region_cost
+from repik.design.span import GradientSpan, linear_basis
 from repik.errors import DesignError, InputError
 from repik.inverses import AugmentedInverse, Pseudoinverse, WeightedPseudoinverse, null_vector
 from repik.manipulators import PlanarChain, ppr_arm

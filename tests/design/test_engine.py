@@ -16,9 +16,9 @@ from scipy.integrate import quad
 from scipy.optimize import minimize
 
 from repik.design.bases import build_basis
-from repik.design.basis import GradientSpan
 from repik.design.designed import DesignedInverse
 from repik.design.engine import PROOF_ROOM, design
+from repik.design.span import GradientSpan
 from repik.design.subspace import _margin_values
 from repik.design.verification import VerifyOptions, verification_circle
 from repik.errors import DesignError

@@ -18,13 +18,13 @@ from scipy.spatial.transform import Rotation
 
 from repik.design.affine import AffineForm, variables
 from repik.design.bases import build_basis
-from repik.design.basis import null_space_basis_for
 from repik.design.enclosure import MarginEnclosure
 from repik.design.enclosure_basis import gradient_forms
 from repik.design.enclosure_kinematics import jacobian_jets, null_space_rows
 from repik.design.enclosure_null import null_vector, preconditioner
 from repik.design.engine import design
 from repik.design.proof import prove_margin
+from repik.design.span import null_space_basis_for
 from repik.experiment.design_store import margin_status
 from repik.manipulators import PlanarChain, panda, ppr_arm
 from repik.region import Box

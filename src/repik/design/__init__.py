@@ -7,7 +7,6 @@ any arm and ``r``, rich gradient bases, certified margins, built-in verification
 """
 
 from repik.design.bases import FAMILIES, GradientBasis, build_basis, from_functions
-from repik.design.basis import GradientSpan, linear_basis
 from repik.design.certificate import MarginCertificate
 from repik.design.designed import DesignedInverse
 from repik.design.direct import (
@@ -20,6 +19,7 @@ from repik.design.direct import (
 from repik.design.engine import DesignResult, design
 from repik.design.method1 import Method1Result, derive_class, design_method1, optimal_k
 from repik.design.pde import PdeResult, PdeSolution, integrability_pde, satisfies, solve_pde
+from repik.design.span import GradientSpan, linear_basis
 from repik.design.terms import ProductTerms
 from repik.design.verification import Verification, VerifyOptions
 

@@ -20,8 +20,8 @@ import numpy as np
 from scipy.optimize import minimize
 
 from repik._validation import FloatArray
-from repik.design.basis import GradientSpan
 from repik.design.proof import MarginProof, prove_margin
+from repik.design.span import GradientSpan
 from repik.errors import DesignError, InputError
 from repik.inverses.augmented import AugmentedInverse
 from repik.region import Box
@@ -201,7 +201,7 @@ def principal_margin(span: GradientSpan, A: FloatArray, q: FloatArray) -> FloatA
     """``σ_min(N_Jᵀ Q)``, ``Q`` an orthonormal basis of ``span V`` (``V = B(q) A``): the
     cosine of the largest principal angle between ``span V`` and the null space of
     ``J``, invariant under ``A → AR`` and ``|n_J·v|/‖v‖`` for ``r = 1``: ``(k,)``."""
-    from repik.design.basis import null_space_basis_for
+    from repik.design.span import null_space_basis_for
 
     V = span.basis.gradients(q) @ A.reshape(span.size, -1)
     Q, _ = np.linalg.qr(V)

@@ -1,7 +1,7 @@
 """The direct method (method 2): the best augmenting gradient in a span, eqs. (12)–(16).
 
 :func:`design_direct` minimises the cost (16), ``C(a) = ∫_Ω ‖G_dᵀv‖²/(n_J·v)² dq`` over
-``v = Σ a_i ∇h_i`` (quadrature and exact gradient in :class:`~repik.design.basis.GradientSpan`),
+``v = Σ a_i ∇h_i`` (quadrature and exact gradient in :class:`~repik.design.span.GradientSpan`),
 with SLSQP from several deterministic starts, subject to
 
 - a normalisation (``C`` and the control are invariant to scaling ``a``): entries
@@ -28,7 +28,7 @@ from scipy.optimize import OptimizeResult, minimize
 
 from repik._validation import FloatArray
 from repik.design.bases import GradientBasis
-from repik.design.basis import (
+from repik.design.span import (
     BasisLike,
     GradientSpan,
     NormBound,

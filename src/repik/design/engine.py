@@ -1,7 +1,7 @@
 """The design engine: the repeatable inverse nearest to a desired one, verified.
 
 :func:`design` minimises ``C = ∫_Ω ‖G_r − G_d‖²_F dq`` (eq. (16); its ``r > 1`` form in
-:mod:`repik.design.basis`) over ``V = B(q) A`` for any arm, any registered desired
+:mod:`repik.design.span`) over ``V = B(q) A`` for any arm, any registered desired
 inverse and any :class:`~repik.design.bases.GradientBasis`, on a
 :class:`~repik.region.Quadrature` (tensor Gauss–Legendre for few free joints, scrambled
 Sobol points for many), subject to the algorithmic-singularity margin
@@ -42,7 +42,6 @@ import numpy as np
 
 from repik._validation import FloatArray, count
 from repik.design.bases import GradientBasis, build_basis
-from repik.design.basis import BasisLike, GradientSpan, SpanConstraints
 from repik.design.certificate import (
     MarginCertificate,
     certify_margin,
@@ -52,6 +51,7 @@ from repik.design.certificate import (
 )
 from repik.design.direct import FEASIBILITY_TOL, Run, best_run, solve_slsqp, starting_points
 from repik.design.proof import PROOF_SECONDS
+from repik.design.span import BasisLike, GradientSpan, SpanConstraints
 from repik.design.subspace import minimise_unconstrained, solve_subspace
 from repik.design.verification import (
     Verification,
@@ -192,7 +192,7 @@ def _as_gradient_basis(
         return build_basis(basis, manipulator.n, region=region, manipulator=manipulator)
     if isinstance(basis, GradientBasis):
         return basis
-    from repik.design.basis import as_basis
+    from repik.design.span import as_basis
 
     return as_basis(basis, manipulator.n)
 

@@ -1,7 +1,7 @@
 """The direct method for ``r > 1`` redundant degrees: ``V = B(q) A`` with ``A`` N×r.
 
 The cost ``C(A) = Σ_p w_p ‖(VᵀN_J)⁻¹VᵀG_d‖²_F`` and its gradient are in
-:class:`~repik.design.basis.GradientSpan`; it depends only on the column span of
+:class:`~repik.design.span.GradientSpan`; it depends only on the column span of
 ``A``, so the optimiser fixes the gauge by ``AᵀA = I`` (``r(r+1)/2`` equalities). The
 margin constraint is ``σ·g_p(A) ≥ ε`` at the nodes with the smooth
 
@@ -24,8 +24,8 @@ import numpy as np
 from scipy.optimize import minimize
 
 from repik._validation import FloatArray
-from repik.design.basis import GradientSpan
 from repik.design.direct import FEASIBILITY_TOL
+from repik.design.span import GradientSpan
 from repik.errors import DesignError
 
 SLSQP_OPTIONS = {"maxiter": 500, "ftol": 1e-13}
@@ -42,7 +42,7 @@ def least_squares_subspace(span: GradientSpan) -> FloatArray:
     ``T_p`` spans the null space of ``G_dᵀ`` (``G_dᵀT_p = 0``, so ``W = 0``: the control
     would equal ``G_d`` if ``V`` could match it), the natural start.
     """
-    from repik.design.basis import null_space_basis_for
+    from repik.design.span import null_space_basis_for
 
     nodes = span.nodes
     J = span.manipulator._jacobian(nodes)

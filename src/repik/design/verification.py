@@ -22,8 +22,8 @@ from numpy.typing import ArrayLike
 
 from repik._validation import FloatArray, as_vector
 from repik.design.bases import build_basis
-from repik.design.basis import GradientSpan
 from repik.design.certificate import dense_sample
+from repik.design.span import GradientSpan
 from repik.errors import DesignError, RepikError, SingularityError
 from repik.inverses.augmented import AugmentedInverse
 from repik.manipulators.base import Manipulator
