@@ -351,7 +351,7 @@ def test_best_run_falls_back_on_runs_stalled_at_round_off() -> None:
     round-off); with no converged run, the cheapest feasible stalled one is taken."""
     from scipy.optimize import OptimizeResult
 
-    from repik.design.direct import Run, best_run
+    from repik.design.optimise import Run, best_run
 
     def run(cost: float, feasible: bool, success: bool, stalled: bool) -> Run:
         result = OptimizeResult(success=success, status=0 if success else 8, message="m")

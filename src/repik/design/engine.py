@@ -49,7 +49,7 @@ from repik.design.certificate import (
     with_proof,
     worst_points,
 )
-from repik.design.direct import FEASIBILITY_TOL, Run, best_run, solve_slsqp, starting_points
+from repik.design.optimise import FEASIBILITY_TOL, Run, best_run, solve_slsqp, starting_points
 from repik.design.proof import PROOF_SECONDS
 from repik.design.span import BasisLike, GradientSpan, SpanConstraints
 from repik.design.subspace import minimise_unconstrained, solve_subspace

@@ -24,7 +24,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from repik._validation import FloatArray
-from repik.design.direct import FEASIBILITY_TOL
+from repik.design.optimise import FEASIBILITY_TOL
 from repik.design.span import GradientSpan
 from repik.errors import DesignError
 
