@@ -8,6 +8,7 @@ differences; long simulations with the adaptive integrator.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -19,7 +20,7 @@ from repik.design.bases import build_basis
 from repik.design.designed import DesignedInverse
 from repik.design.engine import PROOF_ROOM, design
 from repik.design.span import GradientSpan
-from repik.design.subspace import _margin_values
+from repik.design.subspace import SubspaceSolution, _margin_values, solve_subspace
 from repik.design.verification import VerifyOptions, verification_circle
 from repik.errors import DesignError
 from repik.inverses import Pseudoinverse, WeightedPseudoinverse
@@ -66,6 +67,18 @@ def test_r2_cost_and_margin_gradients_equal_central_differences() -> None:
         dm = _margin_values(span, A + E, 1, 0.05)[0] - _margin_values(span, A - E, 1, 0.05)[0]
         np.testing.assert_allclose(jac[:, k], dm / (2 * h), atol=1e-6)
     assert values.shape == (span.nodes.shape[0],)
+
+
+def test_solve_subspace_returns_a_frozen_solution_with_orthonormal_coefficients() -> None:
+    span = span4([{"kind": "linear"}], points=3)
+    found = solve_subspace(span, 0.0, 1)
+    assert isinstance(found, SubspaceSolution)
+    np.testing.assert_allclose(found.coefficients.T @ found.coefficients, np.eye(2), atol=1e-12)
+    assert found.sign in (1, -1)
+    assert (found.starts_tried, found.starts_converged) == (1, 1)
+    assert found.iterations > 0 and found.message
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        found.sign = -found.sign  # type: ignore[misc]
 
 
 def test_ppr_cost_decreases_to_method_1_and_never_below() -> None:

@@ -202,8 +202,16 @@ def _optimise(
 ) -> tuple[FloatArray, OptimiserReport]:
     """The best feasible coefficients ``A (N, r)`` from several starts."""
     if span.r > 1:
-        A, sign, message, iterations, tried, converged = solve_subspace(span, epsilon, starts)
-        return A, OptimiserReport(message, iterations, tried, converged, sign, 0.0)
+        found = solve_subspace(span, epsilon, starts)
+        report = OptimiserReport(
+            found.message,
+            found.iterations,
+            found.starts_tried,
+            found.starts_converged,
+            found.sign,
+            0.0,
+        )
+        return found.coefficients, report
     cons = SpanConstraints.build(span, None, (), epsilon)
     runs = []
     for x0, sign in starting_points(cons, starts, START_SPREAD):

@@ -12,12 +12,14 @@ space; as each cosine is at most 1, ``|g_p| ≥ ε`` implies that the smallest p
 cosine ``σ_min(N_Jᵀ Q)`` (``Q`` orthonormal, ``span Q = span V``; the certified margin)
 is ``≥ ε``, a conservative form of the margin (exact for ``r = 1``); its exact gradient is in
 :func:`_margin_values`. Constraints enter by cutting planes (the lowest-margin nodes
-first), as for ``r = 1``.
+first), as for ``r = 1``. :func:`solve_subspace` returns the best design as a
+:class:`SubspaceSolution`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -75,11 +77,29 @@ def _margin_values(
     return sign * g - eps, sign * dg.reshape(dg.shape[0], -1)
 
 
-def solve_subspace(
-    span: GradientSpan, epsilon: float, starts: int
-) -> tuple[FloatArray, int, str, int, int, int]:
-    """The best ``A (N, r)`` with orthonormal columns; returns ``(A, sign, message,
-    iterations, starts tried, starts converged)``. Raises :class:`DesignError`."""
+@dataclass(frozen=True)
+class SubspaceSolution:
+    """The best feasible design found by :func:`solve_subspace`.
+
+    ``coefficients``: ``A (N, r)`` with orthonormal columns (``AᵀA = I``), the cheapest
+    converged run; ``sign``: the orientation ``σ = ±1`` of ``det(VᵀN_J)`` on the
+    region; ``message`` and ``iterations``: the optimiser's for that run (BFGS where
+    the margin was inactive, else SLSQP or the quadratic penalty); ``starts_tried``:
+    the starts run; ``starts_converged``: those that ended feasible and converged.
+    """
+
+    coefficients: FloatArray
+    sign: int
+    message: str
+    iterations: int
+    starts_tried: int
+    starts_converged: int
+
+
+def solve_subspace(span: GradientSpan, epsilon: float, starts: int) -> SubspaceSolution:
+    """The best ``A (N, r)`` with orthonormal columns from ``starts`` starts, with
+    ``σ g_p(A) ≥ ε`` at the constraint points (see :class:`SubspaceSolution`).
+    Raises :class:`DesignError` when no start converges to a feasible design."""
     N, r = span.size, span.r
     fit = least_squares_subspace(span)
     rng = np.random.default_rng(0)
@@ -114,7 +134,9 @@ def solve_subspace(
             f"{epsilon:g}; lower epsilon or change the basis"
         )
     _, A, sign, result = min(good, key=lambda run: run[0])
-    return A, sign, str(result.message), int(result.nit), len(candidates), len(good)
+    return SubspaceSolution(
+        A, sign, str(result.message), int(result.nit), len(candidates), len(good)
+    )
 
 
 def minimise_unconstrained(span: GradientSpan, A0: FloatArray) -> Any:
