@@ -89,19 +89,16 @@ def certify_margin(
     Raises :class:`DesignError` if ``det(VᵀN_J)`` changes sign (an algorithmic
     singularity between the nodes).
     """
-    coefficients = A if span.r > 1 else A[:, 0]
-    node = float(np.min(principal_margin(span, coefficients, span.nodes)))
-    margin, at, size = _sample_margin(span, coefficients, sign, span.region, inverse)
-    observed, observed_at = refine_minimum(span, coefficients, span.region, at)
+    node = float(np.min(principal_margin(span, A, span.nodes)))
+    margin, at, size = _sample_margin(span, A, sign, span.region, inverse)
+    observed, observed_at = refine_minimum(span, A, span.region, at)
     if observed > margin:  # the same point, evaluated by another route (an ulp apart)
         observed, observed_at = margin, at
     safety_margin = safety_at = None
     if safety_region is not None:
         if safety_region.n != span.region.n:
             raise InputError(f"safety region bounds {safety_region.n} joints, not {span.region.n}")
-        safety_margin, safety_at, _ = _sample_margin(
-            span, coefficients, sign, safety_region, inverse
-        )
+        safety_margin, safety_at, _ = _sample_margin(span, A, sign, safety_region, inverse)
     return MarginCertificate(
         epsilon, observed, observed_at, margin, at, size, node, safety_region, safety_margin,
         safety_at,
@@ -131,8 +128,8 @@ def refine_minimum(
     free = list(region.free)
     if not free:
         return float(principal_margin(span, coefficients, region.lower[None])[0]), region.lower
-    starts = np.concatenate([worst[None], region_corners(region), worst_points(
-        span, coefficients.reshape(span.size, -1), region, REFINE_STARTS)])  # fmt: skip
+    worst_sample = worst_points(span, coefficients, region, REFINE_STARTS)
+    starts = np.concatenate([worst[None], region_corners(region), worst_sample])
     values = principal_margin(span, coefficients, starts)
     best_value, best_q = float(values.min()), starts[int(np.argmin(values))]
     bounds = list(zip(region.lower[free], region.upper[free], strict=True))
@@ -237,5 +234,5 @@ def constraint_sample(region: Box) -> FloatArray:
 def worst_points(span: GradientSpan, A: FloatArray, region: Box, count: int) -> FloatArray:
     """The ``count`` points of :func:`dense_sample` with the smallest margin: ``(count, n)``."""
     sample = dense_sample(region)
-    values = principal_margin(span, A if span.r > 1 else A[:, 0], sample)
+    values = principal_margin(span, A, sample)
     return sample[np.argsort(values)[:count]]

@@ -152,7 +152,7 @@ def design(
         )  # fmt: skip
         say("optimising")
         A, report = _optimise(span, epsilon * (1 + PROOF_ROOM), starts)
-        inverse = span.inverse(A if manipulator.r > 1 else A[:, 0])
+        inverse = span.inverse(A)
         say("certifying the margin")
         certificate = certify_margin(span, A, report.sign, epsilon, safety_region, inverse)
         if certificate.meets_epsilon:
@@ -163,7 +163,7 @@ def design(
     report = OptimiserReport(**{**vars(report), "seconds": time.perf_counter() - began})
     say("proving the margin")
     certificate = with_proof(certificate, span, A, proof_seconds)
-    cost = span.cost(A if manipulator.r > 1 else A[:, 0])
+    cost = span.cost(A)
     coarse = _coarse_cost(span, A, seed)
     verification = None
     if verify is not None:
@@ -245,4 +245,4 @@ def _coarse_cost(span: GradientSpan, A: FloatArray, seed: int) -> float:
     coarse = GradientSpan.build(
         span.manipulator, span.basis, region, span.desired, quadrature=half, check=False
     )
-    return coarse.cost(A if span.r > 1 else A[:, 0])
+    return coarse.cost(A)

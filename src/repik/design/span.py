@@ -34,7 +34,7 @@ import numpy as np
 import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
-from repik._validation import FloatArray, as_float_array, as_vector
+from repik._validation import FloatArray, as_float_array
 from repik.design.bases import GradientBasis, check_span, from_functions
 from repik.design.designed import DesignedInverse
 from repik.errors import DesignError, InputError
@@ -73,6 +73,12 @@ class GradientSpan:
     ``Nb (P, r, N)`` (``N_JᵀB``, ``N_J`` the null-space basis: ``n_J`` for ``r = 1``, the
     Löwdin basis of :func:`~repik.inverses.nullspace.null_space_basis` from the region's
     centre for ``r > 1``). For ``r = 1`` the coefficients are ``a (N,)`` and ``b = Nb[:, 0]``.
+
+    Every method taking coefficients accepts ``A (N, r)`` for any ``r`` and, for
+    ``r = 1``, the vector ``a (N,)`` too: ``(N, 1)`` and ``(N,)`` give identical results
+    (:meth:`check_coefficients`). :meth:`subspace_cost` and
+    :meth:`subspace_cost_and_gradient` evaluate the ``r > 1`` form of the cost on
+    ``A (N, r)`` for every ``r``, ``r = 1`` included (equal to eq. (16) to round-off).
     """
 
     manipulator: Manipulator
@@ -175,23 +181,30 @@ class GradientSpan:
         return self.basis.size
 
     def check_coefficients(self, a: ArrayLike) -> FloatArray:
-        """``a (N,)`` for ``r = 1``, ``A (N, r)`` for any ``r`` (a vector is ``(N, 1)``)."""
-        if self.r == 1 and np.ndim(a) == 1:
-            return as_vector(a, "coefficients", self.size)
+        """The coefficients in one form: for ``r = 1`` the vector ``a (N,)``, given as
+        ``(N,)`` or ``(N, 1)``; for ``r > 1`` the matrix ``A (N, r)``. Any other shape,
+        or entries that are not finite real numbers, is an :class:`InputError`."""
+        A = self._as_matrix(a)
+        return A.reshape(self.size) if self.r == 1 else A
+
+    def _as_matrix(self, a: ArrayLike) -> FloatArray:
+        """The coefficients as ``A (N, r)``; for ``r = 1`` a vector ``(N,)`` is ``(N, 1)``."""
         A = as_float_array(a, "coefficients")
+        if self.r == 1 and A.shape == (self.size,):
+            return A[:, None]
         if A.shape != (self.size, self.r):
+            vector = f"({self.size},) or " if self.r == 1 else ""
             raise InputError(
-                f"coefficients must have shape ({self.size}, {self.r}), got {A.shape}"
+                f"coefficients must have shape {vector}({self.size}, {self.r}), got {A.shape}"
             )
         return A
 
     def integrand(self, a: ArrayLike) -> FloatArray:
         """``‖G_r − G_d‖²_F`` at the nodes (eq. (16)): ``(P,)``."""
         a = self.check_coefficients(a)
-        if a.ndim == 1:
+        if self.r == 1:
             return np.asarray(np.sum((self.K @ a) ** 2, axis=-1) / (self.b @ a) ** 2)
-        X, _ = self._subspace(a)
-        return np.asarray(np.sum(X**2, axis=(-2, -1)))
+        return self._subspace_integrand(a)
 
     def cost(self, a: ArrayLike) -> float:
         """``C = ∫_Ω ‖G_r − G_d‖²_F dq`` by the quadrature (eq. (16); for ``r > 1``
@@ -199,17 +212,34 @@ class GradientSpan:
         return self.quadrature.integrate(self.integrand(a))
 
     def cost_and_gradient(self, a: ArrayLike) -> tuple[float, FloatArray]:
-        """``C`` and its exact gradient, of the shape of the coefficients."""
-        a = self.check_coefficients(a)
-        if a.ndim == 1:
-            Ka = self.K @ a  # (P, m)
-            num = np.sum(Ka**2, axis=-1)
-            den = self.b @ a
-            # Σ_p w_p [2 K_pᵀK_p a/den² − 2 num b_p/den³] as one matrix–vector product each.
-            c = (self.weights / den**2)[:, None] * Ka
-            grad = 2 * (self._K_flat.T @ c.ravel()) - 2 * (self.weights * num / den**3) @ self.b
-            return float(self.weights @ (num / den**2)), np.asarray(grad)
-        X, M = self._subspace(a)
+        """``C`` and its exact gradient, of the shape of the coefficients given."""
+        coefficients = self.check_coefficients(a)
+        if self.r > 1:
+            return self._subspace_cost_and_gradient(coefficients)
+        Ka = self.K @ coefficients  # (P, m)
+        num = np.sum(Ka**2, axis=-1)
+        den = self.b @ coefficients
+        # Σ_p w_p [2 K_pᵀK_p a/den² − 2 num b_p/den³] as one matrix–vector product each.
+        c = (self.weights / den**2)[:, None] * Ka
+        grad = 2 * (self._K_flat.T @ c.ravel()) - 2 * (self.weights * num / den**3) @ self.b
+        return float(self.weights @ (num / den**2)), np.asarray(grad).reshape(np.shape(a))
+
+    def subspace_cost(self, A: ArrayLike) -> float:
+        """``C(A) = Σ_p w_p ‖X_p‖²_F``, the ``r > 1`` form of the cost (module docstring),
+        on ``A (N, r)`` for any ``r``; for ``r = 1`` the cost (16) to round-off."""
+        return self.quadrature.integrate(self._subspace_integrand(self._as_matrix(A)))
+
+    def subspace_cost_and_gradient(self, A: ArrayLike) -> tuple[float, FloatArray]:
+        """:meth:`subspace_cost` and its exact gradient ``∇C(A)``, of the shape of ``A``."""
+        value, grad = self._subspace_cost_and_gradient(self._as_matrix(A))
+        return value, grad.reshape(np.shape(A))
+
+    def _subspace_integrand(self, A: FloatArray) -> FloatArray:
+        X, _ = self._subspace(A)
+        return np.asarray(np.sum(X**2, axis=(-2, -1)))
+
+    def _subspace_cost_and_gradient(self, A: FloatArray) -> tuple[float, FloatArray]:
+        X, M = self._subspace(A)
         # dC = 2 Σ w ⟨(Kᵀ − NbᵀX) Xᵀ M⁻¹, dA⟩ with M = VᵀN_J = (Nb A)ᵀ.
         Y = np.swapaxes(np.linalg.solve(np.swapaxes(M, -1, -2), X), -1, -2)  # (P, m, r)
         grad = np.einsum("pmk,pms->pks", self.K, Y) - np.einsum("prk,prs->pks", self.Nb, X @ Y)

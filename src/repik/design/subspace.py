@@ -149,16 +149,18 @@ def minimise_unconstrained(span: GradientSpan, A0: FloatArray) -> Any:
 def scaled_objective(
     span: GradientSpan, A0: FloatArray
 ) -> Callable[[FloatArray], tuple[float, FloatArray]]:
-    """``C(A)/C(A0)`` and its gradient on the flattened ``A``; ``1e30`` where ``C`` is
-    undefined (a node where ``VᵀN_J`` is singular), which line searches back off from."""
+    """``C(A)/C(A0)`` and its gradient on the flattened ``A`` (the ``r > 1`` form of the
+    cost, :meth:`~repik.design.span.GradientSpan.subspace_cost`, for every ``r``);
+    ``1e30`` where ``C`` is undefined (a node where ``VᵀN_J`` is singular), which line
+    searches back off from."""
     N, r = A0.shape
-    c0 = span.cost(A0)
+    c0 = span.subspace_cost(A0)
     scale = c0 if np.isfinite(c0) and c0 > 0 else 1.0
 
     def objective(x: FloatArray) -> tuple[float, FloatArray]:
         with np.errstate(divide="ignore", invalid="ignore"):
             try:
-                value, grad = span.cost_and_gradient(x.reshape(N, r))
+                value, grad = span.subspace_cost_and_gradient(x.reshape(N, r))
             except np.linalg.LinAlgError:
                 return 1e30, np.zeros_like(x)
         if not np.isfinite(value):

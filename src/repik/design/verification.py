@@ -183,21 +183,20 @@ def baseline_costs(span: GradientSpan, optimise: Optimiser) -> dict[str, float |
     out: dict[str, float | None] = {}
     try:
         A, _ = optimise(lin, 0.0, 2)
-        margins = lin.margins_at(A if arm.r > 1 else A[:, 0], dense_sample(region))
+        margins = lin.margins_at(A, dense_sample(region))
         ok = np.all(margins > 0) or np.all(margins < 0)
-        out["best constant gradient"] = lin.cost(A if arm.r > 1 else A[:, 0]) if ok else None
+        out["best constant gradient"] = lin.cost(A) if ok else None
     except (DesignError, np.linalg.LinAlgError):
         out["best constant gradient"] = None
     for joints in itertools.combinations(range(arm.n), arm.r):
         A = np.zeros((arm.n, arm.r))
         A[list(joints), range(arm.r)] = 1.0
         name = "lock " + ", ".join(arm.joint_names[j] for j in joints)
-        coefficients = A if arm.r > 1 else A[:, 0]
-        margins = lin.margins(coefficients)
+        margins = lin.margins(A)
         if not (np.all(margins > 1e-9) or np.all(margins < -1e-9)):
             out[name] = None
             continue
         with np.errstate(divide="ignore", invalid="ignore"):
-            value = lin.cost(coefficients)
+            value = lin.cost(A)
         out[name] = value if np.isfinite(value) else None
     return out
