@@ -18,7 +18,7 @@ import sympy as sp
 from repik.design._jets import jet_dummies, trig_reduce_jets
 
 if TYPE_CHECKING:
-    from repik.design.pde import PdeResult
+    from repik.design.pde_result import PdeResult
     from repik.manipulators.base import Manipulator
 
 ODE_HINTS = ("1st_linear", "Bernoulli", "separable", "almost_linear")

@@ -20,16 +20,16 @@ functions after the reduction), with ``ρ`` one of them when ``N`` depends on ``
 only and is not a square; if ``N`` depends on ``t`` and ``y`` both, no split is made.
 Each coefficient is divided by the gcd of its jet coefficients and made monic.
 
-Here: the derivation (:func:`integrability_pde`, :class:`PdeResult`) and the exact check
-of a candidate ``w`` (:func:`satisfies`). The ring and its reduction are in
-:mod:`repik.design._jets`; :func:`solve_pde` and :class:`PdeSolution`, re-exported here,
-are in :mod:`repik.design.pde_solve`.
+Here: the derivation (:func:`integrability_pde`) and the exact check of a candidate
+``w`` (:func:`satisfies`). The ring and its reduction are in :mod:`repik.design._jets`;
+:class:`PdeResult`, re-exported here, is in :mod:`repik.design.pde_result`, and
+:func:`solve_pde` and :class:`PdeSolution`, re-exported too, are in
+:mod:`repik.design.pde_solve`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from functools import reduce
 from itertools import combinations
 from typing import Any
@@ -48,6 +48,7 @@ from repik.design._jets import (
     split,
     trig_reduce_jets,
 )
+from repik.design.pde_result import PdeResult
 from repik.design.pde_solve import PdeSolution, solve_pde
 from repik.errors import InputError, SymbolicError, UnknownNameError
 from repik.inverses.base import GeneralizedInverse
@@ -56,31 +57,6 @@ from repik.manipulators.base import Manipulator
 __all__ = ["PdeResult", "PdeSolution", "integrability_pde", "satisfies", "solve_pde"]
 
 MAX_JACOBIAN_OPS = 3000  # above this the exact derivation is refused (it would not end)
-
-
-@dataclass(frozen=True)
-class PdeResult:
-    """The integrability condition (7)/(8) for ``w(t)``, ``t = variables``.
-
-    ``unknowns`` are the free ``w_i(t)`` (SymPy applied functions; symbols when
-    ``t`` is empty); ``w`` (m×1) is ``w`` with the ``fixed`` entries put in; ``n_G``
-    (n×1) is eq. (6) with ``n_J = c/√N``. ``equations`` (each ``= 0``) are the distinct
-    nonzero reduced coefficients (module docstring); ``separated`` says whether the
-    split over the other joints was made. ``text`` shows one equation per line.
-    """
-
-    manipulator: str
-    desired: str
-    variables: tuple[sp.Symbol, ...]
-    unknowns: tuple[sp.Expr, ...]
-    w: sp.Matrix
-    n_G: sp.Matrix
-    equations: tuple[sp.Expr, ...]
-    separated: bool
-    text: str
-    _arm: Manipulator = field(repr=False, compare=False)
-    _ring: JetRing = field(repr=False, compare=False)
-    _polys: tuple[Any, ...] = field(repr=False, compare=False)
 
 
 def integrability_pde(

@@ -19,7 +19,7 @@ from sympy.core.function import AppliedUndef
 from repik.design._ode import by_quadrature, by_substitution, eliminate
 
 if TYPE_CHECKING:
-    from repik.design.pde import PdeResult
+    from repik.design.pde_result import PdeResult
 
 Status = Literal["solved", "cannot", "trivially integrable", "inconsistent"]
 MAX_SOLVE_OPS = 4000  # equations larger than this are not handed to SymPy's solvers
