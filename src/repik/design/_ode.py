@@ -69,7 +69,7 @@ def by_substitution(
     result: PdeResult, eq: sp.Expr, u: list[sp.Expr], x: sp.Symbol
 ) -> tuple[sp.Eq, str, str] | None:
     """Method 1's route: unknowns ``N = (n_G)_R`` where rows ``R`` of ``Jᵀ`` are constant."""
-    arm = result._arm
+    arm = result.arm
     cols = [i for i in range(arm.m) if result.w[i] in u]
     JT = arm.symbolic().J.T
     for rows in combinations(range(arm.n), len(cols)):

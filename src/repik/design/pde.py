@@ -247,7 +247,7 @@ def satisfies(result: PdeResult, w: sp.Matrix | Sequence[sp.Expr]) -> bool:
     proof, ``False`` a nonzero canonical remainder. ``√`` of a multiple of ``det(JJᵀ)``
     is allowed in ``w``.
     """
-    arm, ring, t = result._arm, result._ring, set(result.variables)
+    arm, ring, t = result.arm, result.ring, set(result.variables)
     w = sp.Matrix(list(w))
     if w.shape != (arm.m, 1):
         raise InputError(f"w must have {arm.m} entries, got {w.shape[0]}")
@@ -261,7 +261,7 @@ def satisfies(result: PdeResult, w: sp.Matrix | Sequence[sp.Expr]) -> bool:
         values = jet_values(ring, subs)
     except SymbolicError:  # other constants or functions than the ring's: reduce in SymPy
         return all(_residual_vanishes(e.subs(subs).doit(), arm) for e in result.equations)
-    return all(ring.reduce(evaluate(p, values, ring)) == 0 for p in result._polys)
+    return all(ring.reduce(evaluate(p, values, ring)) == 0 for p in result.polynomials)
 
 
 def _residual_vanishes(residual: sp.Expr, arm: Manipulator) -> bool:

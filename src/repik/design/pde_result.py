@@ -25,6 +25,10 @@ class PdeResult:
     (n×1) is eq. (6) with ``n_J = c/√N``. ``equations`` (each ``= 0``) are the distinct
     nonzero reduced coefficients (:mod:`repik.design.pde`); ``separated`` says whether
     the split over the other joints was made. ``text`` shows one equation per line.
+    ``manipulator`` and ``desired`` name the arm and ``G_d``; ``arm`` is the arm itself,
+    ``ring`` the :class:`~repik.design._jets.JetRing` of the derivation and
+    ``polynomials`` the equations as reduced polynomials of ``ring``, the form in which
+    a candidate ``w`` is checked exactly (none of the three is compared or shown).
     """
 
     manipulator: str
@@ -36,6 +40,6 @@ class PdeResult:
     equations: tuple[sp.Expr, ...]
     separated: bool
     text: str
-    _arm: Manipulator = field(repr=False, compare=False)
-    _ring: JetRing = field(repr=False, compare=False)
-    _polys: tuple[Any, ...] = field(repr=False, compare=False)
+    arm: Manipulator = field(repr=False, compare=False)
+    ring: JetRing = field(repr=False, compare=False)
+    polynomials: tuple[Any, ...] = field(repr=False, compare=False)

@@ -119,7 +119,7 @@ def _solve_algebraic(eqs: list[sp.Expr], u: list[sp.Expr]) -> PdeSolution:
 def _solve_ode(
     result: PdeResult, eqs: list[sp.Expr], u: list[sp.Expr], x: sp.Symbol
 ) -> PdeSolution:
-    eqs, u, relations = eliminate(eqs, u, result._arm)
+    eqs, u, relations = eliminate(eqs, u, result.arm)
     if any(not e.has(*u) for e in eqs) if u else eqs:
         return PdeSolution(
             "inconsistent",
