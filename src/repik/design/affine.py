@@ -39,7 +39,12 @@ def _abs_sum(g: FloatArray) -> FloatArray:
 
 @dataclass(frozen=True, eq=False)
 class AffineForm:
-    """``x₀ (...)``, ``g (..., d)``, ``r (...) ≥ 0``; see the module docstring."""
+    """``x₀ (...)``, ``g (..., d)``, ``r (...) ≥ 0``; see the module docstring.
+
+    :meth:`taylor` encloses ``f`` of the form from its first-order Taylor polynomial at
+    ``x₀`` and a bound on ``|f''|`` over the form's range (the rule of the module
+    docstring); :meth:`cos`, :meth:`sin`, :meth:`reciprocal` and :meth:`sqrt` use it.
+    """
 
     x0: FloatArray
     g: FloatArray
@@ -97,17 +102,17 @@ class AffineForm:
 
     def cos(self) -> AffineForm:
         """``cos``: ``|cos''| ≤ 1``."""
-        return self._taylor(np.cos, lambda x: -np.sin(x), 1.0, TRIG_SLACK)
+        return self.taylor(np.cos, lambda x: -np.sin(x), 1.0, TRIG_SLACK)
 
     def sin(self) -> AffineForm:
-        return self._taylor(np.sin, np.cos, 1.0, TRIG_SLACK)
+        return self.taylor(np.sin, np.cos, 1.0, TRIG_SLACK)
 
     def reciprocal(self) -> AffineForm:
         """``1/x``: ``|f''| = 2/|x|³ ≤ 2/(|x₀| − R)³``; unbounded when the range reaches 0."""
         gap = (np.abs(self.x0) - self.radius) * (1 - 4 * EPS)
         with np.errstate(divide="ignore", invalid="ignore"):
             bound = np.where(gap > 0, 2.0 / np.where(gap > 0, gap, 1.0) ** 3, np.inf)
-        return self._taylor(lambda x: 1.0 / x, lambda x: -1.0 / (x * x), bound, 0.0)
+        return self.taylor(lambda x: 1.0 / x, lambda x: -1.0 / (x * x), bound, 0.0)
 
     def sqrt(self) -> AffineForm:
         """``√x``: ``|f''| = x^{−3/2}/4 ≤ (x₀ − R)^{−3/2}/4``; unbounded if the range reaches 0."""
@@ -116,20 +121,21 @@ class AffineForm:
             bound = np.where(gap > 0, 0.25 / np.where(gap > 0, gap, 1.0) ** 1.5, np.inf)
         x0 = np.maximum(self.x0, TINY)
         form = AffineForm(x0, self.g, self.r)
-        return form._taylor(np.sqrt, lambda x: 0.5 / np.sqrt(x), bound, 0.0)
+        return form.taylor(np.sqrt, lambda x: 0.5 / np.sqrt(x), bound, 0.0)
 
     def __truediv__(self, other: AffineForm) -> AffineForm:
         return self * other.reciprocal()
 
-    def _taylor(
+    def taylor(
         self,
         f: Callable[[FloatArray], FloatArray],
         df: Callable[[FloatArray], FloatArray],
         second: FloatArray | float,
         slack: float,
     ) -> AffineForm:
-        """``f(x₀) + f'(x₀)(g·ε) ± (|f'(x₀)| r + max|f''| R²/2)``, with rounding and ``slack``
-        (the absolute error of the library ``f`` and ``f'``) added."""
+        """``f`` of the form: ``f(x₀) + f'(x₀)(g·ε) ± (|f'(x₀)| r + second·R²/2)`` for
+        ``df = f'`` and ``second ≥ max|f''|`` over ``[x₀ − R, x₀ + R]``, with rounding and
+        ``slack`` (the absolute error of the library ``f`` and ``f'``) added."""
         value, slope = f(self.x0), df(self.x0)
         R = self.radius
         spread = _abs_sum(self.g)
