@@ -12,8 +12,8 @@ import pytest
 from scipy.integrate import quad
 from scipy.optimize import minimize, minimize_scalar
 
-from repik.design.basis import GradientSpan, linear_basis
 from repik.design.direct import design_direct, paper_direct_design, region_cost
+from repik.design.span import GradientSpan, linear_basis
 from repik.errors import DesignError, InputError
 from repik.inverses import AugmentedInverse, Pseudoinverse, WeightedPseudoinverse, null_vector
 from repik.manipulators import PlanarChain, ppr_arm
@@ -351,7 +351,7 @@ def test_best_run_falls_back_on_runs_stalled_at_round_off() -> None:
     round-off); with no converged run, the cheapest feasible stalled one is taken."""
     from scipy.optimize import OptimizeResult
 
-    from repik.design.direct import Run, best_run
+    from repik.design.optimise import Run, best_run
 
     def run(cost: float, feasible: bool, success: bool, stalled: bool) -> Run:
         result = OptimizeResult(success=success, status=0 if success else 8, message="m")

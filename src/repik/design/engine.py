@@ -1,7 +1,7 @@
 """The design engine: the repeatable inverse nearest to a desired one, verified.
 
 :func:`design` minimises ``C = ∫_Ω ‖G_r − G_d‖²_F dq`` (eq. (16); its ``r > 1`` form in
-:mod:`repik.design.basis`) over ``V = B(q) A`` for any arm, any registered desired
+:mod:`repik.design.span`) over ``V = B(q) A`` for any arm, any registered desired
 inverse and any :class:`~repik.design.bases.GradientBasis`, on a
 :class:`~repik.region.Quadrature` (tensor Gauss–Legendre for few free joints, scrambled
 Sobol points for many), subject to the algorithmic-singularity margin
@@ -42,7 +42,6 @@ import numpy as np
 
 from repik._validation import FloatArray, count
 from repik.design.bases import GradientBasis, build_basis
-from repik.design.basis import BasisLike, GradientSpan, SpanConstraints
 from repik.design.certificate import (
     MarginCertificate,
     certify_margin,
@@ -50,8 +49,9 @@ from repik.design.certificate import (
     with_proof,
     worst_points,
 )
-from repik.design.direct import FEASIBILITY_TOL, Run, best_run, solve_slsqp, starting_points
+from repik.design.optimise import FEASIBILITY_TOL, Run, best_run, solve_slsqp, starting_points
 from repik.design.proof import PROOF_SECONDS
+from repik.design.span import BasisLike, GradientSpan, SpanConstraints
 from repik.design.subspace import minimise_unconstrained, solve_subspace
 from repik.design.verification import (
     Verification,
@@ -152,7 +152,7 @@ def design(
         )  # fmt: skip
         say("optimising")
         A, report = _optimise(span, epsilon * (1 + PROOF_ROOM), starts)
-        inverse = span.inverse(A if manipulator.r > 1 else A[:, 0])
+        inverse = span.inverse(A)
         say("certifying the margin")
         certificate = certify_margin(span, A, report.sign, epsilon, safety_region, inverse)
         if certificate.meets_epsilon:
@@ -163,7 +163,7 @@ def design(
     report = OptimiserReport(**{**vars(report), "seconds": time.perf_counter() - began})
     say("proving the margin")
     certificate = with_proof(certificate, span, A, proof_seconds)
-    cost = span.cost(A if manipulator.r > 1 else A[:, 0])
+    cost = span.cost(A)
     coarse = _coarse_cost(span, A, seed)
     verification = None
     if verify is not None:
@@ -192,7 +192,7 @@ def _as_gradient_basis(
         return build_basis(basis, manipulator.n, region=region, manipulator=manipulator)
     if isinstance(basis, GradientBasis):
         return basis
-    from repik.design.basis import as_basis
+    from repik.design.span import as_basis
 
     return as_basis(basis, manipulator.n)
 
@@ -202,8 +202,16 @@ def _optimise(
 ) -> tuple[FloatArray, OptimiserReport]:
     """The best feasible coefficients ``A (N, r)`` from several starts."""
     if span.r > 1:
-        A, sign, message, iterations, tried, converged = solve_subspace(span, epsilon, starts)
-        return A, OptimiserReport(message, iterations, tried, converged, sign, 0.0)
+        found = solve_subspace(span, epsilon, starts)
+        report = OptimiserReport(
+            found.message,
+            found.iterations,
+            found.starts_tried,
+            found.starts_converged,
+            found.sign,
+            0.0,
+        )
+        return found.coefficients, report
     cons = SpanConstraints.build(span, None, (), epsilon)
     runs = []
     for x0, sign in starting_points(cons, starts, START_SPREAD):
@@ -237,4 +245,4 @@ def _coarse_cost(span: GradientSpan, A: FloatArray, seed: int) -> float:
     coarse = GradientSpan.build(
         span.manipulator, span.basis, region, span.desired, quadrature=half, check=False
     )
-    return coarse.cost(A if span.r > 1 else A[:, 0])
+    return coarse.cost(A)

@@ -19,7 +19,7 @@ from sympy.core.function import AppliedUndef
 from repik.design._ode import by_quadrature, by_substitution, eliminate
 
 if TYPE_CHECKING:
-    from repik.design.pde import PdeResult
+    from repik.design.pde_result import PdeResult
 
 Status = Literal["solved", "cannot", "trivially integrable", "inconsistent"]
 MAX_SOLVE_OPS = 4000  # equations larger than this are not handed to SymPy's solvers
@@ -119,7 +119,7 @@ def _solve_algebraic(eqs: list[sp.Expr], u: list[sp.Expr]) -> PdeSolution:
 def _solve_ode(
     result: PdeResult, eqs: list[sp.Expr], u: list[sp.Expr], x: sp.Symbol
 ) -> PdeSolution:
-    eqs, u, relations = eliminate(eqs, u, result._arm)
+    eqs, u, relations = eliminate(eqs, u, result.arm)
     if any(not e.has(*u) for e in eqs) if u else eqs:
         return PdeSolution(
             "inconsistent",

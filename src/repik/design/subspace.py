@@ -1,7 +1,7 @@
 """The direct method for ``r > 1`` redundant degrees: ``V = B(q) A`` with ``A`` N×r.
 
 The cost ``C(A) = Σ_p w_p ‖(VᵀN_J)⁻¹VᵀG_d‖²_F`` and its gradient are in
-:class:`~repik.design.basis.GradientSpan`; it depends only on the column span of
+:class:`~repik.design.span.GradientSpan`; it depends only on the column span of
 ``A``, so the optimiser fixes the gauge by ``AᵀA = I`` (``r(r+1)/2`` equalities). The
 margin constraint is ``σ·g_p(A) ≥ ε`` at the nodes with the smooth
 
@@ -12,20 +12,22 @@ space; as each cosine is at most 1, ``|g_p| ≥ ε`` implies that the smallest p
 cosine ``σ_min(N_Jᵀ Q)`` (``Q`` orthonormal, ``span Q = span V``; the certified margin)
 is ``≥ ε``, a conservative form of the margin (exact for ``r = 1``); its exact gradient is in
 :func:`_margin_values`. Constraints enter by cutting planes (the lowest-margin nodes
-first), as for ``r = 1``.
+first), as for ``r = 1``. :func:`solve_subspace` returns the best design as a
+:class:`SubspaceSolution`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize
 
 from repik._validation import FloatArray
-from repik.design.basis import GradientSpan
-from repik.design.direct import FEASIBILITY_TOL
+from repik.design.optimise import FEASIBILITY_TOL
+from repik.design.span import GradientSpan
 from repik.errors import DesignError
 
 SLSQP_OPTIONS = {"maxiter": 500, "ftol": 1e-13}
@@ -42,7 +44,7 @@ def least_squares_subspace(span: GradientSpan) -> FloatArray:
     ``T_p`` spans the null space of ``G_dᵀ`` (``G_dᵀT_p = 0``, so ``W = 0``: the control
     would equal ``G_d`` if ``V`` could match it), the natural start.
     """
-    from repik.design.basis import null_space_basis_for
+    from repik.design.span import null_space_basis_for
 
     nodes = span.nodes
     J = span.manipulator._jacobian(nodes)
@@ -75,11 +77,29 @@ def _margin_values(
     return sign * g - eps, sign * dg.reshape(dg.shape[0], -1)
 
 
-def solve_subspace(
-    span: GradientSpan, epsilon: float, starts: int
-) -> tuple[FloatArray, int, str, int, int, int]:
-    """The best ``A (N, r)`` with orthonormal columns; returns ``(A, sign, message,
-    iterations, starts tried, starts converged)``. Raises :class:`DesignError`."""
+@dataclass(frozen=True)
+class SubspaceSolution:
+    """The best feasible design found by :func:`solve_subspace`.
+
+    ``coefficients``: ``A (N, r)`` with orthonormal columns (``AᵀA = I``), the cheapest
+    converged run; ``sign``: the orientation ``σ = ±1`` of ``det(VᵀN_J)`` on the
+    region; ``message`` and ``iterations``: the optimiser's for that run (BFGS where
+    the margin was inactive, else SLSQP or the quadratic penalty); ``starts_tried``:
+    the starts run; ``starts_converged``: those that ended feasible and converged.
+    """
+
+    coefficients: FloatArray
+    sign: int
+    message: str
+    iterations: int
+    starts_tried: int
+    starts_converged: int
+
+
+def solve_subspace(span: GradientSpan, epsilon: float, starts: int) -> SubspaceSolution:
+    """The best ``A (N, r)`` with orthonormal columns from ``starts`` starts, with
+    ``σ g_p(A) ≥ ε`` at the constraint points (see :class:`SubspaceSolution`).
+    Raises :class:`DesignError` when no start converges to a feasible design."""
     N, r = span.size, span.r
     fit = least_squares_subspace(span)
     rng = np.random.default_rng(0)
@@ -114,7 +134,9 @@ def solve_subspace(
             f"{epsilon:g}; lower epsilon or change the basis"
         )
     _, A, sign, result = min(good, key=lambda run: run[0])
-    return A, sign, str(result.message), int(result.nit), len(candidates), len(good)
+    return SubspaceSolution(
+        A, sign, str(result.message), int(result.nit), len(candidates), len(good)
+    )
 
 
 def minimise_unconstrained(span: GradientSpan, A0: FloatArray) -> Any:
@@ -127,16 +149,18 @@ def minimise_unconstrained(span: GradientSpan, A0: FloatArray) -> Any:
 def scaled_objective(
     span: GradientSpan, A0: FloatArray
 ) -> Callable[[FloatArray], tuple[float, FloatArray]]:
-    """``C(A)/C(A0)`` and its gradient on the flattened ``A``; ``1e30`` where ``C`` is
-    undefined (a node where ``VᵀN_J`` is singular), which line searches back off from."""
+    """``C(A)/C(A0)`` and its gradient on the flattened ``A`` (the ``r > 1`` form of the
+    cost, :meth:`~repik.design.span.GradientSpan.subspace_cost`, for every ``r``);
+    ``1e30`` where ``C`` is undefined (a node where ``VᵀN_J`` is singular), which line
+    searches back off from."""
     N, r = A0.shape
-    c0 = span.cost(A0)
+    c0 = span.subspace_cost(A0)
     scale = c0 if np.isfinite(c0) and c0 > 0 else 1.0
 
     def objective(x: FloatArray) -> tuple[float, FloatArray]:
         with np.errstate(divide="ignore", invalid="ignore"):
             try:
-                value, grad = span.cost_and_gradient(x.reshape(N, r))
+                value, grad = span.subspace_cost_and_gradient(x.reshape(N, r))
             except np.linalg.LinAlgError:
                 return 1e30, np.zeros_like(x)
         if not np.isfinite(value):
