@@ -117,13 +117,16 @@ def test_analytic_derivatives_equal_finite_differences(
     for inverse in all_inverses(arm, np.random.default_rng(seed)):
         if type(inverse).derivative is GeneralizedInverse.derivative:
             continue  # no analytic form to check: the reference would be the code itself
-        # Central differences (step 1e-5) lose accuracy like (step/distance)² near a
-        # singularity, so the reference is trusted only at well-conditioned points.
+        # Fourth-order differences lose accuracy like (step/distance)⁴ near a singularity,
+        # so the reference is trusted only at well-conditioned points, and its own error
+        # is estimated by halving the step: |D(h) − D(h/2)| ≈ 15 |D(h/2) − ∂G|.
         assume(regular(inverse, q, 0.1))
         analytic = inverse.derivative(q)
-        numeric = GeneralizedInverse.derivative(inverse, q)
-        scale = np.abs(analytic).max()
-        np.testing.assert_allclose(analytic, numeric, rtol=1e-5, atol=1e-6 * max(scale, 1.0))
+        coarse, fine = inverse.finite_difference(q, 1e-3), inverse.finite_difference(q, 5e-4)
+        scale = max(float(np.abs(analytic).max()), 1.0)
+        assert np.abs(coarse - fine).max() < 1e-3 * scale  # the reference itself converges
+        allowed = np.abs(coarse - fine) + 1e-7 * scale
+        np.testing.assert_array_less(np.abs(analytic - fine), allowed)
 
 
 def test_null_vector_sign_convention_and_ppr_formula() -> None:
