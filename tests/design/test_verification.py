@@ -41,6 +41,14 @@ def test_a_path_that_leaves_the_region_says_where() -> None:
     assert v.left_region_joint == ARM.joint_names[int(np.flatnonzero(out)[0])]
     margins = result.inverse.margin(again.q)
     assert v.path_margin == pytest.approx(float(margins.min()), rel=1e-6)
+    # the first cycle's joint path, as the design figure draws it: from q0, its tip on
+    # the circle, and back to q0 up to the first cycle's drift
+    q = v.trajectory
+    assert q is not None and v.drift is not None
+    np.testing.assert_allclose(q[0], Q0, atol=1e-15)
+    tip = ARM.fk(q)[:, :2] - v.path.center
+    np.testing.assert_allclose(np.linalg.norm(tip, axis=-1), 0.2, atol=1e-8)
+    assert np.linalg.norm(q[-1] - Q0) == pytest.approx(v.drift[0], rel=1e-9, abs=1e-12)
 
 
 def test_the_default_circle_keeps_the_desired_inverse_inside() -> None:

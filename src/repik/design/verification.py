@@ -65,7 +65,8 @@ class Verification:
     ``max_s ‖q_design(s) − q_desired(s)‖`` over the first cycle; ``path_margin`` the
     smallest ``margin(q)`` of the designed inverse along its path; ``left_region_at_s``
     (m) and ``left_region_joint`` where that path first leaves the region (``None``
-    if it stays inside).
+    if it stays inside); ``trajectory: (k, n)`` the designed inverse's joint path over
+    the first cycle.
     """
 
     baselines: Mapping[str, float | None]
@@ -80,6 +81,7 @@ class Verification:
     path_margin: float | None = None
     left_region_at_s: float | None = None
     left_region_joint: str | None = None
+    trajectory: FloatArray | None = None
     note: str = ""
 
 
@@ -125,6 +127,7 @@ def verify_design(
         path_margin=float(np.min(inverse.margin(mine.q))),
         left_region_at_s=None if leaving is None else float(mine.s[leaving[0]]),
         left_region_joint=None if leaving is None else arm.joint_names[leaving[1]],
+        trajectory=np.asarray(mine.q[first]),
     )
 
 

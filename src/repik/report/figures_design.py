@@ -91,11 +91,8 @@ def _stable_surface(run: DesignRun) -> Figure | None:
     draw_surface(ax, surface.points, "#1f77b4")
     names = [pretty(name) for name in spec.manipulator.joint_names]
     v = result.verification
-    if v is not None and v.path is not None and v.q0 is not None and v.drift is not None:
-        from repik.simulation.simulate import simulate
-
-        sim = simulate(result.inverse, v.path, v.q0, speed=1.0)
-        ax.plot(*sim.q.T, color="#d62728", linewidth=1.5, zorder=3,
+    if v is not None and v.trajectory is not None:
+        ax.plot(*v.trajectory.T, color="#d62728", linewidth=1.5, zorder=3,
                 label="verification cycle (on the surface)")  # fmt: skip
     ax.scatter(*spec.through, color="k", s=20, zorder=4, label="through q₀")
     for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
