@@ -20,7 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from benchmarks._common import START, machine, summary, timed
-from repik.design import GradientSpan, VerifyOptions, build_basis, design
+from repik.design import GradientSpan, VerifyOptions, build_basis, design_inverse
 from repik.manipulators import panda
 from repik.region import Box
 
@@ -49,7 +49,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         stages[message] = now
         last[0] = now
 
-    result = design(
+    result = design_inverse(
         arm, basis, region, epsilon=0.05, rule="sobol", points=args.points, starts=1,
         verify=VerifyOptions(start=START, radius=0.1, cycles=5), progress=progress,
     )  # fmt: skip

@@ -3,7 +3,7 @@
 Times the compiled kernel (``repik.fast.compiled(inverse).explicit_rk``), the user-facing
 ``repik.simulation.integrate_batch(backend="compiled")`` on the same problem, and a
 Python loop over Pinocchio doing the same RK4 on a subset, for the pseudoinverse and a
-designed repeatable inverse (``repik.design.design``: linear + cubic polynomial basis on
+designed repeatable inverse (``repik.design_inverse``: linear + cubic polynomial basis on
 the ±0.3 rad box about the start; its coefficients are cached in ``benchmarks/`` as
 ``designed-<hash of the inputs>.npz``, the design itself takes about 30 s).
 """
@@ -40,7 +40,7 @@ DESIGN = {"epsilon": 0.05, "rule": "sobol", "points": 4096, "starts": 1}
 
 def designed_inverse() -> object:
     """The designed inverse of the module docstring, from the cache when it is there."""
-    from repik.design import design
+    from repik.design import design_inverse
     from repik.design.bases import build_basis
     from repik.design.designed import DesignedInverse
     from repik.region import Box
@@ -54,7 +54,7 @@ def designed_inverse() -> object:
         coefficients = np.load(cache)["coefficients"]
         basis = build_basis(FAMILIES, arm.n, region=region, manipulator=arm)
         return DesignedInverse(arm, basis, coefficients)
-    result = design(arm, FAMILIES, region, verify=None, **DESIGN)  # type: ignore[arg-type]
+    result = design_inverse(arm, FAMILIES, region, verify=None, **DESIGN)  # type: ignore[arg-type]
     np.savez(cache, coefficients=result.coefficients)
     return result.inverse
 

@@ -8,14 +8,14 @@ from __future__ import annotations
 
 import time
 
-from repik.design.engine import design
+from repik.design.engine import design_inverse
 from repik.experiment.design_file import load_design_spec
 
 
 def main() -> None:
     spec = load_design_spec("examples/panda_design.toml")
     began = time.perf_counter()
-    result = design(
+    result = design_inverse(
         spec.manipulator, list(spec.families), spec.region, epsilon=0.05, rule="sobol",
         points=16384, seed=0, verify=None,
     )  # fmt: skip

@@ -66,7 +66,9 @@ def test_the_top_level_api_covers_arms_and_the_design_engine() -> None:
     import repik.design.engine
 
     assert isinstance(repik.design, types.ModuleType)  # the package is not shadowed
-    assert repik.design_inverse is repik.design.engine.design
+    assert repik.design_inverse is repik.design.engine.design_inverse
+    assert repik.design.design_inverse is repik.design_inverse
+    assert not hasattr(repik.design, "design")  # no entry point named like its package
     for name in ("panda", "iiwa14", "dh_chain", "load_urdf", "SerialChain", "DesignResult",
                  "MarginCertificate", "DesignedInverse", "design_inverse"):  # fmt: skip
         doc = repik.__doc__ or ""

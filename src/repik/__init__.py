@@ -26,8 +26,7 @@ from repik._version import __version__
 from repik.design.certificate import MarginCertificate
 from repik.design.designed import DesignedInverse
 from repik.design.direct import DirectResult, design_direct, paper_direct_design, region_cost
-from repik.design.engine import DesignResult
-from repik.design.engine import design as design_inverse
+from repik.design.engine import DesignResult, design_inverse
 from repik.design.method1 import Method1Result, design_method1
 from repik.errors import (
     AlgorithmicSingularityError,

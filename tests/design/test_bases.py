@@ -9,7 +9,7 @@ import pytest
 import sympy as sp
 
 from repik.design.bases import build_basis, check_span, from_functions
-from repik.design.engine import design
+from repik.design.engine import design_inverse
 from repik.design.span import GradientSpan
 from repik.errors import InputError, RepikError, UnknownNameError
 from repik.inverses import null_vector
@@ -122,10 +122,14 @@ def legendre_antiderivative(degree: int, shift: float = 0.0) -> sp.Expr:
 def test_a_function_invisible_at_the_nodes_is_refused(others: list[str]) -> None:
     basis = [*others, legendre_antiderivative(12)]
     with pytest.raises(InputError, match=rf"basis function {len(others) + 1} .*cannot see it"):
-        design(ppr_arm(), basis, LEGENDRE_REGION, rule="gauss-legendre", points=12, verify=None)
+        design_inverse(
+            ppr_arm(), basis, LEGENDRE_REGION, rule="gauss-legendre", points=12, verify=None
+        )
     # with other nodes the same basis designs (or is refused for a reason of its own)
     try:
-        design(ppr_arm(), basis, LEGENDRE_REGION, rule="gauss-legendre", points=13, verify=None)
+        design_inverse(
+            ppr_arm(), basis, LEGENDRE_REGION, rule="gauss-legendre", points=13, verify=None
+        )
     except RepikError as exc:
         assert "cannot see" not in str(exc)
 
@@ -134,4 +138,6 @@ def test_gradients_equal_at_the_nodes_only_are_refused() -> None:
     """``∂g/∂θ₃ = 1 + P₁₂`` equals ``∂θ₃/∂θ₃`` at the 12 nodes: dependent there only."""
     basis = ["q1", "q3", legendre_antiderivative(12, shift=1.0)]
     with pytest.raises(InputError, match="cannot tell them apart"):
-        design(ppr_arm(), basis, LEGENDRE_REGION, rule="gauss-legendre", points=12, verify=None)
+        design_inverse(
+            ppr_arm(), basis, LEGENDRE_REGION, rule="gauss-legendre", points=12, verify=None
+        )

@@ -18,7 +18,7 @@ from scipy.optimize import minimize
 
 from repik.design.bases import build_basis
 from repik.design.designed import DesignedInverse
-from repik.design.engine import PROOF_ROOM, design
+from repik.design.engine import PROOF_ROOM, design_inverse
 from repik.design.span import GradientSpan
 from repik.design.subspace import SubspaceSolution, _margin_values, solve_subspace
 from repik.design.verification import VerifyOptions, verification_circle
@@ -87,7 +87,7 @@ def test_ppr_cost_decreases_to_method_1_and_never_below() -> None:
         families = [{"kind": "linear"}]
         if degree is not None:
             families.append({"kind": "polynomial", "joints": ["q3"], "degree": degree})
-        result = design(ppr_arm(), families, PPR_REGION, points=32, verify=None)
+        result = design_inverse(ppr_arm(), families, PPR_REGION, points=32, verify=None)
         costs.append(result.cost)
         assert result.cost >= METHOD1_COST * (1 - 1e-10)
         assert result.margin.observed_min > 0.98
@@ -114,7 +114,7 @@ def test_best_constant_gradient_matches_quad_and_nelder_mead() -> None:
     ref = minimize(
         cost, [0.0, -0.5], method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-16}
     )
-    result = design(ppr_arm(), [{"kind": "linear"}], PPR_REGION, points=32, verify=None)
+    result = design_inverse(ppr_arm(), [{"kind": "linear"}], PPR_REGION, points=32, verify=None)
     assert result.cost == pytest.approx(ref.fun, rel=1e-9)
     v = result.inverse.gradients(np.zeros(3))[:, 0]  # constant; the basis is scaled
     np.testing.assert_allclose(v[:2] / v[2], ref.x, atol=1e-5)
@@ -124,9 +124,9 @@ def test_active_margin_constraint_is_met_and_certified() -> None:
     # A weighted desired inverse pulls v away from n_J: the free optimum's margin is 0.715.
     arm, box = PlanarChain("RRR", [1.0, 0.8, 0.6]), Box([0.1, 0.8, 0.5], [0.9, 1.6, 1.3])
     desired = WeightedPseudoinverse(arm, [1.0, 1.0, 100.0])
-    free = design(arm, [{"kind": "linear"}], box, desired=desired, points=8, verify=None)
+    free = design_inverse(arm, [{"kind": "linear"}], box, desired=desired, points=8, verify=None)
     eps = free.margin.observed_min + 0.05
-    tight = design(
+    tight = design_inverse(
         arm, [{"kind": "linear"}], box, desired=desired, points=8, epsilon=eps, verify=None
     )
     # active at ε(1 + PROOF_ROOM), the room that lets the proof of ε close
@@ -135,12 +135,14 @@ def test_active_margin_constraint_is_met_and_certified() -> None:
     assert tight.cost > free.cost
     # For the PPR over [−π/12, π/12] no constant gradient has |n_J·v|/‖v‖ ≥ 0.99 (max 0.983).
     with pytest.raises(DesignError, match="no feasible"):
-        design(ppr_arm(), [{"kind": "linear"}], PPR_REGION, points=32, epsilon=0.99, verify=None)
+        design_inverse(
+            ppr_arm(), [{"kind": "linear"}], PPR_REGION, points=32, epsilon=0.99, verify=None
+        )
 
 
 def test_safety_region_is_checked_too() -> None:
     wide = Box([0, 0, -np.pi / 4], [0, 0, np.pi / 4])
-    result = design(
+    result = design_inverse(
         ppr_arm(), [{"kind": "linear"}], PPR_REGION, points=16, safety_region=wide, verify=None
     )
     assert result.margin.safety_margin is not None
@@ -150,7 +152,9 @@ def test_safety_region_is_checked_too() -> None:
 def test_r2_design_is_repeatable_and_beats_the_baselines() -> None:
     families = [{"kind": "linear"}, {"kind": "polynomial", "degree": 2}]
     verify = VerifyOptions(start=Q4, radius=0.05, cycles=2)
-    result = design(ARM4, families, BOX4, epsilon=0.05, rule="sobol", points=2048, verify=verify)
+    result = design_inverse(
+        ARM4, families, BOX4, epsilon=0.05, rule="sobol", points=2048, verify=verify
+    )
     v = result.verification
     assert v is not None and v.drift is not None and v.desired_drift is not None
     finite = [c for c in v.baselines.values() if c is not None]
@@ -180,7 +184,7 @@ def test_panda_polynomial_design_beats_baselines_and_returns() -> None:
     region = Box(q0 - 0.3, q0 + 0.3)
     families = [{"kind": "linear"}, {"kind": "polynomial", "degree": 2}]
     verify = VerifyOptions(start=q0, radius=0.1, cycles=2, lbc_samples=32)
-    result = design(
+    result = design_inverse(
         arm, families, region, epsilon=0.05, rule="sobol", points=1024, starts=1, verify=verify
     )
     v = result.verification
@@ -199,9 +203,9 @@ def test_r2_active_epsilon_is_certified_as_the_smallest_principal_cosine() -> No
     # A weighted desired inverse pulls span V away from the null space (free margin 0.606).
     desired = WeightedPseudoinverse(ARM4, [1.0, 1.0, 30.0, 100.0])
     kwargs = {"desired": desired, "rule": "sobol", "points": 256, "verify": None}
-    free = design(ARM4, [{"kind": "linear"}], BOX4, **kwargs)
+    free = design_inverse(ARM4, [{"kind": "linear"}], BOX4, **kwargs)
     eps = free.margin.observed_min + 0.02
-    tight = design(ARM4, [{"kind": "linear"}], BOX4, epsilon=eps, **kwargs)
+    tight = design_inverse(ARM4, [{"kind": "linear"}], BOX4, epsilon=eps, **kwargs)
     assert tight.margin.meets_epsilon and tight.margin.observed_min >= eps * (1 - 1e-6)
     assert tight.cost > free.cost
     # the certificate is σ_min(N_Jᵀ Q) for an orthonormal Q of span V, computed here anew
@@ -214,5 +218,5 @@ def test_r2_active_epsilon_is_certified_as_the_smallest_principal_cosine() -> No
 
 def test_a_basis_with_a_non_finite_gradient_is_refused() -> None:
     with pytest.raises(DesignError, match=r"basis function 4 \(sqrt\(q3\)\).*not finite"):
-        design(ppr_arm(), ["q1", "q2", "q3", "sqrt(q3)"], Box([0, 0, 0], [0, 0, 0.26]),
+        design_inverse(ppr_arm(), ["q1", "q2", "q3", "sqrt(q3)"], Box([0, 0, 0], [0, 0, 0.26]),
                points=16, verify=None)  # fmt: skip

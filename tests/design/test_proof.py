@@ -22,7 +22,7 @@ from repik.design.enclosure import MarginEnclosure
 from repik.design.enclosure_basis import gradient_forms
 from repik.design.enclosure_kinematics import jacobian_jets, null_space_rows
 from repik.design.enclosure_null import null_vector, preconditioner
-from repik.design.engine import design
+from repik.design.engine import design_inverse
 from repik.design.proof import prove_margin
 from repik.design.span import null_space_basis_for
 from repik.experiment.design_store import margin_status
@@ -264,15 +264,15 @@ def test_affine_forms_enclose_products_and_functions_of_a_box() -> None:
 def test_proven_bound_never_exceeds_dense_search_and_observed_min(which: str) -> None:
     if which == "ppr":
         fam = [{"kind": "linear"}, {"kind": "polynomial", "joints": ["q3"], "degree": 7}]
-        result = design(ppr_arm(), fam, PPR_REGION, points=32, epsilon=0.05, verify=None)
+        result = design_inverse(ppr_arm(), fam, PPR_REGION, points=32, epsilon=0.05, verify=None)
     elif which == "panda":  # seven free joints, the null vector from link-frame twists
         q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
         fam = [{"kind": "linear"}, {"kind": "polynomial", "degree": 2}]
         box = Box(q0 - 0.2, q0 + 0.2)
-        result = design(panda(), fam, box, points=64, epsilon=0.05, verify=None)
+        result = design_inverse(panda(), fam, box, points=64, epsilon=0.05, verify=None)
     else:
         fam = [{"kind": "linear"}, {"kind": "polynomial", "degree": 2}]
-        result = design(ARM3, fam, BOX3, points=8, epsilon=0.05, verify=None)
+        result = design_inverse(ARM3, fam, BOX3, points=8, epsilon=0.05, verify=None)
     margin = result.margin
     assert margin.proof is not None and margin.proof.proven and margin.certified is not None
     assert margin.certified >= 0.05

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from repik.design.engine import design
+from repik.design.engine import design_inverse
 from repik.design.verification import RADII, VerifyOptions, verification_circle
 from repik.inverses import Pseudoinverse
 from repik.manipulators import PlanarChain
@@ -25,7 +25,7 @@ def first_outside(q: np.ndarray, box: Box) -> int | None:
 
 def run(region: Box, radius: float | None):  # type: ignore[no-untyped-def]
     verify = VerifyOptions(start=Q0, radius=radius, cycles=1, lbc_samples=16, baselines=False)
-    return design(ARM, FAMILIES, region, rule="sobol", points=512, verify=verify)
+    return design_inverse(ARM, FAMILIES, region, rule="sobol", points=512, verify=verify)
 
 
 def test_a_path_that_leaves_the_region_says_where() -> None:

@@ -2,7 +2,7 @@
 
 Method 1 (the PDE method: :func:`design_method1` for the paper's arm,
 :func:`integrability_pde` / :func:`solve_pde` for any single-redundancy arm), the
-paper's direct method (:func:`design_direct`) and the design engine (:func:`design`:
+paper's direct method (:func:`design_direct`) and the design engine (:func:`design_inverse`:
 any arm and ``r``, rich gradient bases, certified margins, built-in verification).
 """
 
@@ -16,7 +16,7 @@ from repik.design.direct import (
     paper_direct_design,
     region_cost,
 )
-from repik.design.engine import DesignResult, design
+from repik.design.engine import DesignResult, design_inverse
 from repik.design.method1 import Method1Result, derive_class, design_method1, optimal_k
 from repik.design.pde import PdeResult, PdeSolution, integrability_pde, satisfies, solve_pde
 from repik.design.span import GradientSpan, linear_basis
@@ -40,8 +40,8 @@ __all__ = [
     "VerifyOptions",
     "build_basis",
     "derive_class",
-    "design",
     "design_direct",
+    "design_inverse",
     "design_method1",
     "from_functions",
     "integrability_pde",

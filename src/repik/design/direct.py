@@ -137,7 +137,7 @@ def design_direct(
     if manipulator.r != 1:
         raise InputError(
             f"the direct method needs r = 1 (one redundant degree), {manipulator.name} has "
-            f"r = {manipulator.r}; repik.design.design handles any r"
+            f"r = {manipulator.r}; repik.design_inverse handles any r"
         )
     span = GradientSpan.build(manipulator, basis, region, desired, quadrature_points)
     cons = SpanConstraints.build(span, fixed, norm_bounds, margin)

@@ -110,7 +110,7 @@ class DesignResult:
         return self.inverse.manipulator
 
 
-def design(
+def design_inverse(
     manipulator: Manipulator,
     basis: BasisLike | list[dict[str, object]],
     region: Box,

@@ -25,7 +25,7 @@ import numpy as np
 
 from repik._validation import FloatArray
 from repik.design.bases import build_basis
-from repik.design.engine import DesignResult, design
+from repik.design.engine import DesignResult, design_inverse
 from repik.design.verification import VerifyOptions
 from repik.errors import DesignError, InputError
 from repik.experiment.fields import ExperimentError, Table, nesting_guarded, plain, read_toml
@@ -225,7 +225,7 @@ def run_design(spec: DesignSpec, progress: Callable[[str], None] | None = None) 
     say = progress or (lambda message: None)
     timings: dict[str, float] = {}
     began = time.perf_counter()
-    result = design(
+    result = design_inverse(
         spec.manipulator, list(spec.families), spec.region, desired=spec.desired,
         epsilon=spec.epsilon, safety_region=spec.safety_region, rule=spec.rule,
         points=spec.points, seed=spec.seed, starts=spec.starts, verify=spec.verify,
@@ -284,7 +284,7 @@ def _sweep(
                             manipulator=spec.manipulator)  # fmt: skip
         say(f"sweep: {label} ({basis.size} functions)")
         try:
-            result = design(
+            result = design_inverse(
                 spec.manipulator, basis, spec.region, desired=spec.desired,
                 epsilon=spec.epsilon, rule=spec.rule, points=spec.points, seed=spec.seed,
                 starts=spec.starts, verify=None,
