@@ -119,7 +119,7 @@ def test_through_defaults_to_the_verification_start() -> None:
 
 
 def test_the_examples_parse() -> None:
-    root = Path(__file__).resolve().parents[1] / "examples"
+    root = Path(__file__).resolve().parents[2] / "examples"
     ppr = load_design_spec(root / "ppr_design.toml")
     assert ppr.manipulator.name == "ppr" and ppr.depends_on == ("q3",) and ppr.epsilon == 0.05
     panda = load_design_spec(root / "panda_design.toml")

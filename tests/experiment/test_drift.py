@@ -23,7 +23,7 @@ from repik.report.results import dumps
 from repik.report.table import drift_table
 from repik.simulation import integrate_batch, project_starts, simulate_fixed
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 FIXED = '[integrator]\nmethod = "rk4"\nsteps_per_cycle = 120\n'
 
 

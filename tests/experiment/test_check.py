@@ -24,7 +24,7 @@ from repik.manipulators.planar import ppr_arm
 from repik.region import Box
 from repik.repeatability.lie_bracket import bracket_residuals, check_lie_bracket
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "ppr_check.toml"
 PLANAR = {"kind": "planar", "joints": "RRR", "lengths": [1.0, 1.0, 1.0]}
 REGION_3R = {"lower": [0.0, 0.5, 0.3], "upper": [0.4, 1.5, 1.3]}  # centre (0.2, 1.0, 0.8)

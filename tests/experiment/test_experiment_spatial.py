@@ -30,7 +30,7 @@ from repik.manipulators.spatial import SerialChain
 from repik.manipulators.tasks import rotation_angle
 from repik.simulation import Circle, Polygon
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 PANDA_CIRCLE = EXAMPLES / "panda_circle.toml"
 THREE_LINK = EXAMPLES / "three_link_circle.toml"
 

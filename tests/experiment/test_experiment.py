@@ -28,7 +28,7 @@ from repik.manipulators import PlanarChain
 from repik.report.table import run_table
 from repik.simulation import Circle, Polygon
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 THREE_LINK = EXAMPLES / "three_link_circle.toml"
 PPR_SQUARE = EXAMPLES / "ppr_square.toml"
 
