@@ -35,7 +35,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from repik._validation import FloatArray, as_batch, freeze_arrays, positive
+from repik._validation import FloatArray, as_batch, count, freeze_arrays, positive
 from repik.errors import (
     AlgorithmicSingularityError,
     InputError,
@@ -47,7 +47,7 @@ from repik.errors import (
 from repik.inverses.base import GeneralizedInverse
 from repik.simulation.explicit_rk import explicit_rk_numpy, regular
 from repik.simulation.paths import IntArray, Path
-from repik.simulation.simulate import _check_pair, _count, _margins
+from repik.simulation.simulate import _check_pair, _margins
 from repik.simulation.tableaus import TABLEAUS, Tableau
 
 BACKENDS = ("auto", "numpy", "compiled")
@@ -118,13 +118,13 @@ class Grid(NamedTuple):
 def step_grid(path: Path, steps_per_cycle: int) -> Grid:
     """Split ``steps_per_cycle`` steps over ``path``'s pieces (see the module docstring)."""
     lengths = np.diff(path.breakpoints)
-    counts = _allocate(lengths, _count(steps_per_cycle, "steps_per_cycle", path.n_pieces))
+    counts = _allocate(lengths, count(steps_per_cycle, "steps_per_cycle", path.n_pieces))
     pieces, starts, widths = [], [], []
-    for index, count in enumerate(counts):
+    for index, steps in enumerate(counts):
         a, b = path.breakpoints[index], path.breakpoints[index + 1]
-        nodes = a + (b - a) * np.arange(count + 1) / count
+        nodes = a + (b - a) * np.arange(steps + 1) / steps
         nodes[-1] = b
-        pieces.append(np.full(count, index, dtype=np.intp))
+        pieces.append(np.full(steps, index, dtype=np.intp))
         starts.append(nodes[:-1])
         widths.append(np.diff(nodes))
     offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
@@ -173,7 +173,7 @@ def integrate_batch(
     tableau = _tableau(method)
     q0 = _starts(q0s, arm.n)
     speed = positive(speed, "speed")
-    n_cycles = _count(cycles, "cycles", 1)
+    n_cycles = count(cycles, "cycles", 1)
     grid = step_grid(path, steps_per_cycle)
     if not relative:
         _check_starts(inverse, path, q0, positive(start_tol, "start_tol"))

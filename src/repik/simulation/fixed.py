@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from repik._validation import as_vector, positive
+from repik._validation import as_vector, count, positive
 from repik.inverses.base import GeneralizedInverse
 from repik.simulation.batch import integrate_batch, step_grid
 from repik.simulation.paths import Path
@@ -21,7 +21,6 @@ from repik.simulation.simulate import (
     SimulationResult,
     _check_pair,
     _check_start,
-    _count,
     _Piece,
     _result,
     _Setup,
@@ -51,7 +50,7 @@ def simulate_fixed(
     """
     arm = _check_pair(inverse, path)
     q_start = as_vector(q0, "q0", arm.n)
-    n_cycles = _count(cycles, "cycles", 1)
+    n_cycles = count(cycles, "cycles", 1)
     grid = step_grid(path, steps_per_cycle)
     setup = _Setup(
         inverse, path, positive(speed, "speed"), method, float("nan"), float("nan"), 2,

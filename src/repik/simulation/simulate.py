@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
-from repik._validation import FloatArray, as_vector, freeze_arrays, positive
+from repik._validation import FloatArray, as_vector, count, freeze_arrays, positive
 from repik.errors import (
     AlgorithmicSingularityError,
     InputError,
@@ -170,10 +170,10 @@ def simulate(
     q_start = as_vector(q0, "q0", arm.n)
     setup = _Setup(
         inverse, path, positive(speed, "speed"), method, positive(rtol, "rtol"),
-        positive(atol, "atol"), _count(samples_per_segment, "samples_per_segment", 2),
+        positive(atol, "atol"), count(samples_per_segment, "samples_per_segment", 2),
         hold=arm._fk(q_start)[arm.position_dim :],
     )  # fmt: skip
-    n_cycles = _count(cycles, "cycles", 1)
+    n_cycles = count(cycles, "cycles", 1)
     _check_start(setup, q_start, positive(start_tol, "start_tol"))
     pieces: list[_Piece] = []
     q, nfev = q_start, 0
@@ -360,9 +360,3 @@ def _singularity(
         f"kinematic singularity {where}: σ_min/σ_max = {margins[0]:.2e}, J loses rank "
         f"({reason})", q=q, s=s,
     )  # fmt: skip
-
-
-def _count(value: Any, name: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise InputError(f"{name} must be an integer ≥ {minimum}, got {value!r}")
-    return int(value)
