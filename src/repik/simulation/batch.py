@@ -45,9 +45,9 @@ from repik.errors import (
     UnknownNameError,
 )
 from repik.inverses.base import GeneralizedInverse
+from repik.simulation.checks import check_pair, margins
 from repik.simulation.explicit_rk import explicit_rk_numpy, regular
 from repik.simulation.paths import IntArray, Path
-from repik.simulation.simulate import _check_pair, _margins
 from repik.simulation.tableaus import TABLEAUS, Tableau
 
 BACKENDS = ("auto", "numpy", "compiled")
@@ -169,7 +169,7 @@ def integrate_batch(
     task value ``f(q0)``, where the path closes (its fixed steps have lost the path:
     they jumped a singularity between two margin checks, or are far too coarse).
     """
-    arm = _check_pair(inverse, path)
+    arm = check_pair(inverse, path)
     tableau = _tableau(method)
     q0 = _starts(q0s, arm.n)
     speed = positive(speed, "speed")
@@ -342,13 +342,13 @@ def _error(
         if regular(inverse, q[None])[0]
         else "at the start configuration"
     )
-    margins = _margins(inverse, q)
-    if len(margins) == 2 and margins[1] < margins[0]:
+    values = margins(inverse, q)
+    if len(values) == 2 and values[1] < values[0]:
         return AlgorithmicSingularityError(
-            f"algorithmic singularity {where}: |n_J·v|/‖v‖ = {margins[1]:.2e}, the augmented "
+            f"algorithmic singularity {where}: |n_J·v|/‖v‖ = {values[1]:.2e}, the augmented "
             f"Jacobian is singular ({reason})", q=q.copy(), s=s,
         )  # fmt: skip
     return KinematicSingularityError(
-        f"kinematic singularity {where}: σ_min/σ_max = {margins[0]:.2e}, J loses rank "
+        f"kinematic singularity {where}: σ_min/σ_max = {values[0]:.2e}, J loses rank "
         f"({reason})", q=q.copy(), s=s,
     )  # fmt: skip

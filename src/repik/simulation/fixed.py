@@ -3,7 +3,7 @@
 The counterpart of :func:`~repik.simulation.simulate.simulate` for the fixed-step
 methods (:mod:`repik.simulation.tableaus`): the same ODE on the same corner-aligned
 grid as :func:`~repik.simulation.batch.integrate_batch` (a batch of one), returned
-as a :class:`~repik.simulation.simulate.SimulationResult` whose samples are the step
+as a :class:`~repik.simulation.result.SimulationResult` whose samples are the step
 boundaries, both ends of every piece included, so everything that reads simulations
 (``repik run``'s results and figures) reads it too.
 """
@@ -16,15 +16,9 @@ from numpy.typing import ArrayLike
 from repik._validation import as_vector, count, positive
 from repik.inverses.base import GeneralizedInverse
 from repik.simulation.batch import integrate_batch, step_grid
+from repik.simulation.checks import Setup, check_pair, check_start
 from repik.simulation.paths import Path
-from repik.simulation.simulate import (
-    SimulationResult,
-    _check_pair,
-    _check_start,
-    _Piece,
-    _result,
-    _Setup,
-)
+from repik.simulation.result import Piece, SimulationResult, assemble
 from repik.simulation.tableaus import TABLEAUS
 
 
@@ -48,15 +42,15 @@ def simulate_fixed(
     of :func:`~repik.simulation.batch.integrate_batch`. ``rtol`` and ``atol`` of the
     result are NaN (no tolerance applies); ``nfev`` counts the stage evaluations.
     """
-    arm = _check_pair(inverse, path)
+    arm = check_pair(inverse, path)
     q_start = as_vector(q0, "q0", arm.n)
     n_cycles = count(cycles, "cycles", 1)
     grid = step_grid(path, steps_per_cycle)
-    setup = _Setup(
+    setup = Setup(
         inverse, path, positive(speed, "speed"), method, float("nan"), float("nan"), 2,
         hold=arm._fk(q_start)[arm.position_dim :],
     )  # fmt: skip
-    _check_start(setup, q_start, positive(start_tol, "start_tol"))
+    check_start(setup, q_start, positive(start_tol, "start_tol"))
     batch = integrate_batch(
         inverse, path, q_start[None], cycles=n_cycles, speed=speed,
         steps_per_cycle=steps_per_cycle, method=method, backend=backend,
@@ -73,5 +67,5 @@ def simulate_fixed(
             first, last = grid.offsets[index], grid.offsets[index + 1]
             s_local = np.append(grid.s[first:last], path.breakpoints[index + 1])
             rows = cycle * per_cycle + np.arange(first, last + 1)
-            pieces.append(_Piece(cycle, index, s_local, np.array(q[rows])))
-    return _result(setup, q_start, n_cycles, pieces, batch.steps * TABLEAUS[method].stages)
+            pieces.append(Piece(cycle, index, s_local, np.array(q[rows])))
+    return assemble(setup, q_start, n_cycles, pieces, batch.steps * TABLEAUS[method].stages)
