@@ -27,7 +27,8 @@ from collections import namedtuple
 import numba
 import numpy as np
 
-from repik.fast import _exact as exact
+from repik.fast._exact import margin as jacobi_margin
+from repik.fast._exact import solve as jacobi_solve
 from repik.fast._kinematics import angles, forward, jacobian
 from repik.fast._lanes import JIT, L, at
 from repik.fast._linalg import (
@@ -194,7 +195,7 @@ def exact_margin(P, ws, lane):
     Vh = _lane_gradients(P, ws, lane)
     if not np.all(np.isfinite(Vh)):
         return 0.0  # a vanishing gradient: J_v is singular
-    return exact.margin(J, Vh)
+    return jacobi_margin(J, Vh)
 
 
 @numba.njit(cache=True)
@@ -203,6 +204,6 @@ def _exact_solve(P, ws, lane):
     x = np.empty(P.m)
     for i in range(P.m):
         x[i] = ws.X[at(i) + lane]
-    q = exact.solve(_lane_jacobian(P, ws, lane), P.linvt, _lane_gradients(P, ws, lane), x)
+    q = jacobi_solve(_lane_jacobian(P, ws, lane), P.linvt, _lane_gradients(P, ws, lane), x)
     for j in range(P.n):
         ws.QD[at(j) + lane] = q[j]

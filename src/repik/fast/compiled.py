@@ -22,9 +22,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from repik._validation import FloatArray, as_float_array
 from repik.errors import InputError, SingularityError
-from repik.fast import _drivers, _single
+from repik.fast._drivers import explicit_rk as batch_explicit_rk
+from repik.fast._drivers import matrices as batch_matrices
+from repik.fast._drivers import velocities as batch_velocities
+from repik.fast._drivers import velocity as chunk_velocity
 from repik.fast._engine import unpack, workspace_size
 from repik.fast._pack import Field, pack
+from repik.fast._single import size as single_size
+from repik.fast._single import velocity as single_velocity
 from repik.fast._tables import product_field
 from repik.fast.model import chain_model
 from repik.inverses.augmented import AugmentedInverse
@@ -74,7 +79,7 @@ class CompiledInverse:
         self.n, self.m = inverse.n, inverse.m
         self._F, self._I = F, I
         self._buf: FloatArray | None = None  # the chunk workspace, made on first need
-        self._one = np.empty(int(_single.size(F, I)))
+        self._one = np.empty(int(single_size(F, I)))
 
     def velocity(self, q: ArrayLike, xdot: ArrayLike) -> FloatArray:
         """``q̇ = G(q) ẋ`` for one configuration: ``(n,), (m,) → (n,)`` (control rate).
@@ -106,13 +111,13 @@ class CompiledInverse:
         q, xdot = _vector(q, "q"), _vector(xdot, "xdot")  # one layout: no kernel variants
         for value, name in ((q, "q"), (xdot, "xdot")):
             as_float_array(value, name)  # the fast path's NaN test also sends NaN input here
-        if _drivers.velocity(q, xdot, out, self._F, self._I, self._buf) == 1.0:
+        if chunk_velocity(q, xdot, out, self._F, self._I, self._buf) == 1.0:
             raise SingularityError(f"G does not exist at q = {q.tolist()}", q=q)
         return out
 
     @functools.cached_property
     def _kernel(self) -> Any:
-        return _single.velocity()
+        return single_velocity()
 
     def matrix(self, q: ArrayLike) -> FloatArray:
         """``G(q)``: ``(..., n) → (..., n, m)``; NaN where singular (the contract for
@@ -120,7 +125,7 @@ class CompiledInverse:
         :class:`~repik.errors.InputError`."""
         Q = self._batch(q, "q", self.n)
         out = np.empty((Q.shape[0], self.n, self.m))
-        _drivers.matrices(Q, out, self._F, self._I)
+        batch_matrices(Q, out, self._F, self._I)
         return out.reshape((*np.shape(q)[:-1], self.n, self.m))
 
     def velocities(self, q: ArrayLike, xdot: ArrayLike) -> FloatArray:
@@ -133,7 +138,7 @@ class CompiledInverse:
         if X.shape != (Q.shape[0], self.m):
             raise InputError(f"xdot must have shape ({self.m},) or ({Q.shape[0]}, {self.m})")
         out = np.empty((Q.shape[0], self.n))
-        _drivers.velocities(Q, np.ascontiguousarray(X), out, self._F, self._I)
+        batch_velocities(Q, np.ascontiguousarray(X), out, self._F, self._I)
         return out
 
     def explicit_rk(
@@ -172,7 +177,7 @@ class CompiledInverse:
             raise InputError(f"save must be ascending step indices in [0, {S})")
         states = np.full((Q0.shape[0], K.size, self.n), np.nan)
         singular = np.empty(Q0.shape[0], dtype=np.int64)
-        _drivers.explicit_rk(Q0, XD, H, A, B_, K, states, singular, self._F, self._I)
+        batch_explicit_rk(Q0, XD, H, A, B_, K, states, singular, self._F, self._I)
         return states, singular
 
     def _batch(

@@ -86,13 +86,13 @@ def _surfaces(
                 points = level_set(h, c.result.q0, lower, upper).points
             except InputError:  # q0 on a singular leaf of h (e.g. method 1 with k* = ±∞)
                 continue
-            _draw_surface(ax, points, c.style.color)
+            draw_surface(ax, points, c.style.color)
             label = f"stable surface h = h(q₀): {c.label}"
             proxies.append(Patch(color=c.style.color, alpha=0.3, label=label))
     return proxies
 
 
-def _draw_surface(ax: Any, points: FloatArray, color: str) -> None:
+def draw_surface(ax: Any, points: FloatArray, color: str) -> None:
     """Quads of the mesh ``points: (G, G, 3)`` whose four corners are all on the surface."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 

@@ -21,7 +21,7 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator, ScalarFormatter
 
 from repik.errors import InputError
-from repik.report._joint_space_3d import _draw_surface
+from repik.report._joint_space_3d import draw_surface
 from repik.report._level_set import level_set
 from repik.report._style import new_figure, output_dir, pretty, save, start_marker
 
@@ -88,7 +88,7 @@ def _stable_surface(run: DesignRun) -> Figure | None:
         return None
     fig = new_figure(6.4, 5.2)
     ax: Any = fig.add_subplot(projection="3d", computed_zorder=False)
-    _draw_surface(ax, surface.points, "#1f77b4")
+    draw_surface(ax, surface.points, "#1f77b4")
     names = [pretty(name) for name in spec.manipulator.joint_names]
     v = result.verification
     if v is not None and v.path is not None and v.q0 is not None and v.drift is not None:
