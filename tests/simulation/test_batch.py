@@ -4,7 +4,6 @@ the compiled backend's contract, and input checks."""
 
 from __future__ import annotations
 
-import importlib
 from functools import cache
 from pathlib import Path
 
@@ -20,7 +19,8 @@ from repik.errors import (
     UnknownNameError,
 )
 from repik.experiment import Experiment, load_experiment
-from repik.inverses import AugmentedInverse, Pseudoinverse
+from repik.fast import compiled
+from repik.inverses import AugmentedInverse, NullSpaceInverse, Pseudoinverse
 from repik.inverses.base import GeneralizedInverse
 from repik.manipulators import PlanarChain, ppr_arm
 from repik.simulation import (
@@ -261,21 +261,11 @@ def test_simulate_fixed_samples_every_step_like_simulate() -> None:
 # --- backends and input checks -----------------------------------------------------------
 
 
-def compiled_or_none(inverse: GeneralizedInverse) -> object:
-    try:
-        fast = importlib.import_module("repik.fast")
-    except ImportError:
-        return None
-    compiled = getattr(fast, "compiled", None)
-    return None if compiled is None else compiled(inverse)
-
-
 @pytest.mark.parametrize("control", [0, 1])
 def test_the_compiled_kernel_agrees_with_numpy(control: int) -> None:
     e = example("panda_circle")
     inverse = e.controls[control].inverse
-    compiled = compiled_or_none(inverse)
-    if compiled is None:
+    if compiled(inverse) is None:
         pytest.skip("repik.fast has no compiled kernel for this inverse")
     q = panda_starts(4)
     kwargs = {"speed": e.speed, "steps_per_cycle": 50, "relative": True, "cycles": 2}
@@ -284,6 +274,20 @@ def test_the_compiled_kernel_agrees_with_numpy(control: int) -> None:
     assert fast.backend == "compiled" and slow.backend == "numpy"
     np.testing.assert_allclose(fast.end_of_cycle, slow.end_of_cycle, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(fast.singular, slow.singular)
+
+
+def test_auto_falls_back_to_numpy_where_repik_fast_has_no_kernel() -> None:
+    """A null-space inverse with a callable ``w`` has no compiled form: ``"auto"`` runs it
+    in NumPy, ``"compiled"`` refuses it."""
+    arm, circle, q0 = three_link()
+    inverse = NullSpaceInverse(arm, lambda q: np.zeros((*q.shape[:-1], 2)))
+    assert compiled(inverse) is None
+    auto = integrate_batch(inverse, circle, q0[None], steps_per_cycle=40)
+    slow = integrate_batch(inverse, circle, q0[None], steps_per_cycle=40, backend="numpy")
+    assert auto.backend == "numpy"
+    np.testing.assert_array_equal(auto.end_of_cycle, slow.end_of_cycle)
+    with pytest.raises(InputError, match="backend 'compiled': no compiled kernel"):
+        integrate_batch(inverse, circle, q0[None], steps_per_cycle=40, backend="compiled")
 
 
 def test_explicit_rk_numpy_keeps_the_contract() -> None:
@@ -313,6 +317,6 @@ def test_bad_input_names_the_argument() -> None:
         integrate_batch(pinv, circle, np.array([q0, q0 + 0.1]))
     with pytest.raises(InputError, match="track_tol"):
         integrate_batch(pinv, circle, q0[None], track_tol=0.0)
-    if compiled_or_none(pinv) is None:
+    if compiled(pinv) is None:
         with pytest.raises(InputError, match="backend 'compiled'"):
             integrate_batch(pinv, circle, q0[None], backend="compiled")

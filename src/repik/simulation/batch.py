@@ -27,10 +27,9 @@ kernel of :func:`repik.fast.compiled` (Numba) with the same contract as
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -49,6 +48,9 @@ from repik.simulation.checks import check_pair, margins
 from repik.simulation.explicit_rk import explicit_rk_numpy, regular
 from repik.simulation.paths import IntArray, Path
 from repik.simulation.tableaus import TABLEAUS, Tableau
+
+if TYPE_CHECKING:
+    from repik.fast import CompiledInverse
 
 BACKENDS = ("auto", "numpy", "compiled")
 TRACK_TOL = 1e-4  # m (and rad): the tracking error at a cycle's end that means lost
@@ -292,8 +294,8 @@ def _kernel(inverse: GeneralizedInverse, backend: str) -> tuple[str, Kernel]:
             return "compiled", kernel
         if backend == "compiled":
             raise InputError(
-                f"backend 'compiled': no compiled kernel for {inverse!r} (repik.fast is "
-                "unavailable or does not support this inverse); use backend 'auto' or 'numpy'"
+                f"backend 'compiled': no compiled kernel for {inverse!r} (repik.fast does "
+                "not support this inverse); use backend 'auto' or 'numpy'"
             )
 
     def numpy_kernel(*args: Any) -> tuple[FloatArray, NDArray[np.int64]]:
@@ -302,14 +304,12 @@ def _kernel(inverse: GeneralizedInverse, backend: str) -> tuple[str, Kernel]:
     return "numpy", numpy_kernel
 
 
-def _compiled(inverse: GeneralizedInverse) -> Any:
-    """``repik.fast.compiled(inverse)``, or ``None`` where it is missing or unsupported."""
-    try:
-        fast = importlib.import_module("repik.fast")
-        compiled = getattr(fast, "compiled", None)
-        return None if compiled is None else compiled(inverse)
-    except ImportError:
-        return None
+def _compiled(inverse: GeneralizedInverse) -> CompiledInverse | None:
+    """``repik.fast.compiled(inverse)``: ``None`` where it does not support ``inverse``."""
+    # Imported here, not at the top, so that ``import repik`` does not import numba.
+    from repik.fast import compiled
+
+    return compiled(inverse)
 
 
 def _lost_error(q: FloatArray, s: float, cycle: int, gap: float, tol: float) -> SingularityError:
