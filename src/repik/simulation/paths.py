@@ -167,6 +167,8 @@ class Circle(Path):
     ``p(s) = c + R(cos(s/R) u + sin(s/R) v)`` with ``u = (start − c)/R`` and ``v`` the
     unit vector ``u`` turned by +90° (``"ccw"``) or −90° (``"cw"``) in the plane. In
     3-D the plane is given by its ``normal`` (⊥ ``u``); ``"ccw"`` is right-handed about it.
+    The attributes ``center``, ``radius``, ``direction`` and the orthonormal in-plane
+    basis ``u``, ``v`` (each ``(d,)``) describe it; treat them as read-only.
     """
 
     def __init__(
@@ -186,8 +188,8 @@ class Circle(Path):
         if radius <= REL_TOL * max(1.0, float(np.abs(c).max())):
             raise PathError(f"circle: start {p0.tolist()} is the center; the radius is zero")
         self.center, self.radius, self.direction = c, radius, direction
-        self._u = (p0 - c) / radius
-        self._v = _in_plane_normal(self._u, normal) * (1.0 if direction == "ccw" else -1.0)
+        self.u = (p0 - c) / radius
+        self.v = _in_plane_normal(self.u, normal) * (1.0 if direction == "ccw" else -1.0)
         self.breakpoints = np.array([0.0, 2.0 * np.pi * radius])
         self.corner_labels = (label, label)
 
@@ -197,12 +199,12 @@ class Circle(Path):
 
     def _position(self, piece: IntArray, s: FloatArray) -> FloatArray:
         angle = (s / self.radius)[..., None]
-        offset = np.cos(angle) * self._u + np.sin(angle) * self._v
+        offset = np.cos(angle) * self.u + np.sin(angle) * self.v
         return np.asarray(self.center + self.radius * offset)
 
     def _tangent(self, piece: IntArray, s: FloatArray) -> FloatArray:
         angle = (s / self.radius)[..., None]
-        return np.asarray(-np.sin(angle) * self._u + np.cos(angle) * self._v)
+        return np.asarray(-np.sin(angle) * self.u + np.cos(angle) * self.v)
 
     def __repr__(self) -> str:
         return (

@@ -130,7 +130,7 @@ class _Target:
         arm = self.arm
         if not isinstance(arm, SerialChain):
             return np.asarray(self.x - arm._fk(q))
-        T = arm._frames(q)[2]
+        T = arm.pose(q)
         twist = np.concatenate(
             [
                 self.pose[:3, 3] - T[..., :3, 3],
@@ -149,7 +149,7 @@ def translated(path: Path, offset: ArrayLike) -> Path:
     if isinstance(path, Circle):
         normal = None
         if path.dim == 3:
-            u, v = path._u, path._v
+            u, v = path.u, path.v
             normal = np.cross(u, v) * (1.0 if path.direction == "ccw" else -1.0)
         return Circle(
             path.center + shift, path.start + shift, path.direction, normal=normal,
