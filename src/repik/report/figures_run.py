@@ -236,10 +236,10 @@ class _Projection(Path):
         return 2
 
     def _position(self, piece: IntArray, s: FloatArray) -> FloatArray:
-        return self.path._position(piece, s)[..., self.axes]
+        return self.path.position(s, piece)[..., self.axes]
 
     def _tangent(self, piece: IntArray, s: FloatArray) -> FloatArray:
-        return self.path._tangent(piece, s)[..., self.axes]
+        return self.path.tangent(s, piece)[..., self.axes]
 
 
 FIGURES: dict[str, Callable[[Sequence[Control], _Names], Figure]] = {

@@ -5,15 +5,27 @@ A :class:`Path` is a closed curve ``p(s) ∈ R^d`` with ``‖dp/ds‖ = 1`` for
 between ``breakpoints`` ``0 = b₀ < b₁ < … < b_k = L``: the polygon corners, where a
 simulation restarts its integrator because the tangent jumps. Subclasses promise:
 
-1. ``_position(piece, s)`` and ``_tangent(piece, s)`` evaluate piece ``piece`` by its
-   own smooth formula, also at (and slightly beyond) both of its ends, for
-   ``piece: (...)`` ints and ``s: (...)`` floats, returning ``(..., d)``.
+1. ``_position`` and ``_tangent`` (the kernel interface below) evaluate piece ``piece``
+   by its own smooth formula, also at (and slightly beyond) both of its ends.
 2. ``breakpoints`` is strictly increasing from ``0`` to ``length``; ``corner_labels``
    has one label per breakpoint (the last one repeats the first: the path closes).
 
 The public :meth:`Path.position` and :meth:`Path.tangent` accept any ``s`` and read
 it modulo ``L`` (a closed path is periodic); without ``piece`` the tangent at a
 corner is the outgoing one.
+
+Kernel interface
+    - ``_position(piece, s)``: the position ``p(s)`` on piece ``piece``, ``(..., d)``;
+    - ``_tangent(piece, s)``: the unit tangent ``dp/ds`` there, ``(..., d)``.
+
+    Both take ``piece: (...)`` integer indices in ``[0, n_pieces)`` and ``s: (...)``
+    float64 arclengths of the cycle (finite, not wrapped modulo ``L``), broadcastable
+    together and already validated; they return float64 arrays and the same values as
+    ``position(s, piece)`` and ``tangent(s, piece)``, the checked methods that wrap
+    them. Subclasses implement them; repik's simulators call them directly in their hot
+    loops (the right-hand side of the ODE, the stage tangents of the fixed-step grid,
+    the desired task values of every sample), which skips revalidating arrays they
+    built themselves. They are protected: other code calls the public methods.
 """
 
 from __future__ import annotations
