@@ -3,7 +3,7 @@
 :func:`trig_reduce` writes an expression as a ratio of polynomials over the rationals
 in ``q_i``, ``sin q_i``, ``cos q_i`` and constant atoms, and reduces the numerator
 modulo the circle relations. A zero remainder proves the expression vanishes
-identically; it is much faster than general simplification on bracket minors.
+identically (no general simplification is needed).
 """
 
 from __future__ import annotations

@@ -9,14 +9,10 @@ do not depend on the batch it is in.
 
 The chunk kernels release the GIL (``nogil``), and :func:`spread` runs the chunks on
 ``numba.get_num_threads()`` Python threads (by default one per CPU this process may run
-on; ``NUMBA_NUM_THREADS`` or ``numba.set_num_threads`` lower it). Numba's
-``parallel=True`` would do the same from one compiled function, but each compiled layer
-re-optimises and re-emits the machine code of everything it calls, and the parfor adds
-two such layers over the whole pipeline: measured, it made up a third of the first
-compile of the RK driver (24 of 77 s). Each kernel call makes its workspace once for all
-its chunks (the kernels overwrite everything they read but the zero padding of ``JF``,
-as :meth:`CompiledInverse.velocity`'s reused workspace already relies on): a fresh
-workspace per chunk had cost a third of a :func:`velocities` chunk.
+on; ``NUMBA_NUM_THREADS`` or ``numba.set_num_threads`` lower it). Each kernel call
+makes its workspace once for all its chunks: the kernels overwrite everything they read
+but the zero padding of ``JF``, as :meth:`CompiledInverse.velocity`'s reused workspace
+also relies on.
 """
 
 from __future__ import annotations
@@ -34,7 +30,7 @@ from repik.fast._kinematics import shifted_angles
 from repik.fast._lanes import LANES, at, fill
 
 Array = np.ndarray
-GRAIN_V, GRAIN_M = 8, 4  # chunks per block: about 0.2 ms of work each (measured)
+GRAIN_V, GRAIN_M = 8, 4  # chunks per block of velocities and matrices (see spread)
 CHUNK = {"cache": True, "error_model": "numpy", "nogil": True}
 
 
@@ -60,12 +56,11 @@ def spread(kernel: Callable[..., object], batch: int, *args: object, grain: int 
     ``T = numba.get_num_threads()`` threads (the calling one among them) take in turn as
     they finish one, or in one call where there is one block.
 
-    Taking blocks in turn keeps both cores busy when one is slowed (this machine is
-    shared); ``grain`` keeps the GIL and the thread hand-offs (tens of µs) small against
-    a block's work. The first call of a kernel in a process runs it on no chunks in the
-    calling thread, so that its compile (or cache load) happens there. A worker's
-    exception stops the others after their block and reaches the caller once all have
-    stopped.
+    Taking blocks in turn keeps every thread busy while another is slowed; ``grain``
+    keeps the GIL and the thread hand-offs small against a block's work. The first call
+    of a kernel in a process runs it on no chunks in the calling thread, so that its
+    compile (or cache load) happens there. A worker's exception stops the others after
+    their block and reaches the caller once all have stopped.
     """
     chunks = (batch + LANES - 1) // LANES
     if kernel not in _ran:  # its first call: compile or load it here, on no chunks

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-LANES = 128  # starts per chunk: long lane loops amortise their setup (measured: 64 and 256 slower)
+LANES = 128  # starts per chunk: long lane loops amortise their setup
 FASTMATH = {"contract"}  # FMA contraction only: no reassociation, results stay per-lane exact
 L = np.uint64(LANES)
 U = numba.uint64

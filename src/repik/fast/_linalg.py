@@ -103,9 +103,8 @@ def _ldlt(A, D, LI, m, LB, out):
     ``A[k m + k] = d_k``; ``D = 1/d`` (NaN for a pivot that is not positive, as the square
     root of a Cholesky factorisation would give), ``LI = U⁻¹`` (unit lower) and
     ``LB[out] = Σ_i (1/d_i) Σ_k (U⁻¹)_ik² = ‖L⁻¹‖_F²`` for the Cholesky factor
-    ``L = U diag(d)^½``. No square roots: on this SIMD path they cost as much as the
-    rest of the factorisation. For ``m = 6`` (:data:`FIXED`) the straight-line
-    :func:`._unrolled.ldlt6`, which leaves ``A`` as it is."""
+    ``L = U diag(d)^½``, with no square roots. For ``m = 6`` (:data:`FIXED`) the
+    straight-line :func:`._unrolled.ldlt6`, which leaves ``A`` as it is."""
     if m == FIXED:
         ldlt6(A, D, LI, LB, out)
         return

@@ -1,8 +1,8 @@
 """Everything a kernel needs about one inverse, packed into one float and one int array.
 
 Two flat arrays keep the compiled entry points' argument lists short (numba's dispatch
-costs about 0.1 µs per argument, which matters at control rate). :func:`pack` writes
-the sections below; :func:`repik.fast._engine.unpack` reads them back as views.
+cost grows with every argument). :func:`pack` writes the sections below;
+:func:`repik.fast._engine.unpack` reads them back as views.
 
 Integer header ``I[0:8]``: ``n, m, r, mode`` (0 pseudoinverse, 1 weighted, 2 augmented),
 ``nft`` (value slots: factor tables and monomials), ``ntab`` (factor-table slots), ``E``

@@ -10,14 +10,12 @@ clearly regular configurations (the cheap bounds of :mod:`._engine` pass and ``q
 finite) and returns 1 for any other, which the caller sends through the chunk kernel
 (exact margins and solves), or 2 when ``q`` or ``ẋ`` has the wrong length.
 
-At control rate the bookkeeping costs as much as the arithmetic, so this kernel makes no
-array views at all (each costs a reference count): it reads the packed arrays ``F, I``
-(:mod:`._pack`) at their section offsets and keeps its scratch at fixed offsets of one
-workspace of :func:`size` floats. Every index is cast to unsigned (``U``) where it is
-used: numba wraps a signed index that may be negative (a compare and a select per
-access, and a stall in the address chain), and these offsets come out of ``I``, so
-LLVM cannot prove them non-negative (measured: the Panda designed inverse's kernel 1.8 →
-1.0 µs, the gradient sums alone 365 → 125 ns).
+This kernel makes no array views at all (each costs a reference count): it reads the
+packed arrays ``F, I`` (:mod:`._pack`) at their section offsets and keeps its scratch at
+fixed offsets of one workspace of :func:`size` floats. Every index is cast to unsigned
+(``U``) where it is used: numba wraps a signed index that may be negative (a compare and
+a select per access, and a stall in the address chain), and these offsets come out of
+``I``, so LLVM cannot prove them non-negative.
 """
 
 from __future__ import annotations
@@ -70,7 +68,7 @@ SIGNATURE = numba.types.int64(
 def velocity():
     """:func:`_velocity` compiled for :data:`SIGNATURE` alone (on first use; the disk cache
     keeps it): numba's dispatch raises ``TypeError`` for arguments of any other type
-    instead of compiling a variant (slowly: it explains the mismatch, ~0.2 ms)."""
+    instead of compiling a variant."""
     return numba.njit(SIGNATURE, **JIT)(_velocity)
 
 

@@ -29,8 +29,7 @@ change of joint units ``q → D q`` (``D`` diagonal, or a permutation), so ``ρ`
 shrink by choosing units; scaling all task coordinates by one factor scales every
 term alike (scaling one task coordinate alone changes only the round-off term); a
 weighted pseudoinverse gives the same residual for ``W`` and ``cW`` (``G`` is the
-same). The residual ``‖P b‖/(‖g_i‖‖g_j‖)`` of earlier versions had units of
-1/joint and shrank under such changes, so anisotropic weights could hide a drift.
+same).
 
 Verdicts. ``residual ≤ repeatable_below`` is *repeatable*, ``residual ≥
 not_repeatable_above`` is *not repeatable*, anything between is *undecided* (the
