@@ -23,7 +23,8 @@ START = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
 RK4_A = np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1.0, 0]])
 RK4_B = np.array([1, 2, 2, 1]) / 6.0
 # Relative agreement with the NumPy (QR or LU) inverses on configurations of margin > 0.02:
-# the kernels solve by Cholesky of J Jᵀ, whose round-off grows like ε κ(J)².
+# the kernels solve by an LDLᵀ factorisation of J Jᵀ (J W⁻¹ Jᵀ when weighted), whose
+# round-off grows like ε κ(J)².
 TOL = 1e-10
 
 
@@ -103,7 +104,7 @@ def test_matrix_and_velocities_equal_numpy(name: str) -> None:
     for inverse in inverses(arm):
         c = compiled(inverse)
         assert c is not None
-        regular = inverse.margin(q) > 0.02  # Cholesky of J Jᵀ: error ~ ε κ(J)²
+        regular = inverse.margin(q) > 0.02  # LDLᵀ of J Jᵀ: error ~ ε κ(J)²
         if not regular.any():
             continue
         G = inverse._evaluate(q[regular])
