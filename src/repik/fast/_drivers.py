@@ -1,5 +1,3 @@
-# mypy: ignore-errors
-# (Numba kernels: the arguments are untyped arrays and njit's stubs reject option dicts.)
 """Compiled entry points: chunks of ``LANES`` starts spread over the cores by threads.
 
 A batch is cut into chunks of ``LANES`` starts; the last chunk is padded with copies of
@@ -25,13 +23,12 @@ from concurrent.futures import ThreadPoolExecutor, wait
 import numba
 import numpy as np
 
-from repik.fast._engine import apply, carve, evaluate, unpack, workspace_size
+from repik.fast._engine import Params, Workspace, apply, carve, evaluate, unpack, workspace_size
 from repik.fast._kinematics import shifted_angles
-from repik.fast._lanes import LANES, at, fill
+from repik.fast._lanes import LANES, Array, Ints, JitOptions, at, fill
 
-Array = np.ndarray
 GRAIN_V, GRAIN_M = 8, 4  # chunks per block of velocities and matrices (see spread)
-CHUNK = {"cache": True, "error_model": "numpy", "nogil": True}
+CHUNK: JitOptions = {"cache": True, "error_model": "numpy", "nogil": True}
 
 
 _pools: dict[int, ThreadPoolExecutor] = {}  # per process id: a forked child makes its own
@@ -44,8 +41,9 @@ def _pool() -> ThreadPoolExecutor:
     """The chunk threads of this process (``NUMBA_NUM_THREADS`` of them), made on first need."""
     with _pools_lock:
         pool = _pools.get(os.getpid())
-        if pool is None:
-            pool = ThreadPoolExecutor(int(numba.config.NUMBA_NUM_THREADS), POOL_NAME)
+        if pool is None:  # (numba's type stubs do not declare its config values)
+            threads = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+            pool = ThreadPoolExecutor(threads, POOL_NAME)
             _pools[os.getpid()] = pool
         return pool
 
@@ -96,7 +94,7 @@ def spread(kernel: Callable[..., object], batch: int, *args: object, grain: int 
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _load(ws, Q, lo, count, n):
+def _load(ws: Workspace, Q: Array, lo: int, count: int, n: int) -> None:
     """Lanes ``0 … count−1`` from rows ``lo …`` of ``Q (B, n)``; padding lanes are dead."""
     for lane in range(LANES):
         src = lo + lane if lane < count else lo
@@ -106,17 +104,19 @@ def _load(ws, Q, lo, count, n):
 
 
 @numba.njit(cache=True)
-def _chunk_workspace(P):
+def _chunk_workspace(P: Params) -> Workspace:
     return carve(P, np.zeros(workspace_size(P)))  # zeros: JF's padding joints
 
 
-def velocities(Q: Array, X: Array, out: Array, F: Array, I: Array) -> None:
+def velocities(Q: Array, X: Array, out: Array, F: Array, I: Ints) -> None:
     """``out[b] = G(Q[b]) X[b]`` (``X (B, m)``); NaN rows where ``G`` does not exist."""
     spread(_velocities_chunks, Q.shape[0], Q, X, out, F, I, grain=GRAIN_V)
 
 
 @numba.njit(**CHUNK)
-def _velocities_chunks(Q, X, out, F, I, start, stop):
+def _velocities_chunks(
+    Q: Array, X: Array, out: Array, F: Array, I: Ints, start: int, stop: int
+) -> None:
     """Chunks ``start … stop − 1`` of :func:`velocities`."""
     P = unpack(F, I)
     ws = _chunk_workspace(P)  # one per call: the kernels overwrite all they read
@@ -134,13 +134,13 @@ def _velocities_chunks(Q, X, out, F, I, start, stop):
                 out[lo + lane, j] = ws.QD[at(j) + lane]
 
 
-def matrices(Q: Array, out: Array, F: Array, I: Array) -> None:
+def matrices(Q: Array, out: Array, F: Array, I: Ints) -> None:
     """``out[b] = G(Q[b])`` (``(B, n, m)``), one column per unit ``ẋ``; NaN where singular."""
     spread(_matrices_chunks, Q.shape[0], Q, out, F, I, grain=GRAIN_M)
 
 
 @numba.njit(**CHUNK)
-def _matrices_chunks(Q, out, F, I, start, stop):
+def _matrices_chunks(Q: Array, out: Array, F: Array, I: Ints, start: int, stop: int) -> None:
     """Chunks ``start … stop − 1`` of :func:`matrices`."""
     P = unpack(F, I)
     ws = _chunk_workspace(P)  # one per call: the kernels overwrite all they read
@@ -159,7 +159,7 @@ def _matrices_chunks(Q, out, F, I, start, stop):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def velocity(q, x, out, F, I, buf):
+def velocity(q: Array, x: Array, out: Array, F: Array, I: Ints, buf: Array) -> float:
     """One configuration (``q (n,)``, ``x (m,)``) into ``out (n,)``, workspace ``buf``;
     returns the status (0 or 2 regular, 1 singular: ``out`` is then NaN)."""
     P = unpack(F, I)
@@ -174,12 +174,13 @@ def velocity(q, x, out, F, I, buf):
     apply(P, ws)
     for j in range(P.n):
         out[j] = ws.QD[at(j)]
-    return ws.ST[0]
+    status: float = ws.ST[0]
+    return status
 
 
 def explicit_rk(
-    Q0: Array, XD: Array, h: Array, a: Array, b: Array, save: Array, out: Array,
-    singular: Array, F: Array, I: Array,
+    Q0: Array, XD: Array, h: Array, a: Array, b: Array, save: Ints, out: Array,
+    singular: Ints, F: Array, I: Ints,
 ) -> None:  # fmt: skip
     """Explicit Runge–Kutta for ``q̇ = G(q) ẋ`` from every row of ``Q0 (B, n)``.
 
@@ -194,7 +195,20 @@ def explicit_rk(
 
 
 @numba.njit(**CHUNK)
-def _rk_chunks(Q0, XD, h, a, b, save, out, singular, F, I, start, stop):
+def _rk_chunks(
+    Q0: Array,
+    XD: Array,
+    h: Array,
+    a: Array,
+    b: Array,
+    save: Ints,
+    out: Array,
+    singular: Ints,
+    F: Array,
+    I: Ints,
+    start: int,
+    stop: int,
+) -> None:
     """Chunks ``start … stop − 1`` of :func:`explicit_rk`."""
     P = unpack(F, I)
     n, m = P.n, P.m
@@ -243,7 +257,7 @@ def _rk_chunks(Q0, XD, h, a, b, save, out, singular, F, I, start, stop):
 
 
 @numba.njit(cache=True, fastmath={"contract"}, error_model="numpy")
-def _stage_point(Y, q, K, a, hk, i, n):
+def _stage_point(Y: Array, q: Array, K: Array, a: Array, hk: float, i: int, n: int) -> None:
     """``Y = q + h_k Σ_{j<i} a_ij K_j``."""
     for e in range(n * LANES):
         Y[e] = q[e]
@@ -256,7 +270,7 @@ def _stage_point(Y, q, K, a, hk, i, n):
 
 
 @numba.njit(cache=True, fastmath={"contract"}, error_model="numpy")
-def _advance(q, K, b, hk, n, alive):
+def _advance(q: Array, K: Array, b: Array, hk: float, n: int, alive: Array) -> None:
     """``q ← q + h_k Σ_i b_i K_i``; dead lanes become NaN."""
     for i in range(K.shape[0]):
         w = hk * b[i]

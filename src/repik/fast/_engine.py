@@ -1,5 +1,3 @@
-# mypy: ignore-errors
-# (Numba kernels: the arguments are untyped arrays and njit's stubs reject option dicts.)
 """One evaluation of ``q̇ = G(q) ẋ`` on a chunk of ``LANES`` configurations, and its status.
 
 :func:`evaluate` runs the fused pipeline (kinematics, Jacobian, LDLᵀ of ``J B``,
@@ -30,7 +28,7 @@ import numpy as np
 from repik.fast._exact import margin as jacobi_margin
 from repik.fast._exact import solve as jacobi_solve
 from repik.fast._kinematics import angles, forward, jacobian
-from repik.fast._lanes import JIT, L, at
+from repik.fast._lanes import JIT, Array, Ints, L, at
 from repik.fast._linalg import (
     GRAM_JOINTS,
     apply_augmented,
@@ -51,19 +49,20 @@ Params = namedtuple(
     "n m r mode nft ntab nent tol lam_w prismatic rows lmax kmax toff mptr mslot optr oidx "
     "geo winv v0 coef center scale linvt",
 )
-WORKSPACE = "Y SC AO T JF B A D LI LB X Z W1 QD V PV G DG LG WA WB FT ST AL"
-Workspace = namedtuple("Workspace", WORKSPACE)
+Workspace = namedtuple(
+    "Workspace", "Y SC AO T JF B A D LI LB X Z W1 QD V PV G DG LG WA WB FT ST AL"
+)
 
 
 @numba.njit(cache=True)
-def unpack(F, I):
+def unpack(F: Array, I: Ints) -> Params:
     """The :class:`Params` views of the arrays from :func:`repik.fast._pack.pack`."""
     n, m, r = I[0], I[1], I[2]
 
-    def ints(k):
+    def ints(k: int) -> Ints:
         return I[I[8 + 2 * k] : I[9 + 2 * k]]
 
-    def floats(k):
+    def floats(k: int) -> Array:
         return F[I[32 + 2 * k] : I[33 + 2 * k]]
 
     scalars = floats(2)
@@ -76,15 +75,15 @@ def unpack(F, I):
 
 
 @numba.njit(cache=True)
-def workspace_slots(P):
-    """Slots of each :data:`WORKSPACE` array, in order."""
+def workspace_slots(P: Params) -> tuple[int, ...]:
+    """Slots of each :class:`Workspace` array, in order."""
     n, m, r = P.n, P.m, P.r
     return (n, 2 * n, 6 * n, 12, 6 * max(n, GRAM_JOINTS), n * m, m * m, m, m * m, 2, m, m, m, n,
             r * n, r * n, r * r, r, r * r, 2 * m + 1, 3 * r, P.nft, 1, 1)  # fmt: skip
 
 
 @numba.njit(cache=True)
-def workspace_size(P):
+def workspace_size(P: Params) -> np.uint64:
     total = 0
     for s in workspace_slots(P):
         total += s
@@ -92,7 +91,7 @@ def workspace_size(P):
 
 
 @numba.njit(cache=True)
-def carve(P, buf):
+def carve(P: Params, buf: Array) -> Workspace:
     """The :class:`Workspace` as consecutive views of the flat ``buf``."""
     s = workspace_slots(P)
     o = np.zeros(len(s) + 1, dtype=np.uint64)
@@ -109,7 +108,7 @@ def carve(P, buf):
 
 
 @numba.njit(**JIT)
-def evaluate(P, ws, given):
+def evaluate(P: Params, ws: Workspace, given: bool) -> None:
     """Factor ``G`` at the configurations ``ws.Y`` of the lanes alive in ``ws.AL``;
     set the status ``ws.ST``. ``given``: ``ws.SC`` already holds the sines and cosines
     of ``ws.Y`` (:func:`._kinematics.shifted_angles`)."""
@@ -142,7 +141,7 @@ def evaluate(P, ws, given):
 
 
 @numba.njit(**JIT)
-def apply(P, ws):
+def apply(P: Params, ws: Workspace) -> None:
     """``ws.QD = G ws.X`` per lane after :func:`evaluate` (NaN where singular)."""
     solve_spd(ws.LI, ws.D, P.m, ws.X, ws.Z, ws.W1)
     times_B(ws.JF, P.rows, P.n, ws.B, P.mode == 1, ws.Z, ws.QD)
@@ -169,7 +168,7 @@ def apply(P, ws):
 
 
 @numba.njit(cache=True)
-def _lane_jacobian(P, ws, lane):
+def _lane_jacobian(P: Params, ws: Workspace, lane: int) -> Array:
     J = np.empty((P.m, P.n))
     for i in range(P.m):
         for j in range(P.n):
@@ -178,7 +177,7 @@ def _lane_jacobian(P, ws, lane):
 
 
 @numba.njit(cache=True)
-def _lane_gradients(P, ws, lane):
+def _lane_gradients(P: Params, ws: Workspace, lane: int) -> Array:
     Vh = np.empty((P.n, P.r))
     for c in range(P.r):
         for j in range(P.n):
@@ -187,7 +186,7 @@ def _lane_gradients(P, ws, lane):
 
 
 @numba.njit(cache=True)
-def exact_margin(P, ws, lane):
+def exact_margin(P: Params, ws: Workspace, lane: int) -> float:
     """repik's margin at one lane (:func:`._exact.margin`); −1 when a value is not finite."""
     J = _lane_jacobian(P, ws, lane)
     if not np.all(np.isfinite(J)):
@@ -199,7 +198,7 @@ def exact_margin(P, ws, lane):
 
 
 @numba.njit(cache=True)
-def _exact_solve(P, ws, lane):
+def _exact_solve(P: Params, ws: Workspace, lane: int) -> None:
     """``q̇`` at one lane by :func:`._exact.solve`."""
     x = np.empty(P.m)
     for i in range(P.m):

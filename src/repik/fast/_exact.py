@@ -1,5 +1,3 @@
-# mypy: ignore-errors
-# (Numba kernels: the arguments are untyped arrays and njit's stubs reject option dicts.)
 """Exact margins and solves for single configurations, in plain loops (fast to compile).
 
 One-sided (Hestenes) Jacobi on ``Jᵀ (n×m)``: plane rotations of column pairs until all
@@ -14,12 +12,14 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from repik.fast._lanes import Array, JitOptions
+
 EPS = 2.220446049250313e-16
-JIT = {"cache": True, "error_model": "numpy"}
+JIT: JitOptions = {"cache": True, "error_model": "numpy"}
 
 
 @numba.njit(**JIT)
-def jacobi_svd(A):
+def jacobi_svd(A: Array) -> tuple[Array, Array, Array]:
     """``A (p, k)`` → ``(U (p, k), σ (k,), V (k, k))`` with ``A = U diag(σ) Vᵀ``.
 
     ``A`` is overwritten."""
@@ -60,7 +60,7 @@ def jacobi_svd(A):
 
 
 @numba.njit(**JIT)
-def _rotate(A, i, j, c, s):
+def _rotate(A: Array, i: int, j: int, c: float, s: float) -> None:
     for row in range(A.shape[0]):
         a, b = A[row, i], A[row, j]
         A[row, i] = c * a - s * b
@@ -68,7 +68,7 @@ def _rotate(A, i, j, c, s):
 
 
 @numba.njit(**JIT)
-def _matmul(A, B, transpose_a):
+def _matmul(A: Array, B: Array, transpose_a: bool) -> Array:
     """``A B`` or ``Aᵀ B`` for small matrices."""
     rows = A.shape[1] if transpose_a else A.shape[0]
     inner = A.shape[0] if transpose_a else A.shape[1]
@@ -82,24 +82,25 @@ def _matmul(A, B, transpose_a):
 
 
 @numba.njit(**JIT)
-def _project(U, Vhat):
+def _project(U: Array, Vhat: Array) -> Array:
     """``P V̂ = V̂ − U(UᵀV̂)``, ``U`` an orthonormal basis of the row space of ``J``."""
     return Vhat - _matmul(U, _matmul(U, Vhat, True), False)
 
 
 @numba.njit(**JIT)
-def margin(J, Vhat):
+def margin(J: Array, Vhat: Array) -> float:
     """repik's margin for ``J (m, n)`` and unit gradients ``Vhat (n, r)`` (``r = 0``: none)."""
     U, sigma, _ = jacobi_svd(np.ascontiguousarray(J.T))
     top = sigma.max()
     kin = sigma.min() / top if top > 0.0 else 0.0
     if Vhat.shape[1] == 0:
         return kin
-    return min(kin, jacobi_svd(_project(U, Vhat))[1].min())
+    alg: float = jacobi_svd(_project(U, Vhat))[1].min()
+    return min(kin, alg)
 
 
 @numba.njit(**JIT)
-def solve(J, LinvT, Vhat, x):
+def solve(J: Array, LinvT: Array, Vhat: Array, x: Array) -> Array:
     """``q̇``: ``LinvT (J LinvT)⁺ x``, plus for gradients the augmented correction ``PV̂ c``
     with ``(PV̂)ᵀ(PV̂) c = −V̂ᵀ q₀`` (:mod:`._linalg`)."""
     U, sigma, V = jacobi_svd(np.ascontiguousarray(_matmul(J, LinvT, False).T))
@@ -113,7 +114,7 @@ def solve(J, LinvT, Vhat, x):
 
 
 @numba.njit(**JIT)
-def _spd_solve(A, b):
+def _spd_solve(A: Array, b: Array) -> Array:
     """``A⁻¹ b`` for a small symmetric positive definite ``A`` (Cholesky)."""
     k = A.shape[0]
     F = np.zeros((k, k))

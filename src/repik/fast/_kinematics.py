@@ -1,5 +1,3 @@
-# mypy: ignore-errors
-# (Numba kernels: the arguments are untyped arrays and njit's stubs reject option dicts.)
 """Forward kinematics and the geometric Jacobian of any serial chain, batch-innermost.
 
 One generic kernel for every chain (:mod:`repik.fast.model` gives its arrays). The
@@ -24,16 +22,18 @@ from __future__ import annotations
 
 import numba
 
-from repik.fast._lanes import FASTMATH, L, at
+from repik.fast._lanes import FASTMATH, Array, Ints, L, at
 from repik.fast._sincos import sincos
 
 SHIFT_MAX = 0.0625  # |δ| up to which shifted_angles uses its series (2⁻⁴ rad)
 SIN3, SIN5, SIN7, SIN9 = -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362880.0
 COS2, COS4, COS6, COS8 = -0.5, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40320.0
+# a 3×4 row-major transform as twelve scalars
+Twelve = tuple[float, float, float, float, float, float, float, float, float, float, float, float]
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def forward(geo, prismatic, Y, SC, AO, T):
+def forward(geo: Array, prismatic: Ints, Y: Array, SC: Array, AO: Array, T: Array) -> None:
     """Tip position in ``T (12 L)``, axes and origins ``AO (6n L)`` of configurations ``Y (n L)``.
 
     ``geo (n+1, 12)``: the z-aligned origins ``O_0 … O_{n−1}`` and the tip ``O_n`` as 3×4
@@ -75,7 +75,7 @@ def forward(geo, prismatic, Y, SC, AO, T):
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
-def _joint(T, g, y, sc, ao, rx, prismatic):
+def _joint(T: Array, g: Twelve, y: Array, sc: Array, ao: Array, rx: bool, prismatic: bool) -> None:
     """One joint over the lanes: ``F = T O_j``, ``a_j, o_j``, ``T = F M_j(q)``.
     ``rx`` and ``prismatic`` are constants where it is inlined: the lane loop is
     branch-free."""
@@ -87,7 +87,7 @@ def _joint(T, g, y, sc, ao, rx, prismatic):
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def angles(Y, SC, n):
+def angles(Y: Array, SC: Array, n: int) -> None:
     """``SC[2j], SC[2j+1] = sin q_j, cos q_j`` for the ``n`` slots of ``Y`` (prismatic joints
     too: the gradient field's tables read them)."""
     for j in range(n):
@@ -97,7 +97,7 @@ def angles(Y, SC, n):
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def shifted_angles(Y, q, SCq, SC, n):
+def shifted_angles(Y: Array, q: Array, SCq: Array, SC: Array, n: int) -> None:
     """:func:`angles` of ``Y`` near ``q`` whose angles ``SCq`` are known (the stages of a
     Runge–Kutta step): ``sin(q + δ) = sin q + (sin q (cos δ − 1) + cos q sin δ)`` and the
     like for ``cos``, with ``δ = Y − q`` (exact for ``Y`` near ``q``) and Taylor series of
@@ -127,7 +127,7 @@ def shifted_angles(Y, q, SCq, SC, n):
 
 
 @numba.njit(cache=True, fastmath=FASTMATH)
-def jacobian(prismatic, AO, T, JF):
+def jacobian(prismatic: Ints, AO: Array, T: Array, JF: Array) -> None:
     """All six twist rows from :func:`forward`: ``JF[6j + i]`` is ``J_ij``, ``i`` in ``[v; ω]``."""
     n = prismatic.shape[0]
     for j in range(n):
@@ -152,14 +152,14 @@ def jacobian(prismatic, AO, T, JF):
 
 
 @numba.njit(cache=True, inline="always")
-def _row12(geo, j):
+def _row12(geo: Array, j: int) -> Twelve:
     """Row ``j`` of ``geo`` as twelve scalars, loaded once outside the lane loops."""
     return (geo[j, 0], geo[j, 1], geo[j, 2], geo[j, 3], geo[j, 4], geo[j, 5],
             geo[j, 6], geo[j, 7], geo[j, 8], geo[j, 9], geo[j, 10], geo[j, 11])  # fmt: skip
 
 
 @numba.njit(cache=True, inline="always")
-def _entries(T, lane):
+def _entries(T: Array, lane: int) -> Twelve:
     """The twelve entries of ``T[:, lane]`` (row-major 3×4)."""
     return (T[lane], T[L + lane], T[at(2) + lane], T[at(3) + lane],
             T[at(4) + lane], T[at(5) + lane], T[at(6) + lane], T[at(7) + lane],
@@ -167,7 +167,7 @@ def _entries(T, lane):
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
-def _compose(T, g, lane):
+def _compose(T: Array, g: Twelve, lane: int) -> Twelve:
     """``T[:, lane] · g`` for 3×4 row-major transforms, as a 12-tuple."""
     t00, t01, t02, t03, t10, t11, t12, t13, t20, t21, t22, t23 = _entries(T, lane)
     return (
@@ -187,7 +187,7 @@ def _compose(T, g, lane):
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
-def _compose_rx(T, g, lane):
+def _compose_rx(T: Array, g: Twelve, lane: int) -> Twelve:
     """:func:`_compose` for ``g`` whose first row and column are ``(1, 0, 0)``: column 0 of
     ``T`` is kept, the others are formed without the products by zero."""
     t00, t01, t02, t03, t10, t11, t12, t13, t20, t21, t22, t23 = _entries(T, lane)
@@ -208,7 +208,7 @@ def _compose_rx(T, g, lane):
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
-def _turn(f, s, c):
+def _turn(f: Twelve, s: float, c: float) -> Twelve:
     """``F Rz(q)``: columns 0 and 1 turned by ``(c, s) = (cos q, sin q)``."""
     return (c * f[0] + s * f[1], c * f[1] - s * f[0], f[2], f[3],
             c * f[4] + s * f[5], c * f[5] - s * f[4], f[6], f[7],
@@ -216,21 +216,21 @@ def _turn(f, s, c):
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
-def _slide(f, q):
+def _slide(f: Twelve, q: float) -> Twelve:
     """``F Tz(q)``: the translation moved by ``q`` times the third column."""
     return (f[0], f[1], f[2], f[3] + q * f[2], f[4], f[5], f[6], f[7] + q * f[6],
             f[8], f[9], f[10], f[11] + q * f[10])  # fmt: skip
 
 
 @numba.njit(cache=True, inline="always")
-def _store_joint(ao, lane, f):
+def _store_joint(ao: Array, lane: int, f: Twelve) -> None:
     """Axis ``a_j`` (third column of ``F_j``) and origin ``o_j`` (its translation)."""
     ao[lane], ao[L + lane], ao[at(2) + lane] = f[2], f[6], f[10]
     ao[at(3) + lane], ao[at(4) + lane], ao[at(5) + lane] = f[3], f[7], f[11]
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
-def _store_position(out, lane, T, g):
+def _store_position(out: Array, lane: int, T: Array, g: Twelve) -> None:
     """The translation of ``T[:, lane] · g`` into entries 3, 7, 11 of ``out``."""
     for r in range(3):
         t0, t1 = T[at(4 * r) + lane], T[at(4 * r + 1) + lane]
@@ -239,6 +239,6 @@ def _store_position(out, lane, T, g):
 
 
 @numba.njit(cache=True, inline="always")
-def _store(T, lane, f):
+def _store(T: Array, lane: int, f: Twelve) -> None:
     for e in range(12):
         T[at(e) + lane] = f[e]

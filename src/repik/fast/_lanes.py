@@ -1,5 +1,3 @@
-# mypy: ignore-errors
-# (Numba kernels: the arguments are untyped arrays and njit's stubs reject option dicts.)
 """Lane indexing shared by the kernels: slot ``k`` of a flat scratch array starts at ``at(k)``.
 
 Offsets are unsigned so that numba emits no negative-index wraparound (which would hide
@@ -8,24 +6,41 @@ the affine addresses from LLVM and stop the lane loops from vectorising).
 
 from __future__ import annotations
 
+from typing import Literal, TypedDict
+
 import numba
 import numpy as np
+from numpy.typing import NDArray
 
 LANES = 128  # starts per chunk: long lane loops amortise their setup
 FASTMATH = {"contract"}  # FMA contraction only: no reassociation, results stay per-lane exact
 L = np.uint64(LANES)
 U = numba.uint64
-JIT = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
+Array = NDArray[np.float64]  # a kernel's flat float64 scratch or input array
+Ints = NDArray[np.int64]  # a kernel's int64 array (packed model, steps, statuses)
+
+
+class JitOptions(TypedDict, total=False):
+    """Options of ``numba.njit`` that the kernels pass as a dict (``**JIT``)."""
+
+    cache: bool
+    fastmath: set[str]
+    error_model: Literal["python", "numpy"]
+    nogil: bool
+    boundscheck: bool
+
+
+JIT: JitOptions = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
 
 
 @numba.njit(inline="always", cache=True)
-def at(slot):
+def at(slot: int) -> np.uint64:
     """First index of slot ``slot`` (an integer ≥ 0) in a flat ``(slots × LANES)`` array."""
     return U(slot) * L
 
 
 @numba.njit(cache=True, inline="always")
-def fill(out, slot, value):
+def fill(out: Array, slot: int, value: float) -> None:
     """``out[slot, :] = value``."""
     o = at(slot)
     for lane in range(L):

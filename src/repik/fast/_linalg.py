@@ -1,5 +1,3 @@
-# mypy: ignore-errors
-# (Numba kernels: the arguments are untyped arrays and njit's stubs reject option dicts.)
 """Lane-parallel solves of ``q̇ = G(q) ẋ`` and lower bounds on the margin.
 
 Pseudoinverse (weighted: ``B = W⁻¹Jᵀ``; plain: ``B = Jᵀ``). ``A = J B = U diag(d) Uᵀ``
@@ -26,7 +24,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from repik.fast._lanes import JIT, L, at, fill
+from repik.fast._lanes import JIT, Array, Ints, L, at, fill
 from repik.fast._unrolled import ldlt6, solve6
 
 FIXED = 6  # the pose task: its LDLᵀ is straight-line code (:mod:`._unrolled`)
@@ -34,7 +32,7 @@ GRAM_JOINTS = 8  # JF holds at least this many joints, zero-padded: see factor_p
 
 
 @numba.njit(inline="always", **JIT)
-def _gram_entry(JF, ri, rk, A, a, joints):
+def _gram_entry(JF: Array, ri: int, rk: int, A: Array, a: np.uint64, joints: int) -> None:
     """``A[a + lane] = Σ_{j < joints} J_{ri j} J_{rk j}`` (``joints`` a constant where it is
     inlined; joints past ``n`` are JF's zero padding)."""
     for lane in range(L):
@@ -45,7 +43,19 @@ def _gram_entry(JF, ri, rk, A, a, joints):
 
 
 @numba.njit(**JIT)
-def factor_pinv(JF, rows, n, winv, weighted, lam_w, B, A, D, LI, LB):
+def factor_pinv(
+    JF: Array,
+    rows: Ints,
+    n: int,
+    winv: Array,
+    weighted: bool,
+    lam_w: float,
+    B: Array,
+    A: Array,
+    D: Array,
+    LI: Array,
+    LB: Array,
+) -> None:
     """``B``, the LDLᵀ factors of ``A = J B``, ``U⁻¹`` and the kinematic bound ``LB[0]``."""
     m = rows.shape[0]
     if weighted:
@@ -98,7 +108,7 @@ def factor_pinv(JF, rows, n, winv, weighted, lam_w, B, A, D, LI, LB):
 
 
 @numba.njit(**JIT)
-def _ldlt(A, D, LI, m, LB, out):
+def _ldlt(A: Array, D: Array, LI: Array, m: int, LB: Array, out: int) -> None:
     """``A = U diag(d) Uᵀ`` in place, ``U`` unit lower: ``A[i m + k] = U_ik`` (``i > k``) and
     ``A[k m + k] = d_k``; ``D = 1/d`` (NaN for a pivot that is not positive, as the square
     root of a Cholesky factorisation would give), ``LI = U⁻¹`` (unit lower) and
@@ -147,7 +157,7 @@ def _ldlt(A, D, LI, m, LB, out):
 
 
 @numba.njit(**JIT)
-def solve_spd(LI, D, m, X, Z, W):
+def solve_spd(LI: Array, D: Array, m: int, X: Array, Z: Array, W: Array) -> None:
     """``Z = U⁻ᵀ diag(D) U⁻¹ X = A⁻¹ X`` for ``m`` slots of ``X`` (:func:`_ldlt`; ``W``:
     ``m`` slots of workspace; for ``m = 6`` the straight-line :func:`._unrolled.solve6`)."""
     if m == FIXED:
@@ -172,7 +182,7 @@ def solve_spd(LI, D, m, X, Z, W):
 
 
 @numba.njit(**JIT)
-def times_B(JF, rows, n, B, weighted, z, out):
+def times_B(JF: Array, rows: Ints, n: int, B: Array, weighted: bool, z: Array, out: Array) -> None:
     """``out (n slots) = B z`` for ``z (m slots)``: ``B = W⁻¹Jᵀ`` or ``Jᵀ``."""
     m = rows.shape[0]
     for j in range(n):
@@ -201,7 +211,7 @@ def times_B(JF, rows, n, B, weighted, z, out):
 
 
 @numba.njit(**JIT)
-def times_J(JF, rows, n, x, out):
+def times_J(JF: Array, rows: Ints, n: int, x: Array, out: Array) -> None:
     """``out (m slots) = J x`` for ``x (n slots)``."""
     m = rows.shape[0]
     for i in range(m):
@@ -214,7 +224,21 @@ def times_J(JF, rows, n, x, out):
 
 
 @numba.njit(**JIT)
-def factor_augmented(JF, rows, n, r, LI, D, V, PV, G, DG, LG, W, LB):
+def factor_augmented(
+    JF: Array,
+    rows: Ints,
+    n: int,
+    r: int,
+    LI: Array,
+    D: Array,
+    V: Array,
+    PV: Array,
+    G: Array,
+    DG: Array,
+    LG: Array,
+    W: Array,
+    LB: Array,
+) -> None:
     """Normalise the gradients ``V`` in place (column ``c`` at slots ``c n … c n + n − 1``),
     form ``PV = P V̂`` (same layout), factor ``Γ = V̂ᵀ PV`` (``G``, ``DG``, ``LG`` as ``A``,
     ``D``, ``LI``; its lower triangle) and set ``LB[1] = 1/‖L_Γ⁻¹‖_F²``. ``V̂ᵀPV̂`` equals
@@ -262,7 +286,9 @@ def factor_augmented(JF, rows, n, r, LI, D, V, PV, G, DG, LG, W, LB):
 
 
 @numba.njit(**JIT)
-def apply_augmented(n, r, V, PV, LG, DG, q, W):
+def apply_augmented(
+    n: int, r: int, V: Array, PV: Array, LG: Array, DG: Array, q: Array, W: Array
+) -> None:
     """``q += PV c`` with ``Γ c = −V̂ᵀ q`` (``q``: ``n`` slots; ``W``: ``3r`` slots)."""
     s = W[: at(r)]
     c = W[at(r) : at(2 * r)]

@@ -1,5 +1,3 @@
-# mypy: ignore-errors
-# (Numba kernels: the arguments are untyped arrays and njit's stubs reject option dicts.)
 """A branch-free ``sin``/``cos`` pair that vectorises over a batch (numba has no SVML here).
 
 ``x = kπ/2 + r`` with ``k = round(2x/π)`` and ``r`` from a three-part Cody–Waite

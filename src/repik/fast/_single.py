@@ -1,5 +1,3 @@
-# mypy: ignore-errors
-# (Numba kernels: the arguments are untyped arrays and njit's stubs reject option dicts.)
 """``q̇ = G(q) ẋ`` for one configuration in scalar code: the control-rate fast path.
 
 The same arithmetic as the lane kernels (:mod:`._kinematics`, :mod:`._linalg`,
@@ -21,15 +19,22 @@ a select per access, and a stall in the address chain), and these offsets come o
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 
 import numba
 import numpy as np
 
 from repik.fast._engine import CANDIDATE, EPS, SLACK
+from repik.fast._lanes import Array, Ints, JitOptions
 from repik.fast._sincos import sincos
 
 U = numba.uint64
-JIT = {"cache": True, "fastmath": {"contract"}, "error_model": "numpy", "boundscheck": False}
+JIT: JitOptions = {
+    "cache": True,
+    "fastmath": {"contract"},
+    "error_model": "numpy",
+    "boundscheck": False,
+}
 
 # sections of :func:`repik.fast._pack.pack`: INT_SECTIONS and FLOAT_SECTIONS, in order
 PRISMATIC, ROWS, LMAX, KMAX, TOFF, MPTR, MSLOT, OPTR, OIDX = range(9)
@@ -37,22 +42,25 @@ GEO, WINV, SCALARS, V0, COEF, CENTER, SCALE = range(7)
 
 
 @numba.njit(cache=True, inline="always")
-def _ints(I, k):
+def _ints(I: Ints, k: int) -> int:
     """First index of int section ``k`` in ``I``."""
-    return I[U(8 + 2 * k)]
+    start: int = I[U(8 + 2 * k)]
+    return start
 
 
 @numba.njit(cache=True, inline="always")
-def _floats(I, k):
+def _floats(I: Ints, k: int) -> int:
     """First index of float section ``k`` in ``F``."""
-    return I[U(32 + 2 * k)]
+    start: int = I[U(32 + 2 * k)]
+    return start
 
 
 @numba.njit(cache=True)
-def size(F, I):
+def size(F: Array, I: Ints) -> int:
     n, m, r, nft = I[0], I[1], I[2], I[4]
     fixed = 7 * n + 2 * m * m + 3 * m + 2 * r * n + 2 * r * r + 2 * r
-    return fixed + nft + 3 * (m + r)
+    total: int = fixed + nft + 3 * (m + r)
+    return total
 
 
 VECTOR = numba.types.Array(numba.types.float64, 1, "A", readonly=True)  # any 1-D float64
@@ -65,14 +73,14 @@ SIGNATURE = numba.types.int64(
 
 
 @functools.cache
-def velocity():
+def velocity() -> Callable[[Array, Array, Array, Array, Ints, Array], int]:
     """:func:`_velocity` compiled for :data:`SIGNATURE` alone (on first use; the disk cache
     keeps it): numba's dispatch raises ``TypeError`` for arguments of any other type
     instead of compiling a variant."""
     return numba.njit(SIGNATURE, **JIT)(_velocity)
 
 
-def _velocity(q, x, out, F, I, buf):
+def _velocity(q: Array, x: Array, out: Array, F: Array, I: Ints, buf: Array) -> int:
     """``out = G(q) x``; returns 0 (regular, ``out`` set), 1 (not decided here) or 2
     (``q`` or ``x`` has the wrong length: nothing done)."""
     n, m, mode = I[0], I[1], I[3]
@@ -181,7 +189,7 @@ def _velocity(q, x, out, F, I, buf):
 
 
 @numba.njit(**JIT)
-def _ldlt(buf, oA, oD, oL, m):
+def _ldlt(buf: Array, oA: int, oD: int, oL: int, m: int) -> float:
     """As :func:`._linalg._ldlt` for one configuration, in place at ``buf[oA …]``
     (``1/d`` at ``oD``, ``U⁻¹`` at ``oL``); returns ``‖L⁻¹‖_F²``."""
     for k in range(m):
@@ -211,7 +219,9 @@ def _ldlt(buf, oA, oD, oL, m):
 
 
 @numba.njit(**JIT)
-def _solve(buf, oL, oD, m, src, so, dst, ow, oz):
+def _solve(
+    buf: Array, oL: int, oD: int, m: int, src: Array, so: int, dst: Array, ow: int, oz: int
+) -> None:
     """``dst[oz …] = U⁻ᵀ diag(D) U⁻¹ src[so …]`` (``U⁻¹`` at ``buf[oL …]``, ``D`` at
     ``buf[oD …]``, ``m`` scratch at ``ow``)."""
     for i in range(m):
@@ -227,7 +237,9 @@ def _solve(buf, oL, oD, m, src, so, dst, ow, oz):
 
 
 @numba.njit(**JIT)
-def _augment(q, F, I, buf, o, oL, out, kin2, floor):
+def _augment(
+    q: Array, F: Array, I: Ints, buf: Array, o: int, oL: int, out: Array, kin2: float, floor: float
+) -> bool:
     """``out += P V̂ c`` (see the module docstring); ``False`` when not clearly regular.
 
     Scratch from ``buf[o …]``; ``L⁻¹`` of ``J B`` at ``buf[oL …]``."""
@@ -287,7 +299,7 @@ def _augment(q, F, I, buf, o, oL, out, kin2, floor):
 
 
 @numba.njit(**JIT)
-def _field(q, F, I, buf, oV, oFT):
+def _field(q: Array, F: Array, I: Ints, buf: Array, oV: int, oFT: int) -> None:
     """``V = V₀ + Σ_t ∇h_t(q) C_t`` at one configuration into ``buf[oV …]`` (:mod:`._terms`);
     value tables and monomials at ``buf[oFT …]``."""
     n, r, ntab, nent = I[0], I[2], I[5], I[6]

@@ -1,5 +1,3 @@
-# mypy: ignore-errors
-# (Numba kernels: the arguments are untyped arrays and njit's stubs reject option dicts.)
 """Gradient fields ``V(q) = V₀ + Σ_t ∇h_t(q) C_t`` of product terms, lane-parallel.
 
 The field comes as value tables, monomials and weighted sums (:mod:`repik.fast._tables`):
@@ -17,12 +15,15 @@ from __future__ import annotations
 
 import numba
 
-from repik.fast._lanes import JIT, L, at, fill
+from repik.fast._lanes import JIT, Array, Ints, L, at, fill
 
 
 @numba.njit(**JIT)
-def gradient_field(Y, SC, n, r, V0, center, scale, lmax, kmax, toff, ntab, nent, mptr, mslot,
-                   optr, oidx, coef, FT, V):  # fmt: skip
+def gradient_field(
+    Y: Array, SC: Array, n: int, r: int, V0: Array, center: Array, scale: Array, lmax: Ints,
+    kmax: Ints, toff: Ints, ntab: int, nent: int, mptr: Ints, mslot: Ints, optr: Ints,
+    oidx: Ints, coef: Array, FT: Array, V: Array,
+) -> None:  # fmt: skip
     """``V (r n slots)`` at the configurations ``Y``; ``SC`` from :func:`._kinematics.forward`;
     ``FT`` the value slots (``ntab`` table slots, then the monomials)."""
     for c in range(r):
@@ -59,7 +60,17 @@ def gradient_field(Y, SC, n, r, V0, center, scale, lmax, kmax, toff, ntab, nent,
 
 
 @numba.njit(**JIT)
-def _tables(Y, SC, j, center, scale, lmax, kmax, toff, FT):
+def _tables(
+    Y: Array,
+    SC: Array,
+    j: int,
+    center: float,
+    scale: float,
+    lmax: int,
+    kmax: int,
+    toff: int,
+    FT: Array,
+) -> None:
     y, s1, c1 = at(j), at(2 * j), at(2 * j + 1)
     if lmax >= 0:
         fill(FT, toff, 1.0)
