@@ -27,15 +27,14 @@ kernel of :func:`repik.fast.compiled` (Numba) with the same contract as
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from repik._validation import FloatArray, as_batch, freeze_arrays, positive
+from repik._validation import FloatArray, as_batch, count, freeze_arrays, positive
 from repik.errors import (
     AlgorithmicSingularityError,
     InputError,
@@ -45,10 +44,13 @@ from repik.errors import (
     UnknownNameError,
 )
 from repik.inverses.base import GeneralizedInverse
+from repik.simulation.checks import check_pair, margins
 from repik.simulation.explicit_rk import explicit_rk_numpy, regular
 from repik.simulation.paths import IntArray, Path
-from repik.simulation.simulate import _check_pair, _count, _margins
 from repik.simulation.tableaus import TABLEAUS, Tableau
+
+if TYPE_CHECKING:
+    from repik.fast import CompiledInverse
 
 BACKENDS = ("auto", "numpy", "compiled")
 TRACK_TOL = 1e-4  # m (and rad): the tracking error at a cycle's end that means lost
@@ -118,13 +120,13 @@ class Grid(NamedTuple):
 def step_grid(path: Path, steps_per_cycle: int) -> Grid:
     """Split ``steps_per_cycle`` steps over ``path``'s pieces (see the module docstring)."""
     lengths = np.diff(path.breakpoints)
-    counts = _allocate(lengths, _count(steps_per_cycle, "steps_per_cycle", path.n_pieces))
+    counts = _allocate(lengths, count(steps_per_cycle, "steps_per_cycle", path.n_pieces))
     pieces, starts, widths = [], [], []
-    for index, count in enumerate(counts):
+    for index, steps in enumerate(counts):
         a, b = path.breakpoints[index], path.breakpoints[index + 1]
-        nodes = a + (b - a) * np.arange(count + 1) / count
+        nodes = a + (b - a) * np.arange(steps + 1) / steps
         nodes[-1] = b
-        pieces.append(np.full(count, index, dtype=np.intp))
+        pieces.append(np.full(steps, index, dtype=np.intp))
         starts.append(nodes[:-1])
         widths.append(np.diff(nodes))
     offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
@@ -169,11 +171,11 @@ def integrate_batch(
     task value ``f(q0)``, where the path closes (its fixed steps have lost the path:
     they jumped a singularity between two margin checks, or are far too coarse).
     """
-    arm = _check_pair(inverse, path)
+    arm = check_pair(inverse, path)
     tableau = _tableau(method)
     q0 = _starts(q0s, arm.n)
     speed = positive(speed, "speed")
-    n_cycles = _count(cycles, "cycles", 1)
+    n_cycles = count(cycles, "cycles", 1)
     grid = step_grid(path, steps_per_cycle)
     if not relative:
         _check_starts(inverse, path, q0, positive(start_tol, "start_tol"))
@@ -292,8 +294,8 @@ def _kernel(inverse: GeneralizedInverse, backend: str) -> tuple[str, Kernel]:
             return "compiled", kernel
         if backend == "compiled":
             raise InputError(
-                f"backend 'compiled': no compiled kernel for {inverse!r} (repik.fast is "
-                "unavailable or does not support this inverse); use backend 'auto' or 'numpy'"
+                f"backend 'compiled': no compiled kernel for {inverse!r} (repik.fast does "
+                "not support this inverse); use backend 'auto' or 'numpy'"
             )
 
     def numpy_kernel(*args: Any) -> tuple[FloatArray, NDArray[np.int64]]:
@@ -302,14 +304,12 @@ def _kernel(inverse: GeneralizedInverse, backend: str) -> tuple[str, Kernel]:
     return "numpy", numpy_kernel
 
 
-def _compiled(inverse: GeneralizedInverse) -> Any:
-    """``repik.fast.compiled(inverse)``, or ``None`` where it is missing or unsupported."""
-    try:
-        fast = importlib.import_module("repik.fast")
-        compiled = getattr(fast, "compiled", None)
-        return None if compiled is None else compiled(inverse)
-    except ImportError:
-        return None
+def _compiled(inverse: GeneralizedInverse) -> CompiledInverse | None:
+    """``repik.fast.compiled(inverse)``: ``None`` where it does not support ``inverse``."""
+    # Imported here, not at the top, so that ``import repik`` does not import numba.
+    from repik.fast import compiled
+
+    return compiled(inverse)
 
 
 def _lost_error(q: FloatArray, s: float, cycle: int, gap: float, tol: float) -> SingularityError:
@@ -342,13 +342,13 @@ def _error(
         if regular(inverse, q[None])[0]
         else "at the start configuration"
     )
-    margins = _margins(inverse, q)
-    if len(margins) == 2 and margins[1] < margins[0]:
+    values = margins(inverse, q)
+    if len(values) == 2 and values[1] < values[0]:
         return AlgorithmicSingularityError(
-            f"algorithmic singularity {where}: |n_J·v|/‖v‖ = {margins[1]:.2e}, the augmented "
+            f"algorithmic singularity {where}: |n_J·v|/‖v‖ = {values[1]:.2e}, the augmented "
             f"Jacobian is singular ({reason})", q=q.copy(), s=s,
         )  # fmt: skip
     return KinematicSingularityError(
-        f"kinematic singularity {where}: σ_min/σ_max = {margins[0]:.2e}, J loses rank "
+        f"kinematic singularity {where}: σ_min/σ_max = {values[0]:.2e}, J loses rank "
         f"({reason})", q=q.copy(), s=s,
     )  # fmt: skip

@@ -5,15 +5,27 @@ A :class:`Path` is a closed curve ``p(s) ∈ R^d`` with ``‖dp/ds‖ = 1`` for
 between ``breakpoints`` ``0 = b₀ < b₁ < … < b_k = L``: the polygon corners, where a
 simulation restarts its integrator because the tangent jumps. Subclasses promise:
 
-1. ``_position(piece, s)`` and ``_tangent(piece, s)`` evaluate piece ``piece`` by its
-   own smooth formula, also at (and slightly beyond) both of its ends, for
-   ``piece: (...)`` ints and ``s: (...)`` floats, returning ``(..., d)``.
+1. ``_position`` and ``_tangent`` (the kernel interface below) evaluate piece ``piece``
+   by its own smooth formula, also at (and slightly beyond) both of its ends.
 2. ``breakpoints`` is strictly increasing from ``0`` to ``length``; ``corner_labels``
    has one label per breakpoint (the last one repeats the first: the path closes).
 
 The public :meth:`Path.position` and :meth:`Path.tangent` accept any ``s`` and read
 it modulo ``L`` (a closed path is periodic); without ``piece`` the tangent at a
 corner is the outgoing one.
+
+Kernel interface
+    - ``_position(piece, s)``: the position ``p(s)`` on piece ``piece``, ``(..., d)``;
+    - ``_tangent(piece, s)``: the unit tangent ``dp/ds`` there, ``(..., d)``.
+
+    Both take ``piece: (...)`` integer indices in ``[0, n_pieces)`` and ``s: (...)``
+    float64 arclengths of the cycle (finite, not wrapped modulo ``L``), broadcastable
+    together and already validated; they return float64 arrays and the same values as
+    ``position(s, piece)`` and ``tangent(s, piece)``, the checked methods that wrap
+    them. Subclasses implement them; repik's simulators call them directly in their hot
+    loops (the right-hand side of the ODE, the stage tangents of the fixed-step grid,
+    the desired task values of every sample), which skips revalidating arrays they
+    built themselves. They are protected: other code calls the public methods.
 """
 
 from __future__ import annotations
@@ -167,6 +179,8 @@ class Circle(Path):
     ``p(s) = c + R(cos(s/R) u + sin(s/R) v)`` with ``u = (start − c)/R`` and ``v`` the
     unit vector ``u`` turned by +90° (``"ccw"``) or −90° (``"cw"``) in the plane. In
     3-D the plane is given by its ``normal`` (⊥ ``u``); ``"ccw"`` is right-handed about it.
+    The attributes ``center``, ``radius``, ``direction`` and the orthonormal in-plane
+    basis ``u``, ``v`` (each ``(d,)``) describe it; treat them as read-only.
     """
 
     def __init__(
@@ -186,8 +200,8 @@ class Circle(Path):
         if radius <= REL_TOL * max(1.0, float(np.abs(c).max())):
             raise PathError(f"circle: start {p0.tolist()} is the center; the radius is zero")
         self.center, self.radius, self.direction = c, radius, direction
-        self._u = (p0 - c) / radius
-        self._v = _in_plane_normal(self._u, normal) * (1.0 if direction == "ccw" else -1.0)
+        self.u = (p0 - c) / radius
+        self.v = _in_plane_normal(self.u, normal) * (1.0 if direction == "ccw" else -1.0)
         self.breakpoints = np.array([0.0, 2.0 * np.pi * radius])
         self.corner_labels = (label, label)
 
@@ -197,12 +211,12 @@ class Circle(Path):
 
     def _position(self, piece: IntArray, s: FloatArray) -> FloatArray:
         angle = (s / self.radius)[..., None]
-        offset = np.cos(angle) * self._u + np.sin(angle) * self._v
+        offset = np.cos(angle) * self.u + np.sin(angle) * self.v
         return np.asarray(self.center + self.radius * offset)
 
     def _tangent(self, piece: IntArray, s: FloatArray) -> FloatArray:
         angle = (s / self.radius)[..., None]
-        return np.asarray(-np.sin(angle) * self._u + np.cos(angle) * self._v)
+        return np.asarray(-np.sin(angle) * self.u + np.cos(angle) * self.v)
 
     def __repr__(self) -> str:
         return (
