@@ -50,9 +50,16 @@ def main(argv: Sequence[str] | None = None) -> None:
         last[0] = now
 
     result = design_inverse(
-        arm, basis, region, epsilon=0.05, rule="sobol", points=args.points, starts=1,
-        verify=VerifyOptions(start=START, radius=0.1, cycles=5), progress=progress,
-    )  # fmt: skip
+        arm,
+        basis,
+        region,
+        epsilon=0.05,
+        rule="sobol",
+        points=args.points,
+        starts=1,
+        verify=VerifyOptions(start=START, radius=0.1, cycles=5),
+        progress=progress,
+    )
     total = time.perf_counter() - began
     marks = [*stages.items(), ("done", began + total)]
     for (name, t0), (_, t1) in itertools.pairwise(marks):
@@ -61,22 +68,28 @@ def main(argv: Sequence[str] | None = None) -> None:
     span: GradientSpan = result.span
     a = result.coefficients[:, 0]
     times = timed(lambda: span.cost_and_gradient(a), args.repeats)
-    print(f"  cost and gradient, {span.nodes.shape[0]} nodes × {span.size} functions: "
-          f"{summary(times, 1e3, 'ms')}")  # fmt: skip
+    print(
+        f"  cost and gradient, {span.nodes.shape[0]} nodes × {span.size} functions: "
+        f"{summary(times, 1e3, 'ms')}"
+    )
     v = result.verification
     assert v is not None and v.drift is not None
     finite = {k: c for k, c in v.baselines.items() if c is not None}
     best = min(finite, key=lambda k: finite[k])
-    print(f"  cost {result.cost:.6e} (± {result.cost_error:.1e}); best baseline {best}: "
-          f"{finite[best]:.6e} ({finite[best] / result.cost:.2f}× the design)")  # fmt: skip
+    print(
+        f"  cost {result.cost:.6e} (± {result.cost_error:.1e}); best baseline {best}: "
+        f"{finite[best]:.6e} ({finite[best] / result.cost:.2f}× the design)"
+    )
     print(
         f"  certified margin {result.margin.certified} "
         f"({result.margin.proof and result.margin.proof.status}), "
         f"observed_min {result.margin.observed_min:.4f}"
     )
-    print(f"  Lie bracket residual {v.lbc_residual:.1e}; drift over 5 cycles of the 0.1 m "
-          f"circle {np.max(v.drift):.1e} (pseudoinverse: {v.desired_drift[0]:.3f} rad in one); "
-          f"max ‖q − q_pinv‖ over cycle 1: {v.max_distance_to_desired:.3f} rad")  # fmt: skip
+    print(
+        f"  Lie bracket residual {v.lbc_residual:.1e}; drift over 5 cycles of the 0.1 m "
+        f"circle {np.max(v.drift):.1e} (pseudoinverse: {v.desired_drift[0]:.3f} rad in one); "
+        f"max ‖q − q_pinv‖ over cycle 1: {v.max_distance_to_desired:.3f} rad"
+    )
 
 
 if __name__ == "__main__":

@@ -123,9 +123,11 @@ def main(argv: list[str] | None = None) -> None:
         times = timed(run, args.repeats)
         states, singular = run()
         per = np.median(times) / args.starts
-        print(f"  compiled {label}: {summary(times)} for {args.starts} starts, "
-              f"{per * 1e6:.1f} µs per start, {per_pin / per:.0f}× the Pinocchio loop per start; "
-              f"singular starts: {int(np.sum(singular >= 0))}")  # fmt: skip
+        print(
+            f"  compiled {label}: {summary(times)} for {args.starts} starts, "
+            f"{per * 1e6:.1f} µs per start, {per_pin / per:.0f}× the Pinocchio loop per start; "
+            f"singular starts: {int(np.sum(singular >= 0))}"
+        )
         if label == "pinv":
             err = np.abs(states[:3, -1] - reference).max()
             print(f"    max |compiled − Pinocchio| after one cycle (3 starts): {err:.1e} rad")
@@ -143,8 +145,15 @@ def user_facing(inverse: object, q0: np.ndarray, steps: int) -> object:
 
     start = CENTER + np.array([RADIUS, 0.0, 0.0])  # f(START): the flange position
     path = Circle(CENTER, start, "ccw", normal=[0.0, 0.0, 1.0])
-    return integrate_batch(inverse, path, q0, speed=SPEED, steps_per_cycle=steps,  # type: ignore[arg-type]
-                           backend="compiled", relative=True)  # fmt: skip
+    return integrate_batch(
+        inverse,
+        path,
+        q0,
+        speed=SPEED,
+        steps_per_cycle=steps,  # type: ignore[arg-type]
+        backend="compiled",
+        relative=True,
+    )
 
 
 if __name__ == "__main__":

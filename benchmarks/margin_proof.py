@@ -16,9 +16,15 @@ def main() -> None:
     spec = load_design_spec("examples/panda_design.toml")
     began = time.perf_counter()
     result = design_inverse(
-        spec.manipulator, list(spec.families), spec.region, epsilon=0.05, rule="sobol",
-        points=16384, seed=0, verify=None,
-    )  # fmt: skip
+        spec.manipulator,
+        list(spec.families),
+        spec.region,
+        epsilon=0.05,
+        rule="sobol",
+        points=16384,
+        seed=0,
+        verify=None,
+    )
     m = result.margin
     proof = m.proof
     assert proof is not None

@@ -51,14 +51,18 @@ def main(argv: Sequence[str] | None = None) -> None:
             runs.append(run_once(Path(folder) / f"run{i}"))
     cold, warm = runs[0], runs[1:]
     median = np.median([r["total"] for r in warm])
-    print(f"repik reproduce (paper example, 5 cycles, figures): cold {cold['total']:.2f} s, "
-          f"warm median {median:.2f} s over {len(warm)} runs")  # fmt: skip
+    print(
+        f"repik reproduce (paper example, 5 cycles, figures): cold {cold['total']:.2f} s, "
+        f"warm median {median:.2f} s over {len(warm)} runs"
+    )
     for stage in cold:
         if stage == "total":
             continue
         values = [r[stage] for r in warm]
-        print(f"  {stage:<28} cold {cold[stage]:6.2f} s   warm median {np.median(values):6.2f} s "
-              f"[{min(values):.2f}, {max(values):.2f}]")  # fmt: skip
+        print(
+            f"  {stage:<28} cold {cold[stage]:6.2f} s   warm median {np.median(values):6.2f} s "
+            f"[{min(values):.2f}, {max(values):.2f}]"
+        )
 
 
 if __name__ == "__main__":

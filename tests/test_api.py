@@ -69,8 +69,17 @@ def test_the_top_level_api_covers_arms_and_the_design_engine() -> None:
     assert repik.design_inverse is repik.design.engine.design_inverse
     assert repik.design.design_inverse is repik.design_inverse
     assert not hasattr(repik.design, "design")  # no entry point named like its package
-    for name in ("panda", "iiwa14", "dh_chain", "load_urdf", "SerialChain", "DesignResult",
-                 "MarginCertificate", "DesignedInverse", "design_inverse"):  # fmt: skip
+    for name in (
+        "panda",
+        "iiwa14",
+        "dh_chain",
+        "load_urdf",
+        "SerialChain",
+        "DesignResult",
+        "MarginCertificate",
+        "DesignedInverse",
+        "design_inverse",
+    ):
         doc = repik.__doc__ or ""
         assert name in repik.__all__, name
         assert f":func:`{name}`" in doc or f":class:`{name}`" in doc, name

@@ -272,9 +272,11 @@ def test_a_failing_control_exits_3_and_keeps_the_others(tmp_path: Path) -> None:
 def test_help_names_the_file_each_command_prints_and_the_default_folder(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    for command, printed, suffix in [("design", "design.json", "-design"),
-                                     ("run", "results.json", "-results"),
-                                     ("drift", "results.json", "-drift")]:  # fmt: skip
+    for command, printed, suffix in [
+        ("design", "design.json", "-design"),
+        ("run", "results.json", "-results"),
+        ("drift", "results.json", "-drift"),
+    ]:
         with pytest.raises(SystemExit):
             main([command, "--help"])
         text = " ".join(capsys.readouterr().out.split())

@@ -254,8 +254,19 @@ def test_an_experiment_refuses_a_design_for_another_robot(
 ) -> None:
     (tmp_path / "arm.toml").write_text(TINY_RRR, encoding="utf-8")
     rrr_out = tmp_path / "rrr"
-    assert main(["design", str(tmp_path / "arm.toml"), "--out", str(rrr_out), "--quiet",
-                 "--no-figures"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "design",
+                str(tmp_path / "arm.toml"),
+                "--out",
+                str(rrr_out),
+                "--quiet",
+                "--no-figures",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     experiment = tmp_path / "square.toml"
     experiment.write_text(_experiment("rrr/design.json"), encoding="utf-8")

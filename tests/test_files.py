@@ -142,16 +142,22 @@ def test_cli_strange_inputs_are_one_line(
 ) -> None:
     os.mkfifo(tmp_path / "pipe.toml")
     out = tmp_path / "out"
-    one_line_exit_2(capsys, ["run", str(tmp_path / "pipe.toml"), "--out", str(out)],
-                    "pipe.toml: cannot read the file: it is a named pipe")  # fmt: skip
+    one_line_exit_2(
+        capsys,
+        ["run", str(tmp_path / "pipe.toml"), "--out", str(out)],
+        "pipe.toml: cannot read the file: it is a named pipe",
+    )
     one_line_exit_2(capsys, ["check", "/dev/urandom"], "a character device")
     deep = tmp_path / "deep.json"
     deep.write_text("[" * 100_000 + "]" * 100_000)
     experiment = (ROOT / "examples" / "ppr_square.toml").read_text(encoding="utf-8")
     experiment += f'\n[[control]]\nname = "d"\ninverse = "design"\nfile = "{deep}"\n'
     (tmp_path / "e.toml").write_text(experiment, encoding="utf-8")
-    one_line_exit_2(capsys, ["run", str(tmp_path / "e.toml"), "--out", str(out)],
-                    "deep.json: not a design file \\(JSON nested too deeply\\)")  # fmt: skip
+    one_line_exit_2(
+        capsys,
+        ["run", str(tmp_path / "e.toml"), "--out", str(out)],
+        "deep.json: not a design file \\(JSON nested too deeply\\)",
+    )
     nested = tmp_path / "nested.toml"
     nested.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
     one_line_exit_2(capsys, ["run", str(nested), "--out", str(out)], "nested")
@@ -194,14 +200,18 @@ def test_sizes_are_bounded_before_any_work(
     cases = [
         ("cycles = 3", "cycles = 1000000000", r"\[path\]\.cycles: must be at most 10000"),
         ("speed = 1.0", "speed = 1e300", r"speed: must be in \[1e-06, 1000\]"),
-        ("method = \"DOP853\"\nrtol = 1e-12\natol = 1e-12", 'method = "rk4"\n'
-         "steps_per_cycle = 100000000000", "steps_per_cycle: must be at most 1000000"),
-    ]  # fmt: skip
+        (
+            'method = "DOP853"\nrtol = 1e-12\natol = 1e-12',
+            'method = "rk4"\nsteps_per_cycle = 100000000000',
+            "steps_per_cycle: must be at most 1000000",
+        ),
+    ]
     for old, new, pattern in cases:
         assert old in text
         (tmp_path / "big.toml").write_text(text.replace(old, new), encoding="utf-8")
-        one_line_exit_2(capsys, ["run", str(tmp_path / "big.toml"), "--out", str(tmp_path / "o")],
-                        pattern)  # fmt: skip
+        one_line_exit_2(
+            capsys, ["run", str(tmp_path / "big.toml"), "--out", str(tmp_path / "o")], pattern
+        )
     example = str(ROOT / "examples" / "three_link_circle.toml")
     for argv, pattern in [
         (["--starts", "1000000000"], r"--starts must be in 1…10000000"),
@@ -255,10 +265,18 @@ def test_ctrl_c_ends_a_run_with_one_line_and_nothing_written(tmp_path: Path) -> 
     import time
 
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "repik.cli", "run",
-               str(ROOT / "examples" / "panda_circle.toml"), "--out", str(out)]  # fmt: skip
-    process = subprocess.Popen(command, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
-                               text=True)  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "repik.cli",
+        "run",
+        str(ROOT / "examples" / "panda_circle.toml"),
+        "--out",
+        str(out),
+    ]
+    process = subprocess.Popen(
+        command, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True
+    )
     try:
         assert process.stderr is not None
         for line in process.stderr:  # wait until it is simulating

@@ -41,10 +41,12 @@ EXAMPLES = {
     for name in ("three_link_circle", "ppr_square", "panda_circle", "ppr_design", "ppr_check")
 }
 PARSERS: dict[str, Callable[..., object]] = {
-    "three_link_circle": parse_experiment, "ppr_square": parse_experiment,
-    "panda_circle": parse_experiment, "ppr_design": parse_design_spec,
+    "three_link_circle": parse_experiment,
+    "ppr_square": parse_experiment,
+    "panda_circle": parse_experiment,
+    "ppr_design": parse_design_spec,
     "ppr_check": parse_check,
-}  # fmt: skip
+}
 GUARD_S = 60  # a hang guard, far above any single case (most take milliseconds)
 FUZZ = settings(
     max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
@@ -80,9 +82,24 @@ SCALARS = st.one_of(
     st.floats(-1e3, 1e3),
     st.booleans(),
     st.text(max_size=20),
-    st.sampled_from(["q1", "sin(q1)*q2", "q9", "__import__('os')", "1/0", "pseudoinverse",
-                     "circle", "polygon", "rk4", "RRR", "ppr", "urdf", "ccw"]),
-)  # fmt: skip
+    st.sampled_from(
+        [
+            "q1",
+            "sin(q1)*q2",
+            "q9",
+            "__import__('os')",
+            "1/0",
+            "pseudoinverse",
+            "circle",
+            "polygon",
+            "rk4",
+            "RRR",
+            "ppr",
+            "urdf",
+            "ccw",
+        ]
+    ),
+)
 VALUES = st.recursive(
     SCALARS,
     lambda inner: st.one_of(
@@ -148,11 +165,44 @@ def test_mutated_documents_are_accepted_or_refused_in_one_line(name: str, data: 
 
 
 GRAMMAR = st.lists(
-    st.sampled_from(["q1", "q2", "q3", "q7", "pi", "e", "1", "0", "2.5", "1e308", "+", "-",
-                     "*", "/", "**", "(", ")", "sin", "cos", "sqrt", "log", "abs", "exp",
-                     "asin", ",", " ", "x", "lambda", ".", "[", "]", "__"]),
+    st.sampled_from(
+        [
+            "q1",
+            "q2",
+            "q3",
+            "q7",
+            "pi",
+            "e",
+            "1",
+            "0",
+            "2.5",
+            "1e308",
+            "+",
+            "-",
+            "*",
+            "/",
+            "**",
+            "(",
+            ")",
+            "sin",
+            "cos",
+            "sqrt",
+            "log",
+            "abs",
+            "exp",
+            "asin",
+            ",",
+            " ",
+            "x",
+            "lambda",
+            ".",
+            "[",
+            "]",
+            "__",
+        ]
+    ),
     max_size=40,
-).map("".join)  # fmt: skip
+).map("".join)
 
 
 @settings(max_examples=300, deadline=None)
@@ -184,8 +234,9 @@ def urdf_trees(draw: st.DrawFn) -> tuple[str, str, str]:
             '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
         )
     if draw(st.booleans()) and size > 2:  # a duplicate or a cycle
-        joints.append(f'<joint name="j1" type="fixed"><parent link="l{size - 1}"/>'
-                      '<child link="l0"/></joint>')  # fmt: skip
+        joints.append(
+            f'<joint name="j1" type="fixed"><parent link="l{size - 1}"/><child link="l0"/></joint>'
+        )
     text = f'<robot name="fuzz">{links}{"".join(joints)}</robot>'
     base = draw(st.sampled_from(["l0", f"l{size // 2}", "nowhere"]))
     tip = draw(st.sampled_from([f"l{size - 1}", "l0", "nowhere"]))
@@ -212,10 +263,15 @@ def design_json(tmp_path_factory: pytest.TempPathFactory) -> bytes:
     """A small real design.json (PPR, linear basis)."""
     out = tmp_path_factory.mktemp("fuzz-design")
     text = tomli_w.dumps(
-        {"robot": {"kind": "ppr"}, "region": {"lower": [0, 0, -0.2], "upper": [1, 1, 0.2]},
-         "basis": [{"kind": "linear"}], "quadrature": {"points": 4},
-         "verify": {"simulate": False, "baselines": False}, "figures": {"sweep": False}}
-    )  # fmt: skip
+        {
+            "robot": {"kind": "ppr"},
+            "region": {"lower": [0, 0, -0.2], "upper": [1, 1, 0.2]},
+            "basis": [{"kind": "linear"}],
+            "quadrature": {"points": 4},
+            "verify": {"simulate": False, "baselines": False},
+            "figures": {"sweep": False},
+        }
+    )
     (out / "d.toml").write_text(text, encoding="utf-8")
     assert main(["design", str(out / "d.toml"), "--out", str(out / "o"), "--quiet"]) == 0
     return (out / "o" / "design.json").read_bytes()
@@ -292,13 +348,18 @@ def test_random_starts_files_load_or_are_refused_in_one_line(
 
 # --- through the CLI -----------------------------------------------------------------
 
-COMMANDS = {"three_link_circle": "run", "ppr_square": "run", "ppr_design": "design",
-            "ppr_check": "check"}  # fmt: skip
+COMMANDS = {
+    "three_link_circle": "run",
+    "ppr_square": "run",
+    "ppr_design": "design",
+    "ppr_check": "check",
+}
 
 
 @pytest.mark.parametrize("name", list(COMMANDS))
-@settings(max_examples=15, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+@settings(
+    max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(data=st.data())
 def test_refused_documents_through_the_cli_are_exit_2_one_line_nothing_written(
     name: str, data: Any, tmp_path_factory: pytest.TempPathFactory, capsys: Any

@@ -45,9 +45,12 @@ def test_the_compiled_inverse_refuses_nan_and_complex() -> None:
 
 @pytest.mark.parametrize(
     ("weights", "message"),
-    [([1, 1e308, 1], "eigenvalues must lie in"), ([1, 1e-308, 1], "eigenvalues must lie in"),
-     ([1, 1e15, 1], "condition number 1e\\+15 exceeds")],
-)  # fmt: skip
+    [
+        ([1, 1e308, 1], "eigenvalues must lie in"),
+        ([1, 1e-308, 1], "eigenvalues must lie in"),
+        ([1, 1e15, 1], "condition number 1e\\+15 exceeds"),
+    ],
+)
 def test_weights_that_leave_no_correct_digit_are_refused(
     weights: list[float], message: str
 ) -> None:

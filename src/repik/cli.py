@@ -188,7 +188,11 @@ def _default_out(args: argparse.Namespace, file: str, suffix: str) -> str:
 
 def _add_run(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     _add_file_command(
-        commands, "run", "experiment", "EXPERIMENT.toml", "experiment file",
+        commands,
+        "run",
+        "experiment",
+        "EXPERIMENT.toml",
+        "experiment file",
         help="simulate every control of an experiment file (TOML)",
         description=(
             "Simulate every control of EXPERIMENT.toml on its closed path, write "
@@ -196,7 +200,7 @@ def _add_run(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
             "bracket residual near the start) and figures. See the README for the format."
         ),
         handler=_run,
-    )  # fmt: skip
+    )
 
 
 def _add_inspect(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -352,8 +356,10 @@ def _run(args: argparse.Namespace) -> int:
     _write(args, out_dir, result.results_dict(), figures, run_table(result))
     if result.failures:
         names = ", ".join(repr(f.name) for f in result.failures)
-        _fail(f"{len(result.failures)} control(s) failed ({names}); the others' results "
-              "are written", EXIT_FAILED)  # fmt: skip
+        _fail(
+            f"{len(result.failures)} control(s) failed ({names}); the others' results are written",
+            EXIT_FAILED,
+        )
         return EXIT_FAILED
     return 0
 
@@ -395,10 +401,15 @@ def _drift(args: argparse.Namespace) -> int:
         )
     out_dir = _default_out(args, args.experiment, OUT_SUFFIXES["drift"])
     result = drift_map(
-        experiment, starts, count=args.starts or 1, seed=args.seed, mode=args.mode,
-        half_width=HALF_WIDTH if args.box is None else _box(args.box), controls=args.control,
+        experiment,
+        starts,
+        count=args.starts or 1,
+        seed=args.seed,
+        mode=args.mode,
+        half_width=HALF_WIDTH if args.box is None else _box(args.box),
+        controls=args.control,
         progress=_reporter(args),
-    )  # fmt: skip
+    )
     data = result.results_dict()
 
     def files(out: Path) -> list[Path]:
@@ -418,7 +429,11 @@ def _drift(args: argparse.Namespace) -> int:
 
 def _add_design(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     _add_file_command(
-        commands, "design", "design", "DESIGN.toml", "design file",
+        commands,
+        "design",
+        "design",
+        "DESIGN.toml",
+        "design file",
         help="design the repeatable inverse nearest to a desired one (TOML design file)",
         description=(
             "Minimise ∫‖G_r − G_d‖² over the region for v = Σ a_i ∇h_i in the file's basis, "
@@ -427,7 +442,7 @@ def _add_design(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -
             "files) and figures. See the README for the format."
         ),
         handler=_design,
-    )  # fmt: skip
+    )
 
 
 def _design(args: argparse.Namespace) -> int:
@@ -450,7 +465,11 @@ def _design(args: argparse.Namespace) -> int:
 
 def _add_check(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     _add_file_command(
-        commands, "check", "check", "CHECK.toml", "check file",
+        commands,
+        "check",
+        "check",
+        "CHECK.toml",
+        "check file",
         help="repeatability report of any inverse over a region (TOML check file)",
         description=(
             "Test the Lie bracket condition of the file's inverse at sample points of its "
@@ -459,7 +478,7 @@ def _add_check(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
             "the docstring of repik.experiment.check."
         ),
         handler=_check,
-    )  # fmt: skip
+    )
 
 
 def _check(args: argparse.Namespace) -> int:

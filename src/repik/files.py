@@ -26,9 +26,12 @@ MIB = 2**20
 INPUT_CAPS = {"TOML": 4, "design": 64, "URDF": 8, "starts": 256}  # MiB, by kind of file
 CAP_VARIABLE = "REPIK_MAX_INPUT_MIB"
 KINDS = {
-    stat.S_IFIFO: "a named pipe", stat.S_IFCHR: "a character device",
-    stat.S_IFBLK: "a block device", stat.S_IFSOCK: "a socket", stat.S_IFDIR: "a folder",
-}  # fmt: skip
+    stat.S_IFIFO: "a named pipe",
+    stat.S_IFCHR: "a character device",
+    stat.S_IFBLK: "a block device",
+    stat.S_IFSOCK: "a socket",
+    stat.S_IFDIR: "a folder",
+}
 
 
 class FileReadError(InputError):

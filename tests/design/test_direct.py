@@ -260,9 +260,14 @@ def test_margin_holds_at_every_node_beyond_one_constraint_batch() -> None:
     # 8³ = 512 nodes: more than one SLSQP batch of margin constraints (cutting planes)
     desired = WeightedPseudoinverse(ARM3, [30.0, 1.0, 1.0])
     result = design_direct(
-        ARM3, linear_basis(3), BOX3, desired=desired, fixed={2: 1.0}, margin=0.5,
+        ARM3,
+        linear_basis(3),
+        BOX3,
+        desired=desired,
+        fixed={2: 1.0},
+        margin=0.5,
         quadrature_points=8,
-    )  # fmt: skip
+    )
     assert result.node_count == 512
     margins = result.inverse.algorithmic_margin(result.span.nodes)
     assert margins.min() == pytest.approx(0.5, abs=1e-7)

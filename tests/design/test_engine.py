@@ -218,5 +218,10 @@ def test_r2_active_epsilon_is_certified_as_the_smallest_principal_cosine() -> No
 
 def test_a_basis_with_a_non_finite_gradient_is_refused() -> None:
     with pytest.raises(DesignError, match=r"basis function 4 \(sqrt\(q3\)\).*not finite"):
-        design_inverse(ppr_arm(), ["q1", "q2", "q3", "sqrt(q3)"], Box([0, 0, 0], [0, 0, 0.26]),
-               points=16, verify=None)  # fmt: skip
+        design_inverse(
+            ppr_arm(),
+            ["q1", "q2", "q3", "sqrt(q3)"],
+            Box([0, 0, 0], [0, 0, 0.26]),
+            points=16,
+            verify=None,
+        )

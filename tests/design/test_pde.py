@@ -46,8 +46,9 @@ def test_ppr_equation_is_method1_condition_up_to_a_factor():
     assert factor == -R2
     assert reduce_with_jets(eq - factor * condition) == 0
     assert result.separated and result.variables == (Q[2],)
-    assert result.n_G == sp.Matrix([result.w[0] - S / R2, result.w[1] + C / R2,
-                                    -result.w[0] * S + result.w[1] * C - 1 / R2])  # fmt: skip
+    assert result.n_G == sp.Matrix(
+        [result.w[0] - S / R2, result.w[1] + C / R2, -result.w[0] * S + result.w[1] * C - 1 / R2]
+    )
     assert "= 0" in result.text and result.text.count("\n") == 0
 
 

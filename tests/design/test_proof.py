@@ -101,8 +101,11 @@ def test_gradient_forms_hold_the_basis_gradients_at_dense_points(arm_name: str) 
     the linear part at each point."""
     if arm_name == "rrr":
         arm, region = ARM3, BOX3
-        fam = [{"kind": "linear"}, {"kind": "trigonometric", "order": 2},
-               {"kind": "polynomial", "degree": 3}]  # fmt: skip
+        fam = [
+            {"kind": "linear"},
+            {"kind": "trigonometric", "order": 2},
+            {"kind": "polynomial", "degree": 3},
+        ]
     else:
         q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
         arm, region = panda(), Box(q0 - 0.3, q0 + 0.3)
@@ -128,8 +131,9 @@ def test_gradient_forms_hold_the_basis_gradients_at_dense_points(arm_name: str) 
 def _hat(p: np.ndarray) -> np.ndarray:
     zero = np.zeros(p.shape[:-1])
     x, y, z = p[..., 0], p[..., 1], p[..., 2]
-    return np.stack([np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1),
-                     np.stack([-y, x, zero], -1)], -2)  # fmt: skip
+    return np.stack(
+        [np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)], -2
+    )
 
 
 def link_frame_jacobian(arm, q):  # type: ignore[no-untyped-def]
@@ -218,8 +222,9 @@ def test_null_vector_of_an_exactly_affine_J_holds_the_second_order_term(scale: f
     B, m, d = 16, 4, 3
     J0 = rng.normal(size=(B, m, m + 1))
     Jk = scale * rng.normal(size=(B, m, m + 1, d))
-    rows = [[AffineForm(J0[:, a, b], Jk[:, a, b], np.zeros(B)) for b in range(m + 1)]
-            for a in range(m)]  # fmt: skip
+    rows = [
+        [AffineForm(J0[:, a, b], Jk[:, a, b], np.zeros(B)) for b in range(m + 1)] for a in range(m)
+    ]
     null = null_vector(rows)
     n = null.components()
     x0 = np.stack([x.x0 for x in n], axis=-1)
@@ -276,8 +281,9 @@ def test_proven_bound_never_exceeds_dense_search_and_observed_min(which: str) ->
     margin = result.margin
     assert margin.proof is not None and margin.proof.proven and margin.certified is not None
     assert margin.certified >= 0.05
-    reference = dense_minimum(result.manipulator, result.basis, result.coefficients[:, 0],
-                              result.region)  # fmt: skip
+    reference = dense_minimum(
+        result.manipulator, result.basis, result.coefficients[:, 0], result.region
+    )
     assert margin.certified <= reference
     assert margin.certified <= margin.observed_min <= margin.sample_min
     assert margin.observed_min == pytest.approx(reference, abs=1e-6)

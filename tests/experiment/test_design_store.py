@@ -81,9 +81,21 @@ def _refused(path: Path, *words: str, manipulator: Any = None) -> str:
 
 def test_the_document_holds_the_documented_keys(run: DesignRun, document: dict[str, Any]) -> None:
     for key in (
-        "format", "version", "repik_version", "robot", "region", "desired", "basis",
-        "coefficients", "cost", "margin", "baselines", "lbc_residual", "drift", "sha256",
-    ):  # fmt: skip
+        "format",
+        "version",
+        "repik_version",
+        "robot",
+        "region",
+        "desired",
+        "basis",
+        "coefficients",
+        "cost",
+        "margin",
+        "baselines",
+        "lbc_residual",
+        "drift",
+        "sha256",
+    ):
         assert key in document, key
     assert (document["format"], document["version"]) == (FORMAT, VERSION) == ("repik-design", 1)
     assert document["repik_version"] == __version__

@@ -113,8 +113,9 @@ def test_drift_maps_separate_repeatable_and_drifting_controls(projected) -> None
 def test_relative_mode_reproduces_the_experiment_for_the_nominal_start() -> None:
     e = three_link()
     result = drift_map(e, e.q0[None], mode="relative", controls=["pinv"])
-    sim = simulate_fixed(e.control("pinv").inverse, e.path, e.q0, cycles=e.cycles,
-                         steps_per_cycle=120)  # fmt: skip
+    sim = simulate_fixed(
+        e.control("pinv").inverse, e.path, e.q0, cycles=e.cycles, steps_per_cycle=120
+    )
     np.testing.assert_array_equal(result.control("pinv").end_of_cycle[0], sim.end_of_cycle)
     assert [c.name for c in result.controls] == ["pinv"]
 
@@ -134,8 +135,11 @@ def test_starts_that_do_not_project_are_left_out() -> None:
 def test_the_figures_are_written(projected, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     files = drift_figures(projected, tmp_path, joints=(0, 2))
     assert sorted(p.name for p in files) == [
-        "drift_histogram.png", "drift_histogram.svg", "drift_map.png", "drift_map.svg",
-    ]  # fmt: skip
+        "drift_histogram.png",
+        "drift_histogram.svg",
+        "drift_map.png",
+        "drift_map.svg",
+    ]
     assert all(p.stat().st_size > 0 for p in files)
     with pytest.raises(InputError, match="two distinct joints"):
         check_joints((1, 1), 3)
@@ -202,8 +206,14 @@ def test_the_integration_error_is_estimated_and_a_drift_below_it_is_flagged() ->
     estimate = control.integration_error[:, 0]
     assert estimate.shape == (8,) and np.all(estimate > 1e-9)
     reference = integrate_batch(
-        experiment.controls[2].inverse, experiment.path, result.starts, cycles=1,
-        speed=experiment.speed, steps_per_cycle=160, method="rk4", relative=True,
-    )  # fmt: skip
+        experiment.controls[2].inverse,
+        experiment.path,
+        result.starts,
+        cycles=1,
+        speed=experiment.speed,
+        steps_per_cycle=160,
+        method="rk4",
+        relative=True,
+    )
     truth = np.linalg.norm(control.end_of_cycle[:, 0] - reference.end_of_cycle[:, 0], axis=-1)
     np.testing.assert_allclose(estimate / truth, 240 / 255, rtol=0.05)

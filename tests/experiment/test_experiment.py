@@ -138,9 +138,15 @@ def test_results_dict_has_exactly_the_documented_shape(three_link: ExperimentRes
     assert list(results["controls"]) == ["pinv", "wpinv", "keep-orientation"]
     for name, entry in results["controls"].items():
         assert list(entry) == [
-            "end_of_cycle", "drift", "max_joint_speed", "max_tracking_error", "lbc_residual",
-            "left_design_region_at_s", "error", "stopped_at_s",
-        ]  # fmt: skip
+            "end_of_cycle",
+            "drift",
+            "max_joint_speed",
+            "max_tracking_error",
+            "lbc_residual",
+            "left_design_region_at_s",
+            "error",
+            "stopped_at_s",
+        ]
         assert entry["error"] is None and entry["stopped_at_s"] is None
         sim = three_link.control(name).simulation
         assert entry["end_of_cycle"] == sim.end_of_cycle.tolist()

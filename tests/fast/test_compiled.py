@@ -243,8 +243,13 @@ def test_shifted_angles_against_numpy() -> None:
 
     rng = np.random.default_rng(7)
     q = rng.uniform(-3.0, 3.0, 2 * LANES)
-    delta = np.concatenate([rng.uniform(-SHIFT_MAX, SHIFT_MAX, LANES - 2), [0.3, np.nan],
-                            rng.uniform(-1e-6, 1e-6, LANES)])  # fmt: skip
+    delta = np.concatenate(
+        [
+            rng.uniform(-SHIFT_MAX, SHIFT_MAX, LANES - 2),
+            [0.3, np.nan],
+            rng.uniform(-1e-6, 1e-6, LANES),
+        ]
+    )
     Y = q + delta
     SCq, SC = np.empty(4 * LANES), np.empty(4 * LANES)
     angles(q, SCq, 2)

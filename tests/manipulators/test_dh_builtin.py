@@ -19,18 +19,26 @@ def standard_row(a: float, alpha: float, d: float, theta: float) -> np.ndarray:
     """Denavit–Hartenberg (1955) ``Rz(θ) Tz(d) Tx(a) Rx(α)`` written out."""
     ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
     return np.array(
-        [[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
-         [0, sa, ca, d], [0, 0, 0, 1]]
-    )  # fmt: skip
+        [
+            [ct, -st * ca, st * sa, a * ct],
+            [st, ct * ca, -ct * sa, a * st],
+            [0, sa, ca, d],
+            [0, 0, 0, 1],
+        ]
+    )
 
 
 def modified_row(a: float, alpha: float, d: float, theta: float) -> np.ndarray:
     """Craig's ``Rx(α) Tx(a) Rz(θ) Tz(d)`` written out."""
     ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
     return np.array(
-        [[ct, -st, 0, a], [st * ca, ct * ca, -sa, -sa * d],
-         [st * sa, ct * sa, ca, ca * d], [0, 0, 0, 1]]
-    )  # fmt: skip
+        [
+            [ct, -st, 0, a],
+            [st * ca, ct * ca, -sa, -sa * d],
+            [st * sa, ct * sa, ca, ca * d],
+            [0, 0, 0, 1],
+        ]
+    )
 
 
 def hand_pose(table, joints, offsets, q, row, tip) -> np.ndarray:
@@ -49,9 +57,13 @@ def hand_pose(table, joints, offsets, q, row, tip) -> np.ndarray:
 def test_dh_against_closed_forms(convention: str, row) -> None:
     rng = np.random.default_rng(1)
     table = np.column_stack(
-        [rng.uniform(-0.5, 0.5, 7), rng.uniform(-np.pi, np.pi, 7),
-         rng.uniform(-0.5, 0.5, 7), rng.uniform(-np.pi, np.pi, 7)]
-    )  # fmt: skip
+        [
+            rng.uniform(-0.5, 0.5, 7),
+            rng.uniform(-np.pi, np.pi, 7),
+            rng.uniform(-0.5, 0.5, 7),
+            rng.uniform(-np.pi, np.pi, 7),
+        ]
+    )
     joints = "RRPRRPR"
     offsets = rng.uniform(-1, 1, 7)
     tip = standard_row(0.1, 0.3, 0.2, -0.4)
@@ -116,9 +128,15 @@ def test_iiwa14_geometry_and_limits() -> None:
     wrist = iiwa14(task="position")
     shoulder = np.array([0.0, 0.0, 0.36])
     upper = dh_chain(
-        [(0, -np.pi / 2, 0.36, 0), (0, np.pi / 2, 0, 0), (0, np.pi / 2, 0.42, 0),
-         (0, -np.pi / 2, 0, 0), (0, -np.pi / 2, 0.4, 0)], task=["x", "y"],
-    )  # fmt: skip
+        [
+            (0, -np.pi / 2, 0.36, 0),
+            (0, np.pi / 2, 0, 0),
+            (0, np.pi / 2, 0.42, 0),
+            (0, -np.pi / 2, 0, 0),
+            (0, -np.pi / 2, 0.4, 0),
+        ],
+        task=["x", "y"],
+    )
     distance = np.linalg.norm(upper.pose(q[:, :5])[:, :3, 3] - shoulder, axis=-1)
     expected = np.sqrt(0.42**2 + 0.4**2 + 2 * 0.42 * 0.4 * np.cos(q[:, 3]))
     np.testing.assert_allclose(distance, expected, atol=1e-14)
@@ -140,17 +158,23 @@ def test_models_registry_and_tasks() -> None:
     ("kwargs", "error", "message"),
     [
         ({"table": [[0, 0, 1]] * 4}, InputError, r"shape \(n, 4\), rows \(a, alpha, d, theta\)"),
-        ({"table": np.zeros((4, 4)), "convention": "craig"}, UnknownNameError,
-         "valid choices: modified, standard"),
+        (
+            {"table": np.zeros((4, 4)), "convention": "craig"},
+            UnknownNameError,
+            "valid choices: modified, standard",
+        ),
         ({"table": np.zeros((4, 4)), "joints": "RRX R"}, InputError, "'R' or 'P' for each"),
         ({"table": np.zeros((4, 4)), "joints": "RRR"}, InputError, "each of the 4 table rows"),
-        ({"table": np.zeros((4, 4)), "limits": [[0, 1]] * 3}, InputError,
-         r"limits must have shape \(4, 2\)"),
+        (
+            {"table": np.zeros((4, 4)), "limits": [[0, 1]] * 3},
+            InputError,
+            r"limits must have shape \(4, 2\)",
+        ),
         ({"table": np.zeros((4, 4)), "limits": [[1, 0]] * 4}, InputError, "lower limit above"),
         ({"table": np.zeros((4, 4)), "offsets": [0, 0]}, InputError, "offsets must have shape"),
         ({"table": np.zeros((4, 4))}, InputError, "needs more than 6 joints"),
     ],
-)  # fmt: skip
+)
 def test_bad_tables(kwargs: dict, error: type, message: str) -> None:
     with pytest.raises(error, match=message):
         dh_chain(**kwargs)

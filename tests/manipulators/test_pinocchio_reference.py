@@ -50,9 +50,15 @@ def chain_from_model(model: pin.Model, frame: str) -> SerialChain:
         axis = S[3:] if kind == "R" else S[:3]
         q = model.joints[i].idx_q
         joints.append(
-            JointSpec(model.names[i], kind, model.jointPlacements[i].homogeneous, axis,
-                      model.lowerPositionLimit[q], model.upperPositionLimit[q])
-        )  # fmt: skip
+            JointSpec(
+                model.names[i],
+                kind,
+                model.jointPlacements[i].homogeneous,
+                axis,
+                model.lowerPositionLimit[q],
+                model.upperPositionLimit[q],
+            )
+        )
     f = model.frames[model.getFrameId(frame)]
     assert f.parentJoint == model.njoints - 1
     return SerialChain(joints, tip=f.placement.homogeneous, task="pose", name="urdf-panda")

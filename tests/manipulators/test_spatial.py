@@ -148,8 +148,9 @@ def test_rotation_vector_round_trip(angle: float) -> None:
     axes = rng.normal(size=(16, 3))
     w = angle * axes / np.linalg.norm(axes, axis=-1, keepdims=True)
     R = rotation_matrix(w)
-    np.testing.assert_allclose(R @ np.swapaxes(R, -1, -2), np.broadcast_to(np.eye(3), R.shape),
-                               atol=1e-15)  # fmt: skip
+    np.testing.assert_allclose(
+        R @ np.swapaxes(R, -1, -2), np.broadcast_to(np.eye(3), R.shape), atol=1e-15
+    )
     back = rotation_vector(R)
     if angle < np.pi - 1e-6:
         np.testing.assert_allclose(back, w, rtol=0, atol=1e-12)

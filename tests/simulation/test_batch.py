@@ -56,9 +56,14 @@ def reference(name: str, control: int) -> np.ndarray:
 def end_error(name: str, control: int, steps: int, method: str) -> float:
     e = example(name)
     batch = integrate_batch(
-        e.controls[control].inverse, e.path, e.q0[None], speed=e.speed,
-        steps_per_cycle=steps, method=method, backend="numpy",
-    )  # fmt: skip
+        e.controls[control].inverse,
+        e.path,
+        e.q0[None],
+        speed=e.speed,
+        steps_per_cycle=steps,
+        method=method,
+        backend="numpy",
+    )
     return float(np.linalg.norm(batch.end_of_cycle[0, 0] - reference(name, control)))
 
 
@@ -118,8 +123,15 @@ def test_steps_align_with_the_corners() -> None:
 def test_the_papers_square_agrees_with_dop853(inverse: GeneralizedInverse) -> None:
     q0 = np.zeros(3)
     ref = simulate(inverse, paper_square(), q0, cycles=2, rtol=1e-12, atol=1e-12)
-    batch = integrate_batch(inverse, paper_square(), q0[None], cycles=2, steps_per_cycle=400,
-                            method="rk8", backend="numpy")  # fmt: skip
+    batch = integrate_batch(
+        inverse,
+        paper_square(),
+        q0[None],
+        cycles=2,
+        steps_per_cycle=400,
+        method="rk8",
+        backend="numpy",
+    )
     assert np.max(np.abs(batch.end_of_cycle[0] - ref.end_of_cycle)) < 1e-10
     np.testing.assert_allclose(batch.drift[0], ref.drift, rtol=1e-9, atol=1e-11)
 
@@ -148,8 +160,16 @@ def test_per_start_drift_on_the_panda_matches_simulate() -> None:
     projection = project_starts(e.manipulator, panda_starts(3), e.q0)
     assert projection.converged.all()
     pinv = e.control("pinv").inverse
-    batch = integrate_batch(pinv, e.path, projection.q, cycles=2, speed=e.speed,
-                            steps_per_cycle=100, method="rk8", backend="numpy")  # fmt: skip
+    batch = integrate_batch(
+        pinv,
+        e.path,
+        projection.q,
+        cycles=2,
+        speed=e.speed,
+        steps_per_cycle=100,
+        method="rk8",
+        backend="numpy",
+    )
     for i, q0 in enumerate(projection.q):
         sim = simulate(pinv, e.path, q0, cycles=2, speed=e.speed)
         np.testing.assert_allclose(batch.drift[i], sim.drift, rtol=1e-8)
@@ -185,8 +205,9 @@ def test_a_singular_start_is_flagged_and_the_others_run_as_alone(make, error) ->
     assert np.isnan(batch.drift[1]).all() and np.isfinite(batch.drift[[0, 2]]).all()
     np.testing.assert_array_equal(batch.q_final[1], starts[1])
     for i in (0, 2):
-        alone = integrate_batch(inverse, circle, starts[i : i + 1], cycles=2, steps_per_cycle=60,
-                                relative=True)  # fmt: skip
+        alone = integrate_batch(
+            inverse, circle, starts[i : i + 1], cycles=2, steps_per_cycle=60, relative=True
+        )
         np.testing.assert_array_equal(alone.end_of_cycle[0], batch.end_of_cycle[i])
 
 
@@ -197,8 +218,9 @@ def test_a_start_whose_path_leaves_the_workspace_is_flagged() -> None:
     stretched = np.array([0.0, 0.25, 0.25])
     with pytest.raises(KinematicSingularityError):
         simulate(Pseudoinverse(arm), translated(circle, arm.fk(stretched) - arm.fk(q0)), stretched)
-    batch = integrate_batch(Pseudoinverse(arm), circle, np.array([q0, stretched]),
-                            steps_per_cycle=200, relative=True)  # fmt: skip
+    batch = integrate_batch(
+        Pseudoinverse(arm), circle, np.array([q0, stretched]), steps_per_cycle=200, relative=True
+    )
     assert batch.singular.tolist() == [False, True]
     assert batch.kinds == (None, "lost") and "lost the path in cycle 1" in str(batch.errors[1])
 
@@ -230,8 +252,15 @@ def test_relative_paths_follow_the_path_moved_to_each_start() -> None:
     arm, circle, q0 = three_link()
     other = q0 + np.array([0.05, -0.1, 0.08])
     pinv = Pseudoinverse(arm)
-    batch = integrate_batch(pinv, circle, np.array([q0, other]), cycles=2, steps_per_cycle=100,
-                            method="rk8", relative=True)  # fmt: skip
+    batch = integrate_batch(
+        pinv,
+        circle,
+        np.array([q0, other]),
+        cycles=2,
+        steps_per_cycle=100,
+        method="rk8",
+        relative=True,
+    )
     moved = translated(circle, arm.fk(other) - arm.fk(q0))
     assert np.allclose(moved.tangent(np.linspace(0, 1, 7)), circle.tangent(np.linspace(0, 1, 7)))
     sim = simulate(pinv, moved, other, cycles=2)
@@ -248,14 +277,14 @@ def test_simulate_fixed_samples_every_step_like_simulate() -> None:
     np.testing.assert_array_equal(sim.end_of_cycle, batch.end_of_cycle[0])
     assert len(sim.s) == 2 * 61 and sim.method == "rk4" and sim.nfev == 2 * 60 * 4
     assert sim.max_tracking_error < 1e-6
-    square = simulate_fixed(Pseudoinverse(ppr_arm()), paper_square(), np.zeros(3),
-                            steps_per_cycle=400)  # fmt: skip
+    square = simulate_fixed(
+        Pseudoinverse(ppr_arm()), paper_square(), np.zeros(3), steps_per_cycle=400
+    )
     at_corners = np.diff(square.s, prepend=-1.0) == 0.0  # each piece's samples hold both ends
     np.testing.assert_array_equal(square.s[at_corners], paper_square().breakpoints[1:-1])
     assert np.allclose(square.x[at_corners], paper_square().corners[1:-1], atol=1e-9)
     with pytest.raises(SingularityError, match="at the start configuration"):
-        simulate_fixed(pinv, circle.__class__(center=[2.5, 0.0], start=[3.0, 0.0]),
-                       np.zeros(3))  # fmt: skip
+        simulate_fixed(pinv, circle.__class__(center=[2.5, 0.0], start=[3.0, 0.0]), np.zeros(3))
 
 
 # --- backends and input checks -----------------------------------------------------------
@@ -297,8 +326,9 @@ def test_explicit_rk_numpy_keeps_the_contract() -> None:
     q = np.array([q0, [0.3, 0.0, 0.0]])
     xdot = np.zeros((6, 4, 2))
     xdot[..., 0] = 0.1
-    states, stop = explicit_rk_numpy(pinv, q, xdot, np.full(6, 0.1), t.a, t.b,
-                                     np.array([1, 5], dtype=np.int64))  # fmt: skip
+    states, stop = explicit_rk_numpy(
+        pinv, q, xdot, np.full(6, 0.1), t.a, t.b, np.array([1, 5], dtype=np.int64)
+    )
     assert states.shape == (2, 2, 3) and stop.dtype == np.int64 and stop.tolist() == [-1, 0]
     np.testing.assert_array_equal(states[1], [q[1], q[1]])  # frozen where it stopped
     assert np.allclose(arm.fk(states[0, 1]) - arm.fk(q0), [0.06, 0.0], atol=1e-12)

@@ -324,9 +324,13 @@ def check_span(
         )
     _check_rank(B, scale, tol, "the gradients are linearly dependent", between, 1)
     _check_rank(
-        b, scale, COMBINATION_TOL,
-        "combination(s) of the gradients lie in the row space of J", between, 2,
-    )  # fmt: skip
+        b,
+        scale,
+        COMBINATION_TOL,
+        "combination(s) of the gradients lie in the row space of J",
+        between,
+        2,
+    )
 
 
 def _check_rank(

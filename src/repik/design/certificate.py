@@ -100,9 +100,17 @@ def certify_margin(
             raise InputError(f"safety region bounds {safety_region.n} joints, not {span.region.n}")
         safety_margin, safety_at, _ = _sample_margin(span, A, sign, safety_region, inverse)
     return MarginCertificate(
-        epsilon, observed, observed_at, margin, at, size, node, safety_region, safety_margin,
+        epsilon,
+        observed,
+        observed_at,
+        margin,
+        at,
+        size,
+        node,
+        safety_region,
+        safety_margin,
         safety_at,
-    )  # fmt: skip
+    )
 
 
 def with_proof(

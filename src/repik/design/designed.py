@@ -75,8 +75,9 @@ class DesignedInverse(AugmentedInverse):
         if A.ndim == 1:
             A = A[:, None]
         if basis.n != manipulator.n:
-            raise InputError(f"the basis is in {basis.n} joints, {manipulator.name} has "
-                             f"{manipulator.n}")  # fmt: skip
+            raise InputError(
+                f"the basis is in {basis.n} joints, {manipulator.name} has {manipulator.n}"
+            )
         if A.shape != (basis.size, manipulator.r) or not np.all(np.isfinite(A)):
             raise InputError(
                 f"coefficients must be finite with shape ({basis.size}, {manipulator.r}), "
@@ -116,5 +117,7 @@ class DesignedInverse(AugmentedInverse):
         )
 
     def __repr__(self) -> str:
-        return (f"<DesignedInverse of {self.manipulator.name}: {self.basis.size} basis "
-                f"functions, r = {self.manipulator.r}>")  # fmt: skip
+        return (
+            f"<DesignedInverse of {self.manipulator.name}: {self.basis.size} basis "
+            f"functions, r = {self.manipulator.r}>"
+        )

@@ -40,8 +40,10 @@ def gradient_forms(
     one, zero = _constant(q[0], 1.0), _constant(q[0], 0.0)
     F, D = [], []
     for column in slots.T:
-        pairs = [tables[j][_key(terms, t, j)] if j >= 0 else (one, zero)
-                 for t, j in enumerate(column.tolist())]  # fmt: skip
+        pairs = [
+            tables[j][_key(terms, t, j)] if j >= 0 else (one, zero)
+            for t, j in enumerate(column.tolist())
+        ]
         F.append(stack([p[0] for p in pairs]))
         D.append(stack([p[1] for p in pairs]))
     count = len(F)

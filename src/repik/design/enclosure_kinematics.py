@@ -84,8 +84,10 @@ def _serial(arm: SerialChain, q: list[Jet]) -> Rows:
             t = [t[a] + _dot_jets(R[a], [q[i] * float(x) for x in joint.axis]) for a in range(3)]
         else:
             M = _rotation(joint.axis, q[i].cos(), q[i].sin())
-            R = [[_dot_jets(R[a], [M[b][col] for b in range(3)]) for col in range(3)]
-                 for a in range(3)]  # fmt: skip
+            R = [
+                [_dot_jets(R[a], [M[b][col] for b in range(3)]) for col in range(3)]
+                for a in range(3)
+            ]
     _, p = _compose_constant(R, t, arm.tip)
     columns = []
     for kind, a, o in zip(arm.joint_kinds, axes, origins, strict=True):
@@ -202,6 +204,7 @@ def _link_frame(arm: SerialChain, q: list[Jet]) -> Rows:
         axis = [_dot_constant(R[a], joint.axis) for a in range(3)]
         columns.append(_cross(t, axis) + axis)
         M = _rotation(joint.axis, q[i].cos(), q[i].sin())
-        R = [[_dot_jets(R[a], [M[b][col] for b in range(3)]) for col in range(3)]
-             for a in range(3)]  # fmt: skip
+        R = [
+            [_dot_jets(R[a], [M[b][col] for b in range(3)]) for col in range(3)] for a in range(3)
+        ]
     return [[columns[k][row] for k in range(arm.n)] for row in range(6)]

@@ -147,9 +147,13 @@ def design_inverse(
     began = time.perf_counter()
     for _ in range(1 + RECUT_ROUNDS):
         span = GradientSpan.build(
-            manipulator, functions, region, desired, quadrature=quad,
+            manipulator,
+            functions,
+            region,
+            desired,
+            quadrature=quad,
             extra_constraint_points=extra,
-        )  # fmt: skip
+        )
         say("optimising")
         A, report = _optimise(span, epsilon * (1 + PROOF_ROOM), starts)
         inverse = span.inverse(A)

@@ -182,9 +182,18 @@ def design_method1(
         assert desired is not None
         w, inverse = None, _inverse(_numeric_w(desired, best.phi), h)
     return Method1Result(
-        (a, b), label, best.k, best.phi, math.isinf(best.k), best.unique, value, w, h,
-        inverse, derive_class(),
-    )  # fmt: skip
+        (a, b),
+        label,
+        best.k,
+        best.phi,
+        math.isinf(best.k),
+        best.unique,
+        value,
+        w,
+        h,
+        inverse,
+        derive_class(),
+    )
 
 
 def project(phi: sp.Expr, w_d: sp.Matrix) -> sp.Matrix:

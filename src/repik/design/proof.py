@@ -89,20 +89,33 @@ def prove_margin(
         if found is not None:
             q, value = found
             return MarginProof(
-                REFUTED, epsilon, None, search.boxes, time.perf_counter() - began, METHOD,
+                REFUTED,
+                epsilon,
+                None,
+                search.boxes,
+                time.perf_counter() - began,
+                METHOD,
                 f"the margin is {value:.6g} < ε = {epsilon:g} at q = "
                 f"{np.array2string(q, precision=6, separator=', ')}",
-                counterexample=q, counterexample_margin=value,
-            )  # fmt: skip
+                counterexample=q,
+                counterexample_margin=value,
+            )
     elapsed = time.perf_counter() - began
     if not search.pending:
         return MarginProof(PROVEN, epsilon, search.proven, search.boxes, elapsed, METHOD)
     box, bound = search.smallest_open()
     return MarginProof(
-        NOT_PROVEN, epsilon, None, search.boxes, elapsed, METHOD,
+        NOT_PROVEN,
+        epsilon,
+        None,
+        search.boxes,
+        elapsed,
+        METHOD,
         f"the budget ({seconds:g} s, {max_boxes} boxes) ran out with {search.open_count} boxes "
-        f"open", unresolved=box, unresolved_bound=bound,
-    )  # fmt: skip
+        f"open",
+        unresolved=box,
+        unresolved_bound=bound,
+    )
 
 
 class _Search:

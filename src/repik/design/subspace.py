@@ -209,9 +209,13 @@ def _solve(
             {"type": "ineq", "fun": margin, "jac": margin_jac},
         ]
         result = minimize(
-            objective, x0, jac=True, method="SLSQP", constraints=constraints,
+            objective,
+            x0,
+            jac=True,
+            method="SLSQP",
+            constraints=constraints,
             options=SLSQP_OPTIONS,
-        )  # fmt: skip
+        )
         A = result.x.reshape(N, r)
         with np.errstate(invalid="ignore", divide="ignore"):
             values = _margin_values(span, A, sign, eps)[0]

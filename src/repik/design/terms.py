@@ -136,8 +136,10 @@ class ProductTerms:
     def expressions(self) -> tuple[sp.Expr, ...]:
         """The terms as SymPy expressions in ``q1 … qn`` (exact: rational centre and scale)."""
         q = joint_symbols(self.n)
-        u = [(q[j] - nice_constant(float(self.center[j]))) / nice_constant(float(self.scale[j]))
-             for j in range(self.n)]  # fmt: skip
+        u = [
+            (q[j] - nice_constant(float(self.center[j]))) / nice_constant(float(self.scale[j]))
+            for j in range(self.n)
+        ]
         out = []
         for kinds, orders in zip(self.kinds, self.orders, strict=True):
             expr: sp.Expr = sp.Integer(1)

@@ -209,22 +209,35 @@ class CheckReport:
     def _drift_dict(self) -> dict[str, Any]:
         path, sim = self.drift.path, self.drift.simulation
         return {
-            "path": {"kind": "circle", "center": path.center.tolist(), "radius": self.spec.radius,
-                     "start": path.start.tolist()},
-            "start": self.spec.start.tolist(), "cycles": self.spec.cycles, "speed": SPEED,
-            "method": METHOD, "rtol": RTOL, "atol": ATOL, "error": self.drift.error,
+            "path": {
+                "kind": "circle",
+                "center": path.center.tolist(),
+                "radius": self.spec.radius,
+                "start": path.start.tolist(),
+            },
+            "start": self.spec.start.tolist(),
+            "cycles": self.spec.cycles,
+            "speed": SPEED,
+            "method": METHOD,
+            "rtol": RTOL,
+            "atol": ATOL,
+            "error": self.drift.error,
             "drift": None if sim is None else sim.drift.tolist(),
             "end_of_cycle": None if sim is None else sim.end_of_cycle.tolist(),
             "max_joint_speed": None if sim is None else float(sim.max_joint_speed),
             "max_tracking_error": None if sim is None else float(sim.max_tracking_error),
-        }  # fmt: skip
+        }
 
 
 def _worst_entry(b: BracketCheck, k: int, arm: Manipulator) -> dict[str, Any]:
     p = int(np.argmax(b.residuals[k])) if b.pairs else None
     pair = None if p is None else [arm.task_names[i] for i in b.pairs[p]]
-    return {"q": b.points[k].tolist(), "residual": float(b.per_point[k]), "pair": pair,
-            "margin": float(b.margins[k])}  # fmt: skip
+    return {
+        "q": b.points[k].tolist(),
+        "residual": float(b.per_point[k]),
+        "pair": pair,
+        "margin": float(b.margins[k]),
+    }
 
 
 def load_check(path: str | os.PathLike[str]) -> CheckSpec:
@@ -263,11 +276,18 @@ def parse_check(
                 f"[{region.lower[j]:g}, {region.upper[j]:g}]",
             )
     return CheckSpec(
-        plain(data), arm, region, inverse, name, samples, table.integer("seed", 0), start,
+        plain(data),
+        arm,
+        region,
+        inverse,
+        name,
+        samples,
+        table.integer("seed", 0),
+        start,
         table.number("radius", 0.05, positive=True, within=(0, RADIUS_MAX)),
         table.integer("cycles", 3, minimum=1, maximum=MAX_CYCLES),
         source,
-    )  # fmt: skip
+    )
 
 
 def _inverse(
@@ -363,10 +383,16 @@ def check_brackets(inverse: GeneralizedInverse, points: FloatArray) -> BracketCh
     for array in (margins, kept, residuals):
         array.setflags(write=False)
     return BracketCheck(
-        points, margins, kept, residuals, pairs, int(np.count_nonzero(~regular)),
-        int(np.count_nonzero(bad)), thresholds_for(inverse),
+        points,
+        margins,
+        kept,
+        residuals,
+        pairs,
+        int(np.count_nonzero(~regular)),
+        int(np.count_nonzero(bad)),
+        thresholds_for(inverse),
         "analytic" if has_analytic_derivative(inverse) else "finite-difference",
-    )  # fmt: skip
+    )
 
 
 def drift_check(

@@ -39,9 +39,17 @@ from repik.manipulators.base import Manipulator
 from repik.region import RULES, Box
 
 SECTIONS = (
-    "robot", "region", "desired", "basis", "margin", "quadrature", "optimiser", "verify",
-    "pde", "figures",
-)  # fmt: skip
+    "robot",
+    "region",
+    "desired",
+    "basis",
+    "margin",
+    "quadrature",
+    "optimiser",
+    "verify",
+    "pde",
+    "figures",
+)
 DESIRED = tuple(name for name in INVERSE_PARAMETERS if name != "design")
 
 
@@ -141,9 +149,24 @@ def parse_design_spec(
     if not isinstance(sweep, bool):
         raise figures.error("sweep", "must be true or false")
     return DesignSpec(
-        plain(data), arm, region, desired, families, epsilon, safety, rule, points, seed,
-        starts, verify, depends_on, np.asarray(through, dtype=float), sweep, source, where,
-    )  # fmt: skip
+        plain(data),
+        arm,
+        region,
+        desired,
+        families,
+        epsilon,
+        safety,
+        rule,
+        points,
+        seed,
+        starts,
+        verify,
+        depends_on,
+        np.asarray(through, dtype=float),
+        sweep,
+        source,
+        where,
+    )
 
 
 def read_box(table: Table, arm: Manipulator, low: str, high: str) -> Box:
@@ -226,11 +249,19 @@ def run_design(spec: DesignSpec, progress: Callable[[str], None] | None = None) 
     timings: dict[str, float] = {}
     began = time.perf_counter()
     result = design_inverse(
-        spec.manipulator, list(spec.families), spec.region, desired=spec.desired,
-        epsilon=spec.epsilon, safety_region=spec.safety_region, rule=spec.rule,
-        points=spec.points, seed=spec.seed, starts=spec.starts, verify=spec.verify,
+        spec.manipulator,
+        list(spec.families),
+        spec.region,
+        desired=spec.desired,
+        epsilon=spec.epsilon,
+        safety_region=spec.safety_region,
+        rule=spec.rule,
+        points=spec.points,
+        seed=spec.seed,
+        starts=spec.starts,
+        verify=spec.verify,
         progress=say,
-    )  # fmt: skip
+    )
     timings["design"] = time.perf_counter() - began
     sweep: tuple[SweepPoint, ...] = ()
     if spec.sweep:
@@ -280,15 +311,23 @@ def _sweep(
         if index == len(prefixes) - 1:
             points.append(SweepPoint(label, final.basis.size, final.cost))
             continue
-        basis = build_basis(families, spec.manipulator.n, region=spec.region,
-                            manipulator=spec.manipulator)  # fmt: skip
+        basis = build_basis(
+            families, spec.manipulator.n, region=spec.region, manipulator=spec.manipulator
+        )
         say(f"sweep: {label} ({basis.size} functions)")
         try:
             result = design_inverse(
-                spec.manipulator, basis, spec.region, desired=spec.desired,
-                epsilon=spec.epsilon, rule=spec.rule, points=spec.points, seed=spec.seed,
-                starts=spec.starts, verify=None,
-            )  # fmt: skip
+                spec.manipulator,
+                basis,
+                spec.region,
+                desired=spec.desired,
+                epsilon=spec.epsilon,
+                rule=spec.rule,
+                points=spec.points,
+                seed=spec.seed,
+                starts=spec.starts,
+                verify=None,
+            )
             points.append(SweepPoint(label, basis.size, result.cost))
         except (DesignError, InputError) as exc:
             points.append(SweepPoint(label, basis.size, None, str(exc)))

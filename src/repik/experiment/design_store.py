@@ -42,9 +42,21 @@ from repik.region import Box
 FORMAT = "repik-design"
 VERSION = 1
 REQUIRED = (
-    "format", "version", "repik_version", "robot", "region", "desired", "basis",
-    "coefficients", "cost", "margin", "baselines", "lbc_residual", "drift", "sha256",
-)  # fmt: skip
+    "format",
+    "version",
+    "repik_version",
+    "robot",
+    "region",
+    "desired",
+    "basis",
+    "coefficients",
+    "cost",
+    "margin",
+    "baselines",
+    "lbc_residual",
+    "drift",
+    "sha256",
+)
 MATCH_TOL = 1e-9
 
 
@@ -124,9 +136,10 @@ def load_design(
         raise DesignFileError(source, f"corrupt design file: missing {', '.join(missing)}")
     if document["sha256"] != checksum(document):
         raise DesignFileError(
-            source, "corrupt design file: the sha256 does not match its contents (edited or "
-            "truncated); design it again"
-        )  # fmt: skip
+            source,
+            "corrupt design file: the sha256 does not match its contents (edited or "
+            "truncated); design it again",
+        )
     try:
         arm = read_robot(Table(document["robot"], "robot", source))
     except RepikError as exc:
@@ -200,8 +213,11 @@ def as_list(values: FloatArray | None) -> list[Any] | None:
     if values is None:
         return None
     array = np.asarray(values, dtype=float)
-    return [None if not np.isfinite(v) else float(v) for v in array.ravel()] if array.ndim <= 1 \
-        else [as_list(row) for row in array]  # fmt: skip
+    return (
+        [None if not np.isfinite(v) else float(v) for v in array.ravel()]
+        if array.ndim <= 1
+        else [as_list(row) for row in array]
+    )
 
 
 def design_document(run: DesignRun) -> dict[str, Any]:
@@ -311,8 +327,10 @@ def margin_status(document: dict[str, Any]) -> str:
         return f"margin {margins.get('certified', document.get('margin'))}: sampled, not proven"
     observed = f"observed minimum {margins['observed_min']:.4f}"
     if proof["status"] == "proven":
-        return (f"certified margin ≥ {proof['bound']:.4f} (proven: {proof['boxes']} boxes, "
-                f"{proof['seconds']:.1f} s); {observed}")  # fmt: skip
+        return (
+            f"certified margin ≥ {proof['bound']:.4f} (proven: {proof['boxes']} boxes, "
+            f"{proof['seconds']:.1f} s); {observed}"
+        )
     return f"margin not proven ({proof['status']}: {proof['reason']}); {observed}"
 
 

@@ -194,10 +194,21 @@ def drift_map(
         run, used = _run(experiment, control, q, valid, mode, (method, steps, backend), chunk, say)
         runs.append(run)
     return DriftMap(
-        experiment, mode, samples, np.array(q), np.array(valid), np.array(residual), width,
-        seed if starts is None else None, experiment.cycles, method, steps, used, tuple(runs),
+        experiment,
+        mode,
+        samples,
+        np.array(q),
+        np.array(valid),
+        np.array(residual),
+        width,
+        seed if starts is None else None,
+        experiment.cycles,
+        method,
+        steps,
+        used,
+        tuple(runs),
         time.perf_counter() - clock,
-    )  # fmt: skip
+    )
 
 
 def load_starts(file: str | os.PathLike[str], n: int) -> FloatArray:
@@ -244,8 +255,11 @@ def _checked_npy(raw: bytes, path: pathlib.Path) -> io.BytesIO:
     stream = io.BytesIO(raw)
     try:
         version = np.lib.format.read_magic(stream)
-        read = np.lib.format.read_array_header_1_0 if version == (1, 0) else (
-            np.lib.format.read_array_header_2_0)  # fmt: skip
+        read = (
+            np.lib.format.read_array_header_1_0
+            if version == (1, 0)
+            else (np.lib.format.read_array_header_2_0)
+        )
         shape, _, dtype = read(stream, max_header_size=10_000)
     except (ValueError, SyntaxError, TypeError, EOFError) as exc:
         raise InputError(f"starts file {path}: not a .npy array ({exc})") from None
@@ -316,9 +330,16 @@ def _run(
     for begin in range(0, len(rows), max(1, chunk)):
         part = rows[begin : begin + chunk]
         batch: BatchResult = integrate_batch(
-            control.inverse, experiment.path, q[part], cycles=K, speed=experiment.speed,
-            steps_per_cycle=steps, method=method, backend=backend, relative=mode == "relative",
-        )  # fmt: skip
+            control.inverse,
+            experiment.path,
+            q[part],
+            cycles=K,
+            speed=experiment.speed,
+            steps_per_cycle=steps,
+            method=method,
+            backend=backend,
+            relative=mode == "relative",
+        )
         end[part], singular[part], s_stop[part], used = (
             batch.end_of_cycle,
             batch.singular,
@@ -356,10 +377,16 @@ def _integration_error(
         return np.zeros((0, experiment.cycles))
     rows = done[np.linspace(0, done.size - 1, min(ERROR_STARTS, done.size)).astype(int)]
     fine = integrate_batch(
-        control.inverse, experiment.path, q[rows], cycles=experiment.cycles,
-        speed=experiment.speed, steps_per_cycle=2 * steps, method=method, backend=backend,
+        control.inverse,
+        experiment.path,
+        q[rows],
+        cycles=experiment.cycles,
+        speed=experiment.speed,
+        steps_per_cycle=2 * steps,
+        method=method,
+        backend=backend,
         relative=mode == "relative",
-    )  # fmt: skip
+    )
     return np.asarray(np.linalg.norm(fine.end_of_cycle - end[rows], axis=-1))
 
 

@@ -150,9 +150,13 @@ def _dh(table: Table) -> Manipulator:
     _redundant(table, n, task, "the DH chain")
     with table.building("table"):
         return dh_chain(
-            rows, convention=convention, joints=joints, offsets=offsets, task=task.names,
+            rows,
+            convention=convention,
+            joints=joints,
+            offsets=offsets,
+            task=task.names,
             name=f"dh-{joints}",
-        )  # fmt: skip
+        )
 
 
 def _builtin(table: Table, kind: str) -> Manipulator:

@@ -168,14 +168,24 @@ def _simulate(experiment: Experiment, control: ControlSpec) -> SimulationResult:
     settings = experiment.integrator
     if settings.fixed_step:
         return simulate_fixed(
-            control.inverse, experiment.path, experiment.q0, cycles=experiment.cycles,
-            speed=experiment.speed, method=settings.method,
+            control.inverse,
+            experiment.path,
+            experiment.q0,
+            cycles=experiment.cycles,
+            speed=experiment.speed,
+            method=settings.method,
             steps_per_cycle=settings.steps_per_cycle,
-        )  # fmt: skip
+        )
     return simulate(
-        control.inverse, experiment.path, experiment.q0, cycles=experiment.cycles,
-        speed=experiment.speed, method=settings.method, rtol=settings.rtol, atol=settings.atol,
-    )  # fmt: skip
+        control.inverse,
+        experiment.path,
+        experiment.q0,
+        cycles=experiment.cycles,
+        speed=experiment.speed,
+        method=settings.method,
+        rtol=settings.rtol,
+        atol=settings.atol,
+    )
 
 
 def _silent(message: str) -> None:

@@ -179,9 +179,17 @@ def velocity(q: Array, x: Array, out: Array, F: Array, I: Ints, buf: Array) -> f
 
 
 def explicit_rk(
-    Q0: Array, XD: Array, h: Array, a: Array, b: Array, save: Ints, out: Array,
-    singular: Ints, F: Array, I: Ints,
-) -> None:  # fmt: skip
+    Q0: Array,
+    XD: Array,
+    h: Array,
+    a: Array,
+    b: Array,
+    save: Ints,
+    out: Array,
+    singular: Ints,
+    F: Array,
+    I: Ints,
+) -> None:
     """Explicit Runge–Kutta for ``q̇ = G(q) ẋ`` from every row of ``Q0 (B, n)``.
 
     Step ``k`` has stages ``Y_i = q + h_k Σ_{j<i} a_ij K_j``, ``K_i = G(Y_i) XD[k, i]`` and

@@ -67,19 +67,64 @@ def unpack(F: Array, I: Ints) -> Params:
 
     scalars = floats(2)
     return Params(
-        n, m, r, I[3], I[4], I[5], I[6], scalars[0], scalars[1],
-        ints(0), ints(1), ints(2), ints(3), ints(4), ints(5), ints(6), ints(7), ints(8),
-        floats(0).reshape((n + 1, 12)), floats(1).reshape((n, n)), floats(3).reshape((n, r)),
-        floats(4), floats(5), floats(6), floats(7).reshape((n, n)),
-    )  # fmt: skip
+        n,
+        m,
+        r,
+        I[3],
+        I[4],
+        I[5],
+        I[6],
+        scalars[0],
+        scalars[1],
+        ints(0),
+        ints(1),
+        ints(2),
+        ints(3),
+        ints(4),
+        ints(5),
+        ints(6),
+        ints(7),
+        ints(8),
+        floats(0).reshape((n + 1, 12)),
+        floats(1).reshape((n, n)),
+        floats(3).reshape((n, r)),
+        floats(4),
+        floats(5),
+        floats(6),
+        floats(7).reshape((n, n)),
+    )
 
 
 @numba.njit(cache=True)
 def workspace_slots(P: Params) -> tuple[int, ...]:
     """Slots of each :class:`Workspace` array, in order."""
     n, m, r = P.n, P.m, P.r
-    return (n, 2 * n, 6 * n, 12, 6 * max(n, GRAM_JOINTS), n * m, m * m, m, m * m, 2, m, m, m, n,
-            r * n, r * n, r * r, r, r * r, 2 * m + 1, 3 * r, P.nft, 1, 1)  # fmt: skip
+    return (
+        n,
+        2 * n,
+        6 * n,
+        12,
+        6 * max(n, GRAM_JOINTS),
+        n * m,
+        m * m,
+        m,
+        m * m,
+        2,
+        m,
+        m,
+        m,
+        n,
+        r * n,
+        r * n,
+        r * r,
+        r,
+        r * r,
+        2 * m + 1,
+        3 * r,
+        P.nft,
+        1,
+        1,
+    )
 
 
 @numba.njit(cache=True)
@@ -98,13 +143,31 @@ def carve(P: Params, buf: Array) -> Workspace:
     for k in range(len(s)):
         o[k + 1] = o[k] + np.uint64(s[k]) * L
     return Workspace(
-        buf[o[0] : o[1]], buf[o[1] : o[2]], buf[o[2] : o[3]], buf[o[3] : o[4]],
-        buf[o[4] : o[5]], buf[o[5] : o[6]], buf[o[6] : o[7]], buf[o[7] : o[8]],
-        buf[o[8] : o[9]], buf[o[9] : o[10]], buf[o[10] : o[11]], buf[o[11] : o[12]],
-        buf[o[12] : o[13]], buf[o[13] : o[14]], buf[o[14] : o[15]], buf[o[15] : o[16]],
-        buf[o[16] : o[17]], buf[o[17] : o[18]], buf[o[18] : o[19]], buf[o[19] : o[20]],
-        buf[o[20] : o[21]], buf[o[21] : o[22]], buf[o[22] : o[23]], buf[o[23] : o[24]],
-    )  # fmt: skip
+        buf[o[0] : o[1]],
+        buf[o[1] : o[2]],
+        buf[o[2] : o[3]],
+        buf[o[3] : o[4]],
+        buf[o[4] : o[5]],
+        buf[o[5] : o[6]],
+        buf[o[6] : o[7]],
+        buf[o[7] : o[8]],
+        buf[o[8] : o[9]],
+        buf[o[9] : o[10]],
+        buf[o[10] : o[11]],
+        buf[o[11] : o[12]],
+        buf[o[12] : o[13]],
+        buf[o[13] : o[14]],
+        buf[o[14] : o[15]],
+        buf[o[15] : o[16]],
+        buf[o[16] : o[17]],
+        buf[o[17] : o[18]],
+        buf[o[18] : o[19]],
+        buf[o[19] : o[20]],
+        buf[o[20] : o[21]],
+        buf[o[21] : o[22]],
+        buf[o[22] : o[23]],
+        buf[o[23] : o[24]],
+    )
 
 
 @numba.njit(**JIT)
@@ -116,14 +179,32 @@ def evaluate(P: Params, ws: Workspace, given: bool) -> None:
         angles(ws.Y, ws.SC, P.n)
     forward(P.geo, P.prismatic, ws.Y, ws.SC, ws.AO, ws.T)
     jacobian(P.prismatic, ws.AO, ws.T, ws.JF)
-    factor_pinv(ws.JF, P.rows, P.n, P.winv, P.mode == 1, P.lam_w, ws.B, ws.A, ws.D, ws.LI,
-                ws.LB)  # fmt: skip
+    factor_pinv(ws.JF, P.rows, P.n, P.winv, P.mode == 1, P.lam_w, ws.B, ws.A, ws.D, ws.LI, ws.LB)
     if P.mode == 2:
-        gradient_field(ws.Y, ws.SC, P.n, P.r, P.v0, P.center, P.scale, P.lmax, P.kmax,
-                       P.toff, P.ntab, P.nent, P.mptr, P.mslot, P.optr, P.oidx, P.coef, ws.FT,
-                       ws.V)  # fmt: skip
-        factor_augmented(ws.JF, P.rows, P.n, P.r, ws.LI, ws.D, ws.V, ws.PV, ws.G, ws.DG, ws.LG,
-                         ws.WA, ws.LB)  # fmt: skip
+        gradient_field(
+            ws.Y,
+            ws.SC,
+            P.n,
+            P.r,
+            P.v0,
+            P.center,
+            P.scale,
+            P.lmax,
+            P.kmax,
+            P.toff,
+            P.ntab,
+            P.nent,
+            P.mptr,
+            P.mslot,
+            P.optr,
+            P.oidx,
+            P.coef,
+            ws.FT,
+            ws.V,
+        )
+        factor_augmented(
+            ws.JF, P.rows, P.n, P.r, ws.LI, ws.D, ws.V, ws.PV, ws.G, ws.DG, ws.LG, ws.WA, ws.LB
+        )
     unsure = 0  # integer counts: LLVM vectorises integer reductions, not in-order float ones
     floor = max(CANDIDATE, P.tol * P.tol)  # both margins must also clear singularity_tol
     for lane in range(L):  # branch-free screen (a SIMD loop); kin2 > 0 makes it division-free

@@ -154,16 +154,39 @@ def jacobian(prismatic: Ints, AO: Array, T: Array, JF: Array) -> None:
 @numba.njit(cache=True, inline="always")
 def _row12(geo: Array, j: int) -> Twelve:
     """Row ``j`` of ``geo`` as twelve scalars, loaded once outside the lane loops."""
-    return (geo[j, 0], geo[j, 1], geo[j, 2], geo[j, 3], geo[j, 4], geo[j, 5],
-            geo[j, 6], geo[j, 7], geo[j, 8], geo[j, 9], geo[j, 10], geo[j, 11])  # fmt: skip
+    return (
+        geo[j, 0],
+        geo[j, 1],
+        geo[j, 2],
+        geo[j, 3],
+        geo[j, 4],
+        geo[j, 5],
+        geo[j, 6],
+        geo[j, 7],
+        geo[j, 8],
+        geo[j, 9],
+        geo[j, 10],
+        geo[j, 11],
+    )
 
 
 @numba.njit(cache=True, inline="always")
 def _entries(T: Array, lane: int) -> Twelve:
     """The twelve entries of ``T[:, lane]`` (row-major 3×4)."""
-    return (T[lane], T[L + lane], T[at(2) + lane], T[at(3) + lane],
-            T[at(4) + lane], T[at(5) + lane], T[at(6) + lane], T[at(7) + lane],
-            T[at(8) + lane], T[at(9) + lane], T[at(10) + lane], T[at(11) + lane])  # fmt: skip
+    return (
+        T[lane],
+        T[L + lane],
+        T[at(2) + lane],
+        T[at(3) + lane],
+        T[at(4) + lane],
+        T[at(5) + lane],
+        T[at(6) + lane],
+        T[at(7) + lane],
+        T[at(8) + lane],
+        T[at(9) + lane],
+        T[at(10) + lane],
+        T[at(11) + lane],
+    )
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -210,16 +233,39 @@ def _compose_rx(T: Array, g: Twelve, lane: int) -> Twelve:
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _turn(f: Twelve, s: float, c: float) -> Twelve:
     """``F Rz(q)``: columns 0 and 1 turned by ``(c, s) = (cos q, sin q)``."""
-    return (c * f[0] + s * f[1], c * f[1] - s * f[0], f[2], f[3],
-            c * f[4] + s * f[5], c * f[5] - s * f[4], f[6], f[7],
-            c * f[8] + s * f[9], c * f[9] - s * f[8], f[10], f[11])  # fmt: skip
+    return (
+        c * f[0] + s * f[1],
+        c * f[1] - s * f[0],
+        f[2],
+        f[3],
+        c * f[4] + s * f[5],
+        c * f[5] - s * f[4],
+        f[6],
+        f[7],
+        c * f[8] + s * f[9],
+        c * f[9] - s * f[8],
+        f[10],
+        f[11],
+    )
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _slide(f: Twelve, q: float) -> Twelve:
     """``F Tz(q)``: the translation moved by ``q`` times the third column."""
-    return (f[0], f[1], f[2], f[3] + q * f[2], f[4], f[5], f[6], f[7] + q * f[6],
-            f[8], f[9], f[10], f[11] + q * f[10])  # fmt: skip
+    return (
+        f[0],
+        f[1],
+        f[2],
+        f[3] + q * f[2],
+        f[4],
+        f[5],
+        f[6],
+        f[7] + q * f[6],
+        f[8],
+        f[9],
+        f[10],
+        f[11] + q * f[10],
+    )
 
 
 @numba.njit(cache=True, inline="always")

@@ -192,10 +192,14 @@ def times_B(JF: Array, rows: Ints, n: int, B: Array, weighted: bool, z: Array, o
             b3, b4, b5 = at(6 * j + rows[3]), at(6 * j + rows[4]), at(6 * j + rows[5])
             for lane in range(L):
                 out[o + lane] = (
-                    0.0 + JF[b0 + lane] * z[lane] + JF[b1 + lane] * z[at(1) + lane]
-                    + JF[b2 + lane] * z[at(2) + lane] + JF[b3 + lane] * z[at(3) + lane]
-                    + JF[b4 + lane] * z[at(4) + lane] + JF[b5 + lane] * z[at(5) + lane]
-                )  # fmt: skip
+                    0.0
+                    + JF[b0 + lane] * z[lane]
+                    + JF[b1 + lane] * z[at(1) + lane]
+                    + JF[b2 + lane] * z[at(2) + lane]
+                    + JF[b3 + lane] * z[at(3) + lane]
+                    + JF[b4 + lane] * z[at(4) + lane]
+                    + JF[b5 + lane] * z[at(5) + lane]
+                )
             continue
         fill(out, j, 0.0)
         for i in range(m):

@@ -96,7 +96,19 @@ def _velocity(q: Array, x: Array, out: Array, F: Array, I: Ints, buf: Array) -> 
     oz = ow + m  # m: A⁻¹ x
     # forward kinematics: T (3×4) in scalars, axis/origin of joint j into JF[6j…] for now
     t00, t01, t02, t03, t10, t11, t12, t13, t20, t21, t22, t23 = (
-        1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)  # fmt: skip
+        1.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        1.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        1.0,
+        0.0,
+    )
     for j in range(n + 1):
         g = geo + 12 * j
         f0 = t00 * F[U(g)] + t01 * F[U(g + 4)] + t02 * F[U(g + 8)]

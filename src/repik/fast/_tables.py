@@ -58,16 +58,21 @@ def product_field(terms: Any, coefficients: FloatArray) -> Field:
     def derivative(j: int, kind: int, k: int) -> list[tuple[int | None, float]]:
         """``dφ/dq_j`` as ``(slot or None for the constant 1, weight)`` pairs."""
         if kind == LEGENDRE:
-            return [(slot(j, LEGENDRE, e) if e else None, (2 * e + 1) / scale[j])
-                    for e in range(k - 1, -1, -2)]  # fmt: skip
+            return [
+                (slot(j, LEGENDRE, e) if e else None, (2 * e + 1) / scale[j])
+                for e in range(k - 1, -1, -2)
+            ]
         if kind == COS:
             return [(slot(j, SIN, k), -float(k))]
         return [(slot(j, COS, k), float(k))]
 
     weights: dict[tuple[int, tuple[int, ...]], float] = defaultdict(float)
     for t in range(T):
-        factors = [(j, int(kinds[t, j]), int(orders[t, j])) for j in range(n)
-                   if not (kinds[t, j] == LEGENDRE and orders[t, j] == 0)]  # fmt: skip
+        factors = [
+            (j, int(kinds[t, j]), int(orders[t, j]))
+            for j in range(n)
+            if not (kinds[t, j] == LEGENDRE and orders[t, j] == 0)
+        ]
         for i, (j, kind, k) in enumerate(factors):
             others = [slot(*f) for f in factors[:i] + factors[i + 1 :]]
             for s, alpha in derivative(j, kind, k):

@@ -20,10 +20,26 @@ from repik.fast._lanes import JIT, Array, Ints, L, at, fill
 
 @numba.njit(**JIT)
 def gradient_field(
-    Y: Array, SC: Array, n: int, r: int, V0: Array, center: Array, scale: Array, lmax: Ints,
-    kmax: Ints, toff: Ints, ntab: int, nent: int, mptr: Ints, mslot: Ints, optr: Ints,
-    oidx: Ints, coef: Array, FT: Array, V: Array,
-) -> None:  # fmt: skip
+    Y: Array,
+    SC: Array,
+    n: int,
+    r: int,
+    V0: Array,
+    center: Array,
+    scale: Array,
+    lmax: Ints,
+    kmax: Ints,
+    toff: Ints,
+    ntab: int,
+    nent: int,
+    mptr: Ints,
+    mslot: Ints,
+    optr: Ints,
+    oidx: Ints,
+    coef: Array,
+    FT: Array,
+    V: Array,
+) -> None:
     """``V (r n slots)`` at the configurations ``Y``; ``SC`` from :func:`._kinematics.forward`;
     ``FT`` the value slots (``ntab`` table slots, then the monomials)."""
     for c in range(r):

@@ -122,13 +122,26 @@ class GeneralizedInverse(ABC):
     def check_regular(self, q: FloatArray) -> None:
         """Raise a :class:`SingularityError` if any configuration of the batch is singular."""
         kin = kinematic_margin(self.manipulator._jacobian(q))
-        _raise_below(kin, self.singularity_tol, q, KinematicSingularityError,
-                     "kinematic singularity", "σ_min/σ_max", "J loses rank")  # fmt: skip
+        _raise_below(
+            kin,
+            self.singularity_tol,
+            q,
+            KinematicSingularityError,
+            "kinematic singularity",
+            "σ_min/σ_max",
+            "J loses rank",
+        )
         alg = self.algorithmic_margin(q)
         if alg is not None:
-            _raise_below(alg, self.singularity_tol, q, AlgorithmicSingularityError,
-                         "algorithmic singularity", "|n_J·v|/‖v‖",
-                         "the augmented Jacobian is singular")  # fmt: skip
+            _raise_below(
+                alg,
+                self.singularity_tol,
+                q,
+                AlgorithmicSingularityError,
+                "algorithmic singularity",
+                "|n_J·v|/‖v‖",
+                "the augmented Jacobian is singular",
+            )
 
     def margin(self, q: ArrayLike) -> FloatArray:
         """Distance-to-failure measure, see contract item 3: ``(..., n) → (...)``."""

@@ -49,8 +49,14 @@ class JointSpec:
 def rpy_matrix(rpy: ArrayLike) -> FloatArray:
     """URDF roll–pitch–yaw: ``R = Rz(yaw) Ry(pitch) Rx(roll)``, fixed axes."""
     roll, pitch, yaw = as_vector(rpy, "rpy", 3)
-    cr, sr, cp, sp_, cy, sy = (np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch),
-                               np.cos(yaw), np.sin(yaw))  # fmt: skip
+    cr, sr, cp, sp_, cy, sy = (
+        np.cos(roll),
+        np.sin(roll),
+        np.cos(pitch),
+        np.sin(pitch),
+        np.cos(yaw),
+        np.sin(yaw),
+    )
     return np.array(
         [
             [cy * cp, cy * sp_ * sr - sy * cr, cy * sp_ * cr + sy * sr],

@@ -195,10 +195,13 @@ def _parse(data: bytes, label: str) -> tuple[Any, list[_Joint]]:
     was_disabled, parser_log.disabled = parser_log.disabled, True  # its lines are not ours
     try:
         urdf = yourdfpy.URDF.load(
-            io.BytesIO(data), build_scene_graph=False, build_collision_scene_graph=False,
-            load_meshes=False, load_collision_meshes=False,
+            io.BytesIO(data),
+            build_scene_graph=False,
+            build_collision_scene_graph=False,
+            load_meshes=False,
+            load_collision_meshes=False,
             filename_handler=yourdfpy.filename_handler_null,
-        )  # fmt: skip
+        )
         robot, joints = urdf.robot, [_joint(j) for j in urdf.robot.joints]
     except (AttributeError, KeyError, TypeError, ValueError, IndexError) as exc:
         # what _check_structure leaves to the parser: numbers, e.g. xyz="0 0 one"
@@ -220,10 +223,16 @@ def _joint(joint: Any) -> _Joint:
         lower, upper = -np.inf, np.inf
     origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=np.float64)
     return _Joint(
-        name=str(joint.name), type=str(joint.type), parent=str(joint.parent),
-        child=str(joint.child), origin=origin, axis=np.asarray(joint.axis, dtype=np.float64),
-        lower=lower, upper=upper, mimic=None if joint.mimic is None else str(joint.mimic.joint),
-    )  # fmt: skip
+        name=str(joint.name),
+        type=str(joint.type),
+        parent=str(joint.parent),
+        child=str(joint.child),
+        origin=origin,
+        axis=np.asarray(joint.axis, dtype=np.float64),
+        lower=lower,
+        upper=upper,
+        mimic=None if joint.mimic is None else str(joint.mimic.joint),
+    )
 
 
 def _link_names(robot: Any) -> tuple[str, ...]:
@@ -331,10 +340,16 @@ def _fold(
             pending = pending @ joint.origin @ motion
             continue
         with _context(label):
-            specs.append(JointSpec(
-                joint.name, MOVING[joint.type], pending @ joint.origin, joint.axis,
-                joint.lower, joint.upper,
-            ))  # fmt: skip
+            specs.append(
+                JointSpec(
+                    joint.name,
+                    MOVING[joint.type],
+                    pending @ joint.origin,
+                    joint.axis,
+                    joint.lower,
+                    joint.upper,
+                )
+            )
         pending = np.eye(4)
     return specs, pending
 

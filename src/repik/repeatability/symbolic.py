@@ -170,9 +170,17 @@ def check_symbolic(
     ) -> SymbolicReport:
         repeatable = {"identically zero": True, "not zero": False, "undecided": None}[status]
         return SymbolicReport(
-            repr(inverse), cast(Test, test), condition.labels, simplified, status, repeatable,
-            point, value, count, tol,
-        )  # fmt: skip
+            repr(inverse),
+            cast(Test, test),
+            condition.labels,
+            simplified,
+            status,
+            repeatable,
+            point,
+            value,
+            count,
+            tol,
+        )
 
     if all(e == 0 for e in simplified):
         return report("identically zero", None, None, 0)

@@ -126,8 +126,10 @@ def save(fig: Figure, out_dir: pathlib.Path, name: str) -> list[pathlib.Path]:
     fig.savefig(png, format="png", dpi=DPI, metadata={"Software": None})
     with matplotlib.rc_context({"svg.hashsalt": "repik"}):  # stable element ids in the SVG
         fig.savefig(svg, format="svg", metadata={"Date": None})
-    return [write_file(out_dir / f"{name}.png", png.getvalue()),
-            write_file(out_dir / f"{name}.svg", svg.getvalue())]  # fmt: skip
+    return [
+        write_file(out_dir / f"{name}.png", png.getvalue()),
+        write_file(out_dir / f"{name}.svg", svg.getvalue()),
+    ]
 
 
 def pretty(name: str) -> str:

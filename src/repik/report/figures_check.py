@@ -89,8 +89,9 @@ def _histogram(report: CheckReport) -> Figure:
 
 def _map(report: CheckReport, grid: ResidualMap) -> Figure:
     spec, b, arm = report.spec, report.bracket, report.spec.manipulator
-    labels = [unit_label(name, unit) for name, unit in zip(arm.joint_names, _units(report),
-                                                           strict=True)]  # fmt: skip
+    labels = [
+        unit_label(name, unit) for name, unit in zip(arm.joint_names, _units(report), strict=True)
+    ]
     shown, axes, residual = grid.joints, grid.axes, grid.residual
     mesh = np.meshgrid(*axes, indexing="ij")
     fig = new_figure(6.4, 4.6)
@@ -104,8 +105,16 @@ def _map(report: CheckReport, grid: ResidualMap) -> Figure:
         start_marker(ax, float(spec.start[i]), float(spec.start[j]))
         for k in b.worst(1):
             label = f"worst sample point ({b.per_point[k]:.2e}, projected)"
-            ax.scatter(b.points[k, i], b.points[k, j], marker="X", s=90, color="#D55E00",
-                       edgecolor="white", zorder=6, label=label)  # fmt: skip
+            ax.scatter(
+                b.points[k, i],
+                b.points[k, j],
+                marker="X",
+                s=90,
+                color="#D55E00",
+                edgecolor="white",
+                zorder=6,
+                label=label,
+            )
         ax.set_xlabel(labels[i])
         ax.set_ylabel(labels[j])
     ax.set_title(_map_title(report, shown), fontsize="medium")
@@ -121,8 +130,11 @@ def _units(report: CheckReport) -> list[str]:
 def _map_title(report: CheckReport, shown: tuple[int, ...]) -> str:
     spec, units = report.spec, _units(report)
     names = [pretty(name) for name in spec.manipulator.joint_names]
-    fixed = [f"{names[j]} = {_value(spec.start[j], units[j])}" for j in range(len(names))
-             if j not in shown]  # fmt: skip
+    fixed = [
+        f"{names[j]} = {_value(spec.start[j], units[j])}"
+        for j in range(len(names))
+        if j not in shown
+    ]
     return f"Lie bracket residual of {spec.name}" + (f" at {', '.join(fixed)}" if fixed else "")
 
 
@@ -134,8 +146,9 @@ def _colour_map(fig: Figure, ax: Axes, mesh: Sequence[np.ndarray], values: np.nd
     high = float(finite.max()) if finite.size else FLOOR
     high = high if high > low else 10 * low  # a constant residual still needs a range
     shown = np.ma.masked_invalid(values)  # singular cells stay blank
-    image = ax.pcolormesh(mesh[0], mesh[1], shown, shading="auto", cmap="viridis",
-                          norm=LogNorm(vmin=low, vmax=high))  # fmt: skip
+    image = ax.pcolormesh(
+        mesh[0], mesh[1], shown, shading="auto", cmap="viridis", norm=LogNorm(vmin=low, vmax=high)
+    )
     fig.colorbar(image, ax=ax, label=RESIDUAL_LABEL)
 
 
@@ -149,10 +162,16 @@ def _line(ax: Axes, x: np.ndarray, residual: np.ndarray, thresholds: Thresholds)
 
 def _thresholds(line: Callable[..., Any], thresholds: Thresholds, note: str) -> None:
     """The two verdict thresholds; between them the test is undecided."""
-    line(thresholds.repeatable_below, **REPEATABLE_LINE,
-         label=f"repeatable below {thresholds.repeatable_below:.0e}{note}")  # fmt: skip
-    line(thresholds.not_repeatable_above, **TOL_LINE,
-         label=f"not repeatable above {thresholds.not_repeatable_above:.0e}")  # fmt: skip
+    line(
+        thresholds.repeatable_below,
+        **REPEATABLE_LINE,
+        label=f"repeatable below {thresholds.repeatable_below:.0e}{note}",
+    )
+    line(
+        thresholds.not_repeatable_above,
+        **TOL_LINE,
+        label=f"not repeatable above {thresholds.not_repeatable_above:.0e}",
+    )
 
 
 def _value(value: float, unit: str) -> str:

@@ -56,8 +56,16 @@ def _cost_vs_size(run: DesignRun) -> Figure:
     ax.plot(sizes, costs, "o-", color="#1f77b4", label="optimal repeatable inverse in the span")
     for p in points:
         short = p.label.removeprefix("+ ").replace("polynomial ", "poly ")
-        ax.annotate(short, (p.size, p.cost or 0.0), textcoords="offset points",
-                    xytext=(0, 8), fontsize=7, rotation=60, ha="left", va="bottom")  # fmt: skip
+        ax.annotate(
+            short,
+            (p.size, p.cost or 0.0),
+            textcoords="offset points",
+            xytext=(0, 8),
+            fontsize=7,
+            rotation=60,
+            ha="left",
+            va="bottom",
+        )
     baselines = {} if run.result.verification is None else run.result.verification.baselines
     styles = iter(["--", ":", "-.", (0, (1, 4)), (0, (6, 2, 1, 2, 1, 2))])
     top = 10 * max(costs) if costs else np.inf  # far-off baselines would flatten the curve
@@ -92,8 +100,13 @@ def _stable_surface(run: DesignRun) -> Figure | None:
     names = [pretty(name) for name in spec.manipulator.joint_names]
     v = result.verification
     if v is not None and v.trajectory is not None:
-        ax.plot(*v.trajectory.T, color="#d62728", linewidth=1.5, zorder=3,
-                label="verification cycle (on the surface)")  # fmt: skip
+        ax.plot(
+            *v.trajectory.T,
+            color="#d62728",
+            linewidth=1.5,
+            zorder=3,
+            label="verification cycle (on the surface)",
+        )
     ax.scatter(*spec.through, color="k", s=20, zorder=4, label="through q₀")
     for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
         axis.set_major_locator(MaxNLocator(4))
@@ -143,8 +156,15 @@ def _margin_map(run: DesignRun) -> Figure:
         others = [k for k in range(len(at)) if k not in (i, j)]
         if others:
             shown = ", ".join(f"{names[k]} = {at[k]:.4g}" for k in others)
-            ax.text(0.01, 0.99, f"slice at {shown}", transform=ax.transAxes, fontsize=7,
-                    color="w", va="top")  # fmt: skip
+            ax.text(
+                0.01,
+                0.99,
+                f"slice at {shown}",
+                transform=ax.transAxes,
+                fontsize=7,
+                color="w",
+                va="top",
+            )
         ax.set_xlabel(names[i])
         ax.set_ylabel(names[j])
         ax.legend(fontsize=7, loc="upper right")

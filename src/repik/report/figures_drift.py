@@ -100,8 +100,15 @@ def _histogram(result: DriftMap) -> Figure:
     bins = [float(edge) for edge in edges]
     for control, drift, style in zip(result.controls, drifts, _styles(result), strict=True):
         label = f"{control.name} ({drift.size} of {len(control.drift)})"
-        ax.hist(drift, bins=bins, histtype="step", color=style.color, linewidth=1.6,
-                linestyle=style.linestyle, label=label)  # fmt: skip
+        ax.hist(
+            drift,
+            bins=bins,
+            histtype="step",
+            color=style.color,
+            linewidth=1.6,
+            linestyle=style.linestyle,
+            label=label,
+        )
     ax.set_xscale("log")
     ax.set_xlabel(f"drift after one cycle ‖q_end(1) − q₀‖ ({_unit(result)})")
     ax.set_ylabel("starts")
@@ -124,17 +131,35 @@ def _map(result: DriftMap, pair: tuple[int, int]) -> Figure:
         ax = fig.add_subplot(1, k, index + 1)
         done = control.completed
         drift = floored(np.where(done, control.drift[:, 0], 1.0))[0]
-        points = ax.scatter(where[done, i], where[done, j], c=np.log10(drift[done]), s=14,
-                            cmap="viridis", label="start")  # fmt: skip
+        points = ax.scatter(
+            where[done, i],
+            where[done, j],
+            c=np.log10(drift[done]),
+            s=14,
+            cmap="viridis",
+            label="start",
+        )
         if done.any():
             fig.colorbar(points, ax=ax, label="log₁₀ drift after one cycle")
         if control.singular.any():
-            ax.scatter(where[control.singular, i], where[control.singular, j], marker="x",
-                       color="black", s=22, label="singular")  # fmt: skip
+            ax.scatter(
+                where[control.singular, i],
+                where[control.singular, j],
+                marker="x",
+                color="black",
+                s=22,
+                label="singular",
+            )
         failed = ~result.valid
         if failed.any():
-            ax.scatter(where[failed, i], where[failed, j], marker="+", color="0.6", s=22,
-                       label="not projected")  # fmt: skip
+            ax.scatter(
+                where[failed, i],
+                where[failed, j],
+                marker="+",
+                color="0.6",
+                s=22,
+                label="not projected",
+            )
         start_marker(ax, float(result.experiment.q0[i]), float(result.experiment.q0[j]))
         ax.set_xlabel(unit_label(arm.joint_names[i], units[i]))
         ax.set_ylabel(unit_label(arm.joint_names[j], units[j]))

@@ -35,10 +35,10 @@ def inspect_table(experiment: Experiment) -> str:
     ]
     limits = joint_limits(arm)
     if limits:
-        outside = [name for (name, lo, hi), q in zip(limits, q0, strict=True)
-                   if not lo <= q <= hi]  # fmt: skip
-        lines.append("joint limits: " + ", ".join(f"{n} ∈ [{lo:.4g}, {hi:.4g}]"
-                                                  for n, lo, hi in limits))  # fmt: skip
+        outside = [name for (name, lo, hi), q in zip(limits, q0, strict=True) if not lo <= q <= hi]
+        lines.append(
+            "joint limits: " + ", ".join(f"{n} ∈ [{lo:.4g}, {hi:.4g}]" for n, lo, hi in limits)
+        )
         if outside:
             lines.append(f"WARNING: q0 is outside the limits of {', '.join(outside)}")
     else:

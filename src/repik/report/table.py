@@ -107,8 +107,10 @@ def _certified(margin: MarginCertificate) -> str:
     proof = margin.proof
     if proof is not None and margin.certified is not None:
         boxes = f"{proof.boxes} box{'' if proof.boxes == 1 else 'es'}"
-        return (f"certified margin      ≥ {margin.certified:.4f} on the whole region (proven: "
-                f"{boxes}, {proof.seconds:.1f} s)")  # fmt: skip
+        return (
+            f"certified margin      ≥ {margin.certified:.4f} on the whole region (proven: "
+            f"{boxes}, {proof.seconds:.1f} s)"
+        )
     if proof is None:
         return "certified margin      none: not proven"
     return f"certified margin      none: NOT PROVEN ({proof.status}: {proof.reason})"

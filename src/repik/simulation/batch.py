@@ -192,8 +192,9 @@ def integrate_batch(
         # regular state and the kind of singularity (rows are independent: the others
         # are unchanged).
         redo = np.flatnonzero(stop >= 0)
-        again = explicit_rk_numpy(inverse, q0[redo], xdot, h, tableau.a, tableau.b,
-                                  save.astype(np.int64))  # fmt: skip
+        again = explicit_rk_numpy(
+            inverse, q0[redo], xdot, h, tableau.a, tableau.b, save.astype(np.int64)
+        )
         states[redo], stop[redo] = again[0], again[1]
     q_final = states[:, -1].copy()
     at_ends = np.flatnonzero(np.isin(save, ends))  # the saved entries at the cycle ends
@@ -207,17 +208,30 @@ def integrate_batch(
     s_steps = (np.arange(n_cycles)[:, None] * path.length + grid.s[None, :]).ravel()
     s_stop = np.where(stop >= 0, s_steps[np.maximum(stop, 0)], np.nan)
     errors = tuple(
-        None if j < 0
+        None
+        if j < 0
         else _lost_error(q_final[i], float(s_stop[i]), int(lost[i]), gap[i], track_tol)
         if lost[i] >= 0
         else _error(inverse, path, q_final[i], float(s_stop[i]), int(j), h)
         for i, j in enumerate(stop)
-    )  # fmt: skip
+    )
     q_steps = np.concatenate([q0[:, None], states], axis=1) if record_steps else None
     return BatchResult(
-        inverse, path, q0.copy(), speed, n_cycles, tableau.name, per, name,
-        states[:, at_ends], q_final, stop >= 0, s_stop, errors, q_steps,
-    )  # fmt: skip
+        inverse,
+        path,
+        q0.copy(),
+        speed,
+        n_cycles,
+        tableau.name,
+        per,
+        name,
+        states[:, at_ends],
+        q_final,
+        stop >= 0,
+        s_stop,
+        errors,
+        q_steps,
+    )
 
 
 def _lost_track(
@@ -318,8 +332,9 @@ def _lost_error(q: FloatArray, s: float, cycle: int, gap: float, tol: float) -> 
         f"(> track_tol = {tol:g}) although the path closes there; the fixed steps crossed a "
         "singularity between two checks or are too coarse (more steps_per_cycle). "
         f"Last good state at s = {s:.9g} m, q = {np.array2string(q, precision=9, separator=', ')}",
-        q=q.copy(), s=s,
-    )  # fmt: skip
+        q=q.copy(),
+        s=s,
+    )
 
 
 def _error(
@@ -334,8 +349,9 @@ def _error(
     if not np.all(np.isfinite(q)):  # a kernel that did not keep the last regular state
         return KinematicSingularityError(
             f"singularity in fixed step {step}, {where} (the kernel kept no regular state)",
-            q=q.copy(), s=s,
-        )  # fmt: skip
+            q=q.copy(),
+            s=s,
+        )
     reason = (
         f"fixed step {step} of {float(h[step]):.3g} s fails: the next state's margin is below "
         "singularity_tol or q̇ is not finite"
@@ -346,9 +362,12 @@ def _error(
     if len(values) == 2 and values[1] < values[0]:
         return AlgorithmicSingularityError(
             f"algorithmic singularity {where}: |n_J·v|/‖v‖ = {values[1]:.2e}, the augmented "
-            f"Jacobian is singular ({reason})", q=q.copy(), s=s,
-        )  # fmt: skip
+            f"Jacobian is singular ({reason})",
+            q=q.copy(),
+            s=s,
+        )
     return KinematicSingularityError(
-        f"kinematic singularity {where}: σ_min/σ_max = {values[0]:.2e}, J loses rank "
-        f"({reason})", q=q.copy(), s=s,
-    )  # fmt: skip
+        f"kinematic singularity {where}: σ_min/σ_max = {values[0]:.2e}, J loses rank ({reason})",
+        q=q.copy(),
+        s=s,
+    )

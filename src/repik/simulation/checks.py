@@ -114,12 +114,15 @@ def stop_error(
     if len(values) == 2 and values[1] < values[0]:
         return AlgorithmicSingularityError(
             f"algorithmic singularity {where}: |n_J·v|/‖v‖ = {values[1]:.2e}, the augmented "
-            f"Jacobian is singular ({reason})", q=q, s=s,
-        )  # fmt: skip
+            f"Jacobian is singular ({reason})",
+            q=q,
+            s=s,
+        )
     return KinematicSingularityError(
-        f"kinematic singularity {where}: σ_min/σ_max = {values[0]:.2e}, J loses rank "
-        f"({reason})", q=q, s=s,
-    )  # fmt: skip
+        f"kinematic singularity {where}: σ_min/σ_max = {values[0]:.2e}, J loses rank ({reason})",
+        q=q,
+        s=s,
+    )
 
 
 def _not_finite(setup: Setup, q: FloatArray, s: float) -> SingularityError:
@@ -131,5 +134,6 @@ def _not_finite(setup: Setup, q: FloatArray, s: float) -> SingularityError:
     return SingularityError(
         f"G(q)ẋ is not finite at or just after s = {s:.9g} m, q = {where}: the inverse {inverse} "
         "is undefined there (e.g. sqrt or log of a negative number)",
-        q=np.array(q, dtype=np.float64), s=s,
-    )  # fmt: skip
+        q=np.array(q, dtype=np.float64),
+        s=s,
+    )

@@ -59,9 +59,13 @@ def explicit_rk_numpy(
 
 
 def _rk_step(
-    inverse: GeneralizedInverse, q: FloatArray, xdot: FloatArray, h: float, a: FloatArray,
+    inverse: GeneralizedInverse,
+    q: FloatArray,
+    xdot: FloatArray,
+    h: float,
+    a: FloatArray,
     b: FloatArray,
-) -> tuple[FloatArray, NDArray[np.bool_]]:  # fmt: skip
+) -> tuple[FloatArray, NDArray[np.bool_]]:
     """One step from ``q: (B', n)`` with stage velocities ``xdot: (s, m)``; rows that fail
     a stage are left out of the later ones and marked in the mask."""
     k = np.zeros((len(b), *q.shape))

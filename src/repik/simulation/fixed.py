@@ -47,15 +47,28 @@ def simulate_fixed(
     n_cycles = count(cycles, "cycles", 1)
     grid = step_grid(path, steps_per_cycle)
     setup = Setup(
-        inverse, path, positive(speed, "speed"), method, float("nan"), float("nan"), 2,
+        inverse,
+        path,
+        positive(speed, "speed"),
+        method,
+        float("nan"),
+        float("nan"),
+        2,
         hold=arm._fk(q_start)[arm.position_dim :],
-    )  # fmt: skip
+    )
     check_start(setup, q_start, positive(start_tol, "start_tol"))
     batch = integrate_batch(
-        inverse, path, q_start[None], cycles=n_cycles, speed=speed,
-        steps_per_cycle=steps_per_cycle, method=method, backend=backend,
-        start_tol=start_tol, record_steps=True,
-    )  # fmt: skip
+        inverse,
+        path,
+        q_start[None],
+        cycles=n_cycles,
+        speed=speed,
+        steps_per_cycle=steps_per_cycle,
+        method=method,
+        backend=backend,
+        start_tol=start_tol,
+        record_steps=True,
+    )
     error = batch.errors[0]
     if error is not None:
         raise error

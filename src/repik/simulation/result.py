@@ -122,9 +122,19 @@ def assemble(
     hold = np.broadcast_to(setup.hold, (len(s), m - d))
     k = path.n_pieces
     return SimulationResult(
-        inverse=inverse, path=path, q0=q0.copy(), speed=setup.speed, cycles=cycles,
-        method=setup.method, rtol=setup.rtol, atol=setup.atol,
-        s=s, t=s / setup.speed, cycle_index=cycle, piece_index=piece, q=q,
+        inverse=inverse,
+        path=path,
+        q0=q0.copy(),
+        speed=setup.speed,
+        cycles=cycles,
+        method=setup.method,
+        rtol=setup.rtol,
+        atol=setup.atol,
+        s=s,
+        t=s / setup.speed,
+        cycle_index=cycle,
+        piece_index=piece,
+        q=q,
         joint_velocity=np.einsum("kam,km->ka", inverse._evaluate(q), xdot),
         x=inverse.manipulator._fk(q),
         x_desired=np.concatenate([path._position(piece, s_local), hold], axis=-1),
@@ -132,7 +142,7 @@ def assemble(
         corners=np.stack([q0] + [p.q[-1] for p in pieces[:k]]),
         end_of_cycle=np.stack([p.q[-1] for p in pieces[k - 1 :: k]]),
         nfev=nfev,
-    )  # fmt: skip
+    )
 
 
 def _stable_surface_values(inverse: GeneralizedInverse, q: FloatArray) -> FloatArray | None:

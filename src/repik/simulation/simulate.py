@@ -81,10 +81,15 @@ def simulate(
         raise UnknownNameError("integration method", method, METHODS)
     q_start = as_vector(q0, "q0", arm.n)
     setup = Setup(
-        inverse, path, positive(speed, "speed"), method, positive(rtol, "rtol"),
-        positive(atol, "atol"), count(samples_per_segment, "samples_per_segment", 2),
+        inverse,
+        path,
+        positive(speed, "speed"),
+        method,
+        positive(rtol, "rtol"),
+        positive(atol, "atol"),
+        count(samples_per_segment, "samples_per_segment", 2),
         hold=arm._fk(q_start)[arm.position_dim :],
-    )  # fmt: skip
+    )
     n_cycles = count(cycles, "cycles", 1)
     check_start(setup, q_start, positive(start_tol, "start_tol"))
     pieces: list[Piece] = []
@@ -121,9 +126,15 @@ def _run_piece(setup: Setup, q_start: FloatArray, cycle: int, index: int) -> tup
 
     try:
         sol = solve_ivp(
-            rhs, (0.0, (b - a) / speed), q_start, method=setup.method, rtol=setup.rtol,
-            atol=setup.atol, events=_MarginEvent(setup.inverse), dense_output=True,
-        )  # fmt: skip
+            rhs,
+            (0.0, (b - a) / speed),
+            q_start,
+            method=setup.method,
+            rtol=setup.rtol,
+            atol=setup.atol,
+            events=_MarginEvent(setup.inverse),
+            dense_output=True,
+        )
     except np.linalg.LinAlgError as exc:
         s_stop = s0 + speed * float(last[0])
         raise stop_error(setup, last[1], s_stop, f"linear algebra failed: {exc}") from None

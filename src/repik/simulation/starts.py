@@ -152,7 +152,10 @@ def translated(path: Path, offset: ArrayLike) -> Path:
             u, v = path.u, path.v
             normal = np.cross(u, v) * (1.0 if path.direction == "ccw" else -1.0)
         return Circle(
-            path.center + shift, path.start + shift, path.direction, normal=normal,
+            path.center + shift,
+            path.start + shift,
+            path.direction,
+            normal=normal,
             label=path.corner_labels[0],
-        )  # fmt: skip
+        )
     raise InputError(f"translated: only Polygon and Circle paths, got {type(path).__name__}")
