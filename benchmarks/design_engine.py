@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import sys
 import time
 from collections.abc import Sequence
 
@@ -23,6 +24,8 @@ from benchmarks._common import START, machine, summary, timed
 from repik.design import GradientSpan, VerifyOptions, build_basis, design_inverse
 from repik.manipulators import panda
 from repik.region import Box
+
+PERIODIC = ("cost evaluations", "boxes examined")  # within-stage progress lines
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -46,8 +49,10 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     def progress(message: str) -> None:
         now = time.perf_counter()
-        stages[message] = now
-        last[0] = now
+        print(f"  … {now - began:6.1f} s  {message}", file=sys.stderr, flush=True)
+        if not any(periodic in message for periodic in PERIODIC):
+            stages[message] = now  # a stage starts; periodic lines report within one
+            last[0] = now
 
     result = design_inverse(
         arm,

@@ -10,6 +10,7 @@ median of each stage, with the first (cold) run reported apart: it pays the impo
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 from collections.abc import Sequence
@@ -49,6 +50,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     with tempfile.TemporaryDirectory() as folder:
         for i in range(args.repeats + 1):
             runs.append(run_once(Path(folder) / f"run{i}"))
+            kind = "cold" if i == 0 else "warm"
+            print(
+                f"  … run {i + 1} of {args.repeats + 1} ({kind}): {runs[-1]['total']:.2f} s",
+                file=sys.stderr,
+                flush=True,
+            )
     cold, warm = runs[0], runs[1:]
     median = np.median([r["total"] for r in warm])
     print(

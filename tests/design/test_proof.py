@@ -317,6 +317,24 @@ def test_planted_near_singularity_is_proven_only_after_subdividing() -> None:
     assert proof.boxes > 4  # just above ε: the corner was subdivided
 
 
+def test_a_watched_proof_reports_its_boxes_and_proves_the_same(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import repik.design.proof
+
+    monkeypatch.setattr(repik.design.proof, "EVERY_S", 0.0)  # report at every step
+    said: list[str] = []
+    watched = prove_margin(*planted(0.0502), 0.05, seconds=60, progress=said.append)
+    quiet = prove_margin(*planted(0.0502), 0.05, seconds=60)
+    assert (watched.status, watched.bound, watched.boxes) == (
+        quiet.status,
+        quiet.bound,
+        quiet.boxes,
+    )
+    assert len(said) >= 2 and all(line.startswith("proving the margin: ") for line in said)
+    assert "0 boxes examined, 1 open" in said[0]
+
+
 def test_planted_singularity_below_epsilon_is_refused_with_the_configuration() -> None:
     arm, basis, a, region = planted(0.049)
     proof = prove_margin(arm, basis, a, region, 0.05, seconds=60)

@@ -14,6 +14,7 @@ smallest value by local minimisation (:func:`refine_minimum`: the honest
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -114,12 +115,22 @@ def certify_margin(
 
 
 def with_proof(
-    certificate: MarginCertificate, span: GradientSpan, A: FloatArray, seconds: float
+    certificate: MarginCertificate,
+    span: GradientSpan,
+    A: FloatArray,
+    seconds: float,
+    progress: Callable[[str], None] | None = None,
 ) -> MarginCertificate:
     """``certificate`` with the proof of ``margin ≥ ε`` on the region (a refuting
-    configuration also lowers ``observed_min``)."""
+    configuration also lowers ``observed_min``); ``progress`` hears the proof's."""
     proof = prove_margin(
-        span.manipulator, span.basis, A[:, 0], span.region, certificate.epsilon, seconds=seconds
+        span.manipulator,
+        span.basis,
+        A[:, 0],
+        span.region,
+        certificate.epsilon,
+        seconds=seconds,
+        progress=progress,
     )
     out = replace(certificate, proof=proof)
     value = proof.counterexample_margin

@@ -50,6 +50,7 @@ from repik.design.certificate import (
     worst_points,
 )
 from repik.design.optimise import FEASIBILITY_TOL, Run, best_run, solve_slsqp, starting_points
+from repik.design.progress import Watch, silent
 from repik.design.proof import PROOF_SECONDS
 from repik.design.span import BasisLike, GradientSpan, SpanConstraints
 from repik.design.subspace import minimise_unconstrained, solve_subspace
@@ -154,8 +155,7 @@ def design_inverse(
             quadrature=quad,
             extra_constraint_points=extra,
         )
-        say("optimising")
-        A, report = _optimise(span, epsilon * (1 + PROOF_ROOM), starts)
+        A, report = _optimise(span, epsilon * (1 + PROOF_ROOM), starts, Watch(say))
         inverse = span.inverse(A)
         say("certifying the margin")
         certificate = certify_margin(span, A, report.sign, epsilon, safety_region, inverse)
@@ -166,7 +166,7 @@ def design_inverse(
         extra = np.concatenate([extra, worst_points(span, A, region, RECUT_POINTS)])
     report = OptimiserReport(**{**vars(report), "seconds": time.perf_counter() - began})
     say("proving the margin")
-    certificate = with_proof(certificate, span, A, proof_seconds)
+    certificate = with_proof(certificate, span, A, proof_seconds, say)
     cost = span.cost(A)
     coarse = _coarse_cost(span, A, seed)
     verification = None
@@ -202,11 +202,13 @@ def _as_gradient_basis(
 
 
 def _optimise(
-    span: GradientSpan, epsilon: float, starts: int
+    span: GradientSpan, epsilon: float, starts: int, watch: Watch | None = None
 ) -> tuple[FloatArray, OptimiserReport]:
-    """The best feasible coefficients ``A (N, r)`` from several starts."""
+    """The best feasible coefficients ``A (N, r)`` from several starts; progress goes to
+    ``watch``."""
+    watch = watch or silent()
     if span.r > 1:
-        found = solve_subspace(span, epsilon, starts)
+        found = solve_subspace(span, epsilon, starts, watch)
         report = OptimiserReport(
             found.message,
             found.iterations,
@@ -218,18 +220,20 @@ def _optimise(
         return found.coefficients, report
     cons = SpanConstraints.build(span, None, (), epsilon)
     runs = []
-    for x0, sign in starting_points(cons, starts, START_SPREAD):
+    points = starting_points(cons, starts, START_SPREAD)
+    for k, (x0, sign) in enumerate(points, 1):
+        watch.stage(f"optimising from start {k} of {len(points)}")
         # The margin is usually inactive at the optimum: minimise C alone first (BFGS; C is
         # invariant to scaling a, so no normalisation is needed) and keep the result if it
         # is feasible; otherwise SLSQP with the constraints by cutting planes.
-        free = minimise_unconstrained(span, x0[:, None])
+        free = minimise_unconstrained(span, x0[:, None], watch)
         a = free.x / np.linalg.norm(free.x)
         sign = 1 if np.sum(np.sign(span.C_Nb[:, 0, :] @ a)) >= 0 else -1
         if cons.violation(a, sign) <= FEASIBILITY_TOL:
             free.success = bool(free.success or free.status == 2)  # 2: round-off level
             runs.append(Run(a, sign, span.cost(a), True, free))
         else:
-            runs.append(solve_slsqp(cons, sign, cons.start(a)))
+            runs.append(solve_slsqp(cons, sign, cons.start(a), watch))
     best = best_run(runs, cons)
     converged = sum(bool(run.result.success) for run in runs)
     a = best.a / np.linalg.norm(best.a)

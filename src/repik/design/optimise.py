@@ -19,6 +19,7 @@ import numpy as np
 from scipy.optimize import OptimizeResult, minimize
 
 from repik._validation import FloatArray
+from repik.design.progress import Watch, silent
 from repik.design.span import GradientSpan, SpanConstraints
 from repik.errors import DesignError
 from repik.inverses.nullspace import null_vector
@@ -84,16 +85,21 @@ def _least_squares_direction(span: GradientSpan) -> FloatArray:
     return np.asarray(a)
 
 
-def solve_slsqp(cons: SpanConstraints, sign: int, x0: FloatArray) -> Run:
-    """SLSQP from ``x0`` on the branch ``sign``, margins imposed by cutting planes."""
+def solve_slsqp(
+    cons: SpanConstraints, sign: int, x0: FloatArray, watch: Watch | None = None
+) -> Run:
+    """SLSQP from ``x0`` on the branch ``sign``, margins imposed by cutting planes; each
+    cost evaluated is counted by ``watch``."""
     span = cons.span
     free = cons.free
     c0 = span.cost(cons.embed(x0))
     scale = c0 if np.isfinite(c0) and c0 > 0 else 1.0
+    watch = watch or silent()
 
     def objective(x: FloatArray) -> tuple[float, FloatArray]:
         with np.errstate(divide="ignore", invalid="ignore"):
             value, grad = span.cost_and_gradient(cons.embed(x))
+        watch.seen(float(value))
         if not np.isfinite(value):
             return 1e30, np.zeros_like(x)
         return value / scale, grad[free] / scale

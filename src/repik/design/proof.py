@@ -18,6 +18,7 @@ smallest box left open. The proven bound is the smallest bound of the accepted b
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,7 @@ import numpy as np
 from repik._validation import FloatArray
 from repik.design.bases import GradientBasis
 from repik.design.enclosure import METHOD, MarginEnclosure, unsupported
+from repik.design.progress import EVERY_S
 from repik.manipulators.base import Manipulator
 from repik.region import Box
 
@@ -74,17 +76,27 @@ def prove_margin(
     *,
     seconds: float = PROOF_SECONDS,
     max_boxes: int = PROOF_BOXES,
+    progress: Callable[[str], None] | None = None,
 ) -> MarginProof:
-    """Prove ``|n_J·v|/‖v‖ ≥ ε`` on ``region`` for ``v = B(q) a``; see the module docstring."""
+    """Prove ``|n_J·v|/‖v‖ ≥ ε`` on ``region`` for ``v = B(q) a``; see the module
+    docstring. ``progress`` hears the boxes closed and open every few seconds."""
     began = time.perf_counter()
+    said = began
     reason = unsupported(manipulator, basis)
     if reason is not None:
         return MarginProof(UNSUPPORTED, epsilon, None, 0, 0.0, "none", reason)
     enclosure = MarginEnclosure.build(manipulator, basis, a, region)
     search = _Search(enclosure, region, epsilon)
     while search.pending and search.boxes < max_boxes:
-        if time.perf_counter() - began > seconds:
+        now = time.perf_counter()
+        if now - began > seconds:
             break
+        if progress is not None and now - said >= EVERY_S:
+            said = now
+            progress(
+                f"proving the margin: {search.boxes} boxes examined, {search.open_count} open, "
+                f"{now - began:.0f} of {seconds:g} s"
+            )
         found = search.step()
         if found is not None:
             q, value = found

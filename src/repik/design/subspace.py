@@ -27,6 +27,7 @@ from scipy.optimize import minimize
 
 from repik._validation import FloatArray
 from repik.design.optimise import FEASIBILITY_TOL
+from repik.design.progress import Watch, silent
 from repik.design.span import GradientSpan
 from repik.errors import DesignError
 
@@ -96,10 +97,14 @@ class SubspaceSolution:
     starts_converged: int
 
 
-def solve_subspace(span: GradientSpan, epsilon: float, starts: int) -> SubspaceSolution:
+def solve_subspace(
+    span: GradientSpan, epsilon: float, starts: int, watch: Watch | None = None
+) -> SubspaceSolution:
     """The best ``A (N, r)`` with orthonormal columns from ``starts`` starts, with
-    ``σ g_p(A) ≥ ε`` at the constraint points (see :class:`SubspaceSolution`).
-    Raises :class:`DesignError` when no start converges to a feasible design."""
+    ``σ g_p(A) ≥ ε`` at the constraint points (see :class:`SubspaceSolution`); progress
+    goes to ``watch``. Raises :class:`DesignError` when no start converges to a
+    feasible design."""
+    watch = watch or silent()
     N, r = span.size, span.r
     fit = least_squares_subspace(span)
     rng = np.random.default_rng(0)
@@ -109,8 +114,9 @@ def solve_subspace(span: GradientSpan, epsilon: float, starts: int) -> SubspaceS
     ]
     runs: list[tuple[float, FloatArray, int, Any]] = []
     feasible_any = False
-    for A0 in candidates:
-        free = minimise_unconstrained(span, orthonormal_basis(A0))
+    for k, A0 in enumerate(candidates, 1):
+        watch.stage(f"optimising from start {k} of {len(candidates)}")
+        free = minimise_unconstrained(span, orthonormal_basis(A0), watch)
         Q = orthonormal_basis(free.x.reshape(N, r))
         sign = 1 if np.sum(np.sign(_margin_values(span, Q, 1, 0.0)[0])) >= 0 else -1
         if _margin_values(span, Q, sign, epsilon)[0].min() >= -FEASIBILITY_TOL:
@@ -119,9 +125,9 @@ def solve_subspace(span: GradientSpan, epsilon: float, starts: int) -> SubspaceS
             free.success = free.success or free.status == 2
             runs.append((span.cost(Q), Q, sign, free))
             continue
-        run = _solve(span, Q, sign, epsilon)
+        run = _solve(span, Q, sign, epsilon, watch)
         if run is None or not run[3].success:
-            run = _penalty(span, Q, sign, epsilon) or run
+            run = _penalty(span, Q, sign, epsilon, watch) or run
         if run is not None:
             feasible_any = True
             runs.append(run)
@@ -139,23 +145,24 @@ def solve_subspace(span: GradientSpan, epsilon: float, starts: int) -> SubspaceS
     )
 
 
-def minimise_unconstrained(span: GradientSpan, A0: FloatArray) -> Any:
+def minimise_unconstrained(span: GradientSpan, A0: FloatArray, watch: Watch | None = None) -> Any:
     """BFGS on ``C(A)`` alone: the gauge ``A → AR`` needs no constraint for a quasi-Newton
     method (the gradient is orthogonal to the orbit)."""
-    objective = scaled_objective(span, A0)
+    objective = scaled_objective(span, A0, watch)
     return minimize(objective, A0.ravel(), jac=True, method="BFGS", options=BFGS_OPTIONS)
 
 
 def scaled_objective(
-    span: GradientSpan, A0: FloatArray
+    span: GradientSpan, A0: FloatArray, watch: Watch | None = None
 ) -> Callable[[FloatArray], tuple[float, FloatArray]]:
     """``C(A)/C(A0)`` and its gradient on the flattened ``A`` (the ``r > 1`` form of the
     cost, :meth:`~repik.design.span.GradientSpan.subspace_cost`, for every ``r``);
     ``1e30`` where ``C`` is undefined (a node where ``VᵀN_J`` is singular), which line
-    searches back off from."""
+    searches back off from. Each cost evaluated is counted by ``watch``."""
     N, r = A0.shape
     c0 = span.subspace_cost(A0)
     scale = c0 if np.isfinite(c0) and c0 > 0 else 1.0
+    watch = watch or silent()
 
     def objective(x: FloatArray) -> tuple[float, FloatArray]:
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -163,6 +170,7 @@ def scaled_objective(
                 value, grad = span.subspace_cost_and_gradient(x.reshape(N, r))
             except np.linalg.LinAlgError:
                 return 1e30, np.zeros_like(x)
+        watch.seen(float(value))
         if not np.isfinite(value):
             return 1e30, np.zeros_like(x)
         return value / scale, grad.ravel() / scale
@@ -171,10 +179,10 @@ def scaled_objective(
 
 
 def _solve(
-    span: GradientSpan, A0: FloatArray, sign: int, eps: float
+    span: GradientSpan, A0: FloatArray, sign: int, eps: float, watch: Watch
 ) -> tuple[float, FloatArray, int, Any] | None:
     N, r = span.size, span.r
-    objective = scaled_objective(span, A0)
+    objective = scaled_objective(span, A0, watch)
     upper = np.triu_indices(r)
 
     def orthonormal(x: FloatArray) -> FloatArray:
@@ -243,13 +251,13 @@ def orthonormal_basis(A: FloatArray) -> FloatArray:
 
 
 def _penalty(
-    span: GradientSpan, A0: FloatArray, sign: int, eps: float
+    span: GradientSpan, A0: FloatArray, sign: int, eps: float, watch: Watch
 ) -> tuple[float, FloatArray, int, Any] | None:
     """Quadratic-penalty fallback when SLSQP fails: BFGS on ``C/C₀ + μ Σ max(0, ε̃ − σg)²``
     over every constraint point, ``μ = 10², 10⁴, …, 10¹⁰``, with ``ε̃`` slightly above ε so
     the penalised optimum is feasible; ``None`` if it is not in the end."""
     N, r = A0.shape
-    cost = scaled_objective(span, A0)
+    cost = scaled_objective(span, A0, watch)
     target = eps * (1 + PENALTY_MARGIN) + PENALTY_MARGIN
     x = A0.ravel()
     result = None
