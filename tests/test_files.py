@@ -295,13 +295,26 @@ def test_ctrl_c_ends_a_run_with_one_line_and_nothing_written(tmp_path: Path) -> 
 def test_a_drift_map_larger_than_free_memory_is_refused(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import repik.cli
+    import repik.limits
 
-    monkeypatch.setattr(repik.cli, "_free_memory", lambda: 2**20)  # 1 MiB free
+    monkeypatch.setattr(repik.limits, "free_memory", lambda: 2**20)  # 1 MiB free
     example = str(ROOT / "examples" / "three_link_circle.toml")
     argv = ["drift", example, "--starts", "10000", "--out", str(tmp_path / "d")]
     # 32 B × 10⁴ starts × (3 + 3) cycles × 3 joints × 3 controls = 17 MB
-    one_line_exit_2(capsys, argv, r"about 16 MiB of memory .*than the 1 MiB free.*--force-large")
+    one_line_exit_2(capsys, argv, r"10000 starts would need about 16 MiB of memory, more than")
+    assert not (tmp_path / "d").exists()
+
+
+def test_a_design_larger_than_free_memory_is_refused_before_any_work(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import repik.limits
+
+    monkeypatch.setattr(repik.limits, "free_memory", lambda: 2**20)  # 1 MiB free
+    example = str(ROOT / "examples" / "panda_design.toml")
+    argv = ["design", example, "--out", str(tmp_path / "d")]
+    # 3 × 8 B × 16384 nodes × 119 functions × (7 + 6 + 1) = 655 MB
+    one_line_exit_2(capsys, argv, r"at 16384 nodes would need about 625 MiB .*--force-large")
     assert not (tmp_path / "d").exists()
 
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import io
-import os
 import sys
 import traceback
 import warnings
@@ -19,7 +18,7 @@ from typing import Any
 from repik._version import __version__
 from repik.errors import InputError, RepikError
 from repik.files import write_file
-from repik.limits import MAX_CYCLES, MAX_DRIFT_WORK, MAX_STARTS
+from repik.limits import MAX_CYCLES, MAX_DRIFT_WORK, MAX_STARTS, require_memory
 
 EXIT_USAGE = 2
 EXIT_INTERNAL = 1
@@ -285,18 +284,6 @@ def _bounded(option: str, value: int | None, maximum: int, minimum: int = 1) -> 
         raise InputError(f"{option} must be in {minimum}…{maximum}, got {value}")
 
 
-def _free_memory() -> int | None:
-    """Bytes of memory available now (``None`` where the system does not say)."""
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (AttributeError, OSError, ValueError):
-        return None
-
-
-def _size(nbytes: float) -> str:
-    return f"{nbytes / 2**30:.1f} GiB" if nbytes >= 2**30 else f"{nbytes / 2**20:.0f} MiB"
-
-
 def _box(half_widths: list[float]) -> float | list[float]:
     """``--box 0.3`` is one half-width for every joint, as the README writes it."""
     return half_widths[0] if len(half_widths) == 1 else half_widths
@@ -393,12 +380,7 @@ def _drift(args: argparse.Namespace) -> int:
         )
     controls = len(args.control or experiment.controls)
     need = DRIFT_BYTES_PER_VALUE * count * (experiment.cycles + 3) * n * controls
-    free = _free_memory()
-    if free is not None and need > free and not args.force_large:
-        raise InputError(
-            f"{count} starts would need about {_size(need)} of memory for their results, "
-            f"more than the {_size(free)} free; pass --force-large to run it anyway"
-        )
+    require_memory(need, f"the results of {count} starts", force=args.force_large)
     out_dir = _default_out(args, args.experiment, OUT_SUFFIXES["drift"])
     result = drift_map(
         experiment,
@@ -442,6 +424,10 @@ def _add_design(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -
             "files) and figures. See the README for the format."
         ),
         handler=_design,
+    ).add_argument(
+        "--force-large",
+        action="store_true",
+        help="design even where the span's estimated memory exceeds the free memory",
     )
 
 
@@ -452,7 +438,7 @@ def _design(args: argparse.Namespace) -> int:
 
     spec = load_design_spec(args.design)
     out_dir = _default_out(args, args.design, OUT_SUFFIXES["design"])
-    run = run_design(spec, progress=_reporter(args))
+    run = run_design(spec, progress=_reporter(args), force_large=args.force_large)
 
     def figures(out: Path) -> list[Path]:
         from repik.report.figures_design import design_figures

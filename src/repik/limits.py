@@ -8,6 +8,10 @@ use; the README lists them.
 
 from __future__ import annotations
 
+import os
+
+from repik.errors import InputError
+
 MAX_JOINTS = 64  # joints of a chain (a robot file's chain is checked before it is built)
 MAX_CYCLES = 10_000  # cycles of a path (run, drift, design verification, check)
 MAX_STEPS_PER_CYCLE = 1_000_000  # fixed-step integrator steps per cycle
@@ -17,3 +21,28 @@ MAX_POINTS = 2**22  # quadrature nodes, Sobol points, Lie bracket samples in all
 MAX_OPTIMISER_STARTS = 1_000
 SPEED_RANGE = (1e-6, 1e3)  # m/s along a path
 RADIUS_MAX = 100.0  # m: a check or verification circle
+
+
+def free_memory() -> int | None:
+    """Bytes of memory available now (``None`` where the system does not say)."""
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def size_text(nbytes: float) -> str:
+    """``nbytes`` in MiB, or GiB from 1 GiB up."""
+    return f"{nbytes / 2**30:.1f} GiB" if nbytes >= 2**30 else f"{nbytes / 2**20:.0f} MiB"
+
+
+def require_memory(need: float, what: str, *, force: bool = False) -> None:
+    """Refuse a job whose estimated memory ``need`` (bytes) exceeds what is free now,
+    with one line saying ``what`` needs it, unless ``force`` (``--force-large``)."""
+    free = free_memory()
+    if force or free is None or need <= free:
+        return
+    raise InputError(
+        f"{what} would need about {size_text(need)} of memory, more than the "
+        f"{size_text(free)} free; pass --force-large to run it anyway"
+    )

@@ -22,7 +22,7 @@ from repik.design.engine import PROOF_ROOM, design_inverse
 from repik.design.span import GradientSpan
 from repik.design.subspace import SubspaceSolution, _margin_values, solve_subspace
 from repik.design.verification import VerifyOptions, verification_circle
-from repik.errors import DesignError
+from repik.errors import DesignError, InputError
 from repik.inverses import Pseudoinverse, WeightedPseudoinverse
 from repik.manipulators import PlanarChain, panda, ppr_arm
 from repik.region import Box
@@ -225,3 +225,34 @@ def test_a_basis_with_a_non_finite_gradient_is_refused() -> None:
             points=16,
             verify=None,
         )
+
+
+def test_the_span_memory_estimate_is_within_a_factor_two_of_the_peak() -> None:
+    import tracemalloc
+
+    from repik.design.engine import span_bytes
+
+    families = [{"kind": "linear"}, {"kind": "polynomial", "degree": 3}]
+    arm3 = PlanarChain("RRR", [1.0, 0.8, 0.6])
+    for arm, box, points in [(ARM4, BOX4, 2048), (arm3, Box(Q4[:3] - 0.2, Q4[:3] + 0.2), 1024)]:
+        basis = build_basis(families, arm.n, region=box, manipulator=arm)
+        nodes = box.quadrature("sobol", points, 0)
+        tracemalloc.start()
+        GradientSpan.build(arm, basis, box, None, quadrature=nodes)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        estimate = span_bytes(nodes.size, arm.n, arm.m, basis.size)
+        assert 0.5 <= estimate / peak <= 2.0, (arm, estimate / peak)
+
+
+def test_a_design_beyond_free_memory_is_refused_unless_forced(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import repik.limits
+
+    monkeypatch.setattr(repik.limits, "free_memory", lambda: 2**10)  # 1 KiB free
+    basis = [{"kind": "linear"}]
+    with pytest.raises(InputError, match=r"would need about .* --force-large"):
+        design_inverse(ppr_arm(), basis, PPR_REGION, points=64, verify=None)
+    forced = design_inverse(ppr_arm(), basis, PPR_REGION, points=64, verify=None, force_large=True)
+    assert np.isfinite(forced.cost)

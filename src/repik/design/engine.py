@@ -62,6 +62,7 @@ from repik.design.verification import (
 from repik.errors import InputError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
+from repik.limits import require_memory
 from repik.manipulators.base import Manipulator
 from repik.region import Box, Quadrature
 
@@ -126,6 +127,7 @@ def design_inverse(
     verify: VerifyOptions | None = DEFAULT_VERIFY,
     progress: Callable[[str], None] | None = None,
     proof_seconds: float = PROOF_SECONDS,
+    force_large: bool = False,
 ) -> DesignResult:
     """Design the repeatable inverse nearest to ``desired`` (default the pseudoinverse).
 
@@ -134,6 +136,8 @@ def design_inverse(
     margin; ``rule``/``points``/``seed``: the quadrature (:meth:`Box.quadrature`);
     ``starts``: optimiser starts; ``verify=None`` skips the verification;
     ``proof_seconds``: the budget of the margin proof. Raises
+    :class:`~repik.errors.InputError` before any work when the span's estimated memory
+    (:func:`span_bytes`) exceeds the free memory, unless ``force_large``, and
     :class:`~repik.errors.DesignError` when no feasible design is found or the design
     is singular in the region.
     """
@@ -143,6 +147,11 @@ def design_inverse(
     starts = count(starts, "starts")
     functions = _as_gradient_basis(basis, manipulator, region)
     quad = region.quadrature(rule, points, seed)
+    require_memory(
+        span_bytes(quad.size, manipulator.n, manipulator.m, functions.size),
+        f"the span of {functions.size} basis functions at {quad.size} nodes",
+        force=force_large,
+    )
     say(f"building the problem: {functions.size} basis functions, {quad.size} nodes ({quad.rule})")
     extra = constraint_sample(region)
     began = time.perf_counter()
@@ -187,6 +196,13 @@ def design_inverse(
         verification=verification,
         span=span,
     )
+
+
+def span_bytes(nodes: int, n: int, m: int, functions: int) -> float:
+    """Estimated peak bytes of a span's build: ``B_p`` (n×N), ``K_p`` (m×N) and
+    ``b_p`` (N) at every node, float64, three times over for the temporaries (the
+    tests hold it within a factor of two of the measured peak)."""
+    return 3.0 * 8 * nodes * functions * (n + m + 1)
 
 
 def _as_gradient_basis(

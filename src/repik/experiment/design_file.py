@@ -243,8 +243,14 @@ def _pde(root: Table, arm: Manipulator) -> tuple[str, ...] | None:
     return tuple(value)
 
 
-def run_design(spec: DesignSpec, progress: Callable[[str], None] | None = None) -> DesignRun:
-    """Design, sweep the basis size (if asked) and derive the PDE (if asked)."""
+def run_design(
+    spec: DesignSpec,
+    progress: Callable[[str], None] | None = None,
+    *,
+    force_large: bool = False,
+) -> DesignRun:
+    """Design, sweep the basis size (if asked) and derive the PDE (if asked);
+    ``force_large`` designs even beyond the free memory (see :func:`design_inverse`)."""
     say = progress or (lambda message: None)
     timings: dict[str, float] = {}
     began = time.perf_counter()
@@ -261,6 +267,7 @@ def run_design(spec: DesignSpec, progress: Callable[[str], None] | None = None) 
         starts=spec.starts,
         verify=spec.verify,
         progress=say,
+        force_large=force_large,
     )
     timings["design"] = time.perf_counter() - began
     sweep: tuple[SweepPoint, ...] = ()
