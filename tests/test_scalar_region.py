@@ -86,3 +86,18 @@ def test_auto_rule_and_errors() -> None:
     assert gl.size == 25 and gl.points == 5
     with pytest.raises(InputError, match="unknown quadrature rule 'simpson'"):
         Box(np.zeros(2), np.ones(2)).quadrature("simpson")
+
+
+def test_quadrature_sizes_are_bounded_before_any_node_is_built() -> None:
+    from repik.limits import MAX_POINTS
+
+    box = Box(np.zeros(7), np.ones(7))
+    with pytest.raises(InputError, match=rf"points must be an integer in 1…{MAX_POINTS}, got"):
+        box.sobol(MAX_POINTS + 1)
+    with pytest.raises(InputError, match=r"100 points per joint over 7 free joints make 100\^7"):
+        box.gauss_legendre(100)  # 10¹⁴ nodes: refused by counting, not by building
+    with pytest.raises(InputError, match=r"size must be an integer in 1…"):
+        box.sample(10**12)
+    with pytest.raises(InputError, match=r"9\^7 nodes, more than 4194304"):
+        box.gauss_legendre(9)  # 4 782 969 nodes, just above 2²²
+    assert box.gauss_legendre(3)[0].shape == (3**7, 7)

@@ -62,12 +62,14 @@ def positive(value: Any, name: str) -> float:
     return number
 
 
-def count(value: Any, name: str, minimum: int = 1) -> int:
-    """``value`` as an integer ≥ ``minimum`` (Python or NumPy integers, not bools)."""
+def count(value: Any, name: str, minimum: int = 1, maximum: int | None = None) -> int:
+    """``value`` as an integer in ``[minimum, maximum]`` (Python or NumPy integers, not
+    bools; no upper bound where ``maximum`` is ``None``)."""
+    wanted = f"≥ {minimum}" if maximum is None else f"in {minimum}…{maximum}"
     if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise InputError(f"{name} must be an integer ≥ {minimum}, got {value!r}")
-    if value < minimum:
-        raise InputError(f"{name} must be an integer ≥ {minimum}, got {value}")
+        raise InputError(f"{name} must be an integer {wanted}, got {value!r}")
+    if value < minimum or (maximum is not None and value > maximum):
+        raise InputError(f"{name} must be an integer {wanted}, got {value}")
     return int(value)
 
 

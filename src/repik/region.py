@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike
 
 from repik._validation import FloatArray, as_vector, count
 from repik.errors import InputError, UnknownNameError
+from repik.limits import MAX_POINTS
 
 RULES = ("gauss-legendre", "sobol")
 # Free joints up to which rule = "auto" uses the tensor Gauss–Legendre product.
@@ -112,13 +113,14 @@ class Box:
 
     def sample(self, size: int, seed: int | None = 0) -> FloatArray:
         """``size`` uniform random configurations in the box: ``(size, n)``."""
-        size = count(size, "size")
+        size = count(size, "size", maximum=MAX_POINTS)
         rng = np.random.default_rng(seed)
         return self.lower + rng.random((size, self.n)) * (self.upper - self.lower)
 
     def grid(self, points_per_joint: int) -> FloatArray:
         """A tensor grid including the bounds, over the free joints: ``(k, n)``."""
         points_per_joint = count(points_per_joint, "points_per_joint", 2)
+        _check_tensor(points_per_joint, len(self.free))
         axes = [np.linspace(self.lower[i], self.upper[i], points_per_joint) for i in self.free]
         return self._tensor(axes)
 
@@ -128,6 +130,7 @@ class Box:
         Exact for polynomials of degree ``2·points_per_joint − 1`` in each free joint.
         """
         points_per_joint = count(points_per_joint, "points_per_joint")
+        _check_tensor(points_per_joint, len(self.free))
         x, w = np.polynomial.legendre.leggauss(points_per_joint)
         axes, weights = [], []
         for i in self.free:
@@ -151,7 +154,7 @@ class Box:
         """
         from scipy.stats import qmc
 
-        points = count(points, "points")
+        points = count(points, "points", maximum=MAX_POINTS)
         free = list(self.free)
         exponent = max(int(np.ceil(np.log2(points))), 0)
         size = 2**exponent
@@ -190,3 +193,13 @@ class Box:
         for index, values in zip(free, mesh, strict=True):
             points[:, index] = values.ravel()
         return points
+
+
+def _check_tensor(points_per_joint: int, free: int) -> None:
+    """Refuse a tensor rule of more than ``MAX_POINTS`` nodes before it is built."""
+    if points_per_joint**free > MAX_POINTS:
+        raise InputError(
+            f"{points_per_joint} points per joint over {free} free joints make "
+            f"{points_per_joint}^{free} nodes, more than {MAX_POINTS}; use fewer points or "
+            "the Sobol rule"
+        )

@@ -62,7 +62,7 @@ from repik.design.verification import (
 from repik.errors import InputError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
-from repik.limits import require_memory
+from repik.limits import MAX_OPTIMISER_STARTS, require_memory
 from repik.manipulators.base import Manipulator
 from repik.region import Box, Quadrature
 
@@ -144,7 +144,7 @@ def design_inverse(
     say = progress or (lambda message: None)
     if not (isinstance(epsilon, int | float) and 0.0 <= epsilon < 1.0):
         raise InputError(f"epsilon must be in [0, 1), got {epsilon!r}")
-    starts = count(starts, "starts")
+    starts = count(starts, "starts", maximum=MAX_OPTIMISER_STARTS)
     functions = _as_gradient_basis(basis, manipulator, region)
     quad = region.quadrature(rule, points, seed)
     require_memory(
