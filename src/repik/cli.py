@@ -92,7 +92,51 @@ def build_parser() -> argparse.ArgumentParser:
     _add_design(commands)
     _add_check(commands)
     _add_inspect(commands)
+    _add_schema(commands)
     return parser
+
+
+class _Help(argparse.HelpFormatter):
+    """Wraps descriptions as usual but prints a multi-line epilog (an example file) as
+    it is written."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        if "\n" in text:
+            return "".join(indent + line for line in text.splitlines(keepends=True))
+        return super()._fill_text(text, width, indent)
+
+
+def _example(command: str) -> str:
+    """The epilog of ``command``: its smallest valid input file, and where the rest is."""
+    from repik.experiment.schema import MINIMAL
+
+    return (
+        f"a minimal input file (every key, with defaults and units: repik schema {command}):"
+        f"\n\n{MINIMAL[command]}"
+    )
+
+
+def _add_schema(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from repik.experiment.schema import KINDS
+
+    sub = commands.add_parser(
+        "schema",
+        help="print the annotated schema of an input file (every key, default and unit)",
+        description=(
+            "Print every key of the input file of a command, with its type, default and "
+            "unit, alternatives as comments. The schema is itself a valid file: "
+            "repik schema run > my.toml gives an experiment to edit."
+        ),
+    )
+    sub.add_argument("kind", choices=KINDS, help="the command whose input file is shown")
+    sub.set_defaults(handler=_schema)
+
+
+def _schema(args: argparse.Namespace) -> int:
+    from repik.experiment.schema import schema_text
+
+    sys.stdout.write(schema_text(args.kind))
+    return 0
 
 
 def _common(
@@ -169,7 +213,9 @@ def _add_file_command(
 ) -> argparse.ArgumentParser:
     """A subcommand ``repik NAME FILE`` (``FILE`` in ``args.<dest>``) with the common
     output options."""
-    sub = commands.add_parser(name, help=help, description=description)
+    sub = commands.add_parser(
+        name, help=help, description=description, epilog=_example(name), formatter_class=_Help
+    )
     sub.add_argument(dest, metavar=metavar, help=what)
     _common(sub, None, command=name, results="design.json" if name == "design" else "results.json")
     sub.set_defaults(handler=handler)
@@ -196,7 +242,7 @@ def _add_run(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
         description=(
             "Simulate every control of EXPERIMENT.toml on its closed path, write "
             "results.json (end of each cycle, drift, joint speed, tracking error, Lie "
-            "bracket residual near the start) and figures. See the README for the format."
+            "bracket residual near the start) and figures."
         ),
         handler=_run,
     )
@@ -234,6 +280,8 @@ def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
             "integrator; write drift.npz (every start's end of each cycle and drift), "
             "results.json (drift quantiles, worst starts, singular counts) and figures."
         ),
+        epilog=_example("drift"),
+        formatter_class=_Help,
     )
     sub.add_argument("experiment", metavar="EXPERIMENT.toml", help="experiment file")
     source = sub.add_mutually_exclusive_group(required=True)
@@ -421,7 +469,7 @@ def _add_design(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -
             "Minimise ∫‖G_r − G_d‖² over the region for v = Σ a_i ∇h_i in the file's basis, "
             "certify the algorithmic-singularity margin, verify (baselines, Lie bracket, "
             'drift) and write design.json (usable as inverse = "design" in experiment '
-            "files) and figures. See the README for the format."
+            "files) and figures."
         ),
         handler=_design,
     ).add_argument(
@@ -460,8 +508,7 @@ def _add_check(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         description=(
             "Test the Lie bracket condition of the file's inverse at sample points of its "
             "region (residual statistics, worst points, verdict), measure its drift per "
-            "cycle on a small circle, and write results.json and figures. The format is in "
-            "the docstring of repik.experiment.check."
+            "cycle on a small circle, and write results.json and figures."
         ),
         handler=_check,
     )
