@@ -156,8 +156,19 @@ def joint_labels(result: SimulationResult) -> list[str]:
 
 
 def start_marker(ax: Any, *point: float, label: str = "start q₀") -> None:
-    """A black star at ``point`` (2-D or 3-D axes)."""
-    ax.scatter(*point, marker="*", s=110, color="black", zorder=5, label=label)
+    """A black star with a white edge at ``point`` (2-D or 3-D axes), drawn whole even
+    on the axes' edge."""
+    ax.scatter(
+        *point,
+        marker="*",
+        s=110,
+        color="black",
+        edgecolor="white",
+        linewidth=0.6,
+        zorder=5,
+        label=label,
+        clip_on=False,
+    )
 
 
 def mixed_unit(units: Sequence[str]) -> str:

@@ -23,14 +23,16 @@ from matplotlib.ticker import MaxNLocator, ScalarFormatter
 from repik.errors import InputError
 from repik.report._joint_space_3d import draw_surface
 from repik.report._level_set import level_set
-from repik.report._style import new_figure, output_dir, pretty, save, start_marker
+from repik.report._style import new_figure, output_dir, pretty, save, start_marker, unit_label
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from repik.experiment.design_file import DesignRun
+    from repik.manipulators.base import Manipulator
 
 GRID = 60
+MARGIN_LABEL = "algorithmic margin |n_J·v|/‖v‖ (unitless, 0 … 1)"
 
 
 def design_figures(run: DesignRun, out_dir: str | pathlib.Path) -> list[pathlib.Path]:
@@ -97,7 +99,7 @@ def _stable_surface(run: DesignRun) -> Figure | None:
     fig = new_figure(6.4, 5.2)
     ax: Any = fig.add_subplot(projection="3d", computed_zorder=False)
     draw_surface(ax, surface.points, "#1f77b4")
-    names = [pretty(name) for name in spec.manipulator.joint_names]
+    names = _axis_labels(spec.manipulator)
     v = result.verification
     if v is not None and v.trajectory is not None:
         ax.plot(
@@ -129,7 +131,8 @@ def _margin_map(run: DesignRun) -> Figure:
     at = result.margin.observed_at  # the slice goes through the smallest observed margin
     fig = new_figure(6.4, 4.6)
     ax = fig.add_subplot()
-    names = [pretty(name) for name in spec.manipulator.joint_names]
+    names = _axis_labels(spec.manipulator)
+    units = _units(spec.manipulator)
     eps = result.margin.epsilon
     if len(free) == 1:
         (j,) = free
@@ -138,7 +141,7 @@ def _margin_map(run: DesignRun) -> Figure:
         ax.plot(q[:, j], inverse.algorithmic_margin(q), color="#1f77b4")
         ax.axhline(eps, color="#d62728", linestyle="--", label=f"required ε = {eps:g}")
         ax.set_xlabel(names[j])
-        ax.set_ylabel("algorithmic margin |n_J·v|/‖v‖")
+        ax.set_ylabel(MARGIN_LABEL)
         ax.legend(fontsize=8)
     else:
         i, j = free[-2], free[-1]
@@ -149,26 +152,29 @@ def _margin_map(run: DesignRun) -> Figure:
         q[:, i], q[:, j] = A.ravel(), Bm.ravel()
         margin = inverse.algorithmic_margin(q).reshape(GRID, GRID)
         mesh = ax.pcolormesh(A, Bm, margin, shading="auto", cmap="viridis")
-        bar = fig.colorbar(mesh, ax=ax, label="algorithmic margin |n_J·v|/‖v‖", pad=0.02)
+        bar = fig.colorbar(mesh, ax=ax, label=MARGIN_LABEL, pad=0.02)
         bar.formatter = ScalarFormatter(useOffset=False)
         bar.update_ticks()
         start_marker(ax, at[i], at[j], label="smallest observed margin")
         others = [k for k in range(len(at)) if k not in (i, j)]
-        if others:
-            shown = ", ".join(f"{names[k]} = {at[k]:.4g}" for k in others)
-            ax.text(
-                0.01,
-                0.99,
-                f"slice at {shown}",
-                transform=ax.transAxes,
-                fontsize=7,
-                color="w",
-                va="top",
-            )
-        ax.set_xlabel(names[i])
+        shown = ", ".join(
+            f"{pretty(spec.manipulator.joint_names[k])} = {at[k]:.4g} {units[k]}" for k in others
+        )
+        ax.set_xlabel(names[i] + (f"\nslice at {shown}" if others else ""))
         ax.set_ylabel(names[j])
-        ax.legend(fontsize=7, loc="upper right")
+        # below the axes, so that the marker (often at a corner) is never covered
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2 if others else -0.12))
     ax.set_title(
         f"margin of the design: observed min {result.margin.observed_min:.4f} (ε = {eps:g})"
     )
     return fig
+
+
+def _units(arm: Manipulator) -> list[str]:
+    return ["m" if kind == "P" else "rad" for kind in arm.joint_kinds]
+
+
+def _axis_labels(arm: Manipulator) -> list[str]:
+    """``"θ₃ (rad)"`` for each joint."""
+    pairs = zip(arm.joint_names, _units(arm), strict=True)
+    return [unit_label(name, unit) for name, unit in pairs]
