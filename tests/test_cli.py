@@ -198,7 +198,7 @@ def test_drift_writes_arrays_results_and_figures(
         assert arrays["drift"].shape == (3, 8, 2) and arrays["starts"].shape == (8, 3)
         assert list(arrays["controls"]) == ["pinv", "wpinv", "keep-orientation"]
         np.save(tmp_path / "starts.npy", arrays["samples"][:3])
-    for name in ("drift_histogram", "drift_map"):
+    for name in ("drift_histogram", "drift_map", "drift_per_cycle"):
         assert (out / f"{name}.png").stat().st_size > 0 and (out / f"{name}.svg").exists()
     again = tmp_path / "again"
     starts = str(tmp_path / "starts.npy")

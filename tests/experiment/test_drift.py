@@ -139,6 +139,8 @@ def test_the_figures_are_written(projected, tmp_path: Path) -> None:  # type: ig
         "drift_histogram.svg",
         "drift_map.png",
         "drift_map.svg",
+        "drift_per_cycle.png",
+        "drift_per_cycle.svg",
     ]
     assert all(p.stat().st_size > 0 for p in files)
     with pytest.raises(InputError, match="two distinct joints"):

@@ -6,9 +6,11 @@ PNG and SVG:
 - ``drift_histogram``: the first-cycle drift ``‖q_end(1) − q₀‖`` of the completed
   starts, one step histogram per control on a log axis (log-spaced bins);
 - ``drift_map``: the starts over two chosen joints, coloured by their first-cycle
-  drift (log scale, one panel and colour bar per control), singular starts as
-  crosses, starts whose projection failed as grey pluses, the experiment's start as
-  a star.
+  drift (one panel per control, one log colour scale shared by all, in the joints'
+  unit), singular starts as crosses, starts whose projection failed as grey pluses,
+  the experiment's start as a star;
+- ``drift_per_cycle``: the median and the 95 % quantile over the completed starts of
+  ``‖q_end(k) − q₀‖`` after every cycle ``k``, per control, on a log axis.
 
 Drifts below ``1e-16`` (a repeatable control's round-off, an exact zero) are drawn at
 ``1e-16``, and the figures say so.
@@ -58,7 +60,8 @@ def drift_figures(
     pair = check_joints(joints, result.experiment.manipulator.n)
     out = output_dir(out_dir)
     files = save(_histogram(result), out, "drift_histogram")
-    return files + save(_map(result, pair), out, "drift_map")
+    files += save(_map(result, pair), out, "drift_map")
+    return files + save(_per_cycle(result), out, "drift_per_cycle")
 
 
 def check_joints(joints: Sequence[int], n: int) -> tuple[int, int]:
@@ -121,26 +124,34 @@ def _histogram(result: DriftMap) -> Figure:
 
 
 def _map(result: DriftMap, pair: tuple[int, int]) -> Figure:
+    from matplotlib.colors import LogNorm
+
     i, j = pair
     arm = result.experiment.manipulator
     units = ["m" if k == "P" else "rad" for k in arm.joint_kinds]
     k = len(result.controls)
-    fig = new_figure(4.6 * k + 0.6, 4.2)
+    fig = new_figure(4.2 * k + 1.2, 4.2)
     where = np.where(result.valid[:, None], result.starts, result.samples)
+    drifts = _first_cycle(result)
+    values = np.concatenate([d for d in drifts if d.size] or [np.ones(1)])
+    low, high = float(values.min()), float(values.max())
+    norm = LogNorm(vmin=low, vmax=high if high > low else 10 * low)  # one scale for all
+    points = None
+    axes = []
     for index, control in enumerate(result.controls):
         ax = fig.add_subplot(1, k, index + 1)
+        axes.append(ax)
         done = control.completed
         drift = floored(np.where(done, control.drift[:, 0], 1.0))[0]
         points = ax.scatter(
             where[done, i],
             where[done, j],
-            c=np.log10(drift[done]),
+            c=drift[done],
             s=14,
             cmap="viridis",
+            norm=norm,
             label="start",
         )
-        if done.any():
-            fig.colorbar(points, ax=ax, label="log₁₀ drift after one cycle")
         if control.singular.any():
             ax.scatter(
                 where[control.singular, i],
@@ -165,4 +176,53 @@ def _map(result: DriftMap, pair: tuple[int, int]) -> Figure:
         ax.set_ylabel(unit_label(arm.joint_names[j], units[j]))
         ax.set_title(control.name, fontsize="medium")
         ax.legend(fontsize="x-small", loc="best")
+    if points is not None:
+        label = f"drift after one cycle ‖q_end(1) − q₀‖ ({_unit(result)})"
+        fig.colorbar(points, ax=axes, label=label)
+    return fig
+
+
+def _per_cycle(result: DriftMap) -> Figure:
+    from matplotlib.ticker import MaxNLocator
+
+    fig = new_figure(6.4, 4.0)
+    ax = fig.add_subplot()
+    cycles = np.arange(1, result.cycles + 1)
+    clipped = False
+    for control, style in zip(result.controls, _styles(result), strict=True):
+        drift = control.drift[control.completed]
+        if not drift.size:
+            continue
+        median, q95 = floored(np.median(drift, axis=0))[0], floored(np.quantile(drift, 0.95, 0))[0]
+        clipped |= bool(np.any(median <= FLOOR))
+        color, line = style.color, style.linestyle
+        ax.plot(
+            cycles,
+            median,
+            marker="o",
+            color=color,
+            linestyle=line,
+            linewidth=1.6,
+            label=f"{control.name}: median",
+        )
+        ax.plot(
+            cycles,
+            q95,
+            color=color,
+            linestyle=line,
+            linewidth=0.9,
+            alpha=0.7,
+            label=f"{control.name}: 95 %",
+        )
+    ax.set_yscale("log")
+    ax.set_xlabel("cycle k")
+    ax.set_ylabel(f"drift ‖q_end(k) − q₀‖ ({_unit(result)})")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_title(
+        f"drift after each cycle over {len(result.samples)} starts, {result.mode} mode",
+        fontsize="medium",
+    )
+    title = f"values below {FLOOR:.0e} drawn at {FLOOR:.0e}" if clipped else None
+    ax.legend(title=title, title_fontsize="x-small", fontsize="x-small")
+    ax.grid(True, which="major", alpha=0.3)
     return fig
