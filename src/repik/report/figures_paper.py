@@ -214,7 +214,14 @@ def _fig6(controls: Sequence[Control], region: Region) -> Figure:
                 transform=ax.get_xaxis_transform(),
             )
         handles.append(
-            Patch(color="0.5", alpha=0.6, label=f"bars, one per control: {_region_text(region)}")
+            Patch(
+                color="0.5",
+                alpha=0.6,
+                label=(
+                    "strips at the bottom: where each control's θ₃ lies in the design region "
+                    f"[{format_angle(region[0])}, {format_angle(region[1])}]"
+                ),
+            )
         )
     unit = mixed_unit([f"{u}/s" for u in joint_units(controls[0].result)])
     ax.set_ylabel(f"joint speed ‖q̇‖ ({unit})")
