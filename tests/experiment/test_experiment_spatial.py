@@ -313,6 +313,11 @@ def test_a_urdf_robot_is_read_relative_to_the_toml_file(
             atol=1e-11,
         )
     assert isinstance(planar.experiment.manipulator, PlanarChain)
+    # without base, the chain starts at the file's root link, "base"
+    (toy_folder / "rooted.toml").write_text(URDF_EXPERIMENT.replace('base = "base"\n', ""))
+    rooted = load_experiment(toy_folder / "rooted.toml").manipulator
+    q = np.array([0.2, 1.0, 0.8])
+    np.testing.assert_array_equal(rooted.fk(q), arm.fk(q))
 
 
 def test_the_urdf_panda_runs_like_the_built_in_one(tmp_path: Path) -> None:
@@ -527,7 +532,6 @@ URDF_BAD = [
     _urdf('tip = "tool"', 'tip = "hand"', "[robot].tip", "no tip link 'hand'"),
     _urdf('tip = "tool"', 'tip = "base"', "[robot].tip", "same link"),
     _urdf('base = "base"', 'base = "finger"', "[robot].tip", "not a chain from base to tip"),
-    _urdf('base = "base"\n', "", "[robot].base", "missing required key"),
     _urdf("finger_joint = 0.02", "thumb = 0.02", "[robot].lock", "no joint 'thumb'; joints: j1"),
     _urdf("finger_joint = 0.02", "finger_joint = 0.5", "[robot].lock", "outside its limits"),
     _urdf("finger_joint = 0.02", "tool_joint = 0.0", "[robot].lock", "'tool_joint' is fixed"),

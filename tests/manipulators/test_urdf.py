@@ -192,6 +192,20 @@ def test_fixed_joints_fold_and_kinds_and_limits_follow_the_file() -> None:
     assert chain.name == "toy"
 
 
+def test_the_base_defaults_to_the_root_link() -> None:
+    urdf = robot_file("panda.urdf")
+    named = load_urdf(urdf, base="panda_link0", tip="panda_link8")
+    rooted = load_urdf(urdf, tip="panda_link8")
+    q = within_limits(named, seed=2)
+    np.testing.assert_array_equal(rooted.pose(q), named.pose(q))
+    assert rooted.joint_names == named.joint_names
+    mid = load_urdf(urdf_text(*CHAIN), tip="e", task=["x", "y"])  # root "a"
+    assert mid.joint_names == ("j1", "j2", "j4")
+    two_roots = urdf_text(*CHAIN, links="abcdez")  # "z" is a second, loose root
+    with pytest.raises(RobotDescriptionError, match=r"no single root link .*roots: a, z"):
+        load_urdf(two_roots, tip="e")
+
+
 def test_branches_off_the_chain_are_ignored_and_locks_fold_in() -> None:
     text = urdf_text(*CHAIN, joint("side", "b", "s", "planar"), links="abcdes")
     chain = load_urdf(text, base="a", tip="e", lock={"j1": 0.5}, task=["x"])

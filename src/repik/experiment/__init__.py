@@ -32,9 +32,10 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
       limits; no other key.
     - ``"urdf"``: ``file`` (string, required): the URDF file, relative to the folder of
       the TOML file (of the working directory for :func:`parse_experiment` without
-      ``folder``); ``base`` and ``tip`` (strings, required): the links the chain runs
-      between; ``lock`` (table ``{joint = value}``, default none): joints held at a
-      value (rad or m) within their limits, e.g. gripper fingers (see
+      ``folder``); ``tip`` (string, required) and ``base`` (string, default the root
+      link, the one that is no joint's child): the links the chain runs between;
+      ``lock`` (table ``{joint = value}``, default none): joints held at a value (rad
+      or m) within their limits, e.g. gripper fingers (see
       :func:`~repik.manipulators.urdf.load_urdf` for the rules; hostile XML is refused).
     - ``"dh"``: ``convention`` (``"standard"`` or ``"modified"``, required), ``joints``
       (string of ``R``/``P``, required), ``table`` (n rows ``[a, alpha, d, theta]`` in

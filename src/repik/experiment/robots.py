@@ -111,7 +111,8 @@ def _urdf(table: Table, folder: pathlib.Path | None) -> Manipulator:
 
     file = table.text("file")
     path = pathlib.Path(file) if folder is None else folder / file
-    base, tip = table.text("base"), table.text("tip")
+    base = table.text("base") if "base" in table else None  # None: the URDF's root link
+    tip = table.text("tip")
     lock = _lock(table)
     task = _task(table)
     try:

@@ -7,8 +7,9 @@ checked by defusedxml with ``forbid_dtd``; a document that passes has nothing fo
 XML parser to expand or fetch. yourdfpy is asked for no scene graph and no meshes, and
 its file-name handler is the null one, so no file the URDF names is ever opened.
 
-The chain is the unique path of joints from the ``base`` link down to the ``tip`` link;
-links and joints off that path are ignored. Along the path
+The chain is the unique path of joints from the ``base`` link (by default the root,
+the one link that is no joint's child) down to the ``tip`` link; links and joints off
+that path are ignored. Along the path
 
 - ``revolute`` and ``continuous`` joints become ``R`` joints and ``prismatic`` joints
   ``P`` joints, with the URDF's ``<origin>``, ``<axis>`` and ``<limit>`` (continuous
@@ -88,13 +89,14 @@ class _Joint:
 def load_urdf(
     source: str | bytes | os.PathLike[str],
     *,
-    base: str,
+    base: str | None = None,
     tip: str,
     lock: Mapping[str, float] | None = None,
     task: str | Sequence[str] = "pose",
     name: str | None = None,
 ) -> SerialChain:
-    """The :class:`SerialChain` from link ``base`` to link ``tip`` of a URDF.
+    """The :class:`SerialChain` from link ``base`` (default: the root link, the one link
+    that is no joint's child) to link ``tip`` of a URDF.
 
     ``source`` is a path (``str`` or path-like) or the URDF text itself (``bytes``, or a
     ``str`` whose first non-blank character is ``<``). ``lock`` maps joint names to the
@@ -105,6 +107,7 @@ def load_urdf(
     data, label = _read(source)
     robot, joints = _parse(data, label)
     links = _link_names(robot)
+    base = _root(joints, links, label) if base is None else base
     path = _chain(joints, links, base, tip, label)
     if len(path) > MAX_JOINTS:
         raise RobotDescriptionError(
@@ -240,6 +243,19 @@ def _link_names(robot: Any) -> tuple[str, ...]:
 
 
 # --- the chain -----------------------------------------------------------------------------------
+
+
+def _root(joints: Sequence[_Joint], links: Sequence[str], label: str) -> str:
+    """The one link that is no joint's child (the default base)."""
+    children = {joint.child for joint in joints}
+    roots = [link for link in links if link not in children]
+    if len(roots) != 1:
+        found = _listing(roots) if roots else "none (every link is a child: a loop)"
+        raise RobotDescriptionError(
+            f"{label}: no single root link to use as the base; roots: {found}; name the base",
+            "base",
+        )
+    return roots[0]
 
 
 def _chain(
