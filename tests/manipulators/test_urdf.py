@@ -206,6 +206,20 @@ def test_the_base_defaults_to_the_root_link() -> None:
         load_urdf(two_roots, tip="e")
 
 
+def test_a_stray_mimic_on_a_fixed_joint_reads_as_fixed_and_off_the_chain_is_ignored() -> None:
+    from repik.manipulators.urdf import RobotDescriptionWarning
+
+    plain = load_urdf(urdf_text(*CHAIN), base="a", tip="e", task=["x", "y"])
+    stray = joint("j3", "c", "d", "fixed", extra='<mimic joint="j2" multiplier="1"/>')
+    with pytest.warns(RobotDescriptionWarning, match="fixed joint 'j3' carries a <mimic>"):
+        chain = load_urdf(urdf_text(*CHAIN[:2], stray, CHAIN[3]), tip="e", task=["x", "y"])
+    q = np.array([0.3, -0.2, 0.1])
+    np.testing.assert_array_equal(chain.pose(q), plain.pose(q))
+    side = joint("side", "b", "s", extra='<mimic joint="j1"/>')  # off the chain a → e
+    text = urdf_text(*CHAIN, side, links="abcdes")
+    np.testing.assert_array_equal(load_urdf(text, tip="e", task=["x", "y"]).pose(q), plain.pose(q))
+
+
 def test_branches_off_the_chain_are_ignored_and_locks_fold_in() -> None:
     text = urdf_text(*CHAIN, joint("side", "b", "s", "planar"), links="abcdes")
     chain = load_urdf(text, base="a", tip="e", lock={"j1": 0.5}, task=["x"])

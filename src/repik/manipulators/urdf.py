@@ -20,7 +20,9 @@ that path are ignored. Along the path
 - a joint named in ``lock`` is treated as fixed at its locked value: its motion
   ``origin · motion(axis, value)`` is folded in like a fixed joint, so every lock on
   the path lowers ``n`` by one;
-- ``floating`` and ``planar`` joints, and ``mimic`` joints, are errors.
+- ``floating`` and ``planar`` joints, and moving ``mimic`` joints on the path, are
+  errors; a ``fixed`` joint that carries a stray ``<mimic>`` is read as fixed, with a
+  :class:`RobotDescriptionWarning`, and mimic joints off the path are ignored.
 
 ``lock`` may also name moving joints off the path (e.g. the Panda's fingers, which are
 not between ``panda_link0`` and ``panda_link8``): they have no effect on the chain, but
@@ -36,6 +38,7 @@ import collections
 import io
 import logging
 import os
+import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -69,6 +72,11 @@ class RobotDescriptionError(InputError):
     def __init__(self, message: str, argument: str = "source") -> None:
         self.argument = argument
         super().__init__(message)
+
+
+class RobotDescriptionWarning(UserWarning):
+    """A robot description has something repik reads in a documented way, such as a
+    stray ``<mimic>`` on a fixed joint."""
 
 
 @dataclass(frozen=True)
@@ -346,7 +354,15 @@ def _fold(
                 f"{label}: joint {joint.name!r} has unsupported joint type {joint.type!r}; "
                 f"supported: {', '.join(SUPPORTED)}"
             )
-        if joint.mimic is not None:
+        if joint.mimic is not None and joint.type == "fixed":
+            # a stray <mimic> on a fixed joint (Talos's grippers) couples nothing
+            warnings.warn(
+                f"{label}: fixed joint {joint.name!r} carries a <mimic> of {joint.mimic!r}; "
+                "read as fixed",
+                RobotDescriptionWarning,
+                stacklevel=3,
+            )
+        elif joint.mimic is not None:
             raise RobotDescriptionError(
                 f"{label}: joint {joint.name!r} on the chain mimics {joint.mimic!r}: "
                 "mimic joints are not supported"
