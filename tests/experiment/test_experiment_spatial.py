@@ -321,10 +321,7 @@ def test_a_urdf_robot_is_read_relative_to_the_toml_file(
 
 
 def test_the_urdf_panda_runs_like_the_built_in_one(tmp_path: Path) -> None:
-    try:
-        files = importlib.metadata.files("example-robot-data") or []
-    except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed")
+    files = importlib.metadata.files("example-robot-data") or []  # a test extra: required
     urdf = next(Path(str(f.locate())) for f in files if str(f).endswith("/panda.urdf"))
     data = tomllib.loads(PANDA_CIRCLE.read_text())
     data["robot"] = {

@@ -432,7 +432,7 @@ def test_threads_do_not_change_the_bits(monkeypatch) -> None:  # type: ignore[no
 
 
 def test_pinocchio_panda_rk_agrees() -> None:
-    pin = pytest.importorskip("pinocchio")
+    import pinocchio as pin
     from tests.manipulators.test_pinocchio_reference import FINGERS, panda_urdf
 
     full = pin.buildModelFromUrdf(str(panda_urdf()))

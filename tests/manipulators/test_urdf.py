@@ -2,7 +2,7 @@
 
 The references are example-robot-data's URDFs read by Pinocchio (an independent URDF
 parser and kinematics library) with the fingers locked by ``buildReducedModel``; both
-are test-only extras, so these tests skip without them.
+are test extras, and a missing one fails these tests rather than skipping them.
 """
 
 from __future__ import annotations
@@ -26,14 +26,10 @@ TOL = 1e-12
 
 def robot_file(name: str) -> Path:
     """An example-robot-data URDF, found through the installed package's file list."""
-    try:
-        files = importlib.metadata.files("example-robot-data") or []
-    except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed")
-    for file in files:
+    for file in importlib.metadata.files("example-robot-data") or []:
         if str(file).endswith(f"/{name}"):
             return Path(str(file.locate()))
-    pytest.skip(f"example-robot-data has no {name}")
+    raise FileNotFoundError(f"example-robot-data has no {name}")
 
 
 def reference(
@@ -41,7 +37,8 @@ def reference(
 ) -> tuple[Any, Any, int, list[tuple[int, int]]]:
     """Pinocchio's model with ``locked`` joints held, its data, the frame id, and for each
     remaining joint its ``(idx_q, nq)`` (continuous joints are ``(cos, sin)`` pairs)."""
-    pin = pytest.importorskip("pinocchio")
+    import pinocchio as pin
+
     full = pin.buildModelFromUrdf(str(urdf))
     q_ref = pin.neutral(full)
     for joint, value in locked.items():
@@ -56,7 +53,8 @@ def pinocchio_pose_and_jacobian(
     urdf: Path, locked: dict[str, float], frame: str, q: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """The frame's pose (4×4) and LOCAL_WORLD_ALIGNED Jacobian [v; ω] at each row of q."""
-    pin = pytest.importorskip("pinocchio")
+    import pinocchio as pin
+
     model, data, fid, slots = reference(urdf, locked, frame)
     poses, jacobians = [], []
     for row in q:

@@ -294,8 +294,7 @@ def test_simulate_fixed_samples_every_step_like_simulate() -> None:
 def test_the_compiled_kernel_agrees_with_numpy(control: int) -> None:
     e = example("panda_circle")
     inverse = e.controls[control].inverse
-    if compiled(inverse) is None:
-        pytest.skip("repik.fast has no compiled kernel for this inverse")
+    assert compiled(inverse) is not None  # both Panda controls compile
     q = panda_starts(4)
     kwargs = {"speed": e.speed, "steps_per_cycle": 50, "relative": True, "cycles": 2}
     fast = integrate_batch(inverse, e.path, q, backend="compiled", **kwargs)
