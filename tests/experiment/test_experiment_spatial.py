@@ -212,6 +212,11 @@ def test_a_dh_robot_is_the_dh_chain_of_its_table() -> None:
     q = np.random.default_rng(0).uniform(-1.0, 1.0, (5, 7))
     np.testing.assert_allclose(arm.fk(q), expected.fk(q), rtol=0, atol=1e-15)
     assert isinstance(experiment.path, Circle) and experiment.path.dim == 3
+    robot["flip"] = [True] + [False] * 6  # joint 1 reversed: −q1
+    flipped = parse_experiment(data).manipulator
+    start = np.array(data["start"]["q"])
+    np.testing.assert_allclose(flipped.fk(q * [-1, 1, 1, 1, 1, 1, 1]), arm.fk(q), atol=1e-15)
+    assert np.allclose(flipped.fk(start), arm.fk(start))  # q1 = 0 at the start
 
 
 def _flange_free_panda_position(q: list[float]) -> np.ndarray:
@@ -435,6 +440,7 @@ BAD = [
     _case(DH, "[0.0, 0.0, 0.333, 0.0]", "[0.0, 0.0, 0.333]", "[robot].table"),
     _case(DH, "[0.0, 0.0, 0.333, 0.0]", '[0.0, 0.0, "a", 0.0]', "[robot].table", "numbers"),
     _case(DH, DH_TASK, DH_TASK + "\nlimits = []", "[robot].limits", "valid keys: convention"),
+    _case(DH, DH_TASK, DH_TASK + "\nflip = [true]", "[robot].flip", "must be 7 booleans"),
     # [start] and 3-D paths
     _case(
         PANDA_TEXT,

@@ -230,3 +230,76 @@ def test_panda_circle_drifts_with_the_pseudoinverse_and_closes_when_augmented() 
     assert drifting.drift[0] > 0.1 and drifting.drift[1] > 1.5 * drifting.drift[0]
     assert closing.drift.max() < 1e-9
     assert max(drifting.max_tracking_error, closing.max_tracking_error) < 1e-9
+
+
+# --- reversed joints: the Robotics Toolbox's Kinova Jaco and Mico --------------------------------
+# Numbers copied from roboticstoolbox/models/DH/Jaco.py and Mico.py (Robotics Toolbox for
+# Python, P. Corke; after "DH Parameters of Jaco/Mico", Kinova, v1.0.8, 2013): standard DH,
+# joint 1 flipped. Each link's transform there is A(q) with θ = −q + offset when flipped,
+# θ = q + offset otherwise, A = Rz(θ) Tz(d) Tx(a) Rx(α), written out below independently.
+
+
+def kinova_rows(D: tuple[float, ...], e2: float) -> list[tuple[float, float, float, float, bool]]:
+    """``(a, alpha, d, offset, flip)`` per joint of the toolbox's Jaco/Mico."""
+    D1, D2, D3, D4, D5, D6 = D
+    aa = np.deg2rad(30.0)
+    ratio = np.sin(aa) / np.sin(2 * aa)
+    d4b, d5b, d6b = D3 + ratio * D4, ratio * (D4 + D5), ratio * D5 + D6
+    return [
+        (0.0, np.pi / 2, D1, 0.0, True),
+        (D2, np.pi, 0.0, -np.pi / 2, False),
+        (0.0, np.pi / 2, -e2, np.pi / 2, False),
+        (0.0, 2 * aa, -d4b, 0.0, False),
+        (0.0, 2 * aa, -d5b, -np.pi, False),
+        (0.0, np.pi, -d6b, np.deg2rad(100.0), False),
+    ]
+
+
+KINOVA = {
+    "jaco": kinova_rows((0.2755, 0.4100, 0.2073, 0.0743, 0.0743, 0.1687), 0.0098),
+    "mico": kinova_rows((0.2755, 0.2900, 0.1233, 0.0741, 0.0741, 0.1600), 0.0070),
+}
+
+
+def toolbox_pose(rows: list[tuple[float, float, float, float, bool]], q: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    for (a, alpha, d, offset, flipped), value in zip(rows, q, strict=True):
+        theta = (-value if flipped else value) + offset
+        ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+        A = np.array(
+            [
+                [ct, -st * ca, st * sa, a * ct],
+                [st, ct * ca, -ct * sa, a * st],
+                [0.0, sa, ca, d],
+                [0.0, 0.0, 0.0, 1.0],
+            ]
+        )
+        T = T @ A
+    return T
+
+
+@pytest.mark.parametrize("model", sorted(KINOVA))
+def test_flipped_joints_match_the_toolbox_kinova_models(model: str) -> None:
+    rows = KINOVA[model]
+    table = [[a, alpha, d, 0.0] for a, alpha, d, _, _ in rows]
+    chain = dh_chain(
+        table,
+        offsets=[offset for *_, offset, _ in rows],
+        flip=[flipped for *_, flipped in rows],
+        task="position",
+        name=model,
+    )
+    q = np.random.default_rng(7).uniform(-np.pi, np.pi, (20, 6))
+    for row in q:
+        np.testing.assert_allclose(chain.pose(row), toolbox_pose(rows, row), atol=1e-14)
+    plain = dh_chain(table, offsets=[offset for *_, offset, _ in rows], task="position")
+    reversed_q = q * np.array([-1.0, 1, 1, 1, 1, 1])
+    np.testing.assert_allclose(chain.pose(q), plain.pose(reversed_q), atol=1e-14)
+    step = 1e-6  # the Jacobian follows the flip: central differences of f
+    numeric = np.stack(
+        [(chain.fk(q[0] + e) - chain.fk(q[0] - e)) / (2 * step) for e in step * np.eye(6)],
+        axis=-1,
+    )
+    np.testing.assert_allclose(chain.jacobian(q[0]), numeric, atol=1e-8)
+    with pytest.raises(InputError, match="flip must be 6 booleans"):
+        dh_chain(table, flip=[True], task="position")

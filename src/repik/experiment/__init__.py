@@ -40,7 +40,9 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
     - ``"dh"``: ``convention`` (``"standard"`` or ``"modified"``, required), ``joints``
       (string of ``R``/``P``, required), ``table`` (n rows ``[a, alpha, d, theta]`` in
       m and rad, required), ``offsets`` (n numbers added to the joint variables,
-      default zeros); see :mod:`repik.manipulators.dh`. Joints are unlimited.
+      default zeros), ``flip`` (n booleans, default all false: a true joint turns the
+      other way, ``−q`` plus its offset); see :mod:`repik.manipulators.dh`. Joints
+      are unlimited.
 
 ``[start]`` (required)
     ``q`` (n numbers, required): the start configuration, rad for R and m for P

@@ -27,7 +27,7 @@ ROBOT_KEYS: dict[str, tuple[str, ...]] = {
     "planar": ("kind", "joints", "lengths", "offsets", "task"),
     "ppr": ("kind",),
     "urdf": ("kind", "file", "base", "tip", "lock", "task"),
-    "dh": ("kind", "convention", "table", "joints", "offsets", "task"),
+    "dh": ("kind", "convention", "table", "joints", "offsets", "flip", "task"),
     "panda": ("kind", "task"),
     "iiwa14": ("kind", "task"),
 }
@@ -147,6 +147,9 @@ def _dh(table: Table) -> Manipulator:
             f"got shape {rows.shape}",
         )
     offsets = _offsets(table, n, "one joint offset per joint, rad for R and m for P")
+    flip = table.get("flip", [False] * n)
+    if not (isinstance(flip, list) and len(flip) == n and all(isinstance(f, bool) for f in flip)):
+        raise table.error("flip", f"must be {n} booleans (true: the joint turns the other way)")
     task = _task(table)
     _redundant(table, n, task, "the DH chain")
     with table.building("table"):
@@ -155,6 +158,7 @@ def _dh(table: Table) -> Manipulator:
             convention=convention,
             joints=joints,
             offsets=offsets,
+            flip=flip,
             task=task.names,
             name=f"dh-{joints}",
         )

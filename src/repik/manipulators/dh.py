@@ -3,7 +3,9 @@
 A table has one row ``(a, alpha, d, theta)`` per joint, **in that column order**:
 link length ``a`` (m), link twist ``alpha`` (rad), link offset ``d`` (m), joint angle
 ``theta`` (rad). The joint variable ``q_i`` plus ``offsets[i]`` adds to ``theta``
-(revolute joint) or to ``d`` (prismatic joint). Row ``i`` gives the transform
+(revolute joint) or to ``d`` (prismatic joint); a joint with ``flip[i]`` moves the
+other way, ``−q_i`` plus the offset (the vendors' reversed joints, as the ``flip`` of
+the Robotics Toolbox's DH links). Row ``i`` gives the transform
 
 - ``"standard"`` (Denavit & Hartenberg 1955):
   ``T_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)``, the joint moving about/along the ``z``
@@ -55,6 +57,7 @@ def dh_chain(
     tip: ArrayLike | None = None,
     base: ArrayLike | None = None,
     limits: ArrayLike | None = None,
+    flip: Sequence[bool] | None = None,
     joint_names: Sequence[str] | None = None,
     task: str | Sequence[str] = "pose",
     name: str = "dh",
@@ -63,8 +66,9 @@ def dh_chain(
 
     ``joints`` gives the joint types, ``"R"``/``"P"`` per row (default all revolute);
     ``offsets`` ``(n,)`` add to the joint variables; ``limits`` ``(n, 2)`` are
-    ``(lower, upper)`` per joint (default unlimited); ``tip`` and ``base`` are fixed
-    4×4 transforms after the last and before the first row.
+    ``(lower, upper)`` per joint (default unlimited), in the joint variable ``q``;
+    ``flip`` ``(n,)`` booleans reverse joints (default none); ``tip`` and ``base`` are
+    fixed 4×4 transforms after the last and before the first row.
     """
     rows = _table(table)
     n = len(rows)
@@ -73,6 +77,7 @@ def dh_chain(
     kinds = _kinds(joints, n)
     shift = as_vector(np.zeros(n) if offsets is None else offsets, "offsets", n)
     bounds = _limits(limits, n)
+    reversed_ = _flips(flip, n)
     names = tuple(joint_names) if joint_names is not None else tuple(f"q{i + 1}" for i in range(n))
     if len(names) != n:
         raise InputError(f"joint_names must name the {n} joints, got {len(names)}")
@@ -83,7 +88,8 @@ def dh_chain(
         else:
             d = d + shift[i]
         before, after = _split(a, alpha, d, theta, kinds[i], convention)
-        specs.append(JointSpec(names[i], kinds[i], carry @ before, Z_AXIS, *bounds[i]))
+        axis = -Z_AXIS if reversed_[i] else Z_AXIS  # −q about z is q about −z
+        specs.append(JointSpec(names[i], kinds[i], carry @ before, axis, *bounds[i]))
         carry = after
     end = carry if tip is None else carry @ as_transform(tip, "tip")
     return SerialChain(specs, tip=end, base=base, task=task, name=name)
@@ -113,6 +119,15 @@ def _table(table: ArrayLike) -> FloatArray:
             f"table must have shape (n, 4), rows (a, alpha, d, theta), got {rows.shape}"
         )
     return rows
+
+
+def _flips(flip: Sequence[bool] | None, n: int) -> tuple[bool, ...]:
+    if flip is None:
+        return (False,) * n
+    values = list(flip) if isinstance(flip, list | tuple) else None
+    if values is None or len(values) != n or not all(isinstance(v, bool) for v in values):
+        raise InputError(f"flip must be {n} booleans, one per table row, got {flip!r}")
+    return tuple(values)
 
 
 def _kinds(joints: str | Sequence[str] | None, n: int) -> tuple[JointKind, ...]:
