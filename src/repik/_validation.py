@@ -62,6 +62,17 @@ def positive(value: Any, name: str) -> float:
     return number
 
 
+def non_negative(value: Any, name: str) -> float:
+    """``value`` as a finite float ``≥ 0``."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number, got {value!r}") from None
+    if isinstance(value, bool) or not np.isfinite(number) or number < 0.0:
+        raise InputError(f"{name} must be a finite number ≥ 0, got {value!r}")
+    return number
+
+
 def count(value: Any, name: str, minimum: int = 1) -> int:
     """``value`` as an integer ≥ ``minimum`` (Python or NumPy integers, not bools)."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ast
 import re
+from collections.abc import Mapping
 
 import sympy as sp
 
@@ -38,8 +39,14 @@ _BINARY = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow)
 _JOINT = re.compile(r"q([1-9][0-9]*)$")
 
 
-def parse_expression(text: str, n: int) -> sp.Expr:
-    """SymPy expression for ``text`` in the joints ``q1 … qn``; :class:`InputError` if unsafe."""
+def parse_expression(
+    text: str, n: int, *, variables: Mapping[str, sp.Symbol] | None = None
+) -> sp.Expr:
+    """SymPy expression for ``text`` in the joints ``q1 … qn``; :class:`InputError` if unsafe.
+
+    ``variables`` replaces the joints by other named symbols (a path's parameter ``t``:
+    ``{"t": t}``, with ``n = 0``).
+    """
     if not isinstance(text, str):
         raise InputError(f"expression must be a string, got {type(text).__name__}")
     if len(text) > MAX_LENGTH:
@@ -54,7 +61,7 @@ def parse_expression(text: str, n: int) -> sp.Expr:
         raise InputError(
             f"expression {_short(text)}: nested deeper than {MAX_DEPTH} levels of operations"
         )
-    expr = _Translator(n, text).visit(tree.body)
+    expr = _Translator(n, text, variables).visit(tree.body)
     check_finite_real(expr, f"expression {text!r}")
     return expr
 
@@ -80,12 +87,14 @@ def check_finite_real(expr: sp.Expr, what: str) -> None:
 
 
 class _Translator:
-    def __init__(self, n: int, text: str) -> None:
-        self.q = joint_symbols(n)
+    def __init__(self, n: int, text: str, variables: Mapping[str, sp.Symbol] | None) -> None:
+        self.q = joint_symbols(n) if variables is None else ()
+        self.variables = dict(variables or {})
         self.text = text
 
     def fail(self, what: str) -> InputError:
-        valid = f"numbers, q1..q{len(self.q)}, pi, e, + - * / **, {', '.join(FUNCTIONS)}"
+        names = ", ".join(self.variables) if self.variables else f"q1..q{len(self.q)}"
+        valid = f"numbers, {names}, pi, e, + - * / **, {', '.join(FUNCTIONS)}"
         return InputError(f"expression {self.text!r}: {what} is not allowed; valid: {valid}")
 
     def visit(self, node: ast.AST) -> sp.Expr:
@@ -111,6 +120,8 @@ class _Translator:
     def name(self, identifier: str) -> sp.Expr:
         if identifier in CONSTANTS:
             return CONSTANTS[identifier]
+        if identifier in self.variables:
+            return self.variables[identifier]
         match = _JOINT.match(identifier)
         if match and int(match.group(1)) <= len(self.q):
             return self.q[int(match.group(1)) - 1]

@@ -25,15 +25,18 @@ from repik.inverses.base import GeneralizedInverse
 from repik.inverses.registry import make_inverse
 from repik.manipulators.base import Manipulator
 
+FEEDBACK_RANGE = (0.0, 1e6)  # 1/s: K of ẋ = ẋ_d + K e
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")
 
 
 @dataclass(frozen=True, eq=False)
 class ControlSpec:
-    """One control of an experiment: its unique name and its built inverse."""
+    """One control of an experiment: its unique name, its built inverse and its
+    task-space feedback gain ``K`` (1/s, :mod:`repik.simulation.feedback`)."""
 
     name: str
     inverse: GeneralizedInverse
+    feedback: float = 0.0
 
 
 def read_controls(
@@ -67,7 +70,8 @@ def read_control(
             f"must be 1–64 letters, digits or _ . + - (not starting with a symbol), got {name!r}",
         )
     kind = table.choice("inverse", tuple(PARAMETERS))
-    table.only(("name", "inverse", *PARAMETERS[kind]), f" for inverse {kind!r}")
+    table.only(("name", "inverse", "feedback", *PARAMETERS[kind]), f" for inverse {kind!r}")
+    feedback = table.number("feedback", 0.0, within=FEEDBACK_RANGE)
     if kind == "design":
         key = "file"
         file = pathlib.Path(table.text("file"))
@@ -81,7 +85,7 @@ def read_control(
         with table.building(key):
             inverse = make_inverse(kind, arm, **parameters)
     _check_start(table, key, inverse, q0)
-    return ControlSpec(name, inverse)
+    return ControlSpec(name, inverse, feedback)
 
 
 def _check_start(table: Table, key: str, inverse: GeneralizedInverse, q0: FloatArray) -> None:

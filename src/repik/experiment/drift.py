@@ -14,7 +14,9 @@ configurations (drawn by :func:`~repik.simulation.starts.sample_box` in a box ab
 then drives every control ``cycles`` times around with the batched fixed-step
 integrator (:func:`~repik.simulation.batch.integrate_batch`, the experiment's
 ``[integrator]`` when it is fixed-step, else ``"rk4"`` at 1000 steps per cycle), in
-chunks of :data:`CHUNK` starts. Singular starts are flagged, not fatal.
+chunks of :data:`CHUNK` starts. Singular starts are flagged, not fatal. A control's
+task-space ``feedback`` is left out (the batches integrate the open-loop ``ẋ = ẋ_d``),
+and a note says so.
 :meth:`DriftMap.results_dict` is the ``results.json`` summary and
 :meth:`DriftMap.arrays` the arrays of ``drift.npz``, where NaN is the one fill value:
 the rows of a start left out (``valid`` false) and the cycles from a control's singular
@@ -189,6 +191,12 @@ def drift_map(
             "integrating with the compiled kernels: the first drift map after installing "
             "repik compiles them (about a minute, once); later runs load them from the cache"
         )
+    for control in chosen:
+        if control.feedback:
+            say(
+                f"note: {control.name}: feedback = {control.feedback:g} 1/s is left out here; "
+                "the fixed-step batches run the open-loop ẋ = ẋ_d"
+            )
     runs, used = [], "numpy"
     for control in chosen:
         run, used = _run(experiment, control, q, valid, mode, (method, steps, backend), chunk, say)

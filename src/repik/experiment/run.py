@@ -43,6 +43,7 @@ class ControlResult:
     left_design_region_at_s: float | None = None  # a designed inverse outside its region
     error: str | None = None
     stopped_at_s: float | None = None
+    feedback: float = 0.0  # the control's task-space gain K (1/s)
 
     @property
     def failed(self) -> bool:
@@ -57,6 +58,7 @@ class ControlResult:
             "drift": None if sim is None else sim.drift.tolist(),
             "max_joint_speed": None if sim is None else float(sim.max_joint_speed),
             "max_tracking_error": None if sim is None else float(sim.max_tracking_error),
+            "feedback": self.feedback,
             "lbc_residual": None if self.lbc_residual is None else float(self.lbc_residual),
             "left_design_region_at_s": self.left_design_region_at_s,
             "error": self.error,
@@ -132,7 +134,14 @@ def _run_control(
         message = f"control {control.name!r}: {exc}"
         say(f"{control.name}: FAILED: {exc}")
         stop = exc.s if isinstance(exc, SingularityError) else None
-        return ControlResult(control.name, None, None, error=message, stopped_at_s=stop)
+        return ControlResult(
+            control.name,
+            None,
+            None,
+            error=message,
+            stopped_at_s=stop,
+            feedback=control.feedback,
+        )
     try:
         residual: float | None = check_lie_bracket(
             control.inverse, lbc_region(experiment), samples=LBC_SAMPLES, seed=LBC_SEED
@@ -151,7 +160,7 @@ def _run_control(
             f"{control.name}: WARNING: the joints leave the design's region at s = {left:.4g} m; "
             "its margin is certified only inside"
         )
-    return ControlResult(control.name, simulation, residual, left)
+    return ControlResult(control.name, simulation, residual, left, feedback=control.feedback)
 
 
 def _left_region(control: ControlSpec, simulation: SimulationResult) -> float | None:
@@ -185,6 +194,7 @@ def _simulate(experiment: Experiment, control: ControlSpec) -> SimulationResult:
         method=settings.method,
         rtol=settings.rtol,
         atol=settings.atol,
+        feedback=control.feedback,
     )
 
 

@@ -16,6 +16,7 @@ from repik.experiment.robots import joint_limits
 from repik.inverses.base import SINGULARITY_TOL, kinematic_margin
 from repik.limits import MAX_CYCLES, MAX_STEPS_PER_CYCLE, SPEED_RANGE
 from repik.manipulators.base import Manipulator
+from repik.simulation.expression_path import ExpressionPath, cycle_expressions
 from repik.simulation.paths import DIRECTIONS, REL_TOL, Circle, Path, Polygon
 from repik.simulation.simulate import METHODS
 from repik.simulation.tableaus import FIXED_METHODS
@@ -33,6 +34,7 @@ PATH_KEYS: dict[str, tuple[str, ...]] = {
         "cycles",
     ),
     "polygon": ("kind", "vertices", "vertex_offsets", "start", "speed", "cycles"),
+    "expression": ("kind", "period", "offset", "rotation", "start", "cycles"),
 }
 INTEGRATOR_KEYS = {"adaptive": ("method", "rtol", "atol"), "fixed": ("method", "steps_per_cycle")}
 START_TOL = 1e-9  # m: the simulator's default start_tol
@@ -86,9 +88,13 @@ def read_path(
     if "start" in table:
         _check_start(table, start)
     notes = [] if notes is None else notes
-    path = _circle(table, start, notes) if kind == "circle" else _polygon(table, start)
+    cycles = table.integer("cycles", 1, minimum=1, maximum=MAX_CYCLES)
+    if kind == "expression":
+        expression = _expression(table, arm, q0)
+        return expression, expression.speed, cycles
+    path: Path = _circle(table, start, notes) if kind == "circle" else _polygon(table, start)
     speed = table.number("speed", 1.0, positive=True, within=SPEED_RANGE)
-    return path, speed, table.integer("cycles", 1, minimum=1, maximum=MAX_CYCLES)
+    return path, speed, cycles
 
 
 def read_integrator(table: Table, pieces: int = 1) -> Integrator:
@@ -206,6 +212,41 @@ def _polygon(table: Table, start: FloatArray) -> Polygon:
             "area and every control retraces its way back",
         )
     return polygon
+
+
+def _expression(table: Table, arm: Manipulator, q0: FloatArray) -> ExpressionPath:
+    """The expression path of ``[path]`` (:mod:`repik.simulation.expression_path`)."""
+    period = table.number("period", positive=True)
+    d, angular = arm.position_dim, arm.m - arm.position_dim
+    offset = _texts(table, "offset")
+    with table.building("offset"):
+        cycle_expressions(offset, d, "offset")
+    rotation = None
+    if "rotation" in table:
+        if not angular:
+            raise table.error("rotation", "the task has no orientation rows to turn")
+        rotation = _texts(table, "rotation")
+        size = 1 if "phi" in arm.task_names else 3
+        with table.building("rotation"):
+            cycle_expressions(rotation, size, "rotation")
+    with table.building("offset"):
+        path = ExpressionPath.for_arm(arm, q0, offset, period=period, rotation=rotation)
+    low, high = SPEED_RANGE
+    if not low <= path.speed <= high:
+        raise table.error(
+            "period",
+            f"gives a mean speed of {path.speed:.3g} m/s over the {path.length:.3g} m cycle, "
+            f"outside [{low:g}, {high:g}] m/s",
+        )
+    return path
+
+
+def _texts(table: Table, key: str) -> list[str]:
+    """The list of expression strings ``key`` (required)."""
+    value = table.get(key)
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise table.error(key, "must be a list of expression strings in t")
+    return value
 
 
 def _one_of(table: Table, absolute: str, relative: str) -> str:

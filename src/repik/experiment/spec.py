@@ -90,6 +90,14 @@ def parse_experiment(
         else Integrator()
     )
     controls = read_controls(root, arm, q0, where)
+    if integrator.fixed_step:
+        for table, control in zip(root.tables("control"), controls, strict=True):
+            if control.feedback:
+                raise table.error(
+                    "feedback",
+                    f"task-space feedback needs an adaptive [integrator] method, not "
+                    f"{integrator.method!r}",
+                )
     return Experiment(
         plain(data), arm, q0, path, speed, cycles, integrator, controls, source, tuple(notes)
     )

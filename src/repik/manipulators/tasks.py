@@ -123,6 +123,23 @@ def rotation_matrix(w: FloatArray) -> FloatArray:
     return np.asarray(np.eye(3) + first * K + second * (K @ K))
 
 
+def left_jacobian(w: FloatArray) -> FloatArray:
+    """The left Jacobian of SO(3), ``J_l(w) = I + (1 − cos θ)/θ² [w]× + (θ − sin θ)/θ³ [w]×²``
+    (``θ = ‖w‖``): ``(..., 3) → (..., 3, 3)``.
+
+    For a rotation vector path ``w(t)``, ``R(t) = exp([w(t)]×) R₀`` turns at the world-frame
+    angular velocity ``ω = J_l(w) ẇ``.
+    """
+    theta = np.linalg.norm(w, axis=-1)[..., None, None]
+    K = skew(w)
+    first = 0.5 * np.sinc(theta / (2 * np.pi)) ** 2
+    small = theta < 1e-2
+    safe = np.where(small, 1.0, theta)
+    series = 1.0 / 6.0 - theta**2 / 120.0 + theta**4 / 5040.0 - theta**6 / 362880.0
+    second = np.where(small, series, (safe - np.sin(safe)) / safe**3)
+    return np.asarray(np.eye(3) + first * K + second * (K @ K))
+
+
 def rotation_vector(R: FloatArray) -> FloatArray:
     """``log R`` as a rotation vector ``θu``, ``θ ∈ [0, π]``: ``(..., 3, 3) → (..., 3)``.
 

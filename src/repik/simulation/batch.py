@@ -1,7 +1,8 @@
 """Batched fixed-step cyclic simulation: ``B`` starts driven around a closed path at once.
 
 The ODE is that of :mod:`repik.simulation.simulate`, ``q̇ = G(q) ẋ`` (eq. (3)) with
-``ẋ = speed·(p'(s), 0)``, integrated by an explicit Runge–Kutta method with a
+the path's task velocity ``ẋ = ẋ_d(s)`` (``speed·(p'(s), 0)`` for circles and polygons;
+no task-space feedback), integrated by an explicit Runge–Kutta method with a
 :class:`~repik.simulation.tableaus.Tableau` (``"rk4"``, ``"rk8"``) at fixed steps.
 
 Grid. Every cycle takes ``steps_per_cycle`` steps, split over the path's pieces in
@@ -292,8 +293,7 @@ def _task_velocities(
     """``ẋ`` at every stage of every step ``(S, s, m)`` and the step times ``h: (S,)``."""
     s_stage = grid.s[:, None] + tableau.c[None, :] * grid.ds[:, None]
     piece = np.broadcast_to(grid.piece[:, None], s_stage.shape)
-    xdot = np.zeros((len(grid.s), tableau.stages, inverse.m))
-    xdot[..., : path.dim] = speed * path._tangent(piece, s_stage)
+    xdot = path._task_velocity(piece, s_stage, speed, inverse.m)
     return np.tile(xdot, (cycles, 1, 1)), np.tile(grid.ds / speed, cycles)
 
 

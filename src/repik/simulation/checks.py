@@ -45,6 +45,7 @@ class Setup:
     atol: float
     samples: int  # samples per piece, both ends included
     hold: FloatArray  # the held task coordinates, (m − d,)
+    feedback: float = 0.0  # K (1/s) of ẋ = ẋ_d + K e (repik.simulation.feedback)
 
 
 def check_pair(inverse: GeneralizedInverse, path: Path) -> Manipulator:
@@ -60,6 +61,11 @@ def check_pair(inverse: GeneralizedInverse, path: Path) -> Manipulator:
         raise PathError(
             f"path is {path.dim}-D but {arm.name}'s task has {arm.position_dim} "
             "position coordinates"
+        )
+    if path.task_names is not None and path.task_names != arm.task_names:
+        raise PathError(
+            f"path is built for the task rows {list(path.task_names)} but {arm.name}'s task "
+            f"has {list(arm.task_names)}"
         )
     return arm
 
@@ -77,6 +83,14 @@ def check_start(setup: Setup, q0: FloatArray, start_tol: float) -> None:
             f"at {np.array2string(setup.path.start, precision=9)} (distance {gap:.3g} m > "
             f"start_tol = {start_tol:g})"
         )
+    if setup.path.task_names is not None:
+        x_d = setup.path.task_value(0.0, setup.hold)
+        off = float(arm._task_error(q0, x_d))
+        if off > start_tol:
+            raise PathError(
+                f"q0 puts the end effector {off:.3g} off the path's start pose (> start_tol = "
+                f"{start_tol:g})"
+            )
     if float(setup.inverse.margin(q0)) < setup.inverse.singularity_tol:
         raise stop_error(setup, q0, 0.0, "at the start configuration")
 

@@ -26,6 +26,21 @@ Kernel interface
     loops (the right-hand side of the ODE, the stage tangents of the fixed-step grid,
     the desired task values of every sample), which skips revalidating arrays they
     built themselves. They are protected: other code calls the public methods.
+
+    Task trajectory: a path also gives the desired task values and velocities over all
+    ``m`` task rows, the commanded trajectory that the simulators consume (wrapped by
+    ``task_value`` and ``task_velocity``):
+
+    - ``_task_value(piece, s, hold)``: ``x_d(s)``, ``(..., m)``;
+    - ``_task_velocity(piece, s, speed, m)``: ``ẋ_d`` at ``s`` traversed at ``speed``
+      (``ds/dt``), ``(..., m)``.
+
+    ``hold: (m − d,)`` is the start's orientation coordinates. The defaults here (circles
+    and polygons) move the ``d`` position rows along the path, ``ẋ_d = speed·(p'(s), 0)``,
+    and hold the other rows at ``hold``. A path that commands orientation too (an
+    :class:`~repik.simulation.expression_path.ExpressionPath`) overrides both and names
+    the task rows it was built for in ``task_names`` (``None`` here: any task with
+    ``d`` position rows). Same conventions as the kernel interface above.
 """
 
 from __future__ import annotations
@@ -105,6 +120,36 @@ class Path(ABC):
             raise PathError(f"piece must be integers in [0, {self.n_pieces - 1}], got {piece!r}")
         pieces, s_arr = np.broadcast_arrays(pieces.astype(np.intp), s_arr)
         return pieces, s_arr
+
+    @property
+    def task_names(self) -> tuple[str, ...] | None:
+        """The task rows the path is built for, or ``None`` for any (module docstring)."""
+        return None
+
+    def task_value(
+        self, s: ArrayLike, hold: ArrayLike, piece: ArrayLike | None = None
+    ) -> FloatArray:
+        """``x_d(s)``: ``(...) → (..., m)``, ``hold: (m − d,)`` the held orientation rows."""
+        pieces, s_arr = self._resolve(s, piece)
+        return self._task_value(pieces, s_arr, as_float_array(hold, "hold").reshape(-1))
+
+    def task_velocity(
+        self, s: ArrayLike, speed: float, m: int, piece: ArrayLike | None = None
+    ) -> FloatArray:
+        """``ẋ_d`` at ``s`` traversed at ``speed`` (m/s) in an ``m``-row task: ``(..., m)``."""
+        pieces, s_arr = self._resolve(s, piece)
+        return self._task_velocity(pieces, s_arr, float(speed), int(m))
+
+    def _task_value(self, piece: IntArray, s: FloatArray, hold: FloatArray) -> FloatArray:
+        position = self._position(piece, s)
+        held = np.broadcast_to(hold, (*position.shape[:-1], hold.shape[-1]))
+        return np.concatenate([position, held], axis=-1)
+
+    def _task_velocity(self, piece: IntArray, s: FloatArray, speed: float, m: int) -> FloatArray:
+        tangent = self._tangent(piece, s)
+        out = np.zeros((*tangent.shape[:-1], m))
+        out[..., : self.dim] = speed * tangent
+        return out
 
     @abstractmethod
     def _position(self, piece: IntArray, s: FloatArray) -> FloatArray: ...

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from repik._validation import FloatArray, freeze_arrays
 from repik.inverses.base import GeneralizedInverse
 from repik.simulation.checks import Setup
+from repik.simulation.feedback import closed_loop_velocity
 from repik.simulation.paths import Path
 
 
@@ -49,6 +50,7 @@ class SimulationResult:
     corners: FloatArray  # (breakpoints, n) q at the breakpoints of the first cycle
     end_of_cycle: FloatArray  # (cycles, n)
     nfev: int
+    feedback: float = 0.0  # the task-space gain K (1/s) of ẋ = ẋ_d + K e
 
     def __post_init__(self) -> None:
         freeze_arrays(self)
@@ -111,15 +113,21 @@ def assemble(
     ``pieces``, cycle after cycle and piece after piece (``cycles · path.n_pieces`` of
     them), ``nfev`` evaluations of ``G`` in all; ``q̇``, ``f(q)``, the desired task
     values and ``h(q)`` are evaluated at every sample."""
-    inverse, path, m, d = setup.inverse, setup.path, setup.inverse.m, setup.path.dim
+    inverse, path, m = setup.inverse, setup.path, setup.inverse.m
     q = np.concatenate([p.q for p in pieces])
     s_local = np.concatenate([p.s_local for p in pieces])
     cycle = np.concatenate([np.full(len(p.q), p.cycle, dtype=np.intp) for p in pieces])
     piece = np.concatenate([np.full(len(p.q), p.piece, dtype=np.intp) for p in pieces])
     s = cycle * path.length + s_local
-    xdot = np.zeros((len(s), m))
-    xdot[:, :d] = setup.speed * path._tangent(piece, s_local)
-    hold = np.broadcast_to(setup.hold, (len(s), m - d))
+    x = inverse.manipulator._fk(q)
+    x_desired = path._task_value(piece, s_local, setup.hold)
+    xdot = closed_loop_velocity(
+        inverse.manipulator.task_names,
+        path._task_velocity(piece, s_local, setup.speed, m),
+        x,
+        x_desired,
+        setup.feedback,
+    )
     k = path.n_pieces
     return SimulationResult(
         inverse=inverse,
@@ -136,12 +144,13 @@ def assemble(
         piece_index=piece,
         q=q,
         joint_velocity=np.einsum("kam,km->ka", inverse._evaluate(q), xdot),
-        x=inverse.manipulator._fk(q),
-        x_desired=np.concatenate([path._position(piece, s_local), hold], axis=-1),
+        x=x,
+        x_desired=x_desired,
         h=_stable_surface_values(inverse, q),
         corners=np.stack([q0] + [p.q[-1] for p in pieces[:k]]),
         end_of_cycle=np.stack([p.q[-1] for p in pieces[k - 1 :: k]]),
         nfev=nfev,
+        feedback=setup.feedback,
     )
 
 

@@ -1,8 +1,11 @@
 """Cyclic simulation: integrate ``q̇ = G(q) ẋ`` (eq. (3)) around a closed path.
 
 The end effector moves along ``path`` at constant ``speed``: ``s = speed·t`` and
-``ẋ = speed·(p'(s), 0)``, the leading ``position_dim`` task coordinates following the
-path's unit tangent ``p'(s)`` and the others (a planar pose's ``φ``) held. The joint
+``ẋ = ẋ_d(s)``, the path's task velocity (:mod:`repik.simulation.paths`, kernel
+interface, task trajectory): for circles and polygons ``speed·(p'(s), 0)``, the leading
+``position_dim`` task coordinates following the unit tangent ``p'(s)`` and the others
+(a planar pose's ``φ``) held. With ``feedback = K > 0`` the task velocity is the
+closed-loop ``ẋ = ẋ_d + K e(f(q), x_d(s))`` of :mod:`repik.simulation.feedback`. The joint
 ODE is integrated with :func:`scipy.integrate.solve_ivp` piece by piece between the
 path's breakpoints (restarting at polygon corners, where ``ẋ`` jumps), cycle after
 cycle, each piece starting from the state where the previous one ended.
@@ -29,10 +32,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
-from repik._validation import FloatArray, as_vector, count, positive
+from repik._validation import FloatArray, as_vector, count, non_negative, positive
 from repik.errors import UnknownNameError
 from repik.inverses.base import GeneralizedInverse
 from repik.simulation.checks import Setup, check_pair, check_start, stop_error
+from repik.simulation.feedback import closed_loop_velocity
 from repik.simulation.paths import Path
 from repik.simulation.result import Piece, SimulationResult, assemble
 
@@ -68,13 +72,16 @@ def simulate(
     atol: float = 1e-12,
     samples_per_segment: int = 200,
     start_tol: float = 1e-9,
+    feedback: float = 0.0,
 ) -> SimulationResult:
     """Drive ``inverse`` from ``q0: (n,)`` around ``path`` ``cycles`` times; see the module.
 
-    ``f(q0)``'s position part must be ``path.start`` within ``start_tol`` (m), else a
+    ``f(q0)``'s position part must be ``path.start`` within ``start_tol`` (m) (and the
+    whole task the path's start pose, for a path with ``task_names``), else a
     :class:`~repik.errors.PathError`. ``method``, ``rtol`` and ``atol`` go to
-    ``solve_ivp``. Raises a :class:`~repik.errors.SingularityError` subclass with
-    ``q`` and ``s`` attached where the control breaks down.
+    ``solve_ivp``; ``feedback`` is the task-space gain ``K`` (1/s, ``≥ 0``). Raises a
+    :class:`~repik.errors.SingularityError` subclass with ``q`` and ``s`` attached where
+    the control breaks down.
     """
     arm = check_pair(inverse, path)
     if method not in METHODS:
@@ -89,6 +96,7 @@ def simulate(
         positive(atol, "atol"),
         count(samples_per_segment, "samples_per_segment", 2),
         hold=arm._fk(q_start)[arm.position_dim :],
+        feedback=non_negative(feedback, "feedback"),
     )
     n_cycles = count(cycles, "cycles", 1)
     check_start(setup, q_start, positive(start_tol, "start_tol"))
@@ -108,7 +116,7 @@ def _run_piece(setup: Setup, q_start: FloatArray, cycle: int, index: int) -> tup
     a, b = float(path.breakpoints[index]), float(path.breakpoints[index + 1])
     s0 = cycle * path.length + a  # cumulative arclength at the start of the piece
     piece = np.asarray(index, dtype=np.intp)
-    xdot = np.zeros(setup.inverse.m)
+    arm, m, gain = setup.inverse.manipulator, setup.inverse.m, setup.feedback
     last: list[Any] = [0.0, q_start]  # the last (t, q) the solver asked about
 
     nonfinite = [False]  # whether G(q)ẋ was NaN or infinite somewhere (the solver then fails)
@@ -118,8 +126,12 @@ def _run_piece(setup: Setup, q_start: FloatArray, cycle: int, index: int) -> tup
         if not np.all(np.isfinite(q)):  # a stage after a NaN: the inverse is not asked
             nonfinite[0] = True
             return np.full_like(q, np.nan)
-        xdot[: path.dim] = speed * path._tangent(piece, np.asarray(a + speed * t))
+        s = np.asarray(a + speed * t)
+        xdot = path._task_velocity(piece, s, speed, m)
         with np.errstate(all="ignore"):
+            if gain:
+                x_d = path._task_value(piece, s, setup.hold)
+                xdot = closed_loop_velocity(arm.task_names, xdot, arm._fk(q), x_d, gain)
             qdot = np.asarray(setup.inverse._evaluate(q) @ xdot)
         nonfinite[0] |= not np.all(np.isfinite(qdot))
         return qdot
