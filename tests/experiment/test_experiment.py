@@ -142,6 +142,7 @@ def test_results_dict_has_exactly_the_documented_shape(three_link: ExperimentRes
             "drift",
             "max_joint_speed",
             "max_tracking_error",
+            "feedback",
             "lbc_residual",
             "left_design_region_at_s",
             "error",
@@ -610,7 +611,7 @@ BAD = [
         AUG + "\nweights = [1, 1, 1]",
         "control[1].weights",
         "for inverse 'augmented'",
-        "valid keys: gradient, h, inverse, name",
+        "valid keys: feedback, gradient, h, inverse, name",
     ),
 ]
 

@@ -47,9 +47,10 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
     within its limits.
 
 ``[path]`` (required)
-    ``kind``: ``"circle"`` or ``"polygon"``. The path starts and ends at the start
-    point ``p₀``, the position part of ``f(q)`` (2-D for planar arms, 2- or 3-D for
-    spatial ones); the other task coordinates are held at their start values.
+    ``kind``: ``"circle"``, ``"polygon"`` or ``"expression"``. The path starts and ends
+    at the start point ``p₀``, the position part of ``f(q)`` (2-D for planar arms, 2-
+    or 3-D for spatial ones); the other task coordinates are held at their start
+    values unless an expression path turns them.
 
     - circle: ``center`` (a point, ≠ ``p₀``), or ``center_offset`` (the centre minus
       ``p₀``, nonzero), exactly one of them: the circle about it through ``p₀``;
@@ -64,9 +65,22 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
       ``p₀``), exactly one of them: the corners after ``p₀``,
       not repeating it (the polygon closes back to ``p₀`` by itself); no zero-length
       edge, and ``p₀`` with the vertices must not all lie on one line.
+    - expression (:mod:`repik.simulation.expression_path`): ``period`` (number > 0,
+      required): s per cycle, ``t = time/period`` runs from 0 to 1 each cycle;
+      ``offset`` (list of strings, required): one expression of ``t`` per position row
+      of the task (the tip minus ``p₀``, m); ``rotation`` (list of strings, optional,
+      only for tasks with orientation rows): the world-frame rotation vector ``r(t)``
+      (three expressions, rad) with ``R(t) = exp([r(t)]×) R₀`` for spatial tasks, or
+      one expression, the heading offset, for a planar pose task; without it the
+      orientation is held. The commanded twist is ``v = p'(t)/period``,
+      ``ω = J_l(r) r'(t)/period`` (exact SymPy derivatives). Each expression must be 0
+      at ``t = 0`` and ``t = 1`` to 1e-12 (the path starts at the start pose and
+      closes), differentiable and finite on ``[0, 1]``, and name no symbol but ``t``.
+      No ``speed``: the path's ``s`` is its arclength at the mean speed
+      ``L/period``, which must lie in [1e-6, 1e3] m/s.
     - ``start`` (a point, optional): ``p₀`` written out as a check; it must equal
       the position part of ``f(q)`` within 1e-9 m.
-    - ``speed`` (number > 0, default 1.0): m/s along the path.
+    - ``speed`` (number > 0, default 1.0): m/s along the path (circles, polygons).
     - ``cycles`` (integer ≥ 1, default 1).
 
 ``[integrator]`` (optional)
@@ -86,6 +100,9 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
       with exactly one of ``h`` (an expression in ``q1 … qn``, or a list of r of them
       for r redundant degrees; parsed by :mod:`repik.expressions`, never evaluated)
       or ``gradient`` (a constant ``∇h``: n numbers, or r lists of n);
+    - ``feedback`` (number ≥ 0, default 0): the task-space gain ``K`` (1/s) of the
+      closed-loop ``ẋ = ẋ_d + K e`` (:mod:`repik.simulation.feedback`); only with an
+      adaptive ``[integrator]`` (``repik drift`` runs every control open loop);
     - the control must be regular at the start (no algorithmic singularity there).
 
 Errors are :class:`ExperimentError` (an :class:`~repik.errors.InputError`) with one
@@ -97,8 +114,9 @@ Results
 -------
 ``results_dict()`` is ``{"repik_version", "experiment": the file as read,
 "controls": {name: {"end_of_cycle": [[q per joint] per cycle], "drift": [‖q_end − q0‖
-per cycle], "max_joint_speed", "max_tracking_error", "lbc_residual",
+per cycle], "max_joint_speed", "max_tracking_error", "feedback", "lbc_residual",
 "left_design_region_at_s", "error", "stopped_at_s"}}}`` in plain JSON floats.
+``feedback`` is the control's task-space gain ``K`` (1/s, 0 for open loop).
 ``lbc_residual`` is the numeric Lie bracket residual (eq. (4)) maximised over 64 random
 points (seed 0) of the box ``q0 ± 0.1`` in every joint (``null`` if that box holds a
 singular point); ``left_design_region_at_s`` is, for a designed inverse, the first
