@@ -15,8 +15,10 @@ The pipeline, one front door per workflow:
   holding a :class:`DesignedInverse`), :func:`design_method1` (the PDE method for the
   PPR arm, eqs. (20)–(28)) and :func:`design_direct` / :func:`paper_direct_design`
   (eqs. (16), (29)–(34));
-- simulation: :func:`simulate` on closed :class:`Polygon` / :class:`Circle` paths,
-  :func:`simulate_fixed` and the batched :func:`integrate_batch` at fixed steps;
+- simulation: :func:`simulate` on closed :class:`Polygon` / :class:`Circle` paths and
+  :class:`ExpressionPath` task trajectories (orientation included), with optional
+  task-space feedback, :func:`simulate_fixed` and the batched :func:`integrate_batch`
+  at fixed steps;
 - the paper end to end: :func:`reproduce_paper`; experiment files:
   :func:`load_experiment`, :func:`run_experiment`, and drift maps from many starts,
   :func:`drift_map`.
@@ -66,6 +68,7 @@ from repik.scalar import ScalarFunction
 from repik.simulation import (
     BatchResult,
     Circle,
+    ExpressionPath,
     Polygon,
     SimulationResult,
     integrate_batch,
@@ -86,6 +89,7 @@ __all__ = [
     "DirectResult",
     "DriftMap",
     "ExperimentResult",
+    "ExpressionPath",
     "GeneralizedInverse",
     "InputError",
     "KinematicSingularityError",

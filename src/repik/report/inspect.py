@@ -3,7 +3,8 @@
 :func:`inspect_table` names the arm and its task, the start ``q0`` and ``f(q0)``, the
 conditioning of ``J`` there (``σ_min`` and ``σ_min/σ_max``), the joint limits (and
 whether ``q0`` is inside them), the path with its closed length and the time a cycle
-takes, the integrator, and each control's margin at ``q0``.
+takes, the integrator, and each control's margin at ``q0`` (and its task-space
+feedback gain, where it has one).
 """
 
 from __future__ import annotations
@@ -52,7 +53,8 @@ def inspect_table(experiment: Experiment) -> str:
     ]
     for control in experiment.controls:
         margin = float(control.inverse.margin(q0))
-        lines.append(f"  {control.name:<20} {control.inverse.name:<24} margin {margin:.4g}")
+        gain = f", feedback {control.feedback:g} 1/s" if control.feedback else ""
+        lines.append(f"  {control.name:<20} {control.inverse.name:<24} margin {margin:.4g}{gain}")
     lines += [f"note: {note}" for note in experiment.notes]
     return "\n".join(lines)
 

@@ -1,6 +1,8 @@
 """Cyclic simulation: closed end-effector paths and the integration of ``q̇ = G(q) ẋ``."""
 
 from repik.simulation.batch import BatchResult, integrate_batch
+from repik.simulation.expression_path import ExpressionPath
+from repik.simulation.feedback import task_error_vector
 from repik.simulation.fixed import simulate_fixed
 from repik.simulation.paths import Circle, Path, Polygon, paper_square
 from repik.simulation.simulate import METHODS, SimulationResult, simulate
@@ -13,6 +15,7 @@ __all__ = [
     "TABLEAUS",
     "BatchResult",
     "Circle",
+    "ExpressionPath",
     "Path",
     "Polygon",
     "Projection",
@@ -24,5 +27,6 @@ __all__ = [
     "sample_box",
     "simulate",
     "simulate_fixed",
+    "task_error_vector",
     "translated",
 ]
