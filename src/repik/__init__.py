@@ -16,7 +16,8 @@ The pipeline, one front door per workflow:
   PPR arm, eqs. (20)–(28)) and :func:`design_direct` / :func:`paper_direct_design`
   (eqs. (16), (29)–(34));
 - simulation: :func:`simulate` on closed :class:`Polygon` / :class:`Circle` paths and
-  :class:`ExpressionPath` task trajectories (orientation included), with optional
+  :class:`ExpressionPath` and :class:`WaypointPath` task trajectories (orientation
+  included), with optional
   task-space feedback, :func:`simulate_fixed` and the batched :func:`integrate_batch`
   at fixed steps;
 - the paper end to end: :func:`reproduce_paper`; experiment files:
@@ -71,6 +72,7 @@ from repik.simulation import (
     ExpressionPath,
     Polygon,
     SimulationResult,
+    WaypointPath,
     integrate_batch,
     paper_square,
     simulate,
@@ -109,6 +111,7 @@ __all__ = [
     "SimulationResult",
     "SingularityError",
     "SymbolicReport",
+    "WaypointPath",
     "WeightedPseudoinverse",
     "__version__",
     "check_lie_bracket",

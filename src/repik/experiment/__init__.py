@@ -47,10 +47,10 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
     within its limits.
 
 ``[path]`` (required)
-    ``kind``: ``"circle"``, ``"polygon"`` or ``"expression"``. The path starts and ends
-    at the start point ``p₀``, the position part of ``f(q)`` (2-D for planar arms, 2-
-    or 3-D for spatial ones); the other task coordinates are held at their start
-    values unless an expression path turns them.
+    ``kind``: ``"circle"``, ``"polygon"``, ``"expression"`` or ``"waypoints"``. The
+    path starts and ends at the start point ``p₀``, the position part of ``f(q)`` (2-D
+    for planar arms, 2- or 3-D for spatial ones); the other task coordinates are held
+    at their start values unless an expression or waypoint path turns them.
 
     - circle: ``center`` (a point, ≠ ``p₀``), or ``center_offset`` (the centre minus
       ``p₀``, nonzero), exactly one of them: the circle about it through ``p₀``;
@@ -78,6 +78,15 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
       closes), differentiable and finite on ``[0, 1]``, and name no symbol but ``t``.
       No ``speed``: the path's ``s`` is its arclength at the mean speed
       ``L/period``, which must lie in [1e-6, 1e3] m/s.
+    - waypoints (:mod:`repik.simulation.waypoint_path`): ``positions`` (list of at
+      least 2 points, required): the waypoints minus ``p₀``, the start not repeated;
+      ``rotations`` (one world-frame rotation vector per waypoint, rad, below π; one
+      number per waypoint for a planar pose) or ``quaternions`` (``[w, x, y, z]`` of
+      each waypoint's rotation from the start orientation, unit to 1e-9), at most one,
+      only for tasks with orientation rows; exactly one of ``period`` (s) and
+      ``speed`` (the mean speed, m/s). A periodic cubic spline by cumulative chord
+      length through the positions and through the rotation vectors
+      (``R = exp([r]×) R₀``); every waypoint is a breakpoint.
     - ``start`` (a point, optional): ``p₀`` written out as a check; it must equal
       the position part of ``f(q)`` within 1e-9 m.
     - ``speed`` (number > 0, default 1.0): m/s along the path (circles, polygons).

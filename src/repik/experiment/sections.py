@@ -6,11 +6,14 @@ Each reader validates its section and builds the object it describes; see
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 
 from repik._validation import FloatArray
+from repik.errors import PathError
 from repik.experiment.fields import Table
 from repik.experiment.robots import joint_limits
 from repik.inverses.base import SINGULARITY_TOL, kinematic_margin
@@ -20,6 +23,7 @@ from repik.simulation.expression_path import ExpressionPath, cycle_expressions
 from repik.simulation.paths import DIRECTIONS, REL_TOL, Circle, Path, Polygon
 from repik.simulation.simulate import METHODS
 from repik.simulation.tableaus import FIXED_METHODS
+from repik.simulation.waypoint_path import WaypointPath
 
 PATH_KEYS: dict[str, tuple[str, ...]] = {
     "circle": (
@@ -35,6 +39,16 @@ PATH_KEYS: dict[str, tuple[str, ...]] = {
     ),
     "polygon": ("kind", "vertices", "vertex_offsets", "start", "speed", "cycles"),
     "expression": ("kind", "period", "offset", "rotation", "start", "cycles"),
+    "waypoints": (
+        "kind",
+        "positions",
+        "rotations",
+        "quaternions",
+        "speed",
+        "period",
+        "start",
+        "cycles",
+    ),
 }
 INTEGRATOR_KEYS = {"adaptive": ("method", "rtol", "atol"), "fixed": ("method", "steps_per_cycle")}
 START_TOL = 1e-9  # m: the simulator's default start_tol
@@ -92,6 +106,9 @@ def read_path(
     if kind == "expression":
         expression = _expression(table, arm, q0)
         return expression, expression.speed, cycles
+    if kind == "waypoints":
+        loop = _waypoints(table, arm, q0)
+        return loop, loop.speed, cycles
     path: Path = _circle(table, start, notes) if kind == "circle" else _polygon(table, start)
     speed = table.number("speed", 1.0, positive=True, within=SPEED_RANGE)
     return path, speed, cycles
@@ -239,6 +256,41 @@ def _expression(table: Table, arm: Manipulator, q0: FloatArray) -> ExpressionPat
             f"outside [{low:g}, {high:g}] m/s",
         )
     return path
+
+
+def _waypoints(table: Table, arm: Manipulator, q0: FloatArray) -> WaypointPath:
+    """The waypoint loop of ``[path]`` (:mod:`repik.simulation.waypoint_path`)."""
+    given = [key for key in ("period", "speed") if key in table]
+    if len(given) != 1:
+        raise table.error("period", "give exactly one of period (s) and speed (m/s)")
+    period = table.number("period", positive=True) if "period" in table else None
+    speed = table.number("speed", positive=True, within=SPEED_RANGE) if "speed" in table else None
+    positions = table.points("positions", arm.position_dim)
+    rotations = table.numbers("rotations") if "rotations" in table else None
+    quaternions = table.numbers("quaternions") if "quaternions" in table else None
+    key = "quaternions" if quaternions is not None else "rotations"
+    with _building_waypoints(table, key if key in table else "positions"):
+        return WaypointPath.for_arm(
+            arm,
+            q0,
+            positions,
+            rotations=rotations,
+            quaternions=quaternions,
+            period=period,
+            speed=speed,
+        )
+
+
+@contextmanager
+def _building_waypoints(table: Table, fallback: str) -> Iterator[None]:
+    """A :class:`PathError` of the loop under the key its message starts with."""
+    try:
+        yield
+    except PathError as exc:
+        text = str(exc)
+        head = text.split(":", 1)[0].split("[", 1)[0]
+        key = head if head in PATH_KEYS["waypoints"] else fallback
+        raise table.error(key, text) from exc
 
 
 def _texts(table: Table, key: str) -> list[str]:

@@ -8,6 +8,7 @@ from repik.simulation.paths import Circle, Path, Polygon, paper_square
 from repik.simulation.simulate import METHODS, SimulationResult, simulate
 from repik.simulation.starts import Projection, project_starts, sample_box, translated
 from repik.simulation.tableaus import FIXED_METHODS, TABLEAUS, Tableau
+from repik.simulation.waypoint_path import WaypointPath
 
 __all__ = [
     "FIXED_METHODS",
@@ -21,6 +22,7 @@ __all__ = [
     "Projection",
     "SimulationResult",
     "Tableau",
+    "WaypointPath",
     "integrate_batch",
     "paper_square",
     "project_starts",

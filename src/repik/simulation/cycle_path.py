@@ -113,9 +113,12 @@ class CyclePath(Path):
         period: float | None,
         speed: float | None = None,
         knots: ArrayLike = (0.0, 1.0),
+        split: bool = False,
     ) -> None:
-        """Measure ``L`` over ``knots``' intervals and set the breakpoints and the period
-        (``period`` s, or from a mean ``speed`` in m/s: exactly one of them)."""
+        """Measure ``L`` over ``knots``' intervals and set the breakpoints (``L`` times the
+        knots with ``split``, where the path's third derivative jumps: the simulators
+        restart there; else one piece) and the period (``period`` s, or from a mean
+        ``speed`` in m/s: exactly one of them)."""
         nodes, weights = np.polynomial.legendre.leggauss(QUADRATURE_POINTS)
         edges = np.asarray(knots, dtype=np.float64)
         a, b = edges[:-1, None], edges[1:, None]
@@ -131,8 +134,14 @@ class CyclePath(Path):
                 raise PathError("speed: the position stands still; give a period instead")
             self.period = arclength / positive(speed, "speed")
         length = arclength if arclength > STILL else self.period
-        self.breakpoints = np.array([0.0, length])
-        self.corner_labels = ("A", "A")
+        if split:
+            self.breakpoints = length * edges
+            self.breakpoints[-1] = length
+            labels = tuple(f"P{i}" for i in range(len(edges) - 1))
+            self.corner_labels = (*labels, labels[0])
+        else:
+            self.breakpoints = np.array([0.0, length])
+            self.corner_labels = ("A", "A")
 
     @abstractmethod
     def _offset(self, tau: FloatArray) -> FloatArray: ...
