@@ -13,6 +13,7 @@ from repik.errors import PathError
 from repik.inverses import make_inverse
 from repik.manipulators import PlanarChain, panda
 from repik.manipulators.tasks import rotation_matrix, rotation_vector
+from repik.simulation.batch import integrate_batch
 from repik.simulation.simulate import simulate
 from repik.simulation.waypoint_path import WaypointPath, quaternion_matrix
 
@@ -141,3 +142,13 @@ def test_bad_seam_files_exit_2_with_one_line(
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "bad.toml" in err and key in err, err
     assert not out.exists()
+
+
+def test_fixed_steps_agree_with_the_adaptive_run() -> None:
+    arm, path = panda(), loop()
+    pinv = make_inverse("pseudoinverse", arm)
+    exact = simulate(pinv, path, Q0, speed=path.speed).end_of_cycle[0]
+    batch = integrate_batch(
+        pinv, path, Q0[None], speed=path.speed, steps_per_cycle=600, method="rk8", backend="numpy"
+    )
+    assert np.allclose(batch.end_of_cycle[0, 0], exact, atol=1e-8)
