@@ -14,6 +14,7 @@ from repik.inverses import make_inverse
 from repik.manipulators import PlanarChain, panda
 from repik.manipulators.tasks import rotation_matrix, rotation_vector
 from repik.simulation.batch import integrate_batch
+from repik.simulation.segment_path import SegmentLoop
 from repik.simulation.simulate import simulate
 from repik.simulation.waypoint_path import WaypointPath, quaternion_matrix
 
@@ -152,3 +153,63 @@ def test_fixed_steps_agree_with_the_adaptive_run() -> None:
         pinv, path, Q0[None], speed=path.speed, steps_per_cycle=600, method="rk8", backend="numpy"
     )
     assert np.allclose(batch.end_of_cycle[0, 0], exact, atol=1e-8)
+
+
+# --- corners = true: straight segments, slerped orientation ----------------------------
+
+
+def segments() -> SegmentLoop:
+    return SegmentLoop.for_arm(panda(), Q0, POSITIONS, rotations=ROTATIONS, speed=0.1)
+
+
+def test_segments_pass_through_the_waypoint_poses_at_their_corners() -> None:
+    arm, path = panda(), segments()
+    T0 = arm.pose(Q0)
+    assert path.n_pieces == 4 and path.period == pytest.approx(path.length / 0.1)
+    hold = np.zeros(3)
+    turns = np.concatenate([[np.zeros(3)], ROTATIONS, [np.zeros(3)]])
+    R_expected = rotation_matrix(turns) @ T0[:3, :3]
+    for index in range(path.n_pieces):  # both ends of every piece, by its own formula
+        for end, corner in (
+            (path.breakpoints[index], index),
+            (path.breakpoints[index + 1], index + 1),
+        ):
+            x = path.task_value(end, hold, piece=index)
+            assert np.allclose(rotation_matrix(x[3:]), R_expected[corner], atol=1e-13)
+            assert np.allclose(x[:3], path.corners[corner], atol=1e-14)
+
+
+def test_segment_twist_matches_finite_differences_and_is_constant_per_segment() -> None:
+    path = segments()
+    hold = np.zeros(3)
+    for index in range(path.n_pieces):
+        a, b = path.breakpoints[index], path.breakpoints[index + 1]
+        s = np.linspace(a, b, 5)[1:-1]
+        h = 1e-6 * (b - a)
+        xdot = path.task_velocity(s, 0.1, 6, piece=index)
+        ahead = path.task_value(s + h, hold, piece=index)
+        behind = path.task_value(s - h, hold, piece=index)
+        dt = 2 * h / 0.1
+        omega = rotation_vector(
+            rotation_matrix(ahead[:, 3:]) @ np.swapaxes(rotation_matrix(behind[:, 3:]), -1, -2)
+        )
+        assert np.allclose(xdot[:, :3], (ahead[:, :3] - behind[:, :3]) / dt, atol=1e-9)
+        assert np.allclose(xdot[:, 3:], omega / dt, atol=1e-8)
+        assert np.allclose(np.linalg.norm(xdot[:, :3], axis=-1), 0.1)
+        assert np.allclose(xdot, xdot[0])
+
+
+def test_segments_close_for_a_repeatable_control() -> None:
+    arm, path = panda(), segments()
+    hold = simulate(make_inverse("augmented", arm, h="q3"), path, Q0, speed=path.speed)
+    pinv = simulate(make_inverse("pseudoinverse", arm), path, Q0, speed=path.speed)
+    assert hold.drift[0] < 1e-10 and pinv.drift[0] > 1e-2
+    assert hold.max_tracking_error < 1e-10
+
+
+def test_corners_must_be_a_boolean(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    file = tmp_path / "bad.toml"
+    file.write_text(SEAM.read_text().replace("speed = 0.1", 'corners = "yes"\nspeed = 0.1', 1))
+    assert main(["run", str(file), "--out", str(tmp_path / "never")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "[path].corners" in err and len(err.splitlines()) == 1

@@ -86,7 +86,9 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
       only for tasks with orientation rows; exactly one of ``period`` (s) and
       ``speed`` (the mean speed, m/s). A periodic cubic spline by cumulative chord
       length through the positions and through the rotation vectors
-      (``R = exp([r]×) R₀``); every waypoint is a breakpoint.
+      (``R = exp([r]×) R₀``); every waypoint is a breakpoint. ``corners`` (boolean,
+      default false): straight segments at constant speed instead, the orientation
+      slerped along each (:mod:`repik.simulation.segment_path`).
     - ``start`` (a point, optional): ``p₀`` written out as a check; it must equal
       the position part of ``f(q)`` within 1e-9 m.
     - ``speed`` (number > 0, default 1.0): m/s along the path (circles, polygons).

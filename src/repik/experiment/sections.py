@@ -21,6 +21,7 @@ from repik.limits import MAX_CYCLES, MAX_STEPS_PER_CYCLE, SPEED_RANGE
 from repik.manipulators.base import Manipulator
 from repik.simulation.expression_path import ExpressionPath, cycle_expressions
 from repik.simulation.paths import DIRECTIONS, REL_TOL, Circle, Path, Polygon
+from repik.simulation.segment_path import SegmentLoop
 from repik.simulation.simulate import METHODS
 from repik.simulation.tableaus import FIXED_METHODS
 from repik.simulation.waypoint_path import WaypointPath
@@ -46,6 +47,7 @@ PATH_KEYS: dict[str, tuple[str, ...]] = {
         "quaternions",
         "speed",
         "period",
+        "corners",
         "start",
         "cycles",
     ),
@@ -258,7 +260,7 @@ def _expression(table: Table, arm: Manipulator, q0: FloatArray) -> ExpressionPat
     return path
 
 
-def _waypoints(table: Table, arm: Manipulator, q0: FloatArray) -> WaypointPath:
+def _waypoints(table: Table, arm: Manipulator, q0: FloatArray) -> WaypointPath | SegmentLoop:
     """The waypoint loop of ``[path]`` (:mod:`repik.simulation.waypoint_path`)."""
     given = [key for key in ("period", "speed") if key in table]
     if len(given) != 1:
@@ -269,8 +271,12 @@ def _waypoints(table: Table, arm: Manipulator, q0: FloatArray) -> WaypointPath:
     rotations = table.numbers("rotations") if "rotations" in table else None
     quaternions = table.numbers("quaternions") if "quaternions" in table else None
     key = "quaternions" if quaternions is not None else "rotations"
+    corners = table.get("corners", False)
+    if not isinstance(corners, bool):
+        raise table.error("corners", f"must be true or false, got {corners!r}")
+    kind = SegmentLoop if corners else WaypointPath
     with _building_waypoints(table, key if key in table else "positions"):
-        return WaypointPath.for_arm(
+        return kind.for_arm(
             arm,
             q0,
             positions,

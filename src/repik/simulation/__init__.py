@@ -5,6 +5,7 @@ from repik.simulation.expression_path import ExpressionPath
 from repik.simulation.feedback import task_error_vector
 from repik.simulation.fixed import simulate_fixed
 from repik.simulation.paths import Circle, Path, Polygon, paper_square
+from repik.simulation.segment_path import SegmentLoop
 from repik.simulation.simulate import METHODS, SimulationResult, simulate
 from repik.simulation.starts import Projection, project_starts, sample_box, translated
 from repik.simulation.tableaus import FIXED_METHODS, TABLEAUS, Tableau
@@ -20,6 +21,7 @@ __all__ = [
     "Path",
     "Polygon",
     "Projection",
+    "SegmentLoop",
     "SimulationResult",
     "Tableau",
     "WaypointPath",

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from abc import abstractmethod
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -43,7 +44,7 @@ from repik.manipulators.spatial import SerialChain
 from repik.manipulators.tasks import COMPONENTS, left_jacobian, rotation_matrix, rotation_vector
 from repik.simulation.paths import IntArray, Path
 
-__all__ = ["CyclePath", "start_pose"]
+__all__ = ["CyclePath", "TaskLayout", "start_pose"]
 
 QUADRATURE_POINTS = 64  # Gauss–Legendre nodes per knot interval for the cycle's arclength
 STILL = 1e-9  # m: a cycle shorter than this has no position motion
@@ -69,6 +70,55 @@ def start_pose(
     return x0[:d], names, orientation
 
 
+@dataclass(frozen=True, eq=False)
+class TaskLayout:
+    """How a task's rows split: ``p₀`` (d,), the row names, a planar heading or the
+    selected angular rows (indices into ``wx, wy, wz``), and the start orientation
+    (``R₀``, or ``φ₀`` for a planar pose)."""
+
+    p0: FloatArray
+    names: tuple[str, ...]
+    planar: bool
+    angular_rows: tuple[int, ...]
+    turns: bool  # whether the task has orientation rows
+    R0: FloatArray
+    phi0: float
+
+    @property
+    def turn_size(self) -> int:
+        """Rotation-vector components: 1 (a planar heading) or 3."""
+        return 1 if self.planar else 3
+
+    @classmethod
+    def build(
+        cls, start: ArrayLike, task_names: Sequence[str], orientation: ArrayLike | None
+    ) -> TaskLayout:
+        """The checked layout of a path from ``start`` with the task's ``task_names``."""
+        names = tuple(task_names)
+        p0 = as_vector(start, "start")
+        d = p0.shape[0]
+        planar = "phi" in names
+        angular = names[d:]
+        if not planar and any(n not in COMPONENTS[3:] for n in angular):
+            raise PathError(f"task rows {list(names)} do not begin with {d} position rows")
+        rows = tuple(COMPONENTS[3:].index(n) for n in angular if n != "phi")
+        R0, phi0 = np.eye(3), 0.0
+        if angular:
+            if orientation is None:
+                raise PathError("orientation: a task with orientation rows needs the start's")
+            if planar:
+                phi0 = float(np.asarray(orientation, dtype=np.float64))
+            else:
+                R0 = np.asarray(orientation, dtype=np.float64)
+                if R0.shape != (3, 3) or not np.allclose(R0 @ R0.T, np.eye(3), atol=1e-9):
+                    raise PathError("orientation: R₀ must be a 3×3 rotation matrix")
+        return cls(p0, names, planar, rows, bool(angular), R0, phi0)
+
+    def coordinates(self, R: FloatArray) -> FloatArray:
+        """The task's orientation coordinates of world orientations ``R: (..., 3, 3)``."""
+        return np.asarray(rotation_vector(R)[..., list(self.angular_rows)])
+
+
 class CyclePath(Path):
     """A closed task trajectory by ``τ``; see the module docstring.
 
@@ -82,31 +132,17 @@ class CyclePath(Path):
     def __init__(
         self, *, start: ArrayLike, task_names: Sequence[str], orientation: ArrayLike | None
     ) -> None:
-        names = tuple(task_names)
-        p0 = as_vector(start, "start")
-        d = p0.shape[0]
-        self._names, self.p0 = names, p0
-        self.planar = "phi" in names
-        angular = names[d:]
-        if not self.planar and any(n not in COMPONENTS[3:] for n in angular):
-            raise PathError(f"task rows {list(names)} do not begin with {d} position rows")
-        self.angular_rows = tuple(COMPONENTS[3:].index(n) for n in angular if n != "phi")
-        self.turns = bool(angular)  # whether the task has orientation rows
-        self.turn_size = 1 if self.planar else 3
-        self.R0, self.phi0 = self._orientation(orientation)
+        layout = TaskLayout.build(start, task_names, orientation)
+        self.layout = layout
+        self._names, self.p0 = layout.names, layout.p0
+        self.planar, self.angular_rows, self.turns = (
+            layout.planar,
+            layout.angular_rows,
+            layout.turns,
+        )
+        self.turn_size = layout.turn_size
+        self.R0, self.phi0 = layout.R0, layout.phi0
         self.period = float("nan")
-
-    def _orientation(self, orientation: ArrayLike | None) -> tuple[FloatArray, float]:
-        if not self.turns:
-            return np.eye(3), 0.0
-        if orientation is None:
-            raise PathError("orientation: a task with orientation rows needs the start's")
-        if self.planar:
-            return np.eye(3), float(np.asarray(orientation, dtype=np.float64))
-        R0 = np.asarray(orientation, dtype=np.float64)
-        if R0.shape != (3, 3) or not np.allclose(R0 @ R0.T, np.eye(3), atol=1e-9):
-            raise PathError("orientation: R₀ must be a 3×3 rotation matrix")
-        return R0, 0.0
 
     def _close(
         self,

@@ -38,9 +38,9 @@ from repik._validation import FloatArray, as_float_array
 from repik.errors import PathError
 from repik.manipulators.base import Manipulator
 from repik.manipulators.tasks import rotation_vector
-from repik.simulation.cycle_path import CyclePath, start_pose
+from repik.simulation.cycle_path import CyclePath, TaskLayout, start_pose
 
-__all__ = ["UNIT_TOL", "WaypointPath", "quaternion_matrix"]
+__all__ = ["UNIT_TOL", "WaypointPath", "quaternion_matrix", "waypoint_turns"]
 
 UNIT_TOL = 1e-9  # | ‖q‖ − 1 | of a waypoint quaternion
 COINCIDE = 1e-9  # m: consecutive waypoints closer than this coincide
@@ -55,6 +55,45 @@ def quaternion_matrix(q: FloatArray) -> FloatArray:
         (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
     ]
     return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def waypoint_turns(
+    layout: TaskLayout, rotations: ArrayLike | None, quaternions: ArrayLike | None, k: int
+) -> FloatArray:
+    """The rotation-vector (or heading) offsets of ``k`` waypoints, ``(k, 3 | 1)``, from
+    ``rotations`` or ``quaternions`` (zeros without either), checked as the module says."""
+    size = layout.turn_size
+    if rotations is not None and quaternions is not None:
+        raise PathError("rotations: give one of rotations and quaternions, not both")
+    if (rotations is not None or quaternions is not None) and not layout.turns:
+        key = "rotations" if rotations is not None else "quaternions"
+        raise PathError(f"{key}: the task has no orientation rows to turn")
+    if quaternions is not None:
+        if layout.planar:
+            raise PathError("quaternions: a planar pose turns by heading rotations")
+        Q = as_float_array(quaternions, "quaternions")
+        if Q.shape != (k, 4) or not np.all(np.isfinite(Q)):
+            raise PathError(f"quaternions: must be {k} finite (w, x, y, z), got {Q.shape}")
+        for i, norm in enumerate(np.linalg.norm(Q, axis=-1)):
+            if abs(norm - 1.0) > UNIT_TOL:
+                raise PathError(f"quaternions[{i + 1}]: not a unit quaternion (‖q‖ = {norm:.12g})")
+        turns = rotation_vector(quaternion_matrix(Q))
+    elif rotations is not None:
+        R = as_float_array(rotations, "rotations")
+        R = R.reshape(k, 1) if layout.planar and R.shape == (k,) else R
+        if R.shape != (k, size) or not np.all(np.isfinite(R)):
+            raise PathError(f"rotations: must be {k} finite rows of {size}, got {R.shape}")
+        turns = R
+    else:
+        return np.zeros((k, size))
+    if not layout.planar:
+        for i, angle in enumerate(np.linalg.norm(turns, axis=-1)):
+            if angle >= np.pi - 1e-9:
+                raise PathError(
+                    f"rotations[{i + 1}]: turns by {angle:.6g} rad from the start; the "
+                    "interpolation needs less than π"
+                )
+    return np.asarray(turns, dtype=np.float64)
 
 
 class WaypointPath(CyclePath):
@@ -101,7 +140,7 @@ class WaypointPath(CyclePath):
         knots = np.concatenate([[0.0], np.cumsum(chords)]) / chords.sum()
         knots[-1] = 1.0
         self.knots = knots
-        turns = self._turns(rotations, quaternions, k)
+        turns = waypoint_turns(self.layout, rotations, quaternions, k)
         self.position_spline = CubicSpline(knots, loop, bc_type="periodic")
         self._position_rate = self.position_spline.derivative()
         loop_r = np.concatenate(
@@ -111,45 +150,6 @@ class WaypointPath(CyclePath):
         self.turn_spline = CubicSpline(knots, loop_r, bc_type="periodic")
         self._turn_rate_spline = self.turn_spline.derivative()
         self._close(period, speed, knots, split=True)
-
-    def _turns(
-        self, rotations: ArrayLike | None, quaternions: ArrayLike | None, k: int
-    ) -> FloatArray:
-        """The rotation-vector (or heading) offsets of the waypoints: ``(k, 3 | 1)``."""
-        size = self.turn_size
-        if rotations is not None and quaternions is not None:
-            raise PathError("rotations: give one of rotations and quaternions, not both")
-        if (rotations is not None or quaternions is not None) and not self.turns:
-            key = "rotations" if rotations is not None else "quaternions"
-            raise PathError(f"{key}: the task has no orientation rows to turn")
-        if quaternions is not None:
-            if self.planar:
-                raise PathError("quaternions: a planar pose turns by heading rotations")
-            Q = as_float_array(quaternions, "quaternions")
-            if Q.shape != (k, 4) or not np.all(np.isfinite(Q)):
-                raise PathError(f"quaternions: must be {k} finite (w, x, y, z), got {Q.shape}")
-            for i, norm in enumerate(np.linalg.norm(Q, axis=-1)):
-                if abs(norm - 1.0) > UNIT_TOL:
-                    raise PathError(
-                        f"quaternions[{i + 1}]: not a unit quaternion (‖q‖ = {norm:.12g})"
-                    )
-            turns = rotation_vector(quaternion_matrix(Q))
-        elif rotations is not None:
-            R = as_float_array(rotations, "rotations")
-            R = R.reshape(k, 1) if self.planar and R.shape == (k,) else R
-            if R.shape != (k, size) or not np.all(np.isfinite(R)):
-                raise PathError(f"rotations: must be {k} finite rows of {size}, got {R.shape}")
-            turns = R
-        else:
-            return np.zeros((k, size))
-        if not self.planar:
-            for i, angle in enumerate(np.linalg.norm(turns, axis=-1)):
-                if angle >= np.pi - 1e-9:
-                    raise PathError(
-                        f"rotations[{i + 1}]: turns by {angle:.6g} rad from the start; the "
-                        "interpolation needs less than π"
-                    )
-        return np.asarray(turns, dtype=np.float64)
 
     @classmethod
     def for_arm(
