@@ -23,7 +23,13 @@ from pathlib import Path
 from repik.errors import InputError
 
 MIB = 2**20
-INPUT_CAPS = {"TOML": 4, "design": 64, "URDF": 8, "starts": 256}  # MiB, by kind of file
+INPUT_CAPS = {
+    "TOML": 4,
+    "design": 64,
+    "URDF": 8,
+    "starts": 256,
+    "trajectory": 64,
+}  # MiB, by kind of file
 CAP_VARIABLE = "REPIK_MAX_INPUT_MIB"
 KINDS = {
     stat.S_IFIFO: "a named pipe",

@@ -47,7 +47,7 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
     within its limits.
 
 ``[path]`` (required)
-    ``kind``: ``"circle"``, ``"polygon"``, ``"expression"`` or ``"waypoints"``. The
+    ``kind``: ``"circle"``, ``"polygon"``, ``"expression"``, ``"waypoints"`` or ``"file"``. The
     path starts and ends at the start point ``p₀``, the position part of ``f(q)`` (2-D
     for planar arms, 2- or 3-D for spatial ones); the other task coordinates are held
     at their start values unless an expression or waypoint path turns them.
@@ -89,6 +89,14 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
       (``R = exp([r]×) R₀``); every waypoint is a breakpoint. ``corners`` (boolean,
       default false): straight segments at constant speed instead, the orientation
       slerped along each (:mod:`repik.simulation.segment_path`).
+    - file (:mod:`repik.experiment.trajectory_file`): ``file`` (string, required): a
+      CSV file with a header, or a ``.npy`` array, relative to the experiment file's
+      folder, one sampled cycle: ``t,x,y,z,qw,qx,qy,qz`` for a 6-D pose task (time in
+      s, the absolute pose in the base frame, a unit quaternion scalar first), the
+      task's position columns (and ``qw … qz``, or ``phi`` for a planar pose) for
+      others. The first row must match ``f(q0)`` to 1e-6, the last closes the cycle
+      (the first row's pose; its time less the first's is the period); periodic
+      cubic splines interpolate the samples. A bad row is named in the message.
     - ``start`` (a point, optional): ``p₀`` written out as a check; it must equal
       the position part of ``f(q)`` within 1e-9 m.
     - ``speed`` (number > 0, default 1.0): m/s along the path (circles, polygons).

@@ -6,6 +6,7 @@ Each reader validates its section and builds the object it describes; see
 
 from __future__ import annotations
 
+import pathlib
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -16,6 +17,7 @@ from repik._validation import FloatArray
 from repik.errors import PathError
 from repik.experiment.fields import Table
 from repik.experiment.robots import joint_limits
+from repik.experiment.trajectory_file import read_trajectory
 from repik.inverses.base import SINGULARITY_TOL, kinematic_margin
 from repik.limits import MAX_CYCLES, MAX_STEPS_PER_CYCLE, SPEED_RANGE
 from repik.manipulators.base import Manipulator
@@ -51,6 +53,7 @@ PATH_KEYS: dict[str, tuple[str, ...]] = {
         "start",
         "cycles",
     ),
+    "file": ("kind", "file", "start", "cycles"),
 }
 INTEGRATOR_KEYS = {"adaptive": ("method", "rtol", "atol"), "fixed": ("method", "steps_per_cycle")}
 START_TOL = 1e-9  # m: the simulator's default start_tol
@@ -94,10 +97,15 @@ def read_start(table: Table, arm: Manipulator) -> FloatArray:
 
 
 def read_path(
-    table: Table, arm: Manipulator, q0: FloatArray, notes: list[str] | None = None
+    table: Table,
+    arm: Manipulator,
+    q0: FloatArray,
+    notes: list[str] | None = None,
+    folder: pathlib.Path | None = None,
 ) -> tuple[Path, float, int]:
     """The closed path of ``[path]`` through ``f(q0)``, the speed (m/s) and the cycles;
-    what was adjusted on the way (``in_plane = "project"``) is appended to ``notes``."""
+    what was adjusted on the way (``in_plane = "project"``) is appended to ``notes``. A
+    trajectory ``file`` is relative to ``folder`` (the working directory when ``None``)."""
     kind = table.choice("kind", tuple(PATH_KEYS))
     table.only(PATH_KEYS[kind], f" for a {kind} path")
     start = arm.fk(q0)[: arm.position_dim]
@@ -111,6 +119,13 @@ def read_path(
     if kind == "waypoints":
         loop = _waypoints(table, arm, q0)
         return loop, loop.speed, cycles
+    if kind == "file":
+        file = pathlib.Path(table.text("file"))
+        with table.building("file"):
+            sampled = read_trajectory(
+                file if folder is None or file.is_absolute() else folder / file, arm, q0
+            )
+        return sampled, sampled.speed, cycles
     path: Path = _circle(table, start, notes) if kind == "circle" else _polygon(table, start)
     speed = table.number("speed", 1.0, positive=True, within=SPEED_RANGE)
     return path, speed, cycles

@@ -83,7 +83,7 @@ def parse_experiment(
     arm = read_robot(root.table("robot"), where)
     q0 = read_start(root.table("start"), arm)
     notes: list[str] = []
-    path, speed, cycles = read_path(root.table("path"), arm, q0, notes)
+    path, speed, cycles = read_path(root.table("path"), arm, q0, notes, where)
     integrator = (
         read_integrator(root.table("integrator"), path.n_pieces)
         if "integrator" in root

@@ -101,7 +101,9 @@ class WaypointPath(CyclePath):
 
     ``positions: (k, d)`` offsets; ``rotations: (k, 3)`` (spatial; ``(k, 1)`` or
     ``(k,)`` heading offsets for a planar pose) or ``quaternions: (k, 4)``, at most one
-    of them; exactly one of ``period`` and ``speed``. ``start``, ``task_names`` and
+    of them; exactly one of ``period`` and ``speed``. ``knots: (k + 2,)``, from 0 to 1
+    and strictly increasing, replaces the chord-length parameter (the waypoints' times
+    over the period, for a sampled trajectory). ``start``, ``task_names`` and
     ``orientation`` as for :class:`~repik.simulation.cycle_path.CyclePath`;
     :meth:`for_arm` reads them from an arm at ``q0``.
     """
@@ -117,6 +119,7 @@ class WaypointPath(CyclePath):
         orientation: ArrayLike | None = None,
         period: float | None = None,
         speed: float | None = None,
+        knots: ArrayLike | None = None,
     ) -> None:
         super().__init__(start=start, task_names=task_names, orientation=orientation)
         d = self.dim
@@ -131,25 +134,35 @@ class WaypointPath(CyclePath):
         k = len(P)
         loop = np.concatenate([np.zeros((1, d)), P, np.zeros((1, d))])
         chords = np.linalg.norm(np.diff(loop, axis=0), axis=-1)
-        for i, chord in enumerate(chords):
+        for i, chord in enumerate(chords if knots is None else ()):
             if chord <= COINCIDE:
                 which = f"positions[{i + 1}]" if i < k else f"positions[{k}]"
                 other = "the start" if i in (0, k) else f"positions[{i}]"
                 raise PathError(f"{which}: coincides with {other}; the chord has zero length")
         self.waypoints = P
-        knots = np.concatenate([[0.0], np.cumsum(chords)]) / chords.sum()
-        knots[-1] = 1.0
-        self.knots = knots
+        if knots is None:
+            nodes = np.concatenate([[0.0], np.cumsum(chords)]) / chords.sum()
+            nodes[-1] = 1.0
+        else:
+            nodes = as_float_array(knots, "knots")
+            if (
+                nodes.shape != (k + 2,)
+                or nodes[0] != 0.0
+                or nodes[-1] != 1.0
+                or np.any(np.diff(nodes) <= 0.0)
+            ):
+                raise PathError(f"knots: must rise strictly from 0 to 1 in {k + 2} values")
+        self.knots = nodes
         turns = waypoint_turns(self.layout, rotations, quaternions, k)
-        self.position_spline = CubicSpline(knots, loop, bc_type="periodic")
+        self.position_spline = CubicSpline(nodes, loop, bc_type="periodic")
         self._position_rate = self.position_spline.derivative()
         loop_r = np.concatenate(
             [np.zeros((1, self.turn_size)), turns, np.zeros((1, self.turn_size))]
         )
         self.turn_waypoints = turns
-        self.turn_spline = CubicSpline(knots, loop_r, bc_type="periodic")
+        self.turn_spline = CubicSpline(nodes, loop_r, bc_type="periodic")
         self._turn_rate_spline = self.turn_spline.derivative()
-        self._close(period, speed, knots, split=True)
+        self._close(period, speed, nodes, split=True)
 
     @classmethod
     def for_arm(
