@@ -15,8 +15,11 @@ The pipeline, one front door per workflow:
   holding a :class:`DesignedInverse`), :func:`design_method1` (the PDE method for the
   PPR arm, eqs. (20)–(28)) and :func:`design_direct` / :func:`paper_direct_design`
   (eqs. (16), (29)–(34));
-- simulation: :func:`simulate` on closed :class:`Polygon` / :class:`Circle` paths,
-  :func:`simulate_fixed` and the batched :func:`integrate_batch` at fixed steps;
+- simulation: :func:`simulate` on closed :class:`Polygon` / :class:`Circle` paths and
+  :class:`ExpressionPath` and :class:`WaypointPath` task trajectories (orientation
+  included), with optional
+  task-space feedback, :func:`simulate_fixed` and the batched :func:`integrate_batch`
+  at fixed steps;
 - the paper end to end: :func:`reproduce_paper`; experiment files:
   :func:`load_experiment`, :func:`run_experiment`, and drift maps from many starts,
   :func:`drift_map`.
@@ -66,8 +69,10 @@ from repik.scalar import ScalarFunction
 from repik.simulation import (
     BatchResult,
     Circle,
+    ExpressionPath,
     Polygon,
     SimulationResult,
+    WaypointPath,
     integrate_batch,
     paper_square,
     simulate,
@@ -86,6 +91,7 @@ __all__ = [
     "DirectResult",
     "DriftMap",
     "ExperimentResult",
+    "ExpressionPath",
     "GeneralizedInverse",
     "InputError",
     "KinematicSingularityError",
@@ -105,6 +111,7 @@ __all__ = [
     "SimulationResult",
     "SingularityError",
     "SymbolicReport",
+    "WaypointPath",
     "WeightedPseudoinverse",
     "__version__",
     "check_lie_bracket",

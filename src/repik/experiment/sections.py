@@ -6,19 +6,27 @@ Each reader validates its section and builds the object it describes; see
 
 from __future__ import annotations
 
+import pathlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 
 from repik._validation import FloatArray
+from repik.errors import PathError
 from repik.experiment.fields import Table
 from repik.experiment.robots import joint_limits
+from repik.experiment.trajectory_file import read_trajectory
 from repik.inverses.base import SINGULARITY_TOL, kinematic_margin
 from repik.limits import MAX_CYCLES, MAX_STEPS_PER_CYCLE, SPEED_RANGE
 from repik.manipulators.base import Manipulator
+from repik.simulation.expression_path import ExpressionPath, cycle_expressions
 from repik.simulation.paths import DIRECTIONS, REL_TOL, Circle, Path, Polygon
+from repik.simulation.segment_path import SegmentLoop
 from repik.simulation.simulate import METHODS
 from repik.simulation.tableaus import FIXED_METHODS
+from repik.simulation.waypoint_path import WaypointPath
 
 PATH_KEYS: dict[str, tuple[str, ...]] = {
     "circle": (
@@ -33,6 +41,19 @@ PATH_KEYS: dict[str, tuple[str, ...]] = {
         "cycles",
     ),
     "polygon": ("kind", "vertices", "vertex_offsets", "start", "speed", "cycles"),
+    "expression": ("kind", "period", "offset", "rotation", "start", "cycles"),
+    "waypoints": (
+        "kind",
+        "positions",
+        "rotations",
+        "quaternions",
+        "speed",
+        "period",
+        "corners",
+        "start",
+        "cycles",
+    ),
+    "file": ("kind", "file", "start", "cycles"),
 }
 INTEGRATOR_KEYS = {"adaptive": ("method", "rtol", "atol"), "fixed": ("method", "steps_per_cycle")}
 START_TOL = 1e-9  # m: the simulator's default start_tol
@@ -76,19 +97,38 @@ def read_start(table: Table, arm: Manipulator) -> FloatArray:
 
 
 def read_path(
-    table: Table, arm: Manipulator, q0: FloatArray, notes: list[str] | None = None
+    table: Table,
+    arm: Manipulator,
+    q0: FloatArray,
+    notes: list[str] | None = None,
+    folder: pathlib.Path | None = None,
 ) -> tuple[Path, float, int]:
     """The closed path of ``[path]`` through ``f(q0)``, the speed (m/s) and the cycles;
-    what was adjusted on the way (``in_plane = "project"``) is appended to ``notes``."""
+    what was adjusted on the way (``in_plane = "project"``) is appended to ``notes``. A
+    trajectory ``file`` is relative to ``folder`` (the working directory when ``None``)."""
     kind = table.choice("kind", tuple(PATH_KEYS))
     table.only(PATH_KEYS[kind], f" for a {kind} path")
     start = arm.fk(q0)[: arm.position_dim]
     if "start" in table:
         _check_start(table, start)
     notes = [] if notes is None else notes
-    path = _circle(table, start, notes) if kind == "circle" else _polygon(table, start)
+    cycles = table.integer("cycles", 1, minimum=1, maximum=MAX_CYCLES)
+    if kind == "expression":
+        expression = _expression(table, arm, q0)
+        return expression, expression.speed, cycles
+    if kind == "waypoints":
+        loop = _waypoints(table, arm, q0)
+        return loop, loop.speed, cycles
+    if kind == "file":
+        file = pathlib.Path(table.text("file"))
+        with table.building("file"):
+            sampled = read_trajectory(
+                file if folder is None or file.is_absolute() else folder / file, arm, q0
+            )
+        return sampled, sampled.speed, cycles
+    path: Path = _circle(table, start, notes) if kind == "circle" else _polygon(table, start)
     speed = table.number("speed", 1.0, positive=True, within=SPEED_RANGE)
-    return path, speed, table.integer("cycles", 1, minimum=1, maximum=MAX_CYCLES)
+    return path, speed, cycles
 
 
 def read_integrator(table: Table, pieces: int = 1) -> Integrator:
@@ -206,6 +246,80 @@ def _polygon(table: Table, start: FloatArray) -> Polygon:
             "area and every control retraces its way back",
         )
     return polygon
+
+
+def _expression(table: Table, arm: Manipulator, q0: FloatArray) -> ExpressionPath:
+    """The expression path of ``[path]`` (:mod:`repik.simulation.expression_path`)."""
+    period = table.number("period", positive=True)
+    d, angular = arm.position_dim, arm.m - arm.position_dim
+    offset = _texts(table, "offset")
+    with table.building("offset"):
+        cycle_expressions(offset, d, "offset")
+    rotation = None
+    if "rotation" in table:
+        if not angular:
+            raise table.error("rotation", "the task has no orientation rows to turn")
+        rotation = _texts(table, "rotation")
+        size = 1 if "phi" in arm.task_names else 3
+        with table.building("rotation"):
+            cycle_expressions(rotation, size, "rotation")
+    with table.building("offset"):
+        path = ExpressionPath.for_arm(arm, q0, offset, period=period, rotation=rotation)
+    low, high = SPEED_RANGE
+    if not low <= path.speed <= high:
+        raise table.error(
+            "period",
+            f"gives a mean speed of {path.speed:.3g} m/s over the {path.length:.3g} m cycle, "
+            f"outside [{low:g}, {high:g}] m/s",
+        )
+    return path
+
+
+def _waypoints(table: Table, arm: Manipulator, q0: FloatArray) -> WaypointPath | SegmentLoop:
+    """The waypoint loop of ``[path]`` (:mod:`repik.simulation.waypoint_path`)."""
+    given = [key for key in ("period", "speed") if key in table]
+    if len(given) != 1:
+        raise table.error("period", "give exactly one of period (s) and speed (m/s)")
+    period = table.number("period", positive=True) if "period" in table else None
+    speed = table.number("speed", positive=True, within=SPEED_RANGE) if "speed" in table else None
+    positions = table.points("positions", arm.position_dim)
+    rotations = table.numbers("rotations") if "rotations" in table else None
+    quaternions = table.numbers("quaternions") if "quaternions" in table else None
+    key = "quaternions" if quaternions is not None else "rotations"
+    corners = table.get("corners", False)
+    if not isinstance(corners, bool):
+        raise table.error("corners", f"must be true or false, got {corners!r}")
+    kind = SegmentLoop if corners else WaypointPath
+    with _building_waypoints(table, key if key in table else "positions"):
+        return kind.for_arm(
+            arm,
+            q0,
+            positions,
+            rotations=rotations,
+            quaternions=quaternions,
+            period=period,
+            speed=speed,
+        )
+
+
+@contextmanager
+def _building_waypoints(table: Table, fallback: str) -> Iterator[None]:
+    """A :class:`PathError` of the loop under the key its message starts with."""
+    try:
+        yield
+    except PathError as exc:
+        text = str(exc)
+        head = text.split(":", 1)[0].split("[", 1)[0]
+        key = head if head in PATH_KEYS["waypoints"] else fallback
+        raise table.error(key, text) from exc
+
+
+def _texts(table: Table, key: str) -> list[str]:
+    """The list of expression strings ``key`` (required)."""
+    value = table.get(key)
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise table.error(key, "must be a list of expression strings in t")
+    return value
 
 
 def _one_of(table: Table, absolute: str, relative: str) -> str:

@@ -83,13 +83,21 @@ def parse_experiment(
     arm = read_robot(root.table("robot"), where)
     q0 = read_start(root.table("start"), arm)
     notes: list[str] = []
-    path, speed, cycles = read_path(root.table("path"), arm, q0, notes)
+    path, speed, cycles = read_path(root.table("path"), arm, q0, notes, where)
     integrator = (
         read_integrator(root.table("integrator"), path.n_pieces)
         if "integrator" in root
         else Integrator()
     )
     controls = read_controls(root, arm, q0, where)
+    if integrator.fixed_step:
+        for table, control in zip(root.tables("control"), controls, strict=True):
+            if control.feedback:
+                raise table.error(
+                    "feedback",
+                    f"task-space feedback needs an adaptive [integrator] method, not "
+                    f"{integrator.method!r}",
+                )
     return Experiment(
         plain(data), arm, q0, path, speed, cycles, integrator, controls, source, tuple(notes)
     )

@@ -1,11 +1,15 @@
 """Cyclic simulation: closed end-effector paths and the integration of ``q̇ = G(q) ẋ``."""
 
 from repik.simulation.batch import BatchResult, integrate_batch
+from repik.simulation.expression_path import ExpressionPath
+from repik.simulation.feedback import task_error_vector
 from repik.simulation.fixed import simulate_fixed
 from repik.simulation.paths import Circle, Path, Polygon, paper_square
+from repik.simulation.segment_path import SegmentLoop
 from repik.simulation.simulate import METHODS, SimulationResult, simulate
 from repik.simulation.starts import Projection, project_starts, sample_box, translated
 from repik.simulation.tableaus import FIXED_METHODS, TABLEAUS, Tableau
+from repik.simulation.waypoint_path import WaypointPath
 
 __all__ = [
     "FIXED_METHODS",
@@ -13,16 +17,20 @@ __all__ = [
     "TABLEAUS",
     "BatchResult",
     "Circle",
+    "ExpressionPath",
     "Path",
     "Polygon",
     "Projection",
+    "SegmentLoop",
     "SimulationResult",
     "Tableau",
+    "WaypointPath",
     "integrate_batch",
     "paper_square",
     "project_starts",
     "sample_box",
     "simulate",
     "simulate_fixed",
+    "task_error_vector",
     "translated",
 ]
