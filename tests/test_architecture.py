@@ -228,6 +228,16 @@ def private_imports(module: Module) -> list[str]:
     package's private submodule may be imported by the package's own modules."""
     known, found = modules(), []
     for node in ast.walk(module.tree):
+        if isinstance(node, ast.Import):  # import repik.fast._drivers
+            for alias in node.names:
+                parts = alias.name.split(".")
+                for k, part in enumerate(parts):
+                    package = ".".join(parts[:k])
+                    if part.startswith("_") and not part.startswith("__"):
+                        if not module.name.startswith(package + "."):
+                            found.append(f"{module.path.relative_to(ROOT)}:{node.lineno} {part}")
+                        break
+            continue
         if not isinstance(node, ast.ImportFrom):
             continue
         source = imported_from(module, node)
@@ -256,6 +266,8 @@ def test_private_attributes_of_other_objects_are_only_documented_kernels() -> No
                 continue
             if isinstance(base, ast.Name) and base.id in {"self", "cls"}:
                 continue
+            if isinstance(base, ast.Call) and getattr(base.func, "id", None) == "super":
+                continue  # a subclass calling the hook it overrides
             if attr not in kernels and attr not in FOREIGN_PRIVATE:
                 found.append(f"{module.path.relative_to(ROOT)}:{node.lineno} .{attr}")
     assert not found, "private attributes read from other objects: " + "; ".join(found)
@@ -272,6 +284,8 @@ def test_private_attributes_of_other_objects_are_only_documented_kernels() -> No
         ("from repik.fast import _drivers as d\n", []),
         ("from . import _drivers\n", []),
         ("from ..simulation.simulate import _Setup\n", ["src/repik/fast/compiled.py:1 _Setup"]),
+        ("import repik.simulation._hidden\n", ["src/repik/fast/compiled.py:1 _hidden"]),
+        ("import repik.fast._drivers\n", []),
     ],
 )
 def test_the_private_import_rule_reads_source_as_intended(

@@ -520,7 +520,7 @@ def _check(args: argparse.Namespace) -> int:
 
     spec = load_check(args.check)
     out_dir = _default_out(args, args.check, OUT_SUFFIXES["check"])
-    report = run_check(spec, progress=_reporter(args))
+    report = run_check(spec, progress=_reporter(args), residual_map=not args.no_figures)
 
     def figures(out: Path) -> list[Path]:
         from repik.report.figures_check import check_figures

@@ -24,7 +24,15 @@ RADIUS_MAX = 100.0  # m: a check or verification circle
 
 
 def free_memory() -> int | None:
-    """Bytes of memory available now (``None`` where the system does not say)."""
+    """Bytes of memory available now, reclaimable page cache included (Linux's
+    ``MemAvailable``; elsewhere the free pages), ``None`` where the system does not say."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as info:
+            for line in info:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
     try:
         return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (AttributeError, OSError, ValueError):
@@ -44,5 +52,5 @@ def require_memory(need: float, what: str, *, force: bool = False) -> None:
         return
     raise InputError(
         f"{what} would need about {size_text(need)} of memory, more than the "
-        f"{size_text(free)} free; pass --force-large to run it anyway"
+        f"{size_text(free)} free; pass --force-large (force_large=True) to run it anyway"
     )

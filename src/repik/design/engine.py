@@ -1,6 +1,6 @@
 """The design engine: the repeatable inverse nearest to a desired one, verified.
 
-:func:`design` minimises ``C = ∫_Ω ‖G_r − G_d‖²_F dq`` (eq. (16); its ``r > 1`` form in
+:func:`design_inverse` minimises ``C = ∫_Ω ‖G_r − G_d‖²_F dq`` (eq. (16); its ``r > 1`` form in
 :mod:`repik.design.span`) over ``V = B(q) A`` for any arm, any registered desired
 inverse and any :class:`~repik.design.bases.GradientBasis`, on a
 :class:`~repik.region.Quadrature` (tensor Gauss–Legendre for few free joints, scrambled

@@ -37,7 +37,7 @@ RADII = (0.05, 0.025, 0.0125, 0.00625)  # m: the default circles, largest first
 
 @dataclass(frozen=True)
 class VerifyOptions:
-    """What :func:`design` checks after optimising (see the module docstring, item 3).
+    """What :func:`design_inverse` checks after optimising (see the module docstring, item 3).
 
     ``start``: the circle's start configuration (default: the region's centre);
     ``radius`` (m; ``None``: the largest of :data:`RADII` that keeps the desired

@@ -6,7 +6,7 @@ Sections: ``[robot]`` exactly as in experiment files; ``[region]`` ``lower``/``u
 ``gradient``; a design's ``file``, relative to the check file) and an optional
 ``name``; optional ``[check]`` with ``samples`` (Lie bracket points, default 512),
 ``seed`` (0), ``start`` (in the region; default its centre), ``radius`` (m, 0.05) and
-``cycles`` (3) of the cyclic path, :func:`~repik.design.engine.verification_circle`.
+``cycles`` (3) of the cyclic path, :func:`~repik.design.verification.verification_circle`.
 
 :func:`run_check` computes
 
@@ -16,7 +16,9 @@ Sections: ``[robot]`` exactly as in experiment files; ``[region]`` ``lower``/``u
    ``singularity_tol``) or the residual is not finite are counted and left out;
 2. the drift per cycle on the circle through ``start`` (adaptive DOP853, ``rtol = atol
    = 1e-12``, 1 m/s), and the largest joint speed; a singularity on the way is
-   reported as its message instead of a drift.
+   reported as its message instead of a drift;
+3. for 3-joint arms, the residual over a grid of the region's last two free joints
+   (the others at ``start``), the :class:`ResidualMap` its figure draws.
 """
 
 from __future__ import annotations
@@ -313,8 +315,14 @@ def _inverse(
         return name, make_inverse(kind, arm, **parameters)
 
 
-def run_check(spec: CheckSpec, progress: Callable[[str], None] | None = None) -> CheckReport:
-    """The Lie bracket statistics and the drift of the module docstring."""
+def run_check(
+    spec: CheckSpec,
+    progress: Callable[[str], None] | None = None,
+    *,
+    residual_map: bool = True,
+) -> CheckReport:
+    """The Lie bracket statistics and the drift of the module docstring, and (for a
+    3-joint arm with a free joint, unless ``residual_map`` is false) item 3's map."""
     say = progress or (lambda message: None)
     timings: dict[str, float] = {}
     began = time.perf_counter()
@@ -326,12 +334,13 @@ def run_check(spec: CheckSpec, progress: Callable[[str], None] | None = None) ->
     say(f"simulating {spec.cycles} cycle(s) of a {spec.radius:g} m circle")
     drift = drift_check(spec.inverse, spec.start, spec.radius, spec.cycles)
     timings["drift"] = time.perf_counter() - began
-    residual_map = None
-    if spec.manipulator.n == 3 and spec.region.free:
+    grid = None
+    if residual_map and spec.manipulator.n == 3 and spec.region.free:
         began = time.perf_counter()
-        residual_map = residual_grid(spec.inverse, spec.region, spec.start)
+        say(f"Lie bracket residuals on a {MAP_GRID}-point grid over the last free joints")
+        grid = residual_grid(spec.inverse, spec.region, spec.start)
         timings["residual_map"] = time.perf_counter() - began
-    return CheckReport(spec, bracket, drift, timings, residual_map)
+    return CheckReport(spec, bracket, drift, timings, grid)
 
 
 def residual_grid(

@@ -36,7 +36,7 @@ from repik.inverses.base import GeneralizedInverse
 from repik.inverses.registry import make_inverse
 from repik.limits import MAX_CYCLES, MAX_OPTIMISER_STARTS, MAX_POINTS, RADIUS_MAX
 from repik.manipulators.base import Manipulator
-from repik.region import RULES, Box
+from repik.region import RULES, TENSOR_MAX_DIM, Box
 
 SECTIONS = (
     "robot",
@@ -132,6 +132,14 @@ def parse_design_spec(
     quad.only(("rule", "points", "seed"))
     rule = quad.choice("rule", ("auto", *RULES), "auto")
     points = quad.integer("points", minimum=1, maximum=MAX_POINTS) if "points" in quad else None
+    free = len(region.free)
+    tensor = rule == "gauss-legendre" or (rule == "auto" and free <= TENSOR_MAX_DIM)
+    if tensor and points is not None and points**free > MAX_POINTS:
+        raise quad.error(
+            "points",
+            f"{points} Gauss–Legendre points per joint over {free} free joints make "
+            f'{points}^{free} nodes, more than {MAX_POINTS}; use fewer, or rule = "sobol"',
+        )
     seed = quad.integer("seed", 0)
     opt = root.table("optimiser") if "optimiser" in root else Table({}, "[optimiser]", source)
     opt.only(("starts",))
@@ -273,7 +281,7 @@ def run_design(
     sweep: tuple[SweepPoint, ...] = ()
     if spec.sweep:
         began = time.perf_counter()
-        sweep = _sweep(spec, result, say)
+        sweep = _sweep(spec, result, say, force_large)
         timings["sweep"] = time.perf_counter() - began
     pde = None
     if spec.depends_on is not None:
@@ -310,7 +318,7 @@ def sweep_families(families: tuple[dict[str, Any], ...]) -> list[tuple[str, list
 
 
 def _sweep(
-    spec: DesignSpec, final: DesignResult, say: Callable[[str], None]
+    spec: DesignSpec, final: DesignResult, say: Callable[[str], None], force_large: bool
 ) -> tuple[SweepPoint, ...]:
     points = []
     prefixes = sweep_families(spec.families)
@@ -334,6 +342,7 @@ def _sweep(
                 seed=spec.seed,
                 starts=spec.starts,
                 verify=None,
+                force_large=force_large,
             )
             points.append(SweepPoint(label, basis.size, result.cost))
         except (DesignError, InputError) as exc:

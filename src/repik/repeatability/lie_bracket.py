@@ -56,6 +56,7 @@ from numpy.typing import ArrayLike
 from repik._validation import FloatArray, count
 from repik.errors import InputError
 from repik.inverses.base import GeneralizedInverse
+from repik.limits import MAX_POINTS
 from repik.region import Box
 
 ROUNDOFF_SHARE = 1e-3  # η: cross-span parts below η of the terms' size count as round-off
@@ -202,7 +203,7 @@ def check_lie_bracket(
     :class:`~repik.errors.SingularityError` if a point is singular for ``G``.
     """
     if isinstance(where, Box):
-        samples = count(samples, "samples")
+        samples = count(samples, "samples", maximum=MAX_POINTS)
         if where.n != inverse.n:
             raise InputError(f"region has {where.n} joints, the arm has {inverse.n}")
         points = where.sample(samples, seed) if where.free else where.lower[None]

@@ -35,6 +35,7 @@ from repik._trig import trig_reduce
 from repik._validation import FloatArray, count, positive
 from repik.errors import InputError, UnknownNameError
 from repik.inverses.base import GeneralizedInverse
+from repik.limits import MAX_POINTS
 from repik.region import Box
 
 Test = Literal["integrability", "bracket", "curl"]
@@ -185,7 +186,7 @@ def check_symbolic(
     if all(e == 0 for e in simplified):
         return report("identically zero", None, None, 0)
     box = region or Box(np.full(n, -np.pi), np.full(n, np.pi))
-    points = box.sample(samples, seed)
+    points = box.sample(count(samples, "samples", maximum=MAX_POINTS), seed)
     live = [k for k, e in enumerate(simplified) if e != 0]
     values = _normalised_values(condition, live, points, n)
     finite = np.isfinite(values)

@@ -178,6 +178,8 @@ def _map(result: DriftMap, pair: tuple[int, int]) -> Figure:
         ax.legend(fontsize="x-small", loc="best")
     if points is not None:
         label = f"drift after one cycle ‖q_end(1) − q₀‖ ({_unit(result)})"
+        if any(np.any(d <= FLOOR) for d in drifts):
+            label += f"; below {FLOOR:.0e} drawn at {FLOOR:.0e}"
         fig.colorbar(points, ax=axes, label=label)
     return fig
 
@@ -193,8 +195,9 @@ def _per_cycle(result: DriftMap) -> Figure:
         drift = control.drift[control.completed]
         if not drift.size:
             continue
-        median, q95 = floored(np.median(drift, axis=0))[0], floored(np.quantile(drift, 0.95, 0))[0]
-        clipped |= bool(np.any(median <= FLOOR))
+        median, low = floored(np.median(drift, axis=0))
+        q95, high = floored(np.quantile(drift, 0.95, axis=0))
+        clipped |= low or high
         color, line = style.color, style.linestyle
         ax.plot(
             cycles,
@@ -219,7 +222,8 @@ def _per_cycle(result: DriftMap) -> Figure:
     ax.set_ylabel(f"drift ‖q_end(k) − q₀‖ ({_unit(result)})")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_title(
-        f"drift after each cycle over {len(result.samples)} starts, {result.mode} mode",
+        f"drift after each cycle over the completed of {len(result.samples)} starts, "
+        f"{result.mode} mode",
         fontsize="medium",
     )
     title = f"values below {FLOOR:.0e} drawn at {FLOOR:.0e}" if clipped else None
