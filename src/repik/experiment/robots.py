@@ -19,26 +19,31 @@ from repik.manipulators.base import Manipulator
 from repik.manipulators.builtin import MODELS
 from repik.manipulators.dh import CONVENTIONS, dh_chain
 from repik.manipulators.planar import TASKS, PlanarChain, ppr_arm
-from repik.manipulators.spatial import SerialChain
 from repik.manipulators.tasks import COMPONENTS, TaskSelection
 from repik.manipulators.tasks import TASKS as SPATIAL_TASKS
 
+LIMIT_KEYS = ("limits", "velocity_limits")
 ROBOT_KEYS: dict[str, tuple[str, ...]] = {
-    "planar": ("kind", "joints", "lengths", "offsets", "task"),
-    "ppr": ("kind",),
-    "urdf": ("kind", "file", "base", "tip", "lock", "task"),
-    "dh": ("kind", "convention", "table", "joints", "offsets", "task"),
-    "panda": ("kind", "task"),
-    "iiwa14": ("kind", "task"),
+    "planar": ("kind", "joints", "lengths", "offsets", "task", *LIMIT_KEYS),
+    "ppr": ("kind", *LIMIT_KEYS),
+    "urdf": ("kind", "file", "base", "tip", "lock", "task", *LIMIT_KEYS),
+    "dh": ("kind", "convention", "table", "joints", "offsets", "task", *LIMIT_KEYS),
+    "panda": ("kind", "task", *LIMIT_KEYS),
+    "iiwa14": ("kind", "task", *LIMIT_KEYS),
 }
 URDF_KEYS = {"source": "file", "base": "base", "tip": "tip", "lock": "lock"}
 
 
 def read_robot(table: Table, folder: pathlib.Path | None = None) -> Manipulator:
     """The manipulator of ``[robot]``; a URDF ``file`` is relative to ``folder`` (or the
-    working directory when ``None``)."""
+    working directory when ``None``). ``limits`` and ``velocity_limits``, where given,
+    replace the arm's own (:func:`read_limits`)."""
     kind = table.choice("kind", tuple(ROBOT_KEYS))
     table.only(ROBOT_KEYS[kind], f" for a {kind} robot")
+    return read_limits(table, _arm(table, kind, folder))
+
+
+def _arm(table: Table, kind: str, folder: pathlib.Path | None) -> Manipulator:
     if kind == "ppr":
         return ppr_arm()
     if kind == "planar":
@@ -48,6 +53,45 @@ def read_robot(table: Table, folder: pathlib.Path | None = None) -> Manipulator:
     if kind == "dh":
         return _dh(table)
     return _builtin(table, kind)
+
+
+def read_limits(table: Table, arm: Manipulator) -> Manipulator:
+    """``arm`` with the ``limits = [[lower, upper], …]`` (one row per joint, rad for R
+    joints and m for P joints, ``lower < upper``) and ``velocity_limits = […]`` (one
+    speed bound per joint, rad/s or m/s, ``> 0``) of ``[robot]``, where given."""
+    position = velocity = None
+    units = "rad for R joints, m for P joints"
+    if "limits" in table:
+        position = table.numbers("limits")
+        if position.shape != (arm.n, 2):
+            raise table.error(
+                "limits",
+                f"must be {arm.n} rows [lower, upper], one per joint of {arm.name} ({units}), "
+                f"got shape {position.shape}",
+            )
+        bad = np.flatnonzero(~(position[:, 0] < position[:, 1]))
+        if bad.size:
+            i = int(bad[0])
+            raise table.error(
+                "limits",
+                f"{arm.joint_names[i]}: lower {position[i, 0]:g} must be below upper "
+                f"{position[i, 1]:g}",
+            )
+    if "velocity_limits" in table:
+        velocity = table.vector(
+            "velocity_limits", arm.n, f"one speed bound per joint of {arm.name}, rad/s or m/s"
+        )
+        bad = np.flatnonzero(~(velocity > 0))
+        if bad.size:
+            i = int(bad[0])
+            raise table.error(
+                "velocity_limits",
+                f"{arm.joint_names[i]}: must be > 0, got {velocity[i]:g}",
+            )
+    if position is None and velocity is None:
+        return arm
+    with table.building("limits" if position is not None else "velocity_limits"):
+        return arm.with_limits(position, velocity)
 
 
 def _joints(table: Table) -> str:
@@ -166,7 +210,9 @@ def _builtin(table: Table, kind: str) -> Manipulator:
 
 
 def joint_limits(arm: Manipulator) -> Sequence[tuple[str, float, float]]:
-    """``(name, lower, upper)`` of every joint of a spatial chain; none for planar arms."""
-    if not isinstance(arm, SerialChain):
+    """``(name, lower, upper)`` of every joint, ``±inf`` where unlimited; none for an arm
+    without any finite position limit."""
+    if not arm.limits.has_position:
         return ()
-    return [(j.name, float(j.lower), float(j.upper)) for j in arm.joints]
+    rows = zip(arm.joint_names, arm.position_limits.tolist(), strict=True)
+    return [(name, float(lo), float(hi)) for name, (lo, hi) in rows]

@@ -20,6 +20,12 @@ A :class:`Manipulator` maps joints ``q ∈ Rⁿ`` to task coordinates ``x = f(q)
    distance of the task from ``x_d``: ``‖f(q) − x_d‖`` by default; spatial chains
    measure the orientation by the angle between orientations.
 
+5. ``limits`` (a :class:`~repik.manipulators.joint_limits.JointLimits`) gives the
+   joint position limits ``(n, 2)`` and the speed limits ``(n,)`` or ``None``
+   (``position_limits``, ``velocity_limits``): ``default_limits()`` unless replaced by
+   :meth:`Manipulator.with_limits`, which returns a copy with other limits and the same
+   kinematics.
+
 Units: metres for prismatic joints and lengths, radians for revolute joints.
 
 Kernel interface
@@ -35,10 +41,11 @@ Kernel interface
 
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Literal
+from typing import Literal, Self
 
 import numpy as np
 import sympy as sp
@@ -46,6 +53,8 @@ from numpy.typing import ArrayLike
 
 from repik._symbolic import joint_symbols
 from repik._validation import FloatArray, as_batch
+from repik.errors import InputError
+from repik.manipulators.joint_limits import JointLimits
 
 JointKind = Literal["R", "P"]
 
@@ -82,6 +91,42 @@ class Manipulator(ABC):
     def r(self) -> int:
         """Degree of redundancy ``n − m``."""
         return self.n - self.m
+
+    @property
+    def limits(self) -> JointLimits:
+        """The joint limits (contract item 5)."""
+        replaced: JointLimits | None = getattr(self, "_replaced_limits", None)
+        return self.default_limits() if replaced is None else replaced
+
+    @property
+    def position_limits(self) -> FloatArray:
+        """``(n, 2)`` rows ``(lower, upper)``, ``±inf`` where a joint is unlimited."""
+        return self.limits.position
+
+    @property
+    def velocity_limits(self) -> FloatArray | None:
+        """``(n,)`` speed bounds (``inf`` where unknown), or ``None`` when none is known."""
+        return self.limits.velocity
+
+    def default_limits(self) -> JointLimits:
+        """The model's own limits: none (subclasses that know limits override this)."""
+        return JointLimits.unlimited(self.n)
+
+    def with_limits(
+        self, position: ArrayLike | None = None, velocity: ArrayLike | None = None
+    ) -> Self:
+        """A copy of the arm whose position limits ``(n, 2)`` and speed limits ``(n,)``
+        are ``position`` and ``velocity``; either left ``None`` keeps the current ones."""
+        current = self.limits
+        limits = JointLimits(
+            current.position if position is None else np.asarray(position, dtype=np.float64),
+            current.velocity if velocity is None else np.asarray(velocity, dtype=np.float64),
+        )
+        if limits.n != self.n:
+            raise InputError(f"{self.name}: limits for {limits.n} joints, the arm has {self.n}")
+        arm = copy.copy(self)  # the same kinematics (and caches), other limits
+        arm.__dict__["_replaced_limits"] = limits
+        return arm
 
     def fk(self, q: ArrayLike) -> FloatArray:
         """Task coordinates ``f(q)``, eq. (1): ``(..., n) → (..., m)``."""
@@ -132,6 +177,8 @@ class Manipulator(ABC):
 
     @abstractmethod
     def _symbolic_fk(self) -> sp.Matrix: ...
+
+    _replaced_limits: JointLimits | None = None
 
     def __repr__(self) -> str:
         return f"<{type(self).__name__} {self.name!r}: n={self.n}, m={self.m}>"

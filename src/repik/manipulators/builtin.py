@@ -2,7 +2,8 @@
 
 ``MODELS`` maps the names that experiment files and the CLI accept to the builders;
 each builder takes ``task=`` (``"pose"`` by default, see
-:mod:`repik.manipulators.tasks`) and returns a :class:`SerialChain` with joint limits.
+:mod:`repik.manipulators.tasks`) and returns a :class:`SerialChain` with joint position and speed
+limits.
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ PANDA_LIMITS = (
     (-0.0175, 3.7525),
     (-2.8973, 2.8973),
 )
+# Franka's joint speed limits q̇_max, rad/s.
+PANDA_VELOCITY_LIMITS = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
 
 # LBR iiwa 14 R820, standard DH, rows (a, alpha, d, theta); the last row ends at the flange.
 IIWA14_TABLE = (
@@ -50,6 +53,7 @@ IIWA14_TABLE = (
     (0.0, 0.0, 0.126, 0.0),
 )
 IIWA14_LIMITS_DEG = (170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 175.0)
+IIWA14_VELOCITY_LIMITS_DEG = (85.0, 85.0, 100.0, 75.0, 130.0, 135.0, 135.0)  # deg/s
 
 
 def panda(task: Task = "pose") -> SerialChain:
@@ -58,7 +62,8 @@ def panda(task: Task = "pose") -> SerialChain:
     Source: Franka Control Interface documentation, "Robot and interface
     specifications" (frankaemika.github.io/docs/control_parameters.html): the
     modified (Craig) DH parameters ``a, d, α`` of joints 1–7 and the flange
-    (``d = 0.107`` m), and the joint position limits in rad. The same numbers appear
+    (``d = 0.107`` m), the joint position limits in rad and the joint speed limits
+    ``q̇_max = 2.175`` rad/s (joints 1–4) and ``2.61`` rad/s (joints 5–7). The same numbers appear
     in ``franka_description``'s URDF; the tests check that the chain agrees with the
     ``panda.urdf`` of example-robot-data through Pinocchio.
     """
@@ -67,6 +72,7 @@ def panda(task: Task = "pose") -> SerialChain:
         convention="modified",
         tip=dh_transform(*PANDA_FLANGE, convention="modified"),
         limits=PANDA_LIMITS,
+        velocity_limits=PANDA_VELOCITY_LIMITS,
         task=task,
         name="panda",
     )
@@ -78,14 +84,23 @@ def iiwa14(task: Task = "pose") -> SerialChain:
     Sources: KUKA's LBR iiwa specification (Spez LBR iiwa, the R820 variant): link
     offsets base–shoulder 0.36 m, shoulder–elbow 0.42 m, elbow–wrist 0.40 m,
     wrist–flange 0.126 m, and axis ranges A1–A7 ±170°, ±120°, ±170°, ±120°, ±170°,
-    ±120°, ±175°. The standard DH table with ``a = 0`` and twists
+    ±120°, ±175°, and maximum axis speeds 85, 85, 100, 75, 130, 135, 135 °/s. The standard DH
+    table with ``a = 0`` and twists
     ``α = −π/2, π/2, π/2, −π/2, −π/2, π/2, 0`` is the one used in the literature on this
     arm (e.g. Faria et al., *Mechanism and Machine Theory* 121, 2018). At ``q = 0`` the
     arm stands straight up with the flange at ``z = 1.306`` m. The positive joint
     directions are those of this table.
     """
     limits = np.deg2rad([(-d, d) for d in IIWA14_LIMITS_DEG])
-    return dh_chain(IIWA14_TABLE, convention="standard", limits=limits, task=task, name="iiwa14")
+    speeds = np.deg2rad(IIWA14_VELOCITY_LIMITS_DEG)
+    return dh_chain(
+        IIWA14_TABLE,
+        convention="standard",
+        limits=limits,
+        velocity_limits=speeds,
+        task=task,
+        name="iiwa14",
+    )
 
 
 MODELS: dict[str, Callable[..., SerialChain]] = {"panda": panda, "iiwa14": iiwa14}

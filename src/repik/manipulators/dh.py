@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike
 from repik._validation import FloatArray, as_float_array, as_vector
 from repik.errors import InputError, UnknownNameError
 from repik.manipulators.base import JointKind
+from repik.manipulators.joint_limits import velocity_bounds
 from repik.manipulators.joints import JointSpec, as_transform, transform
 from repik.manipulators.spatial import SerialChain
 
@@ -55,6 +56,7 @@ def dh_chain(
     tip: ArrayLike | None = None,
     base: ArrayLike | None = None,
     limits: ArrayLike | None = None,
+    velocity_limits: ArrayLike | None = None,
     joint_names: Sequence[str] | None = None,
     task: str | Sequence[str] = "pose",
     name: str = "dh",
@@ -63,7 +65,8 @@ def dh_chain(
 
     ``joints`` gives the joint types, ``"R"``/``"P"`` per row (default all revolute);
     ``offsets`` ``(n,)`` add to the joint variables; ``limits`` ``(n, 2)`` are
-    ``(lower, upper)`` per joint (default unlimited); ``tip`` and ``base`` are fixed
+    ``(lower, upper)`` per joint (default unlimited) and ``velocity_limits`` ``(n,)``
+    the joints' speed limits (default unknown, ``inf``); ``tip`` and ``base`` are fixed
     4×4 transforms after the last and before the first row.
     """
     rows = _table(table)
@@ -73,6 +76,7 @@ def dh_chain(
     kinds = _kinds(joints, n)
     shift = as_vector(np.zeros(n) if offsets is None else offsets, "offsets", n)
     bounds = _limits(limits, n)
+    speeds = np.full(n, np.inf) if velocity_limits is None else velocity_bounds(velocity_limits, n)
     names = tuple(joint_names) if joint_names is not None else tuple(f"q{i + 1}" for i in range(n))
     if len(names) != n:
         raise InputError(f"joint_names must name the {n} joints, got {len(names)}")
@@ -83,7 +87,9 @@ def dh_chain(
         else:
             d = d + shift[i]
         before, after = _split(a, alpha, d, theta, kinds[i], convention)
-        specs.append(JointSpec(names[i], kinds[i], carry @ before, Z_AXIS, *bounds[i]))
+        specs.append(
+            JointSpec(names[i], kinds[i], carry @ before, Z_AXIS, *bounds[i], float(speeds[i]))
+        )
         carry = after
     end = carry if tip is None else carry @ as_transform(tip, "tip")
     return SerialChain(specs, tip=end, base=base, task=task, name=name)

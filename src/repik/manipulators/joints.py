@@ -22,7 +22,8 @@ from repik.manipulators.base import JointKind
 @dataclass(frozen=True)
 class JointSpec:
     """One moving joint: ``name``, ``kind`` (``"R"``/``"P"``), ``origin`` (4×4), ``axis`` (3,),
-    and limits ``lower ≤ q ≤ upper`` (``±inf`` when unlimited)."""
+    limits ``lower ≤ q ≤ upper`` (``±inf`` when unlimited) and the speed limit
+    ``|q̇| ≤ velocity`` (rad/s or m/s; ``inf`` when unknown)."""
 
     name: str
     kind: JointKind
@@ -30,6 +31,7 @@ class JointSpec:
     axis: FloatArray
     lower: float = -np.inf
     upper: float = np.inf
+    velocity: float = np.inf
 
     def __post_init__(self) -> None:
         if self.kind not in ("R", "P"):
@@ -44,6 +46,8 @@ class JointSpec:
         object.__setattr__(self, "axis", axis / norm)
         if not self.lower <= self.upper:
             raise InputError(f"joint {self.name!r}: lower limit above upper limit")
+        if not self.velocity > 0:
+            raise InputError(f"joint {self.name!r}: velocity limit must be > 0")
 
 
 def rpy_matrix(rpy: ArrayLike) -> FloatArray:

@@ -32,6 +32,7 @@ from repik._symbolic import nice_constant
 from repik._validation import FloatArray
 from repik.errors import InputError
 from repik.manipulators.base import Manipulator, SymbolicKinematics
+from repik.manipulators.joint_limits import JointLimits
 from repik.manipulators.joints import JointSpec, as_transform
 from repik.manipulators.tasks import TaskSelection, skew, symbolic_rotation_vector
 
@@ -82,6 +83,13 @@ class SerialChain(Manipulator):
         self.lower = np.array([j.lower for j in self.joints])
         self.upper = np.array([j.upper for j in self.joints])
         self._revolute = np.array([k == "R" for k in self.joint_kinds])
+
+    def default_limits(self) -> JointLimits:
+        """The joints' own position and speed limits."""
+        return JointLimits(
+            np.stack([self.lower, self.upper], axis=-1),
+            np.array([j.velocity for j in self.joints]),
+        )
 
     # --- numeric kinematics ----------------------------------------------------------
 

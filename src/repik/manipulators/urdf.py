@@ -13,7 +13,8 @@ links and joints off that path are ignored. Along the path
 - ``revolute`` and ``continuous`` joints become ``R`` joints and ``prismatic`` joints
   ``P`` joints, with the URDF's ``<origin>``, ``<axis>`` and ``<limit>`` (continuous
   joints have limits ``±inf``; a missing ``lower``/``upper`` attribute is 0, as in the
-  URDF specification);
+  URDF specification; the ``velocity`` attribute, where positive, is the joint's speed
+  limit, else it has none);
 - ``fixed`` joints are folded into the origin of the next moving joint, or into the
   chain's tip transform after the last one;
 - a joint named in ``lock`` is treated as fixed at its locked value: its motion
@@ -82,6 +83,7 @@ class _Joint:
     axis: FloatArray  # (3,)
     lower: float
     upper: float
+    velocity: float
     mimic: str | None
 
 
@@ -221,6 +223,8 @@ def _joint(joint: Any) -> _Joint:
     upper = 0.0 if limit is None or limit.upper is None else float(limit.upper)
     if joint.type == "continuous":
         lower, upper = -np.inf, np.inf
+    speed = None if limit is None else limit.velocity
+    velocity = float(speed) if speed is not None and float(speed) > 0 else np.inf
     origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=np.float64)
     return _Joint(
         name=str(joint.name),
@@ -231,6 +235,7 @@ def _joint(joint: Any) -> _Joint:
         axis=np.asarray(joint.axis, dtype=np.float64),
         lower=lower,
         upper=upper,
+        velocity=velocity,
         mimic=None if joint.mimic is None else str(joint.mimic.joint),
     )
 
@@ -348,6 +353,7 @@ def _fold(
                     joint.axis,
                     joint.lower,
                     joint.upper,
+                    joint.velocity,
                 )
             )
         pending = np.eye(4)

@@ -42,7 +42,11 @@ def inspect_table(experiment: Experiment) -> str:
         if outside:
             lines.append(f"WARNING: q0 is outside the limits of {', '.join(outside)}")
     else:
-        lines.append("joint limits: none (a planar arm)")
+        lines.append("joint limits: none")
+    speeds = arm.velocity_limits
+    if speeds is not None:
+        pairs = zip(arm.joint_names, speeds, strict=True)
+        lines.append("speed limits: " + ", ".join(f"{n} ≤ {v:.4g}" for n, v in pairs))
     path, speed = experiment.path, experiment.speed
     lines += [
         f"path: {path!r}, closed, {path.length:.6g} m long; {speed:g} m/s, "

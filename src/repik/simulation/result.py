@@ -18,6 +18,7 @@ from repik._validation import FloatArray, freeze_arrays
 from repik.inverses.base import GeneralizedInverse
 from repik.simulation.checks import Setup
 from repik.simulation.paths import Path
+from repik.simulation.watch import LimitReport
 
 
 @dataclass(frozen=True, eq=False)
@@ -26,7 +27,9 @@ class SimulationResult:
 
     Each piece of each cycle contributes ``samples_per_segment`` samples including
     both of its ends, so ``s`` is non-decreasing and repeats at every breakpoint
-    (where ``joint_speed`` may jump).
+    (where ``joint_speed`` may jump). A run that stopped at a joint limit ends there:
+    ``cycles`` counts its completed cycles and the samples of the cycle it stopped in
+    follow theirs.
     """
 
     inverse: GeneralizedInverse
@@ -47,8 +50,9 @@ class SimulationResult:
     x_desired: FloatArray  # (K, m)
     h: FloatArray | None  # (K, r) stable-surface functions, where known and finite at q0
     corners: FloatArray  # (breakpoints, n) q at the breakpoints of the first cycle
-    end_of_cycle: FloatArray  # (cycles, n)
+    end_of_cycle: FloatArray  # (cycles, n), the completed cycles
     nfev: int
+    limits: LimitReport | None = None  # the joint limits seen, where the simulator watched them
 
     def __post_init__(self) -> None:
         freeze_arrays(self)
@@ -109,8 +113,9 @@ def assemble(
 ) -> SimulationResult:
     """The :class:`SimulationResult` of a run from ``q0: (n,)`` whose samples are
     ``pieces``, cycle after cycle and piece after piece (``cycles · path.n_pieces`` of
-    them), ``nfev`` evaluations of ``G`` in all; ``q̇``, ``f(q)``, the desired task
-    values and ``h(q)`` are evaluated at every sample."""
+    them, and those of a cycle cut short at a joint limit), ``nfev`` evaluations of
+    ``G`` in all; ``q̇``, ``f(q)``, the desired task values and
+    ``h(q)`` are evaluated at every sample."""
     inverse, path, m, d = setup.inverse, setup.path, setup.inverse.m, setup.path.dim
     q = np.concatenate([p.q for p in pieces])
     s_local = np.concatenate([p.s_local for p in pieces])
@@ -140,7 +145,7 @@ def assemble(
         x_desired=np.concatenate([path._position(piece, s_local), hold], axis=-1),
         h=_stable_surface_values(inverse, q),
         corners=np.stack([q0] + [p.q[-1] for p in pieces[:k]]),
-        end_of_cycle=np.stack([p.q[-1] for p in pieces[k - 1 :: k]]),
+        end_of_cycle=np.array([p.q[-1] for p in pieces[k - 1 :: k][:cycles]]).reshape(-1, len(q0)),
         nfev=nfev,
     )
 

@@ -15,6 +15,12 @@ reaches ``1e-9``), or a non-finite state raises a
 :class:`~repik.errors.AlgorithmicSingularityError` (whichever margin is smaller at
 the stop) naming the arclength and the configuration.
 
+Joint limits are watched by the events of a
+:class:`~repik.simulation.watch.LimitWatch`: the first position- or speed-limit crossing
+is located to round-off, and with ``stop_at_limit`` (the default) the run ends at the
+first position-limit crossing, as a controller faults; the result's ``limits`` reports
+them, and its ``end_of_cycle`` holds the completed cycles only.
+
 The checks of the arguments and of the start, and these errors, come from
 :mod:`repik.simulation.checks`; the samples are assembled into a
 :class:`~repik.simulation.result.SimulationResult` (importable from here too) by
@@ -23,6 +29,7 @@ The checks of the arguments and of the start, and these errors, come from
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -35,6 +42,7 @@ from repik.inverses.base import GeneralizedInverse
 from repik.simulation.checks import Setup, check_pair, check_start, stop_error
 from repik.simulation.paths import Path
 from repik.simulation.result import Piece, SimulationResult, assemble
+from repik.simulation.watch import LimitWatch
 
 __all__ = ["METHODS", "SimulationResult", "simulate"]
 
@@ -68,8 +76,12 @@ def simulate(
     atol: float = 1e-12,
     samples_per_segment: int = 200,
     start_tol: float = 1e-9,
+    stop_at_limit: bool = True,
 ) -> SimulationResult:
     """Drive ``inverse`` from ``q0: (n,)`` around ``path`` ``cycles`` times; see the module.
+
+    With ``stop_at_limit`` the run ends at the first position-limit crossing of the
+    arm's joints (``arm.limits``); without, it runs on and only records it.
 
     ``f(q0)``'s position part must be ``path.start`` within ``start_tol`` (m), else a
     :class:`~repik.errors.PathError`. ``method``, ``rtol`` and ``atol`` go to
@@ -94,16 +106,27 @@ def simulate(
     check_start(setup, q_start, positive(start_tol, "start_tol"))
     pieces: list[Piece] = []
     q, nfev = q_start, 0
+    watch = LimitWatch(arm, bool(stop_at_limit))
+    completed = 0
     for cycle in range(n_cycles):
         for index in range(path.n_pieces):
-            piece, used = _run_piece(setup, q, cycle, index)
+            piece, used = _run_piece(setup, q, cycle, index, watch)
             pieces.append(piece)
             q, nfev = piece.q[-1], nfev + used
-    return assemble(setup, q_start, n_cycles, pieces, nfev)
+            if watch.stopped:
+                break
+        if watch.stopped:
+            break
+        completed += 1
+    result = assemble(setup, q_start, completed, pieces, nfev)
+    return replace(result, limits=watch.report(result.q, result.joint_velocity))
 
 
-def _run_piece(setup: Setup, q_start: FloatArray, cycle: int, index: int) -> tuple[Piece, int]:
-    """Integrate one piece of one cycle; its samples and the number of RHS evaluations."""
+def _run_piece(
+    setup: Setup, q_start: FloatArray, cycle: int, index: int, watch: LimitWatch
+) -> tuple[Piece, int]:
+    """Integrate one piece of one cycle, up to a stop at a joint limit that ``watch``
+    finds; its samples and the number of RHS evaluations."""
     path, speed = setup.path, setup.speed
     a, b = float(path.breakpoints[index]), float(path.breakpoints[index + 1])
     s0 = cycle * path.length + a  # cumulative arclength at the start of the piece
@@ -124,6 +147,8 @@ def _run_piece(setup: Setup, q_start: FloatArray, cycle: int, index: int) -> tup
         nonfinite[0] |= not np.all(np.isfinite(qdot))
         return qdot
 
+    if watch.piece_start(q_start, rhs, cycle, s0, speed):
+        return Piece(cycle, index, np.array([a, a]), np.stack([q_start, q_start])), 0
     try:
         sol = solve_ivp(
             rhs,
@@ -132,21 +157,24 @@ def _run_piece(setup: Setup, q_start: FloatArray, cycle: int, index: int) -> tup
             method=setup.method,
             rtol=setup.rtol,
             atol=setup.atol,
-            events=_MarginEvent(setup.inverse),
+            events=[_MarginEvent(setup.inverse), *watch.events(rhs)],
             dense_output=True,
         )
     except np.linalg.LinAlgError as exc:
         s_stop = s0 + speed * float(last[0])
         raise stop_error(setup, last[1], s_stop, f"linear algebra failed: {exc}") from None
-    if sol.status == 1:
+    if sol.status == 1 and sol.t_events[0].size:
         s_stop = s0 + speed * float(sol.t_events[0][0])
         raise stop_error(setup, sol.y_events[0][0], s_stop, "margin below singularity_tol")
-    if sol.status != 0 or not np.all(np.isfinite(sol.y)):
+    if sol.status < 0 or not np.all(np.isfinite(sol.y)):  # status 1: a limit's stop
         good = np.flatnonzero(np.all(np.isfinite(sol.y), axis=0))[-1]
         s_stop = s0 + speed * float(sol.t[good])
         raise stop_error(
             setup, sol.y[:, good], s_stop, f"integration stopped: {sol.message}", nonfinite[0]
         )
+    t_stop = watch.observe(sol, 1, rhs, cycle, s0, speed)
+    if t_stop is not None:
+        b = a + speed * t_stop
     s_local = np.linspace(a, b, setup.samples)
     q = np.asarray(sol.sol((s_local - a) / speed).T)
     q[0], q[-1] = q_start, sol.y[:, -1]
