@@ -41,10 +41,16 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
       m and rad, required), ``offsets`` (n numbers added to the joint variables,
       default zeros); see :mod:`repik.manipulators.dh`. Joints are unlimited.
 
+    Every kind also takes ``limits`` (n rows ``[lower, upper]``, finite, ``lower <
+    upper``, rad for R and m for P joints) and ``velocity_limits`` (n numbers > 0,
+    rad/s or m/s): they replace the arm's own position and speed limits (a URDF's
+    ``<limit>``, the built-in arms' published ones; planar, PPR and DH arms have none
+    without them).
+
 ``[start]`` (required)
     ``q`` (n numbers, required): the start configuration, rad for R and m for P
-    joints; ``J(q)`` must have full rank, and for spatial arms every joint must lie
-    within its limits.
+    joints; ``J(q)`` must have full rank, and every joint must lie within its
+    position limits.
 
 ``[path]`` (required)
     ``kind``: ``"circle"`` or ``"polygon"``. The path starts and ends at the start
@@ -77,6 +83,12 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
     default 1000) in place of ``rtol`` and ``atol``: the steps are split over the
     path's pieces by length (:mod:`repik.simulation.batch`).
 
+``[limits]`` (optional)
+    ``stop`` (boolean, default ``true``): each control's run ends at its first
+    position-limit crossing, as a controller faults (its ``drift`` and
+    ``end_of_cycle`` hold the completed cycles); ``false`` runs every cycle and only
+    records the crossing.
+
 ``[[control]]`` (one or more)
     - ``name`` (string, required, unique): 1–64 letters, digits and ``_ . + -``,
       starting with a letter or digit;
@@ -98,7 +110,8 @@ Results
 ``results_dict()`` is ``{"repik_version", "experiment": the file as read,
 "controls": {name: {"end_of_cycle": [[q per joint] per cycle], "drift": [‖q_end − q0‖
 per cycle], "max_joint_speed", "max_tracking_error", "lbc_residual",
-"left_design_region_at_s", "error", "stopped_at_s"}}}`` in plain JSON floats.
+"left_design_region_at_s", "limits", "error", "stopped_at_s"}}}`` in plain JSON
+floats.
 ``lbc_residual`` is the numeric Lie bracket residual (eq. (4)) maximised over 64 random
 points (seed 0) of the box ``q0 ± 0.1`` in every joint (``null`` if that box holds a
 singular point); ``left_design_region_at_s`` is, for a designed inverse, the first
@@ -106,6 +119,13 @@ arclength where the joints leave its design region (``null`` if they never do, a
 every other inverse). A control that fails (a singularity, or an inverse undefined on
 the way) does not stop the others: its ``error`` is the one-line message and
 ``stopped_at_s`` the arclength of the stop, its other values ``null``.
+``limits`` is ``{"first_violation", "min_position_margin", "max_velocity_ratio"}``
+(:class:`~repik.simulation.watch.LimitReport`): the first crossing of a position or
+speed limit, ``null`` or ``{"cycle" (from 1), "time_s", "s" (arclength summed over
+cycles), "joint" (the arm's joint name), "bound" ("lower" | "upper"), "kind"
+("position" | "velocity")}``; the smallest distance to a position limit over the run
+(``null`` without position limits); and the largest ``|q̇ᵢ| / v_max,i`` (``null``
+without speed limits).
 """
 
 from repik.experiment.controls import ControlSpec

@@ -25,6 +25,7 @@ from repik.region import Box
 from repik.repeatability.lie_bracket import check_lie_bracket
 from repik.simulation.fixed import simulate_fixed
 from repik.simulation.simulate import SimulationResult, simulate
+from repik.simulation.watch import LimitReport
 
 LBC_HALF_WIDTH = 0.1
 LBC_SAMPLES = 64
@@ -48,6 +49,11 @@ class ControlResult:
     def failed(self) -> bool:
         return self.simulation is None
 
+    @property
+    def limits(self) -> LimitReport | None:
+        """The joint limits the simulation met (``None`` for a failed control)."""
+        return None if self.simulation is None else self.simulation.limits
+
     def summary(self) -> dict[str, Any]:
         """The control's entry of the results file, in plain JSON types (``null`` where a
         failed control has no value)."""
@@ -59,6 +65,7 @@ class ControlResult:
             "max_tracking_error": None if sim is None else float(sim.max_tracking_error),
             "lbc_residual": None if self.lbc_residual is None else float(self.lbc_residual),
             "left_design_region_at_s": self.left_design_region_at_s,
+            "limits": None if self.limits is None else self.limits.summary(),
             "error": self.error,
             "stopped_at_s": self.stopped_at_s,
         }
@@ -141,10 +148,20 @@ def _run_control(
         say(f"{control.name}: no Lie bracket residual: {exc}")
         residual = None
     shown = "undefined" if residual is None else f"{residual:.3e}"
+    drift = simulation.drift
+    last = f"{drift[-1]:.3e}" if drift.size else "none (no cycle completed)"
     say(
-        f"{control.name}: drift after cycle {experiment.cycles} = {simulation.drift[-1]:.3e}, "
+        f"{control.name}: drift after cycle {simulation.cycles} = {last}, "
         f"Lie bracket residual near q0 = {shown}"
     )
+    report = simulation.limits
+    if report is not None and report.stopped_by is not None:
+        hit = report.stopped_by
+        say(
+            f"{control.name}: stopped at the {hit.bound} position limit of {hit.joint} in "
+            f"cycle {hit.cycle} (t = {hit.time_s:.6g} s), after {simulation.cycles} "
+            "complete cycle(s)"
+        )
     left = _left_region(control, simulation)
     if left is not None:
         say(
@@ -185,6 +202,7 @@ def _simulate(experiment: Experiment, control: ControlSpec) -> SimulationResult:
         method=settings.method,
         rtol=settings.rtol,
         atol=settings.atol,
+        stop_at_limit=experiment.stop_at_limit,
     )
 
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from repik._validation import FloatArray
-from repik.experiment.fields import Table
+from repik.experiment.fields import Table, describe
 from repik.experiment.robots import joint_limits
 from repik.inverses.base import SINGULARITY_TOL, kinematic_margin
 from repik.limits import MAX_CYCLES, MAX_STEPS_PER_CYCLE, SPEED_RANGE
@@ -55,6 +55,16 @@ class Integrator:
     def fixed_step(self) -> bool:
         """Whether ``method`` is a fixed-step method."""
         return self.method in FIXED_METHODS
+
+
+def read_limit_policy(table: Table) -> bool:
+    """``stop`` of ``[limits]`` (default ``true``): whether a control's run ends at its
+    first position-limit crossing."""
+    table.only(("stop",))
+    stop = table.get("stop", True)
+    if not isinstance(stop, bool):
+        raise table.error("stop", f"must be true or false, got {describe(stop)}")
+    return stop
 
 
 def read_start(table: Table, arm: Manipulator) -> FloatArray:

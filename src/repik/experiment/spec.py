@@ -17,11 +17,17 @@ from repik.errors import InputError
 from repik.experiment.controls import ControlSpec, read_controls
 from repik.experiment.fields import Table, nesting_guarded, plain, read_toml
 from repik.experiment.robots import read_robot
-from repik.experiment.sections import Integrator, read_integrator, read_path, read_start
+from repik.experiment.sections import (
+    Integrator,
+    read_integrator,
+    read_limit_policy,
+    read_path,
+    read_start,
+)
 from repik.manipulators.base import Manipulator
 from repik.simulation.paths import Path
 
-SECTIONS = ("robot", "start", "path", "integrator", "control")
+SECTIONS = ("robot", "start", "path", "integrator", "limits", "control")
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,6 +44,7 @@ class Experiment:
     controls: tuple[ControlSpec, ...]
     source: str = "<dict>"
     notes: tuple[str, ...] = ()  # what parsing adjusted (a centre projected onto its plane)
+    stop_at_limit: bool = True  # [limits] stop: a control's run ends at a position limit
 
     def __post_init__(self) -> None:
         self.q0.setflags(write=False)
@@ -89,7 +96,18 @@ def parse_experiment(
         if "integrator" in root
         else Integrator()
     )
+    stop = read_limit_policy(root.table("limits")) if "limits" in root else True
     controls = read_controls(root, arm, q0, where)
     return Experiment(
-        plain(data), arm, q0, path, speed, cycles, integrator, controls, source, tuple(notes)
+        plain(data),
+        arm,
+        q0,
+        path,
+        speed,
+        cycles,
+        integrator,
+        controls,
+        source,
+        tuple(notes),
+        stop,
     )

@@ -213,12 +213,12 @@ def plot_drift(ax: Axes, controls: Sequence[Control]) -> bool:
 
     clipped, smallest = False, np.inf
     for c in controls:
-        drift, low = floored(c.result.drift)
-        clipped, smallest = clipped or low, min(smallest, float(drift.min()))
+        drift, low = floored(c.result.drift)  # empty for a run stopped in its first cycle
+        clipped, smallest = clipped or low, min(smallest, float(drift.min(initial=np.inf)))
         k = np.arange(1, len(drift) + 1)
         ax.plot(k, drift, marker=c.style.marker, markersize=5, label=c.label, **c.style.line())
     ax.set_yscale("log")
-    ax.set_ylim(smallest / 10, None)
+    ax.set_ylim(smallest / 10 if np.isfinite(smallest) else FLOOR, None)
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("cycle k")
     unit = mixed_unit(joint_units(controls[0].result))

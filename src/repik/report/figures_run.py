@@ -13,7 +13,11 @@ and SVG:
 - ``task_space_path``: the desired path and the end-effector traces in two
   task-position coordinates: a planar path's own two, or for a 3-D path the two in
   which it spreads most (the coordinate it varies least along is dropped, so a
-  horizontal circle is drawn in x–y and a vertical one in x–z or y–z).
+  horizontal circle is drawn in x–y and a vertical one in x–z or y–z);
+- ``limits_margin``, where the arm has position limits: each control's smallest
+  distance to a position limit, ``minᵢ min(qᵢ − lowerᵢ, upperᵢ − qᵢ)``, over each
+  cycle (the one a control stopped in included), against the cycle, with the joint
+  nearest its limit named in the last cycle; negative beyond a limit.
 
 Values that are zero or below ``1e-16`` (the repeatable drifts, the exact start) are
 drawn at ``1e-16`` on the log axes, and the figures say so.
@@ -27,6 +31,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 from repik._validation import FloatArray
 from repik.errors import InputError
@@ -76,6 +81,8 @@ def run_figures(
     files: list[pathlib.Path] = []
     for name, draw in FIGURES.items():
         files += save(draw(entries, names), out, name)
+    if entries[0].result.inverse.manipulator.limits.has_position:
+        files += save(_limits_margin(entries, names), out, "limits_margin")
     return files
 
 
@@ -108,7 +115,7 @@ def _task_units(result: SimulationResult) -> tuple[str, ...]:
 
 def _cycle_marks(ax: Axes, result: SimulationResult, labels: bool) -> None:
     """Lines at the cycle boundaries; on the top panel, cycle numbers above the axes."""
-    length, cycles = result.path.length, result.cycles
+    length, cycles = result.path.length, int(result.cycle_index[-1]) + 1  # a cut-short one too
     for k in range(1, cycles):
         ax.axvline(k * length, color="0.6", linewidth=0.8, linestyle=(0, (3.0, 3.0)), zorder=0)
     if labels:
@@ -158,6 +165,8 @@ def _joint_drift(ax: Axes, controls: Sequence[Control], names: _Names) -> None:
     width = 0.8 / k
     clipped, top = False, FLOOR
     for j, c in enumerate(controls):
+        if not len(c.result.end_of_cycle):  # stopped at a limit in its first cycle
+            continue
         gap, low = floored(np.abs(c.result.end_of_cycle[-1] - c.result.q0))
         clipped, top = clipped or low, max(top, float(gap.max()))
         x = np.arange(n) + (j - (k - 1) / 2) * width
@@ -167,9 +176,42 @@ def _joint_drift(ax: Axes, controls: Sequence[Control], names: _Names) -> None:
     ax.set_xticks(np.arange(n), labels=[pretty(name) for name in names.joints])
     unit = mixed_unit(joint_units(controls[0].result))
     ax.set_ylabel(f"|q_end − q₀| per joint ({unit})")
-    ax.set_title(f"Drift of each joint after cycle {controls[0].result.cycles}")
+    cycles = sorted({c.result.cycles for c in controls})
+    last = str(cycles[0]) if len(cycles) == 1 else "the last complete cycle"
+    ax.set_title(f"Drift of each joint after {'cycle ' * (len(cycles) == 1)}{last}")
     ax.grid(True, axis="y", alpha=0.3)
     floor_legend(ax, clipped, loc="upper center", ncol=min(k, 4))
+
+
+def cycle_margins(result: SimulationResult) -> tuple[FloatArray, NDArray[np.intp]]:
+    """The smallest distance to a position limit over each cycle of ``result`` (every
+    cycle it has samples of), ``(k,)``, and the joint where it is smallest, ``(k,)``."""
+    margin = result.inverse.manipulator.limits.position_margin(result.q)
+    cycles = int(result.cycle_index[-1]) + 1
+    smallest, joint = np.empty(cycles), np.empty(cycles, dtype=np.intp)
+    for k in range(cycles):
+        block = margin[result.cycle_index == k]
+        flat = int(np.argmin(block))
+        smallest[k], joint[k] = block.flat[flat], flat % block.shape[1]
+    return smallest, joint
+
+
+def _limits_margin(controls: Sequence[Control], names: _Names) -> Figure:
+    fig = new_figure(7.5, 4.6)
+    ax = fig.add_subplot(1, 1, 1)
+    for c in controls:
+        smallest, joint = cycle_margins(c.result)
+        k = np.arange(1, len(smallest) + 1)
+        label = f"{c.label} (nearest: {pretty(names.joints[joint[-1]])})"
+        ax.plot(k, smallest, marker=c.style.marker, markersize=4, label=label, **c.style.line())
+    ax.axhline(0.0, color="0.3", linewidth=1.0)
+    ax.set_xlabel("cycle k")
+    unit = mixed_unit(joint_units(controls[0].result))
+    ax.set_ylabel(f"min over the cycle of the margin to a limit ({unit})")
+    ax.set_title("Margin to the nearest joint position limit, cycle by cycle")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    return fig
 
 
 def _tracking(controls: Sequence[Control], names: _Names) -> Figure:

@@ -18,6 +18,7 @@ if TYPE_CHECKING:
     from repik.experiment.design_file import DesignRun
     from repik.experiment.drift import DriftMap
     from repik.paper import PaperReproduction
+    from repik.simulation.watch import LimitReport, Violation
 
 
 def paper_table(repro: PaperReproduction) -> str:
@@ -61,7 +62,9 @@ def paper_table(repro: PaperReproduction) -> str:
 
 
 def run_table(result: ExperimentResult) -> str:
-    """Per-control drift, joint speed, tracking error and Lie bracket residual, as text."""
+    """Per-control drift, joint speed, tracking error and Lie bracket residual, and the
+    joint limits each control met (where it stopped at one and after how many
+    cycles), as text."""
     widths = [20, 13, 13, 13, 40]
     lines = [
         _row(["control", "LBC residual", "max ‖q̇‖", "max track err", "drift per cycle"], widths)
@@ -81,14 +84,53 @@ def run_table(result: ExperimentResult) -> str:
                     "undefined" if residual is None else f"{residual:.3e}",
                     f"{block['max_joint_speed']:.4g}",
                     f"{block['max_tracking_error']:.2e}",
-                    _drifts(np.asarray(block["drift"])),
+                    _long_drifts(block["drift"]),
                 ],
                 widths,
             )
         )
+    lines += [
+        _limits_line(r.name, r.limits, len(r.simulation.drift))
+        for r in result.controls
+        if r.simulation is not None and r.limits is not None and r.limits.summary() != _NO_LIMITS
+    ]
     for failure in result.failures:
         lines.append(f"FAILED: {failure.error}")
     return "\n".join(lines)
+
+
+_NO_LIMITS = {"first_violation": None, "min_position_margin": None, "max_velocity_ratio": None}
+
+
+def _limits_line(name: str, report: LimitReport, cycles: int) -> str:
+    """One control's limits: where it stopped at a limit, or what it crossed, and its
+    smallest margin and largest speed ratio."""
+    parts = []
+    if report.min_position_margin is not None:
+        parts.append(f"min margin to a position limit {report.min_position_margin:.3g}")
+    if report.max_velocity_ratio is not None:
+        parts.append(f"max |q̇|/v_max {report.max_velocity_ratio:.3g}")
+    numbers = "; ".join(parts)
+    first, stop = report.first_violation, report.stopped_by
+    if stop is not None:
+        head = (
+            f"STOPPED at the {stop.bound} position limit of {stop.joint} in cycle "
+            f"{stop.cycle} (t = {stop.time_s:.6g} s) after {cycles} complete cycle(s)"
+        )
+        if first is not None and first != stop:
+            head += f"; first crossed {_crossing(first)}"
+    elif first is not None:
+        head = f"crossed {_crossing(first)} and ran on ({cycles} cycle(s))"
+    else:
+        head = f"within its limits over {cycles} cycle(s)"
+    return f"limits: {name}: {head}; {numbers}"
+
+
+def _crossing(violation: Violation) -> str:
+    return (
+        f"the {violation.bound} {violation.kind} limit of {violation.joint} in cycle "
+        f"{violation.cycle} (t = {violation.time_s:.6g} s)"
+    )
 
 
 def _row(cells: Sequence[str], widths: Sequence[int]) -> str:
@@ -101,6 +143,14 @@ def _num(value: float) -> str:
 
 def _drifts(drift: np.ndarray) -> str:
     return " ".join(f"{x:.3g}" if x >= 1e-6 else f"{x:.0e}" for x in drift)
+
+
+def _long_drifts(drift: list[float], most: int = 10) -> str:
+    """The drifts, the first and last ``most // 2`` of more than ``most`` with ``…`` between."""
+    if len(drift) <= most:
+        return _drifts(np.asarray(drift))
+    half = most // 2
+    return f"{_drifts(np.asarray(drift[:half]))} … {_drifts(np.asarray(drift[-half:]))}"
 
 
 def _certified(margin: MarginCertificate) -> str:
