@@ -204,7 +204,10 @@ def _limits_margin(controls: Sequence[Control], names: _Names) -> Figure:
         k = np.arange(1, len(smallest) + 1)
         label = f"{c.label} (nearest: {pretty(names.joints[joint[-1]])})"
         ax.plot(k, smallest, marker=c.style.marker, markersize=4, label=label, **c.style.line())
+    from matplotlib.ticker import MaxNLocator
+
     ax.axhline(0.0, color="0.3", linewidth=1.0)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("cycle k")
     unit = mixed_unit(joint_units(controls[0].result))
     ax.set_ylabel(f"min over the cycle of the margin to a limit ({unit})")

@@ -1,0 +1,191 @@
+"""Joint limits watched by the adaptive simulator, against a reference built here.
+
+The reference integrates the three-link arm's pseudoinverse ODE with its own
+kinematics and circle formulas, samples the dense output every 1e-5 s and takes the
+first sample beyond a bound; the crossing the simulator reports lies in the last
+sampling step before it and agrees with the reference's refined root to 1e-9 s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from repik.errors import InputError
+from repik.inverses import AugmentedInverse, Pseudoinverse
+from repik.manipulators import PlanarChain
+from repik.simulation import Circle, Polygon, simulate
+from repik.simulation.watch import LimitReport
+
+LENGTHS = np.array([1.0, 1.0, 1.0])
+Q0 = np.array([0.2, 1.0, 0.8])
+CENTER = np.array([0.6, 1.7])
+POSITION = [[-1.0, 1.0], [0.9, 2.0], [-0.5, 2.0]]  # q2 reaches 0.9 in cycle 3
+VELOCITY = [2.0, 2.0, 0.65]  # |q̇3| passes 0.65 in cycle 1
+STEP = 1e-5  # s, the brute-force sampling step
+
+
+def tip(q: np.ndarray) -> np.ndarray:
+    angles = np.cumsum(q)
+    return np.array([LENGTHS @ np.cos(angles), LENGTHS @ np.sin(angles)])
+
+
+def jacobian(q: np.ndarray) -> np.ndarray:
+    angles = np.cumsum(q)
+    xs, ys = LENGTHS * np.cos(angles), LENGTHS * np.sin(angles)
+    return np.array([-np.cumsum(ys[::-1])[::-1], np.cumsum(xs[::-1])[::-1]])
+
+
+def reference(cycles: int):  # type: ignore[no-untyped-def]
+    """The pseudoinverse's trajectory ``q(t)`` on the ccw circle at 1 m/s, and ``q̇(t, q)``."""
+    p0 = tip(Q0)
+    radius = float(np.linalg.norm(p0 - CENTER))
+    u = (p0 - CENTER) / radius
+    v = np.array([-u[1], u[0]])
+
+    def qdot(t: float, q: np.ndarray) -> np.ndarray:
+        xdot = -np.sin(t / radius) * u + np.cos(t / radius) * v
+        return np.asarray(np.linalg.pinv(jacobian(q)) @ xdot)
+
+    period = 2 * np.pi * radius
+    sol = solve_ivp(
+        qdot, (0, cycles * period), Q0, method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True
+    )
+    return sol.sol, qdot, period
+
+
+def arm() -> PlanarChain:
+    return PlanarChain("RRR", LENGTHS.tolist()).with_limits(POSITION, VELOCITY)
+
+
+def circle() -> Circle:
+    return Circle(CENTER, tip(Q0))
+
+
+def first_sample(values: np.ndarray) -> int:
+    index = np.flatnonzero(values)
+    assert index.size, "the reference never crosses"
+    return int(index[0])
+
+
+def test_position_crossing_matches_dense_sampling_of_a_reference() -> None:
+    result = simulate(Pseudoinverse(arm()), circle(), Q0, cycles=4)
+    report = result.limits
+    assert report is not None and report.stopped_by is not None
+    hit = report.stopped_by
+    assert (hit.joint, hit.bound, hit.kind, hit.cycle) == ("q2", "lower", "position", 3)
+    trajectory, _, period = reference(3)
+    t = np.arange(0.0, 3 * period, STEP)
+    k = first_sample(trajectory(t)[1] < 0.9)
+    assert t[k - 1] <= hit.time_s <= t[k]
+    root = brentq(lambda s: trajectory(s)[1] - 0.9, t[k - 1], t[k], xtol=1e-14)
+    assert abs(hit.time_s - root) < 1e-9
+    assert hit.s == pytest.approx(hit.time_s)  # 1 m/s
+    assert 2 * period < hit.time_s < 3 * period
+    # The run ends there: two complete cycles, the last sample on the bound.
+    assert result.cycles == 2 and result.end_of_cycle.shape == (2, 3)
+    assert result.drift.shape == (2,)
+    assert result.q[-1, 1] == pytest.approx(0.9, abs=1e-12)
+    assert result.t[-1] == pytest.approx(hit.time_s, abs=1e-12)
+
+
+def test_velocity_crossing_matches_dense_sampling_of_a_reference() -> None:
+    result = simulate(Pseudoinverse(arm()), circle(), Q0, cycles=1)
+    report = result.limits
+    assert report is not None and report.first_violation is not None
+    hit = report.first_violation
+    assert (hit.joint, hit.kind, hit.cycle) == ("q3", "velocity", 1)
+    trajectory, qdot, period = reference(1)
+    t = np.arange(0.0, period, STEP)
+    speeds = np.array([qdot(s, q) for s, q in zip(t, trajectory(t).T, strict=True)])
+    k = first_sample(np.abs(speeds[:, 2]) > 0.65)
+    assert t[k - 1] <= hit.time_s <= t[k]
+    assert hit.bound == ("upper" if speeds[k, 2] > 0 else "lower")
+
+    def excess(s: float) -> float:
+        return float(abs(qdot(s, trajectory(s))[2]) - 0.65)
+
+    assert abs(hit.time_s - brentq(excess, t[k - 1], t[k], xtol=1e-14)) < 1e-9
+    # A speed limit never stops the run.
+    assert result.cycles == 1 and report.stopped_by is None
+
+
+def test_margin_and_speed_ratio_match_a_reference_over_the_samples() -> None:
+    result = simulate(Pseudoinverse(arm()), circle(), Q0, cycles=4, stop_at_limit=False)
+    report = result.limits
+    assert report is not None and report.stopped_by is None
+    low, high = np.array(POSITION).T
+    margin = np.minimum(result.q - low, high - result.q).min()
+    assert report.min_position_margin == pytest.approx(margin, abs=1e-15)
+    assert report.min_position_margin < 0  # it ran on past q2's bound
+    speeds = np.array([np.linalg.pinv(jacobian(q)) for q in result.q])
+    assert np.allclose(speeds, np.linalg.pinv(arm().jacobian(result.q)), atol=1e-12)
+    ratio = (np.abs(result.joint_velocity) / VELOCITY).max()
+    assert report.max_velocity_ratio == pytest.approx(ratio, rel=1e-15)
+    # Without the stop every cycle runs, and the first crossing is still the speed one.
+    assert result.cycles == 4 and result.drift.shape == (4,)
+    assert report.first_violation is not None and report.first_violation.kind == "velocity"
+    summary = report.summary()
+    assert set(summary) == {"first_violation", "min_position_margin", "max_velocity_ratio"}
+    assert set(summary["first_violation"]) == {"cycle", "time_s", "s", "joint", "bound", "kind"}
+
+
+def test_stop_keeps_the_completed_cycles_of_the_run_on() -> None:
+    stopped = simulate(Pseudoinverse(arm()), circle(), Q0, cycles=4)
+    ran_on = simulate(Pseudoinverse(arm()), circle(), Q0, cycles=4, stop_at_limit=False)
+    assert np.allclose(stopped.end_of_cycle, ran_on.end_of_cycle[:2], atol=1e-12)
+    assert stopped.limits is not None and ran_on.limits is not None
+    assert stopped.limits.stopped and not ran_on.limits.stopped
+
+
+def test_a_stop_in_the_first_cycle_leaves_no_cycle() -> None:
+    tight = PlanarChain("RRR", LENGTHS.tolist()).with_limits([[-1, 1], [0.9, 1.2], [-1, 2]])
+    result = simulate(AugmentedInverse(tight, h="q1 + q2 + q3"), circle(), Q0, cycles=2)
+    assert result.cycles == 0 and result.end_of_cycle.shape == (0, 3)
+    assert result.drift.shape == (0,)
+    assert result.limits is not None and result.limits.stopped_by is not None
+    assert result.limits.stopped_by.cycle == 1
+
+
+def test_a_speed_bound_crossed_at_a_corner_counts_at_the_corner() -> None:
+    planar = PlanarChain("RRR", LENGTHS.tolist())
+    p0 = tip(Q0)
+    square = Polygon([p0, p0 + [0.3, 0.0], p0 + [0.3, 0.3], p0 + [0.0, 0.3]])
+    free = simulate(Pseudoinverse(planar), square, Q0)
+    corner = free.path.breakpoints[1]
+    before = np.abs(free.joint_velocity[free.piece_index == 0]).max(axis=0)  # to the corner
+    after = np.abs(free.joint_velocity[free.piece_index == 1][0])
+    j = int(np.argmax(after - before))
+    assert after[j] > before[j]
+    bound = np.full(3, np.inf)
+    bound[j] = (before[j] + after[j]) / 2  # below the jump, above everything before it
+    result = simulate(Pseudoinverse(planar.with_limits(velocity=bound)), square, Q0)
+    assert result.limits is not None and result.limits.first_violation is not None
+    hit = result.limits.first_violation
+    assert hit.kind == "velocity" and hit.joint == f"q{j + 1}"
+    assert hit.s == pytest.approx(corner, abs=1e-12)
+
+
+def test_arms_without_limits_report_none() -> None:
+    planar = PlanarChain("RRR", LENGTHS.tolist())
+    result = simulate(Pseudoinverse(planar), circle(), Q0)
+    assert result.limits == LimitReport(None, None, None)
+    assert np.all(np.isinf(planar.position_limits)) and planar.velocity_limits is None
+
+
+@pytest.mark.parametrize(
+    ("position", "velocity", "message"),
+    [
+        ([[0, 1]] * 2, None, "limits for 2 joints"),
+        ([[1, 0], [0, 1], [0, 1]], None, "not below"),
+        (None, [1.0, 0.0, 1.0], "must be > 0"),
+        (None, [1.0, 1.0], "3 numbers"),
+    ],
+)
+def test_bad_limits_are_refused(position, velocity, message) -> None:  # type: ignore[no-untyped-def]
+    planar = PlanarChain("RRR", LENGTHS.tolist())
+    with pytest.raises(InputError, match="limit") as info:
+        planar.with_limits(position, velocity)
+    assert message in str(info.value)
