@@ -152,7 +152,7 @@ def test_a_stop_in_the_first_cycle_leaves_no_cycle() -> None:
 def test_a_speed_bound_crossed_at_a_corner_counts_at_the_corner() -> None:
     planar = PlanarChain("RRR", LENGTHS.tolist())
     p0 = tip(Q0)
-    square = Polygon([p0, p0 + [0.3, 0.0], p0 + [0.3, 0.3], p0 + [0.0, 0.3]])
+    square = Polygon(p0 + np.array([[0.0, 0.0], [0.3, 0.0], [0.3, 0.3], [0.0, 0.3]]))
     free = simulate(Pseudoinverse(planar), square, Q0)
     corner = free.path.breakpoints[1]
     before = np.abs(free.joint_velocity[free.piece_index == 0]).max(axis=0)  # to the corner
