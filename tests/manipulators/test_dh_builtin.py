@@ -230,3 +230,24 @@ def test_panda_circle_drifts_with_the_pseudoinverse_and_closes_when_augmented() 
     assert drifting.drift[0] > 0.1 and drifting.drift[1] > 1.5 * drifting.drift[0]
     assert closing.drift.max() < 1e-9
     assert max(drifting.max_tracking_error, closing.max_tracking_error) < 1e-9
+
+
+def test_built_in_speed_limits_are_the_published_ones() -> None:
+    assert panda().velocity_limits.tolist() == [2.175] * 4 + [2.61] * 3  # type: ignore[union-attr]
+    degrees = np.rad2deg(iiwa14().velocity_limits)
+    np.testing.assert_allclose(degrees, [85, 85, 100, 75, 130, 135, 135], rtol=1e-15)
+
+
+def test_dh_speed_limits_and_replaced_limits() -> None:
+    table = [[0.0, 0.0, 0.3, 0.0]] * 2 + [[0.2, 0.0, 0.0, 0.0]] * 2
+    arm = dh_chain(table, velocity_limits=[1.0, 2.0, np.inf, 3.0], task=["x", "y"])
+    assert arm.velocity_limits is not None and arm.velocity_limits.tolist()[:2] == [1.0, 2.0]
+    assert np.all(np.isinf(arm.position_limits))
+    with pytest.raises(InputError, match="> 0"):
+        dh_chain(table, velocity_limits=[1.0, 0.0, 1.0, 1.0])
+    narrowed = panda().with_limits(position=[[-1.0, 1.0]] * 7)
+    assert narrowed.position_limits.tolist() == [[-1.0, 1.0]] * 7
+    assert narrowed.velocity_limits is not None  # kept
+    assert panda().position_limits[3].tolist() == [-3.0718, -0.0698]  # the original is left alone
+    q = np.linspace(-0.5, 0.5, 7)
+    np.testing.assert_array_equal(narrowed.fk(q), panda().fk(q))

@@ -363,3 +363,32 @@ def test_a_chain_longer_than_the_bound_is_refused_before_it_is_built() -> None:
         load_urdf(text, base="l0", tip=f"l{MAX_JOINTS + 1}", task="position")
     chain = load_urdf(text, base="l0", tip=f"l{MAX_JOINTS}", task="position")
     assert chain.n == MAX_JOINTS
+
+
+def test_speed_limits_come_from_the_file_and_match_the_built_in_panda() -> None:
+    from repik.manipulators.builtin import panda
+
+    chain = load_urdf(robot_file("panda.urdf"), base="panda_link0", tip="panda_link8")
+    assert chain.velocity_limits is not None
+    assert chain.velocity_limits.tolist() == [2.175] * 4 + [2.61] * 3
+    built_in = panda()
+    np.testing.assert_array_equal(chain.velocity_limits, built_in.velocity_limits)
+    np.testing.assert_array_equal(chain.position_limits, built_in.position_limits)
+
+
+def test_a_limit_without_a_positive_velocity_gives_no_speed_limit(tmp_path: Path) -> None:
+    joints = "".join(
+        f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>'
+        f'<origin xyz="0 0 0.3"/><axis xyz="{axis}"/>'
+        f'<limit lower="-1" upper="1" effort="1"{speed}/></joint>'
+        for i, (axis, speed) in enumerate(
+            [("0 0 1", ' velocity="1.5"'), ("0 1 0", ' velocity="0"'), ("0 1 0", "")]
+        )
+    )
+    links = "".join(f'<link name="l{i}"/>' for i in range(4))
+    path = tmp_path / "arm.urdf"
+    path.write_text(f'<robot name="arm">{links}{joints}</robot>')
+    chain = load_urdf(path, base="l0", tip="l3", task=["x", "z"])
+    assert chain.velocity_limits is not None
+    assert chain.velocity_limits[0] == 1.5 and np.all(np.isinf(chain.velocity_limits[1:]))
+    assert chain.position_limits.tolist() == [[-1.0, 1.0]] * 3
