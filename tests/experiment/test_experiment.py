@@ -144,6 +144,7 @@ def test_results_dict_has_exactly_the_documented_shape(three_link: ExperimentRes
             "max_tracking_error",
             "lbc_residual",
             "left_design_region_at_s",
+            "limits",
             "error",
             "stopped_at_s",
         ]

@@ -18,7 +18,12 @@ chunks of :data:`CHUNK` starts. Singular starts are flagged, not fatal.
 :meth:`DriftMap.results_dict` is the ``results.json`` summary and
 :meth:`DriftMap.arrays` the arrays of ``drift.npz``, where NaN is the one fill value:
 the rows of a start left out (``valid`` false) and the cycles from a control's singular
-stop on (``singular`` true, ``s_stop`` where) hold NaN.
+stop on (``singular`` true, ``s_stop`` where) hold NaN. Where the arm has position
+limits, ``cycles_to_limit`` gives each start the cycle (from 1) in which it first
+crosses one (:attr:`~repik.simulation.batch.BatchResult.limit_cycle`: at the step of
+the crossing with the NumPy backend, at the end of the cycle with the compiled one),
+NaN where it never does within the run (or was left out); the summary gives their
+quantiles over the starts that cross and how many do.
 """
 
 from __future__ import annotations
@@ -68,6 +73,8 @@ class ControlDrift:
     kinds: tuple[str | None, ...] = ()  # (N,) "kinematic", "algorithmic", "lost" or None
     integration_error: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
     # (S, cycles): step-doubling estimates on S completed starts (NaN where one stopped)
+    cycles_to_limit: FloatArray | None = None  # (N,) the cycle of the first position-limit
+    # crossing, NaN where none; None for an arm without position limits
 
     def __post_init__(self) -> None:
         freeze_arrays(self)
@@ -119,6 +126,14 @@ class DriftMap:
             "drift": np.stack([c.drift for c in self.controls]),
             "singular": np.stack([c.singular for c in self.controls]),
             "s_stop": np.stack([c.s_stop for c in self.controls]),
+            "cycles_to_limit": np.stack(
+                [
+                    np.full(len(self.starts), np.nan)
+                    if c.cycles_to_limit is None
+                    else c.cycles_to_limit
+                    for c in self.controls
+                ]
+            ),
         }
 
     def results_dict(self) -> dict[str, Any]:
@@ -327,6 +342,8 @@ def _run(
     singular, s_stop = np.zeros(N, dtype=bool), np.full(N, np.nan)
     rows, first, used, clock = np.flatnonzero(valid), None, "numpy", time.perf_counter()
     kinds: list[str | None] = [None] * N
+    to_limit = np.full(N, np.nan)
+    has_limits = experiment.manipulator.limits.has_position
     for begin in range(0, len(rows), max(1, chunk)):
         part = rows[begin : begin + chunk]
         batch: BatchResult = integrate_batch(
@@ -347,6 +364,9 @@ def _run(
             batch.backend,
         )
         first = first or next((str(e) for e in batch.errors if e is not None), None)
+        cycle = batch.limit_cycle
+        if cycle is not None:
+            to_limit[part] = np.where(cycle > 0, cycle, np.nan)
         for row, kind in zip(part, batch.kinds, strict=True):
             kinds[row] = kind
         done = begin + len(part)
@@ -356,7 +376,17 @@ def _run(
         )
     drift = np.linalg.norm(end - q[:, None], axis=-1)
     error = _integration_error(experiment, control, q, end, mode, integrator)
-    result = ControlDrift(control.name, end, drift, singular, s_stop, first, tuple(kinds), error)
+    result = ControlDrift(
+        control.name,
+        end,
+        drift,
+        singular,
+        s_stop,
+        first,
+        tuple(kinds),
+        error,
+        to_limit if has_limits else None,
+    )
     return result, used
 
 
@@ -421,6 +451,21 @@ def _summary(control: ControlDrift, starts: FloatArray) -> dict[str, Any]:
     stats["below_integration_error"] = bool(
         finite.size and len(done) and stats["median"][-1] <= BELOW_ERROR * finite[:, -1].max()
     )
+    stats["cycles_to_limit"] = _cycles_to_limit(control.cycles_to_limit)
+    return stats
+
+
+def _cycles_to_limit(cycles: FloatArray | None) -> dict[str, Any] | None:
+    """How many starts cross a position limit, and the quantiles and minimum of the cycle
+    in which they do (``None`` where none does); ``None`` without position limits."""
+    if cycles is None:
+        return None
+    reached = cycles[np.isfinite(cycles)]
+    stats: dict[str, Any] = {"reached": int(reached.size)}
+    for p in QUANTILES:
+        key = "median" if p == 50 else f"q{p:02d}"
+        stats[key] = float(np.percentile(reached, p)) if reached.size else None
+    stats["min"] = float(reached.min()) if reached.size else None
     return stats
 
 

@@ -232,7 +232,8 @@ def design_table(run: DesignRun) -> str:
 def drift_table(result: DriftMap) -> str:
     """Per-control completed and singular counts and first-cycle drift quantiles, the
     median drift after every cycle when there are several (ten at most: the first and
-    last five), and a note where the drift is below the integration error, as text."""
+    last five), a note where the drift is below the integration error, and how many
+    starts cross a position limit and in which cycle, as text."""
     widths = [20, 10, 9, 13, 11, 11]
     head = ["control", "completed", "singular", "median drift", "q95", "max"]
     lines = [
@@ -259,6 +260,19 @@ def drift_table(result: DriftMap) -> str:
                 f"{error['max'][-1]:.1e} after cycle {result.cycles}): {result.method} at "
                 f"{result.steps_per_cycle} steps per cycle does not resolve it (more steps "
                 "do, unless both are at round-off)"
+            )
+        reach = block["cycles_to_limit"]
+        if reach is not None:
+            integrated = block["completed"] + block["singular"]
+            lines.append(
+                f"{name}: {reach['reached']} of {integrated} start(s) cross a position limit "
+                f"within {result.cycles} cycle(s)"
+                + (
+                    ""
+                    if not reach["reached"]
+                    else f"; cycles to the limit: min {reach['min']:g}, median "
+                    f"{reach['median']:g}, q95 {reach['q95']:g}"
+                )
             )
         if block["singular"]:
             kinds = ", ".join(f"{k} {n}" for k, n in block["singular_by_kind"].items() if n)

@@ -19,6 +19,12 @@ state, its error (a :class:`~repik.errors.KinematicSingularityError` or
 recorded; it is evaluated no further, so the other starts run exactly as they would
 alone (the batch of one gives the same numbers, to the bit).
 
+Joint limits. Where the arm has position limits, ``limit_step`` flags, per start, the
+first step after which a joint lies beyond one (the start runs on): the NumPy kernel
+checks after every step; the compiled kernels do not watch limits, so there it is the
+first saved state beyond a bound (the end of a cycle, or any step with
+``record_steps``).
+
 Backends. ``"numpy"`` evaluates ``inverse._evaluate`` on the whole batch, so it
 serves every :class:`~repik.inverses.base.GeneralizedInverse`; ``"compiled"`` calls the
 kernel of :func:`repik.fast.compiled` (Numba) with the same contract as
@@ -79,6 +85,17 @@ class BatchResult:
     s_stop: FloatArray  # (B,) cumulative arclength of the last regular state, NaN if none
     errors: tuple[SingularityError | None, ...]  # (B,)
     q_steps: FloatArray | None  # (B, cycles·steps_per_cycle + 1, n) with record_steps
+    limit_step: NDArray[np.int64] | None = None  # (B,) first step beyond a position limit,
+    # counted from 0 over all cycles, −1 if none; None for an arm without position limits
+
+    @property
+    def limit_cycle(self) -> NDArray[np.int64] | None:
+        """The cycle (from 1) in which each start first crosses a position limit, ``0``
+        if it does not: ``(B,)``; ``None`` for an arm without position limits."""
+        if self.limit_step is None:
+            return None
+        per = self.steps_per_cycle
+        return np.where(self.limit_step >= 0, self.limit_step // per + 1, 0).astype(np.int64)
 
     def __post_init__(self) -> None:
         freeze_arrays(self)
@@ -179,7 +196,10 @@ def integrate_batch(
     grid = step_grid(path, steps_per_cycle)
     if not relative:
         _check_starts(inverse, path, q0, positive(start_tol, "start_tol"))
-    name, kernel = _kernel(inverse, backend)
+    limits = arm.limits
+    bounds = limits.position if limits.has_position else None
+    crossed = np.full(len(q0), -1, dtype=np.int64)
+    name, kernel = _kernel(inverse, backend, bounds, crossed)
     xdot, h = _task_velocities(inverse, path, grid, tableau, speed, n_cycles)
     per = len(grid.s)
     ends = np.arange(1, n_cycles + 1) * per - 1  # the last step of each cycle
@@ -196,6 +216,8 @@ def integrate_batch(
             inverse, q0[redo], xdot, h, tableau.a, tableau.b, save.astype(np.int64)
         )
         states[redo], stop[redo] = again[0], again[1]
+    if name == "compiled" and bounds is not None:
+        crossed = _saved_crossings(states, save, bounds)
     q_final = states[:, -1].copy()
     at_ends = np.flatnonzero(np.isin(save, ends))  # the saved entries at the cycle ends
     lost, gap = _lost_track(
@@ -231,7 +253,18 @@ def integrate_batch(
         s_stop,
         errors,
         q_steps,
+        None if bounds is None else crossed,
     )
+
+
+def _saved_crossings(
+    states: FloatArray, save: NDArray[np.intp], bounds: FloatArray
+) -> NDArray[np.int64]:
+    """The first saved step whose state lies beyond a bound, ``−1`` if none: ``(B,)``."""
+    with np.errstate(invalid="ignore"):
+        out = np.any((states < bounds[:, 0]) | (states > bounds[:, 1]), axis=-1)
+    first = np.argmax(out, axis=1)
+    return np.where(out.any(axis=1), save[first], -1).astype(np.int64)
 
 
 def _lost_track(
@@ -297,8 +330,14 @@ def _task_velocities(
     return np.tile(xdot, (cycles, 1, 1)), np.tile(grid.ds / speed, cycles)
 
 
-def _kernel(inverse: GeneralizedInverse, backend: str) -> tuple[str, Kernel]:
-    """The backend that will run and its ``explicit_rk(q0, xdot, h, a, b, save)``."""
+def _kernel(
+    inverse: GeneralizedInverse,
+    backend: str,
+    bounds: FloatArray | None = None,
+    crossed: NDArray[np.int64] | None = None,
+) -> tuple[str, Kernel]:
+    """The backend that will run and its ``explicit_rk(q0, xdot, h, a, b, save)``; the
+    NumPy kernel flags position-limit crossings in ``crossed`` where ``bounds`` are given."""
     if backend not in BACKENDS:
         raise UnknownNameError("backend", backend, BACKENDS)
     if backend != "numpy":
@@ -313,7 +352,7 @@ def _kernel(inverse: GeneralizedInverse, backend: str) -> tuple[str, Kernel]:
             )
 
     def numpy_kernel(*args: Any) -> tuple[FloatArray, NDArray[np.int64]]:
-        return explicit_rk_numpy(inverse, *args)
+        return explicit_rk_numpy(inverse, *args, bounds=bounds, crossed=crossed)
 
     return "numpy", numpy_kernel
 

@@ -30,6 +30,9 @@ def explicit_rk_numpy(
     a: FloatArray,
     b: FloatArray,
     save: NDArray[np.int64],
+    *,
+    bounds: FloatArray | None = None,
+    crossed: NDArray[np.int64] | None = None,
 ) -> tuple[FloatArray, NDArray[np.int64]]:
     """Explicit Runge–Kutta steps of ``q̇ = G(q) ẋ`` for a batch, in NumPy.
 
@@ -39,6 +42,10 @@ def explicit_rk_numpy(
     and ``singular_step: (B,)``: ``−1``, or the step ``j`` that failed (``0`` also for a
     singular ``q0``), the start then frozen at the state entering step ``j``, which every
     later saved entry holds. The contract of ``CompiledInverse.explicit_rk``.
+
+    With position ``bounds: (n, 2)`` and ``crossed: (B,)`` (filled with ``−1``), the
+    first step ``j`` after which a start's state lies beyond a bound is written to
+    ``crossed`` (the start runs on).
     """
     q = np.array(q0, dtype=np.float64)
     states = np.empty((q.shape[0], len(save), q.shape[1]))
@@ -50,12 +57,25 @@ def explicit_rk_numpy(
             q_new, ok = _rk_step(inverse, q[active], xdot[j], float(h[j]), a, b)
             ok[ok] = regular(inverse, q_new[ok])
             q[active[ok]] = q_new[ok]
+            if bounds is not None and crossed is not None:
+                _flag_crossings(q, active[ok], bounds, crossed, j)
             singular_step[active[~ok]] = j
             active = active[ok]
         while saved < len(save) and save[saved] == j:
             states[:, saved] = q
             saved += 1
     return states, singular_step
+
+
+def _flag_crossings(
+    q: FloatArray, rows: NDArray[np.intp], bounds: FloatArray, crossed: NDArray[np.int64], j: int
+) -> None:
+    """Write step ``j`` to ``crossed`` for the ``rows`` of ``q`` first beyond a bound."""
+    fresh = rows[crossed[rows] < 0]
+    if fresh.size:
+        y = q[fresh]
+        out = np.any((y < bounds[:, 0]) | (y > bounds[:, 1]), axis=-1)
+        crossed[fresh[out]] = j
 
 
 def _rk_step(
