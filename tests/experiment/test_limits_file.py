@@ -180,3 +180,41 @@ def test_the_panda_pseudoinverse_faults_at_cycle_52() -> None:
     hit = result.limits.stopped_by
     assert (hit.cycle, hit.joint, hit.bound) == (52, "q2", "lower")
     assert result.cycles == 51 and result.drift[0] == pytest.approx(0.0542, abs=1e-4)
+
+
+def test_drift_maps_give_each_start_its_cycles_to_a_limit(tmp_path: Path) -> None:
+    from repik.experiment.drift import drift_map
+    from repik.report.table import drift_table
+    from repik.simulation import integrate_batch
+
+    text = BASE.replace(
+        "[[control]]", '[integrator]\nmethod = "rk4"\nsteps_per_cycle = 200\n\n[[control]]', 1
+    )
+    experiment = parse(text).with_cycles(3)
+    starts = experiment.q0 + np.array([[0.0, 0.0, 0.0], [0.02, -0.01, 0.0], [0.0, 0.3, 0.0]])
+    result = drift_map(experiment, starts, mode="relative", controls=["pinv"], backend="numpy")
+    cycles = result.arrays()["cycles_to_limit"][0]
+    pinv = result.control("pinv")
+    batch = integrate_batch(
+        experiment.control("pinv").inverse,
+        experiment.path,
+        starts,
+        cycles=3,
+        steps_per_cycle=200,
+        backend="numpy",
+        relative=True,
+        record_steps=True,
+    )
+    assert batch.q_steps is not None
+    low, high = experiment.manipulator.position_limits.T
+    beyond = np.any((batch.q_steps[:, 1:] < low) | (batch.q_steps[:, 1:] > high), axis=-1)
+    first_cycle = np.where(beyond.any(axis=1), np.argmax(beyond, axis=1) // 200 + 1, np.nan)
+    np.testing.assert_array_equal(cycles, first_cycle)
+    assert cycles[0] == 3  # the start of the file crosses q2's bound in cycle 3
+    summary = result.results_dict()["controls"]["pinv"]["cycles_to_limit"]
+    reached = first_cycle[np.isfinite(first_cycle)]
+    assert summary["reached"] == reached.size
+    assert summary["median"] == pytest.approx(float(np.median(reached)))
+    assert summary["min"] == float(reached.min())
+    assert "cross a position limit within 3 cycle(s)" in drift_table(result)
+    assert pinv.cycles_to_limit is not None

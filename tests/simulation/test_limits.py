@@ -189,3 +189,27 @@ def test_bad_limits_are_refused(position, velocity, message) -> None:  # type: i
     with pytest.raises(InputError, match="limit") as info:
         planar.with_limits(position, velocity)
     assert message in str(info.value)
+
+
+def test_the_fixed_step_integrator_flags_the_step_of_the_crossing() -> None:
+    from repik.simulation import integrate_batch
+
+    limited = arm()
+    starts = np.stack([Q0, Q0])
+    batch = integrate_batch(
+        Pseudoinverse(limited),
+        circle(),
+        starts,
+        cycles=4,
+        steps_per_cycle=400,
+        backend="numpy",
+        record_steps=True,
+    )
+    assert batch.limit_step is not None and batch.q_steps is not None
+    low, high = np.array(POSITION).T
+    beyond = np.any((batch.q_steps[:, 1:] < low) | (batch.q_steps[:, 1:] > high), axis=-1)
+    expected = np.where(beyond.any(axis=1), np.argmax(beyond, axis=1), -1)
+    np.testing.assert_array_equal(batch.limit_step, expected)
+    assert np.all(batch.limit_cycle == 3)  # as the adaptive run: q2 crosses in cycle 3
+    free = integrate_batch(Pseudoinverse(PlanarChain("RRR", LENGTHS.tolist())), circle(), starts)
+    assert free.limit_step is None and free.limit_cycle is None
