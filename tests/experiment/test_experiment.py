@@ -372,7 +372,7 @@ BAD = [
         LENGTHS,
         "lenghts = [1.0, 1.0, 1.0]",
         "[robot].lenghts",
-        "valid keys: joints, kind, lengths, offsets, task",
+        "valid keys: joints, kind, lengths, limits, offsets, task, velocity_limits",
     ),
     _case(
         BASE_PPR,

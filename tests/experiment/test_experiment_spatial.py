@@ -384,7 +384,7 @@ BAD = [
         PANDA_KIND + '\njoints = "RRRRRRR"',
         "[robot].joints",
         "for a panda robot",
-        "valid keys: kind, task",
+        "valid keys: kind, limits, task, velocity_limits",
     ),
     _case(
         PANDA_TEXT,
@@ -432,7 +432,7 @@ BAD = [
     _case(DH, 'joints = "RRRRRRR"', 'joints = "RRRRRRX"', "[robot].joints", "'R' or 'P'"),
     _case(DH, "[0.0, 0.0, 0.333, 0.0]", "[0.0, 0.0, 0.333]", "[robot].table"),
     _case(DH, "[0.0, 0.0, 0.333, 0.0]", '[0.0, 0.0, "a", 0.0]', "[robot].table", "numbers"),
-    _case(DH, DH_TASK, DH_TASK + "\nlimits = []", "[robot].limits", "valid keys: convention"),
+    _case(DH, DH_TASK, DH_TASK + "\nlimits = []", "[robot].limits", "rows [lower, upper]"),
     # [start] and 3-D paths
     _case(
         PANDA_TEXT,

@@ -213,3 +213,29 @@ def test_the_fixed_step_integrator_flags_the_step_of_the_crossing() -> None:
     assert np.all(batch.limit_cycle == 3)  # as the adaptive run: q2 crosses in cycle 3
     free = integrate_batch(Pseudoinverse(PlanarChain("RRR", LENGTHS.tolist())), circle(), starts)
     assert free.limit_step is None and free.limit_cycle is None
+
+
+def test_fixed_steps_stop_at_the_step_beyond_the_limit() -> None:
+    from repik.simulation import integrate_batch, simulate_fixed
+
+    inverse = Pseudoinverse(arm())
+    options = {"cycles": 4, "steps_per_cycle": 400, "backend": "numpy"}
+    batch = integrate_batch(inverse, circle(), Q0[None], record_steps=True, **options)  # type: ignore[arg-type]
+    assert batch.limit_step is not None and batch.q_steps is not None
+    step = int(batch.limit_step[0])
+    stopped = simulate_fixed(inverse, circle(), Q0, **options)  # type: ignore[arg-type]
+    report = stopped.limits
+    assert report is not None and report.stopped_by is not None
+    assert (report.stopped_by.joint, report.stopped_by.bound) == ("q2", "lower")
+    assert report.stopped_by.cycle == step // 400 + 1 == 3
+    np.testing.assert_array_equal(stopped.q[-1], batch.q_steps[0, step + 1])
+    assert stopped.cycles == 2 and stopped.drift.shape == (2,)
+    ran_on = simulate_fixed(inverse, circle(), Q0, stop_at_limit=False, **options)  # type: ignore[arg-type]
+    assert ran_on.cycles == 4 and ran_on.limits is not None
+    assert ran_on.limits.stopped_by is None
+    assert ran_on.limits.first_violation == report.first_violation
+    adaptive = simulate(inverse, circle(), Q0, cycles=4)
+    assert adaptive.limits is not None and adaptive.limits.stopped_by is not None
+    assert (
+        0 <= report.stopped_by.time_s - adaptive.limits.stopped_by.time_s < circle().length / 400
+    )

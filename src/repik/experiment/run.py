@@ -192,6 +192,7 @@ def _simulate(experiment: Experiment, control: ControlSpec) -> SimulationResult:
             speed=experiment.speed,
             method=settings.method,
             steps_per_cycle=settings.steps_per_cycle,
+            stop_at_limit=experiment.stop_at_limit,
         )
     return simulate(
         control.inverse,
