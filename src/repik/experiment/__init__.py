@@ -11,8 +11,8 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
 
 ``[robot]`` (required)
     ``kind``: ``"planar"``, ``"ppr"``, ``"urdf"``, ``"dh"``, ``"panda"`` or ``"iiwa14"``.
-    ``"ppr"`` is the paper's arm (eqs. (17)–(18)) and takes no other key. ``"planar"``
-    takes
+    ``"ppr"`` is the paper's arm (eqs. (17)–(18)) and takes no other key but the
+    limits below. ``"planar"`` takes
 
     - ``joints`` (string, required): one letter per joint, ``R`` (revolute) or ``P``
       (prismatic);
@@ -29,7 +29,7 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
 
     - ``"panda"`` (Franka Panda, flange frame) and ``"iiwa14"`` (KUKA LBR iiwa 14 R820):
       built in (:mod:`repik.manipulators.builtin`), joints ``q1 … q7`` with their
-      limits; no other key.
+      limits; no other key but ``task`` and the limits below.
     - ``"urdf"``: ``file`` (string, required): the URDF file, relative to the folder of
       the TOML file (of the working directory for :func:`parse_experiment` without
       ``folder``); ``base`` and ``tip`` (strings, required): the links the chain runs
@@ -39,7 +39,8 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
     - ``"dh"``: ``convention`` (``"standard"`` or ``"modified"``, required), ``joints``
       (string of ``R``/``P``, required), ``table`` (n rows ``[a, alpha, d, theta]`` in
       m and rad, required), ``offsets`` (n numbers added to the joint variables,
-      default zeros); see :mod:`repik.manipulators.dh`. Joints are unlimited.
+      default zeros); see :mod:`repik.manipulators.dh`. Joints are unlimited unless
+      limited below.
 
     Every kind also takes ``limits`` (n rows ``[lower, upper]``, finite, ``lower <
     upper``, rad for R and m for P joints) and ``velocity_limits`` (n numbers > 0,
