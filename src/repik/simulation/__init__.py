@@ -6,6 +6,7 @@ from repik.simulation.paths import Circle, Path, Polygon, paper_square
 from repik.simulation.simulate import METHODS, SimulationResult, simulate
 from repik.simulation.starts import Projection, project_starts, sample_box, translated
 from repik.simulation.tableaus import FIXED_METHODS, TABLEAUS, Tableau
+from repik.simulation.watch import LimitReport, Violation
 
 __all__ = [
     "FIXED_METHODS",
@@ -13,11 +14,13 @@ __all__ = [
     "TABLEAUS",
     "BatchResult",
     "Circle",
+    "LimitReport",
     "Path",
     "Polygon",
     "Projection",
     "SimulationResult",
     "Tableau",
+    "Violation",
     "integrate_batch",
     "paper_square",
     "project_starts",
