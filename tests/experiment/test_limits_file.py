@@ -218,3 +218,19 @@ def test_drift_maps_give_each_start_its_cycles_to_a_limit(tmp_path: Path) -> Non
     assert summary["min"] == float(reached.min())
     assert "cross a position limit within 3 cycle(s)" in drift_table(result)
     assert pinv.cycles_to_limit is not None
+
+
+def test_the_limits_blocks_match_the_results_schema() -> None:
+    import jsonschema
+
+    from repik.report.results import results_schema
+
+    schema = results_schema()
+    limits = {"$ref": "#/$defs/limits", "$defs": schema["$defs"]}
+    text = BASE.replace("[[control]]", "[limits]\nstop = false\n\n[[control]]", 1)
+    result = run_experiment(parse(text).with_cycles(3))
+    for block in result.results_dict()["controls"].values():
+        jsonschema.validate(json.loads(json.dumps(block["limits"])), limits)
+    bad = {"first_violation": {"cycle": 0}, "min_position_margin": 0.1, "max_velocity_ratio": 0.2}
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(bad, limits)

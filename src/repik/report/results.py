@@ -54,7 +54,8 @@ def paper_results(repro: PaperReproduction) -> dict[str, Any]:
 
 
 def control_results(run: ControlRun) -> dict[str, Any]:
-    """The per-control block: corners, end of each cycle, drift, speeds, errors, cost."""
+    """The per-control block: corners, end of each cycle, drift, speeds, errors, cost and
+    the joint limits met (none on the paper's arm)."""
     sim = run.simulation
     return {
         "label": run.label,
@@ -64,6 +65,7 @@ def control_results(run: ControlRun) -> dict[str, Any]:
         "max_joint_speed": float(sim.max_joint_speed),
         "max_tracking_error": float(sim.max_tracking_error),
         "cost": float(run.cost),
+        "limits": None if sim.limits is None else sim.limits.summary(),
     }
 
 
