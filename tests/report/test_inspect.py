@@ -31,6 +31,8 @@ def test_inspect_prints_what_the_file_builds_and_writes_nothing(
     for control in experiment.controls:
         assert f"  {control.name}" in text
     assert ("joint limits: none" in text) == (name == "three_link_circle")
+    assert ("speed limits: q1 ≤ 2.175" in text) == (name == "panda_circle")
+    assert "at a position limit: each control stops" in text
 
 
 def test_inspect_of_a_bad_file_is_one_line(

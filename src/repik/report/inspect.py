@@ -52,6 +52,8 @@ def inspect_table(experiment: Experiment) -> str:
         f"path: {path!r}, closed, {path.length:.6g} m long; {speed:g} m/s, "
         f"{path.length / speed:.4g} s a cycle, {experiment.cycles} cycle(s)",
         f"integrator: {_integrator(experiment)}",
+        "at a position limit: "
+        + ("each control stops ([limits] stop = true)" if experiment.stop_at_limit else "run on"),
         "controls (margin at q0: 0 where G does not exist):",
     ]
     for control in experiment.controls:
