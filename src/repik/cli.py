@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import io
-import os
 import sys
 import traceback
 import warnings
@@ -19,7 +18,7 @@ from typing import Any
 from repik._version import __version__
 from repik.errors import InputError, RepikError
 from repik.files import write_file
-from repik.limits import MAX_CYCLES, MAX_DRIFT_WORK, MAX_STARTS
+from repik.limits import MAX_CYCLES, MAX_DRIFT_WORK, MAX_STARTS, require_memory
 
 EXIT_USAGE = 2
 EXIT_INTERNAL = 1
@@ -93,7 +92,51 @@ def build_parser() -> argparse.ArgumentParser:
     _add_design(commands)
     _add_check(commands)
     _add_inspect(commands)
+    _add_schema(commands)
     return parser
+
+
+class _Help(argparse.HelpFormatter):
+    """Wraps descriptions as usual but prints a multi-line epilog (an example file) as
+    it is written."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        if "\n" in text:
+            return "".join(indent + line for line in text.splitlines(keepends=True))
+        return super()._fill_text(text, width, indent)
+
+
+def _example(command: str) -> str:
+    """The epilog of ``command``: its smallest valid input file, and where the rest is."""
+    from repik.experiment.schema import MINIMAL
+
+    return (
+        f"a minimal input file (every key, with defaults and units: repik schema {command}):"
+        f"\n\n{MINIMAL[command]}"
+    )
+
+
+def _add_schema(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from repik.experiment.schema import KINDS
+
+    sub = commands.add_parser(
+        "schema",
+        help="print the annotated schema of an input file (every key, default and unit)",
+        description=(
+            "Print every key of the input file of a command, with its type, default and "
+            "unit, alternatives as comments. The schema is itself a valid file: "
+            "repik schema run > my.toml gives an experiment to edit."
+        ),
+    )
+    sub.add_argument("kind", choices=KINDS, help="the command whose input file is shown")
+    sub.set_defaults(handler=_schema)
+
+
+def _schema(args: argparse.Namespace) -> int:
+    from repik.experiment.schema import schema_text
+
+    sys.stdout.write(schema_text(args.kind))
+    return 0
 
 
 def _common(
@@ -170,7 +213,9 @@ def _add_file_command(
 ) -> argparse.ArgumentParser:
     """A subcommand ``repik NAME FILE`` (``FILE`` in ``args.<dest>``) with the common
     output options."""
-    sub = commands.add_parser(name, help=help, description=description)
+    sub = commands.add_parser(
+        name, help=help, description=description, epilog=_example(name), formatter_class=_Help
+    )
     sub.add_argument(dest, metavar=metavar, help=what)
     _common(sub, None, command=name, results="design.json" if name == "design" else "results.json")
     sub.set_defaults(handler=handler)
@@ -197,7 +242,7 @@ def _add_run(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
         description=(
             "Simulate every control of EXPERIMENT.toml on its closed path, write "
             "results.json (end of each cycle, drift, joint speed, tracking error, Lie "
-            "bracket residual near the start) and figures. See the README for the format."
+            "bracket residual near the start) and figures."
         ),
         handler=_run,
     )
@@ -235,6 +280,8 @@ def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
             "integrator; write drift.npz (every start's end of each cycle and drift), "
             "results.json (drift quantiles, worst starts, singular counts) and figures."
         ),
+        epilog=_example("drift"),
+        formatter_class=_Help,
     )
     sub.add_argument("experiment", metavar="EXPERIMENT.toml", help="experiment file")
     source = sub.add_mutually_exclusive_group(required=True)
@@ -283,18 +330,6 @@ def _bounded(option: str, value: int | None, maximum: int, minimum: int = 1) -> 
     """Refuse ``value`` (``None``: not given) outside ``[minimum, maximum]``."""
     if value is not None and not minimum <= value <= maximum:
         raise InputError(f"{option} must be in {minimum}…{maximum}, got {value}")
-
-
-def _free_memory() -> int | None:
-    """Bytes of memory available now (``None`` where the system does not say)."""
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (AttributeError, OSError, ValueError):
-        return None
-
-
-def _size(nbytes: float) -> str:
-    return f"{nbytes / 2**30:.1f} GiB" if nbytes >= 2**30 else f"{nbytes / 2**20:.0f} MiB"
 
 
 def _box(half_widths: list[float]) -> float | list[float]:
@@ -393,12 +428,7 @@ def _drift(args: argparse.Namespace) -> int:
         )
     controls = len(args.control or experiment.controls)
     need = DRIFT_BYTES_PER_VALUE * count * (experiment.cycles + 3) * n * controls
-    free = _free_memory()
-    if free is not None and need > free and not args.force_large:
-        raise InputError(
-            f"{count} starts would need about {_size(need)} of memory for their results, "
-            f"more than the {_size(free)} free; pass --force-large to run it anyway"
-        )
+    require_memory(need, f"the results of {count} starts", force=args.force_large)
     out_dir = _default_out(args, args.experiment, OUT_SUFFIXES["drift"])
     result = drift_map(
         experiment,
@@ -439,9 +469,13 @@ def _add_design(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -
             "Minimise ∫‖G_r − G_d‖² over the region for v = Σ a_i ∇h_i in the file's basis, "
             "certify the algorithmic-singularity margin, verify (baselines, Lie bracket, "
             'drift) and write design.json (usable as inverse = "design" in experiment '
-            "files) and figures. See the README for the format."
+            "files) and figures."
         ),
         handler=_design,
+    ).add_argument(
+        "--force-large",
+        action="store_true",
+        help="design even where the span's estimated memory exceeds the free memory",
     )
 
 
@@ -452,7 +486,7 @@ def _design(args: argparse.Namespace) -> int:
 
     spec = load_design_spec(args.design)
     out_dir = _default_out(args, args.design, OUT_SUFFIXES["design"])
-    run = run_design(spec, progress=_reporter(args))
+    run = run_design(spec, progress=_reporter(args), force_large=args.force_large)
 
     def figures(out: Path) -> list[Path]:
         from repik.report.figures_design import design_figures
@@ -474,8 +508,7 @@ def _add_check(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         description=(
             "Test the Lie bracket condition of the file's inverse at sample points of its "
             "region (residual statistics, worst points, verdict), measure its drift per "
-            "cycle on a small circle, and write results.json and figures. The format is in "
-            "the docstring of repik.experiment.check."
+            "cycle on a small circle, and write results.json and figures."
         ),
         handler=_check,
     )

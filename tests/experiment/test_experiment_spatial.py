@@ -212,6 +212,11 @@ def test_a_dh_robot_is_the_dh_chain_of_its_table() -> None:
     q = np.random.default_rng(0).uniform(-1.0, 1.0, (5, 7))
     np.testing.assert_allclose(arm.fk(q), expected.fk(q), rtol=0, atol=1e-15)
     assert isinstance(experiment.path, Circle) and experiment.path.dim == 3
+    robot["flip"] = [True] + [False] * 6  # joint 1 reversed: −q1
+    flipped = parse_experiment(data).manipulator
+    start = np.array(data["start"]["q"])
+    np.testing.assert_allclose(flipped.fk(q * [-1, 1, 1, 1, 1, 1, 1]), arm.fk(q), atol=1e-15)
+    assert np.allclose(flipped.fk(start), arm.fk(start))  # q1 = 0 at the start
 
 
 def _flange_free_panda_position(q: list[float]) -> np.ndarray:
@@ -313,13 +318,15 @@ def test_a_urdf_robot_is_read_relative_to_the_toml_file(
             atol=1e-11,
         )
     assert isinstance(planar.experiment.manipulator, PlanarChain)
+    # without base, the chain starts at the file's root link, "base"
+    (toy_folder / "rooted.toml").write_text(URDF_EXPERIMENT.replace('base = "base"\n', ""))
+    rooted = load_experiment(toy_folder / "rooted.toml").manipulator
+    q = np.array([0.2, 1.0, 0.8])
+    np.testing.assert_array_equal(rooted.fk(q), arm.fk(q))
 
 
 def test_the_urdf_panda_runs_like_the_built_in_one(tmp_path: Path) -> None:
-    try:
-        files = importlib.metadata.files("example-robot-data") or []
-    except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed")
+    files = importlib.metadata.files("example-robot-data") or []  # a test extra: required
     urdf = next(Path(str(f.locate())) for f in files if str(f).endswith("/panda.urdf"))
     data = tomllib.loads(PANDA_CIRCLE.read_text())
     data["robot"] = {
@@ -433,6 +440,7 @@ BAD = [
     _case(DH, "[0.0, 0.0, 0.333, 0.0]", "[0.0, 0.0, 0.333]", "[robot].table"),
     _case(DH, "[0.0, 0.0, 0.333, 0.0]", '[0.0, 0.0, "a", 0.0]', "[robot].table", "numbers"),
     _case(DH, DH_TASK, DH_TASK + "\nlimits = []", "[robot].limits", "rows [lower, upper]"),
+    _case(DH, DH_TASK, DH_TASK + "\nflip = [true]", "[robot].flip", "must be 7 booleans"),
     # [start] and 3-D paths
     _case(
         PANDA_TEXT,
@@ -527,7 +535,6 @@ URDF_BAD = [
     _urdf('tip = "tool"', 'tip = "hand"', "[robot].tip", "no tip link 'hand'"),
     _urdf('tip = "tool"', 'tip = "base"', "[robot].tip", "same link"),
     _urdf('base = "base"', 'base = "finger"', "[robot].tip", "not a chain from base to tip"),
-    _urdf('base = "base"\n', "", "[robot].base", "missing required key"),
     _urdf("finger_joint = 0.02", "thumb = 0.02", "[robot].lock", "no joint 'thumb'; joints: j1"),
     _urdf("finger_joint = 0.02", "finger_joint = 0.5", "[robot].lock", "outside its limits"),
     _urdf("finger_joint = 0.02", "tool_joint = 0.0", "[robot].lock", "'tool_joint' is fixed"),

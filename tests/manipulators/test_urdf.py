@@ -2,7 +2,7 @@
 
 The references are example-robot-data's URDFs read by Pinocchio (an independent URDF
 parser and kinematics library) with the fingers locked by ``buildReducedModel``; both
-are test-only extras, so these tests skip without them.
+are test extras, and a missing one fails these tests rather than skipping them.
 """
 
 from __future__ import annotations
@@ -26,14 +26,10 @@ TOL = 1e-12
 
 def robot_file(name: str) -> Path:
     """An example-robot-data URDF, found through the installed package's file list."""
-    try:
-        files = importlib.metadata.files("example-robot-data") or []
-    except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed")
-    for file in files:
+    for file in importlib.metadata.files("example-robot-data") or []:
         if str(file).endswith(f"/{name}"):
             return Path(str(file.locate()))
-    pytest.skip(f"example-robot-data has no {name}")
+    raise FileNotFoundError(f"example-robot-data has no {name}")
 
 
 def reference(
@@ -41,7 +37,8 @@ def reference(
 ) -> tuple[Any, Any, int, list[tuple[int, int]]]:
     """Pinocchio's model with ``locked`` joints held, its data, the frame id, and for each
     remaining joint its ``(idx_q, nq)`` (continuous joints are ``(cos, sin)`` pairs)."""
-    pin = pytest.importorskip("pinocchio")
+    import pinocchio as pin
+
     full = pin.buildModelFromUrdf(str(urdf))
     q_ref = pin.neutral(full)
     for joint, value in locked.items():
@@ -56,7 +53,8 @@ def pinocchio_pose_and_jacobian(
     urdf: Path, locked: dict[str, float], frame: str, q: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """The frame's pose (4×4) and LOCAL_WORLD_ALIGNED Jacobian [v; ω] at each row of q."""
-    pin = pytest.importorskip("pinocchio")
+    import pinocchio as pin
+
     model, data, fid, slots = reference(urdf, locked, frame)
     poses, jacobians = [], []
     for row in q:
@@ -190,6 +188,34 @@ def test_fixed_joints_fold_and_kinds_and_limits_follow_the_file() -> None:
     np.testing.assert_allclose(chain.joints[2].origin[:3, 3], [0, 0, 2])  # j3's metre folded in
     np.testing.assert_allclose(chain.pose(np.zeros(3))[:3, 3], [0, 0, 4], atol=1e-15)
     assert chain.name == "toy"
+
+
+def test_the_base_defaults_to_the_root_link() -> None:
+    urdf = robot_file("panda.urdf")
+    named = load_urdf(urdf, base="panda_link0", tip="panda_link8")
+    rooted = load_urdf(urdf, tip="panda_link8")
+    q = within_limits(named, seed=2)
+    np.testing.assert_array_equal(rooted.pose(q), named.pose(q))
+    assert rooted.joint_names == named.joint_names
+    mid = load_urdf(urdf_text(*CHAIN), tip="e", task=["x", "y"])  # root "a"
+    assert mid.joint_names == ("j1", "j2", "j4")
+    two_roots = urdf_text(*CHAIN, links="abcdez")  # "z" is a second, loose root
+    with pytest.raises(RobotDescriptionError, match=r"no single root link .*roots: a, z"):
+        load_urdf(two_roots, tip="e")
+
+
+def test_a_stray_mimic_on_a_fixed_joint_reads_as_fixed_and_off_the_chain_is_ignored() -> None:
+    from repik.manipulators.urdf import RobotDescriptionWarning
+
+    plain = load_urdf(urdf_text(*CHAIN), base="a", tip="e", task=["x", "y"])
+    stray = joint("j3", "c", "d", "fixed", extra='<mimic joint="j2" multiplier="1"/>')
+    with pytest.warns(RobotDescriptionWarning, match="fixed joint 'j3' carries a <mimic>"):
+        chain = load_urdf(urdf_text(*CHAIN[:2], stray, CHAIN[3]), tip="e", task=["x", "y"])
+    q = np.array([0.3, -0.2, 0.1])
+    np.testing.assert_array_equal(chain.pose(q), plain.pose(q))
+    side = joint("side", "b", "s", extra='<mimic joint="j1"/>')  # off the chain a → e
+    text = urdf_text(*CHAIN, side, links="abcdes")
+    np.testing.assert_array_equal(load_urdf(text, tip="e", task=["x", "y"]).pose(q), plain.pose(q))
 
 
 def test_branches_off_the_chain_are_ignored_and_locks_fold_in() -> None:

@@ -50,6 +50,7 @@ from repik.design.certificate import (
     worst_points,
 )
 from repik.design.optimise import FEASIBILITY_TOL, Run, best_run, solve_slsqp, starting_points
+from repik.design.progress import Watch, silent
 from repik.design.proof import PROOF_SECONDS
 from repik.design.span import BasisLike, GradientSpan, SpanConstraints
 from repik.design.subspace import minimise_unconstrained, solve_subspace
@@ -61,6 +62,7 @@ from repik.design.verification import (
 from repik.errors import InputError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
+from repik.limits import MAX_OPTIMISER_STARTS, require_memory
 from repik.manipulators.base import Manipulator
 from repik.region import Box, Quadrature
 
@@ -125,6 +127,7 @@ def design_inverse(
     verify: VerifyOptions | None = DEFAULT_VERIFY,
     progress: Callable[[str], None] | None = None,
     proof_seconds: float = PROOF_SECONDS,
+    force_large: bool = False,
 ) -> DesignResult:
     """Design the repeatable inverse nearest to ``desired`` (default the pseudoinverse).
 
@@ -133,15 +136,22 @@ def design_inverse(
     margin; ``rule``/``points``/``seed``: the quadrature (:meth:`Box.quadrature`);
     ``starts``: optimiser starts; ``verify=None`` skips the verification;
     ``proof_seconds``: the budget of the margin proof. Raises
+    :class:`~repik.errors.InputError` before any work when the span's estimated memory
+    (:func:`span_bytes`) exceeds the free memory, unless ``force_large``, and
     :class:`~repik.errors.DesignError` when no feasible design is found or the design
     is singular in the region.
     """
     say = progress or (lambda message: None)
     if not (isinstance(epsilon, int | float) and 0.0 <= epsilon < 1.0):
         raise InputError(f"epsilon must be in [0, 1), got {epsilon!r}")
-    starts = count(starts, "starts")
+    starts = count(starts, "starts", maximum=MAX_OPTIMISER_STARTS)
     functions = _as_gradient_basis(basis, manipulator, region)
     quad = region.quadrature(rule, points, seed)
+    require_memory(
+        span_bytes(quad.size, manipulator.n, manipulator.m, functions.size),
+        f"the span of {functions.size} basis functions at {quad.size} nodes",
+        force=force_large,
+    )
     say(f"building the problem: {functions.size} basis functions, {quad.size} nodes ({quad.rule})")
     extra = constraint_sample(region)
     began = time.perf_counter()
@@ -154,8 +164,7 @@ def design_inverse(
             quadrature=quad,
             extra_constraint_points=extra,
         )
-        say("optimising")
-        A, report = _optimise(span, epsilon * (1 + PROOF_ROOM), starts)
+        A, report = _optimise(span, epsilon * (1 + PROOF_ROOM), starts, Watch(say))
         inverse = span.inverse(A)
         say("certifying the margin")
         certificate = certify_margin(span, A, report.sign, epsilon, safety_region, inverse)
@@ -166,7 +175,7 @@ def design_inverse(
         extra = np.concatenate([extra, worst_points(span, A, region, RECUT_POINTS)])
     report = OptimiserReport(**{**vars(report), "seconds": time.perf_counter() - began})
     say("proving the margin")
-    certificate = with_proof(certificate, span, A, proof_seconds)
+    certificate = with_proof(certificate, span, A, proof_seconds, say)
     cost = span.cost(A)
     coarse = _coarse_cost(span, A, seed)
     verification = None
@@ -189,6 +198,13 @@ def design_inverse(
     )
 
 
+def span_bytes(nodes: int, n: int, m: int, functions: int) -> float:
+    """Estimated peak bytes of a span's build: ``B_p`` (n×N), ``K_p`` (m×N) and
+    ``b_p`` (N) at every node, float64, three times over for the temporaries (the
+    tests hold it within a factor of two of the measured peak)."""
+    return 3.0 * 8 * nodes * functions * (n + m + 1)
+
+
 def _as_gradient_basis(
     basis: BasisLike | list[dict[str, object]], manipulator: Manipulator, region: Box
 ) -> GradientBasis:
@@ -202,11 +218,13 @@ def _as_gradient_basis(
 
 
 def _optimise(
-    span: GradientSpan, epsilon: float, starts: int
+    span: GradientSpan, epsilon: float, starts: int, watch: Watch | None = None
 ) -> tuple[FloatArray, OptimiserReport]:
-    """The best feasible coefficients ``A (N, r)`` from several starts."""
+    """The best feasible coefficients ``A (N, r)`` from several starts; progress goes to
+    ``watch``."""
+    watch = watch or silent()
     if span.r > 1:
-        found = solve_subspace(span, epsilon, starts)
+        found = solve_subspace(span, epsilon, starts, watch)
         report = OptimiserReport(
             found.message,
             found.iterations,
@@ -218,18 +236,20 @@ def _optimise(
         return found.coefficients, report
     cons = SpanConstraints.build(span, None, (), epsilon)
     runs = []
-    for x0, sign in starting_points(cons, starts, START_SPREAD):
+    points = starting_points(cons, starts, START_SPREAD)
+    for k, (x0, sign) in enumerate(points, 1):
+        watch.stage(f"optimising from start {k} of {len(points)}")
         # The margin is usually inactive at the optimum: minimise C alone first (BFGS; C is
         # invariant to scaling a, so no normalisation is needed) and keep the result if it
         # is feasible; otherwise SLSQP with the constraints by cutting planes.
-        free = minimise_unconstrained(span, x0[:, None])
+        free = minimise_unconstrained(span, x0[:, None], watch)
         a = free.x / np.linalg.norm(free.x)
         sign = 1 if np.sum(np.sign(span.C_Nb[:, 0, :] @ a)) >= 0 else -1
         if cons.violation(a, sign) <= FEASIBILITY_TOL:
             free.success = bool(free.success or free.status == 2)  # 2: round-off level
             runs.append(Run(a, sign, span.cost(a), True, free))
         else:
-            runs.append(solve_slsqp(cons, sign, cons.start(a)))
+            runs.append(solve_slsqp(cons, sign, cons.start(a), watch))
     best = best_run(runs, cons)
     converged = sum(bool(run.result.success) for run in runs)
     a = best.a / np.linalg.norm(best.a)

@@ -32,15 +32,17 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
       limits; no other key but ``task`` and the limits below.
     - ``"urdf"``: ``file`` (string, required): the URDF file, relative to the folder of
       the TOML file (of the working directory for :func:`parse_experiment` without
-      ``folder``); ``base`` and ``tip`` (strings, required): the links the chain runs
-      between; ``lock`` (table ``{joint = value}``, default none): joints held at a
-      value (rad or m) within their limits, e.g. gripper fingers (see
+      ``folder``); ``tip`` (string, required) and ``base`` (string, default the root
+      link, the one that is no joint's child): the links the chain runs between;
+      ``lock`` (table ``{joint = value}``, default none): joints held at a value (rad
+      or m) within their limits, e.g. gripper fingers (see
       :func:`~repik.manipulators.urdf.load_urdf` for the rules; hostile XML is refused).
     - ``"dh"``: ``convention`` (``"standard"`` or ``"modified"``, required), ``joints``
       (string of ``R``/``P``, required), ``table`` (n rows ``[a, alpha, d, theta]`` in
       m and rad, required), ``offsets`` (n numbers added to the joint variables,
-      default zeros); see :mod:`repik.manipulators.dh`. Joints are unlimited unless
-      limited below.
+      default zeros), ``flip`` (n booleans, default all false: a true joint turns the
+      other way, ``−q`` plus its offset); see :mod:`repik.manipulators.dh`. Joints
+      are unlimited unless limited below.
 
     Every kind also takes ``limits`` (n rows ``[lower, upper]``, finite, ``lower <
     upper``, rad for R and m for P joints) and ``velocity_limits`` (n numbers > 0,

@@ -27,7 +27,7 @@ ROBOT_KEYS: dict[str, tuple[str, ...]] = {
     "planar": ("kind", "joints", "lengths", "offsets", "task", *LIMIT_KEYS),
     "ppr": ("kind", *LIMIT_KEYS),
     "urdf": ("kind", "file", "base", "tip", "lock", "task", *LIMIT_KEYS),
-    "dh": ("kind", "convention", "table", "joints", "offsets", "task", *LIMIT_KEYS),
+    "dh": ("kind", "convention", "table", "joints", "offsets", "flip", "task", *LIMIT_KEYS),
     "panda": ("kind", "task", *LIMIT_KEYS),
     "iiwa14": ("kind", "task", *LIMIT_KEYS),
 }
@@ -155,7 +155,8 @@ def _urdf(table: Table, folder: pathlib.Path | None) -> Manipulator:
 
     file = table.text("file")
     path = pathlib.Path(file) if folder is None else folder / file
-    base, tip = table.text("base"), table.text("tip")
+    base = table.text("base") if "base" in table else None  # None: the URDF's root link
+    tip = table.text("tip")
     lock = _lock(table)
     task = _task(table)
     try:
@@ -190,6 +191,9 @@ def _dh(table: Table) -> Manipulator:
             f"got shape {rows.shape}",
         )
     offsets = _offsets(table, n, "one joint offset per joint, rad for R and m for P")
+    flip = table.get("flip", [False] * n)
+    if not (isinstance(flip, list) and len(flip) == n and all(isinstance(f, bool) for f in flip)):
+        raise table.error("flip", f"must be {n} booleans (true: the joint turns the other way)")
     task = _task(table)
     _redundant(table, n, task, "the DH chain")
     with table.building("table"):
@@ -198,6 +202,7 @@ def _dh(table: Table) -> Manipulator:
             convention=convention,
             joints=joints,
             offsets=offsets,
+            flip=flip,
             task=task.names,
             name=f"dh-{joints}",
         )

@@ -7,8 +7,9 @@ checked by defusedxml with ``forbid_dtd``; a document that passes has nothing fo
 XML parser to expand or fetch. yourdfpy is asked for no scene graph and no meshes, and
 its file-name handler is the null one, so no file the URDF names is ever opened.
 
-The chain is the unique path of joints from the ``base`` link down to the ``tip`` link;
-links and joints off that path are ignored. Along the path
+The chain is the unique path of joints from the ``base`` link (by default the root,
+the one link that is no joint's child) down to the ``tip`` link; links and joints off
+that path are ignored. Along the path
 
 - ``revolute`` and ``continuous`` joints become ``R`` joints and ``prismatic`` joints
   ``P`` joints, with the URDF's ``<origin>``, ``<axis>`` and ``<limit>`` (continuous
@@ -20,7 +21,9 @@ links and joints off that path are ignored. Along the path
 - a joint named in ``lock`` is treated as fixed at its locked value: its motion
   ``origin · motion(axis, value)`` is folded in like a fixed joint, so every lock on
   the path lowers ``n`` by one;
-- ``floating`` and ``planar`` joints, and ``mimic`` joints, are errors.
+- ``floating`` and ``planar`` joints, and moving ``mimic`` joints on the path, are
+  errors; a ``fixed`` joint that carries a stray ``<mimic>`` is read as fixed, with a
+  :class:`RobotDescriptionWarning`, and mimic joints off the path are ignored.
 
 ``lock`` may also name moving joints off the path (e.g. the Panda's fingers, which are
 not between ``panda_link0`` and ``panda_link8``): they have no effect on the chain, but
@@ -36,6 +39,7 @@ import collections
 import io
 import logging
 import os
+import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -71,6 +75,11 @@ class RobotDescriptionError(InputError):
         super().__init__(message)
 
 
+class RobotDescriptionWarning(UserWarning):
+    """A robot description has something repik reads in a documented way, such as a
+    stray ``<mimic>`` on a fixed joint."""
+
+
 @dataclass(frozen=True)
 class _Joint:
     """The parts of a URDF joint that the chain needs."""
@@ -90,13 +99,14 @@ class _Joint:
 def load_urdf(
     source: str | bytes | os.PathLike[str],
     *,
-    base: str,
+    base: str | None = None,
     tip: str,
     lock: Mapping[str, float] | None = None,
     task: str | Sequence[str] = "pose",
     name: str | None = None,
 ) -> SerialChain:
-    """The :class:`SerialChain` from link ``base`` to link ``tip`` of a URDF.
+    """The :class:`SerialChain` from link ``base`` (default: the root link, the one link
+    that is no joint's child) to link ``tip`` of a URDF.
 
     ``source`` is a path (``str`` or path-like) or the URDF text itself (``bytes``, or a
     ``str`` whose first non-blank character is ``<``). ``lock`` maps joint names to the
@@ -107,6 +117,7 @@ def load_urdf(
     data, label = _read(source)
     robot, joints = _parse(data, label)
     links = _link_names(robot)
+    base = _root(joints, links, label) if base is None else base
     path = _chain(joints, links, base, tip, label)
     if len(path) > MAX_JOINTS:
         raise RobotDescriptionError(
@@ -247,6 +258,19 @@ def _link_names(robot: Any) -> tuple[str, ...]:
 # --- the chain -----------------------------------------------------------------------------------
 
 
+def _root(joints: Sequence[_Joint], links: Sequence[str], label: str) -> str:
+    """The one link that is no joint's child (the default base)."""
+    children = {joint.child for joint in joints}
+    roots = [link for link in links if link not in children]
+    if len(roots) != 1:
+        found = _listing(roots) if roots else "none (every link is a child: a loop)"
+        raise RobotDescriptionError(
+            f"{label}: no single root link to use as the base; roots: {found}; name the base",
+            "base",
+        )
+    return roots[0]
+
+
 def _chain(
     joints: Sequence[_Joint], links: Sequence[str], base: str, tip: str, label: str
 ) -> list[_Joint]:
@@ -335,7 +359,15 @@ def _fold(
                 f"{label}: joint {joint.name!r} has unsupported joint type {joint.type!r}; "
                 f"supported: {', '.join(SUPPORTED)}"
             )
-        if joint.mimic is not None:
+        if joint.mimic is not None and joint.type == "fixed":
+            # a stray <mimic> on a fixed joint (Talos's grippers) couples nothing
+            warnings.warn(
+                f"{label}: fixed joint {joint.name!r} carries a <mimic> of {joint.mimic!r}; "
+                "read as fixed",
+                RobotDescriptionWarning,
+                stacklevel=3,
+            )
+        elif joint.mimic is not None:
             raise RobotDescriptionError(
                 f"{label}: joint {joint.name!r} on the chain mimics {joint.mimic!r}: "
                 "mimic joints are not supported"
