@@ -22,7 +22,10 @@ SRC = ROOT / "src"
 PACKAGE = SRC / "repik"
 FACADE = "repik"  # repik/__init__.py gathers the public API from every layer
 # Private names of other libraries that have no public spelling.
-FOREIGN_PRIVATE = {"_SubParsersAction": "argparse: the type add_subparsers() returns"}
+FOREIGN_PRIVATE = {
+    "_SubParsersAction": "argparse: the type add_subparsers() returns",
+    "_fill_text": "argparse: the HelpFormatter hook that wraps descriptions and epilogs",
+}
 
 
 @dataclass(frozen=True)

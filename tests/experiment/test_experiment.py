@@ -145,6 +145,7 @@ def test_results_dict_has_exactly_the_documented_shape(three_link: ExperimentRes
             "feedback",
             "lbc_residual",
             "left_design_region_at_s",
+            "limits",
             "error",
             "stopped_at_s",
         ]
@@ -372,7 +373,7 @@ BAD = [
         LENGTHS,
         "lenghts = [1.0, 1.0, 1.0]",
         "[robot].lenghts",
-        "valid keys: joints, kind, lengths, offsets, task",
+        "valid keys: joints, kind, lengths, limits, offsets, task, velocity_limits",
     ),
     _case(
         BASE_PPR,

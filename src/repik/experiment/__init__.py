@@ -11,8 +11,8 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
 
 ``[robot]`` (required)
     ``kind``: ``"planar"``, ``"ppr"``, ``"urdf"``, ``"dh"``, ``"panda"`` or ``"iiwa14"``.
-    ``"ppr"`` is the paper's arm (eqs. (17)–(18)) and takes no other key. ``"planar"``
-    takes
+    ``"ppr"`` is the paper's arm (eqs. (17)–(18)) and takes no other key but the
+    limits below. ``"planar"`` takes
 
     - ``joints`` (string, required): one letter per joint, ``R`` (revolute) or ``P``
       (prismatic);
@@ -29,7 +29,7 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
 
     - ``"panda"`` (Franka Panda, flange frame) and ``"iiwa14"`` (KUKA LBR iiwa 14 R820):
       built in (:mod:`repik.manipulators.builtin`), joints ``q1 … q7`` with their
-      limits; no other key.
+      limits; no other key but ``task`` and the limits below.
     - ``"urdf"``: ``file`` (string, required): the URDF file, relative to the folder of
       the TOML file (of the working directory for :func:`parse_experiment` without
       ``folder``); ``tip`` (string, required) and ``base`` (string, default the root
@@ -42,12 +42,18 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
       m and rad, required), ``offsets`` (n numbers added to the joint variables,
       default zeros), ``flip`` (n booleans, default all false: a true joint turns the
       other way, ``−q`` plus its offset); see :mod:`repik.manipulators.dh`. Joints
-      are unlimited.
+      are unlimited unless limited below.
+
+    Every kind also takes ``limits`` (n rows ``[lower, upper]``, finite, ``lower <
+    upper``, rad for R and m for P joints) and ``velocity_limits`` (n numbers > 0,
+    rad/s or m/s): they replace the arm's own position and speed limits (a URDF's
+    ``<limit>``, the built-in arms' published ones; planar, PPR and DH arms have none
+    without them).
 
 ``[start]`` (required)
     ``q`` (n numbers, required): the start configuration, rad for R and m for P
-    joints; ``J(q)`` must have full rank, and for spatial arms every joint must lie
-    within its limits.
+    joints; ``J(q)`` must have full rank, and every joint must lie within its
+    position limits.
 
 ``[path]`` (required)
     ``kind``: ``"circle"``, ``"polygon"``, ``"expression"``, ``"waypoints"`` or ``"file"``. The
@@ -113,6 +119,12 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
     default 1000) in place of ``rtol`` and ``atol``: the steps are split over the
     path's pieces by length (:mod:`repik.simulation.batch`).
 
+``[limits]`` (optional)
+    ``stop`` (boolean, default ``true``): each control's run ends at its first
+    position-limit crossing, as a controller faults (its ``drift`` and
+    ``end_of_cycle`` hold the completed cycles); ``false`` runs every cycle and only
+    records the crossing.
+
 ``[[control]]`` (one or more)
     - ``name`` (string, required, unique): 1–64 letters, digits and ``_ . + -``,
       starting with a letter or digit;
@@ -137,7 +149,7 @@ Results
 ``results_dict()`` is ``{"repik_version", "experiment": the file as read,
 "controls": {name: {"end_of_cycle": [[q per joint] per cycle], "drift": [‖q_end − q0‖
 per cycle], "max_joint_speed", "max_tracking_error", "feedback", "lbc_residual",
-"left_design_region_at_s", "error", "stopped_at_s"}}}`` in plain JSON floats.
+"left_design_region_at_s", "limits", "error", "stopped_at_s"}}}`` in plain JSON floats.
 ``feedback`` is the control's task-space gain ``K`` (1/s, 0 for open loop).
 ``lbc_residual`` is the numeric Lie bracket residual (eq. (4)) maximised over 64 random
 points (seed 0) of the box ``q0 ± 0.1`` in every joint (``null`` if that box holds a
@@ -146,6 +158,13 @@ arclength where the joints leave its design region (``null`` if they never do, a
 every other inverse). A control that fails (a singularity, or an inverse undefined on
 the way) does not stop the others: its ``error`` is the one-line message and
 ``stopped_at_s`` the arclength of the stop, its other values ``null``.
+``limits`` is ``{"first_violation", "min_position_margin", "max_velocity_ratio"}``
+(:class:`~repik.simulation.watch.LimitReport`): the first crossing of a position or
+speed limit, ``null`` or ``{"cycle" (from 1), "time_s", "s" (arclength summed over
+cycles), "joint" (the arm's joint name), "bound" ("lower" | "upper"), "kind"
+("position" | "velocity")}``; the smallest distance to a position limit over the run
+(``null`` without position limits); and the largest ``|q̇ᵢ| / v_max,i`` (``null``
+without speed limits).
 """
 
 from repik.experiment.controls import ControlSpec

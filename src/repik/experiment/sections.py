@@ -15,7 +15,7 @@ import numpy as np
 
 from repik._validation import FloatArray
 from repik.errors import PathError
-from repik.experiment.fields import Table
+from repik.experiment.fields import Table, describe
 from repik.experiment.robots import joint_limits
 from repik.experiment.trajectory_file import read_trajectory
 from repik.inverses.base import SINGULARITY_TOL, kinematic_margin
@@ -76,6 +76,16 @@ class Integrator:
     def fixed_step(self) -> bool:
         """Whether ``method`` is a fixed-step method."""
         return self.method in FIXED_METHODS
+
+
+def read_limit_policy(table: Table) -> bool:
+    """``stop`` of ``[limits]`` (default ``true``): whether a control's run ends at its
+    first position-limit crossing."""
+    table.only(("stop",))
+    stop = table.get("stop", True)
+    if not isinstance(stop, bool):
+        raise table.error("stop", f"must be true or false, got {describe(stop)}")
+    return stop
 
 
 def read_start(table: Table, arm: Manipulator) -> FloatArray:

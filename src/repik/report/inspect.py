@@ -43,12 +43,18 @@ def inspect_table(experiment: Experiment) -> str:
         if outside:
             lines.append(f"WARNING: q0 is outside the limits of {', '.join(outside)}")
     else:
-        lines.append("joint limits: none (a planar arm)")
+        lines.append("joint limits: none")
+    speeds = arm.velocity_limits
+    if speeds is not None:
+        pairs = zip(arm.joint_names, speeds, strict=True)
+        lines.append("speed limits: " + ", ".join(f"{n} ≤ {v:.4g}" for n, v in pairs))
     path, speed = experiment.path, experiment.speed
     lines += [
         f"path: {path!r}, closed, {path.length:.6g} m long; {speed:g} m/s, "
         f"{path.length / speed:.4g} s a cycle, {experiment.cycles} cycle(s)",
         f"integrator: {_integrator(experiment)}",
+        "at a position limit: "
+        + ("each control stops ([limits] stop = true)" if experiment.stop_at_limit else "run on"),
         "controls (margin at q0: 0 where G does not exist):",
     ]
     for control in experiment.controls:

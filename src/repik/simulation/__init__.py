@@ -9,6 +9,7 @@ from repik.simulation.segment_path import SegmentLoop
 from repik.simulation.simulate import METHODS, SimulationResult, simulate
 from repik.simulation.starts import Projection, project_starts, sample_box, translated
 from repik.simulation.tableaus import FIXED_METHODS, TABLEAUS, Tableau
+from repik.simulation.watch import LimitReport, Violation
 from repik.simulation.waypoint_path import WaypointPath
 
 __all__ = [
@@ -18,12 +19,14 @@ __all__ = [
     "BatchResult",
     "Circle",
     "ExpressionPath",
+    "LimitReport",
     "Path",
     "Polygon",
     "Projection",
     "SegmentLoop",
     "SimulationResult",
     "Tableau",
+    "Violation",
     "WaypointPath",
     "integrate_batch",
     "paper_square",
