@@ -24,7 +24,6 @@ FACADE = "repik"  # repik/__init__.py gathers the public API from every layer
 # Private names of other libraries that have no public spelling.
 FOREIGN_PRIVATE = {
     "_SubParsersAction": "argparse: the type add_subparsers() returns",
-    "_fill_text": "argparse: the HelpFormatter hook that wraps descriptions and epilogs",
 }
 
 
