@@ -268,3 +268,42 @@ def test_import_is_lazy_and_drawing_never_loads_pyplot(tmp_path: Path) -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
+
+
+def test_a_spatial_pose_task_gets_the_tool_path_with_its_frames(tmp_path: Path) -> None:
+    from repik.manipulators import panda
+    from repik.report._style import check_controls
+    from repik.report.figures_tool_path import FRAMES, has_tool_frames, tool_path_figure
+
+    arm = panda()
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+    p0 = arm.fk(q0)[:3]
+    circle = Circle(center=p0 + [-0.05, 0.0, 0.0], start=p0, normal=[0.0, 0.0, 1.0])
+    run = simulate(Pseudoinverse(arm), circle, q0, speed=0.1, samples_per_segment=48)
+    entries = check_controls({"pinv": ("pinv", run)})
+    assert has_tool_frames(entries)
+    fig = tool_path_figure(entries, arm.task_names)
+    (ax,) = fig.axes
+    arrows = [c for c in ax.collections if c.__class__.__name__ == "Line3DCollection"]
+    assert len(arrows) == 3  # x, y and z axes of the tool
+    # each x arrow's shaft joins a sampled tip position p to p + c·(the tool's x axis)
+    tips, poses = np.asarray(arm.fk(run.q)[:, :3]), arm.pose(run.q)
+    for shaft in arrows[0]._segments3d[:FRAMES]:
+        ends = np.asarray(shaft)[[0, -1]]
+        gaps = np.linalg.norm(tips[None] - ends[:, None], axis=-1)  # (2, samples)
+        which = int(np.argmin(gaps.min(axis=1)))
+        tail, head, k = ends[which], ends[1 - which], int(np.argmin(gaps[which]))
+        assert np.linalg.norm(tips[k] - tail) < 1e-12
+        direction = (head - tail) / np.linalg.norm(head - tail)
+        np.testing.assert_allclose(direction, poses[k, :3, 0], atol=1e-9)
+    files = run_figures(
+        {"pinv": ("pinv", run)}, tmp_path, joint_names=arm.joint_names, task_names=arm.task_names
+    )
+    assert {"tool_path_3d.png", "tool_path_3d.svg"} <= {f.name for f in files}
+    planar = PlanarChain("RRR", [1.0, 1.0, 1.0])
+    flat = simulate(
+        Pseudoinverse(planar),
+        Circle(center=[0.6, 1.7], start=planar.fk(np.array([0.2, 1.0, 0.8]))),
+        np.array([0.2, 1.0, 0.8]),
+    )
+    assert not has_tool_frames(check_controls({"p": ("p", flat)}))

@@ -17,7 +17,9 @@ and SVG:
 - ``limits_margin``, where the arm has position limits: each control's smallest
   distance to a position limit, ``minᵢ min(qᵢ − lowerᵢ, upperᵢ − qᵢ)``, over each
   cycle (the one a control stopped in included), against the cycle, with the joint
-  nearest its limit named in the last cycle; negative beyond a limit.
+  nearest its limit named in the last cycle; negative beyond a limit;
+- ``tool_path_3d``, for spatial arms whose task has orientation rows: the path in 3-D
+  with the tool's frames along it (:mod:`repik.report.figures_tool_path`).
 
 Values that are zero or below ``1e-16`` (the repeatable drifts, the exact start) are
 drawn at ``1e-16`` on the log axes, and the figures say so.
@@ -52,6 +54,7 @@ from repik.report._style import (
     save,
     unit_label,
 )
+from repik.report.figures_tool_path import has_tool_frames, tool_path_figure
 from repik.simulation.paths import IntArray, Path
 from repik.simulation.simulate import SimulationResult
 
@@ -83,6 +86,8 @@ def run_figures(
         files += save(draw(entries, names), out, name)
     if entries[0].result.inverse.manipulator.limits.has_position:
         files += save(_limits_margin(entries, names), out, "limits_margin")
+    if has_tool_frames(entries):
+        files += save(tool_path_figure(entries, names.tasks), out, "tool_path_3d")
     return files
 
 
