@@ -278,7 +278,7 @@ def test_a_spatial_pose_task_gets_the_tool_path_with_its_frames(tmp_path: Path) 
     arm = panda()
     q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
     p0 = arm.fk(q0)[:3]
-    circle = Circle(center=p0 + [-0.05, 0.0, 0.0], start=p0, normal=[0.0, 0.0, 1.0])
+    circle = Circle(center=p0 + np.array([-0.05, 0.0, 0.0]), start=p0, normal=[0.0, 0.0, 1.0])
     run = simulate(Pseudoinverse(arm), circle, q0, speed=0.1, samples_per_segment=48)
     entries = check_controls({"pinv": ("pinv", run)})
     assert has_tool_frames(entries)
