@@ -301,7 +301,8 @@ def test_unknown_method_lists_the_choices() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"cycles": 0}, "cycles must be an integer ≥ 1"),
+        ({"cycles": 0}, "cycles must be an integer in 1…10000"),
+        ({"cycles": 10**9}, "cycles must be an integer in 1…10000, got 1000000000"),
         ({"cycles": 1.5}, "cycles must be an integer"),
         ({"speed": -1.0}, "speed must be positive"),
         ({"rtol": 0.0}, "rtol must be positive"),
@@ -350,3 +351,20 @@ def test_an_inverse_undefined_along_the_path_names_where() -> None:
     q_stop = np.asarray(info.value.q)
     assert info.value.s is not None and 0 < info.value.s < path.length
     assert q_stop[0] == pytest.approx(0.19, abs=1e-2)
+
+
+def test_the_fixed_step_and_sampling_sizes_are_bounded_before_any_allocation() -> None:
+    from repik.limits import MAX_CYCLES, MAX_STARTS, MAX_STEPS_PER_CYCLE
+    from repik.simulation import integrate_batch, sample_box, simulate_fixed
+
+    inverse, path, q0 = Pseudoinverse(ppr_arm()), paper_square(), np.zeros(3)
+    with pytest.raises(
+        InputError, match=rf"steps_per_cycle must be an integer in 4…{MAX_STEPS_PER_CYCLE}"
+    ):
+        integrate_batch(inverse, path, q0[None], steps_per_cycle=10**11)
+    with pytest.raises(InputError, match=rf"cycles must be an integer in 1…{MAX_CYCLES}"):
+        integrate_batch(inverse, path, q0[None], cycles=10**9)
+    with pytest.raises(InputError, match=rf"cycles must be an integer in 1…{MAX_CYCLES}"):
+        simulate_fixed(inverse, path, q0, cycles=10**9)
+    with pytest.raises(InputError, match=rf"count must be an integer in 1…{MAX_STARTS}"):
+        sample_box(q0, 0.1, 10**12)

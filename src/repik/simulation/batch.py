@@ -51,6 +51,7 @@ from repik.errors import (
     UnknownNameError,
 )
 from repik.inverses.base import GeneralizedInverse
+from repik.limits import MAX_CYCLES, MAX_STEPS_PER_CYCLE
 from repik.simulation.checks import check_pair, margins
 from repik.simulation.explicit_rk import explicit_rk_numpy, regular
 from repik.simulation.paths import IntArray, Path
@@ -138,7 +139,9 @@ class Grid(NamedTuple):
 def step_grid(path: Path, steps_per_cycle: int) -> Grid:
     """Split ``steps_per_cycle`` steps over ``path``'s pieces (see the module docstring)."""
     lengths = np.diff(path.breakpoints)
-    counts = _allocate(lengths, count(steps_per_cycle, "steps_per_cycle", path.n_pieces))
+    counts = _allocate(
+        lengths, count(steps_per_cycle, "steps_per_cycle", path.n_pieces, MAX_STEPS_PER_CYCLE)
+    )
     pieces, starts, widths = [], [], []
     for index, steps in enumerate(counts):
         a, b = path.breakpoints[index], path.breakpoints[index + 1]
@@ -193,7 +196,7 @@ def integrate_batch(
     tableau = _tableau(method)
     q0 = _starts(q0s, arm.n)
     speed = positive(speed, "speed")
-    n_cycles = count(cycles, "cycles", 1)
+    n_cycles = count(cycles, "cycles", 1, MAX_CYCLES)
     grid = step_grid(path, steps_per_cycle)
     if not relative:
         _check_starts(inverse, path, q0, positive(start_tol, "start_tol"))

@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike
 
 from repik._validation import FloatArray, as_vector, count, positive
 from repik.inverses.base import GeneralizedInverse
+from repik.limits import MAX_CYCLES
 from repik.simulation.batch import integrate_batch, step_grid
 from repik.simulation.checks import Setup, check_pair, check_start
 from repik.simulation.paths import Path
@@ -54,7 +55,7 @@ def simulate_fixed(
     """
     arm = check_pair(inverse, path)
     q_start = as_vector(q0, "q0", arm.n)
-    n_cycles = count(cycles, "cycles", 1)
+    n_cycles = count(cycles, "cycles", 1, MAX_CYCLES)
     grid = step_grid(path, steps_per_cycle)
     setup = Setup(
         inverse,

@@ -42,6 +42,7 @@ from scipy.integrate import solve_ivp
 from repik._validation import FloatArray, as_vector, count, non_negative, positive
 from repik.errors import UnknownNameError
 from repik.inverses.base import GeneralizedInverse
+from repik.limits import MAX_CYCLES
 from repik.simulation.checks import Setup, check_pair, check_start, stop_error
 from repik.simulation.feedback import closed_loop_velocity
 from repik.simulation.paths import Path
@@ -110,7 +111,7 @@ def simulate(
         hold=arm._fk(q_start)[arm.position_dim :],
         feedback=non_negative(feedback, "feedback"),
     )
-    n_cycles = count(cycles, "cycles", 1)
+    n_cycles = count(cycles, "cycles", 1, MAX_CYCLES)
     check_start(setup, q_start, positive(start_tol, "start_tol"))
     pieces: list[Piece] = []
     q, nfev = q_start, 0

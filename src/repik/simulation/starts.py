@@ -30,6 +30,7 @@ from repik._validation import (
 from repik.errors import InputError
 from repik.inverses.base import SINGULARITY_TOL, kinematic_margin
 from repik.inverses.pseudoinverse import pinv_full_row_rank
+from repik.limits import MAX_STARTS
 from repik.manipulators.base import Manipulator
 from repik.manipulators.spatial import SerialChain
 from repik.manipulators.tasks import rotation_vector
@@ -57,7 +58,7 @@ def sample_box(
     if np.any(width <= 0):
         raise InputError(f"half_width must be positive, got {width.tolist()}")
     rng = np.random.default_rng(seed)
-    q = center + rng.uniform(-1.0, 1.0, (count(count_, "count"), n)) * width
+    q = center + rng.uniform(-1.0, 1.0, (count(count_, "count", maximum=MAX_STARTS), n)) * width
     low = -np.inf if lower is None else as_vector(lower, "lower", n)
     high = np.inf if upper is None else as_vector(upper, "upper", n)
     return np.asarray(np.clip(q, low, high))
