@@ -239,3 +239,41 @@ def test_fixed_steps_stop_at_the_step_beyond_the_limit() -> None:
     assert (
         0 <= report.stopped_by.time_s - adaptive.limits.stopped_by.time_s < circle().length / 400
     )
+
+
+def test_the_compiled_kernel_flags_the_same_step_as_numpy() -> None:
+    """Every step is checked in both kernels: the crossing step is mid-cycle, not the
+    end of a cycle, and equal to the NumPy kernel's and to the recorded states'."""
+    from repik.manipulators import panda
+    from repik.simulation import integrate_batch
+
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+    base = panda()
+    bounds = base.limits.position.copy()
+    bounds[1, 1] = 0.3  # q2 rises to about 0.35 mid-cycle and is back near −0.3 at its end
+    arm = base.with_limits(position=bounds)
+    p0 = arm.fk(q0)[:3]
+    loop = Circle(center=p0 + np.array([0.1, 0.0, 0.0]), start=p0, normal=[0.0, 0.0, 1.0])
+    starts = q0 + np.random.default_rng(1).uniform(-0.02, 0.02, (6, 7))
+    options = {"cycles": 3, "speed": 0.1, "steps_per_cycle": 300, "relative": True}
+    runs = {
+        backend: integrate_batch(
+            Pseudoinverse(arm), loop, starts, backend=backend, record_steps=True, **options
+        )  # type: ignore[arg-type]
+        for backend in ("numpy", "compiled")
+    }
+    assert runs["compiled"].backend == "compiled"
+    steps = {name: run.limit_step for name, run in runs.items()}
+    assert steps["numpy"] is not None and steps["compiled"] is not None
+    np.testing.assert_array_equal(steps["compiled"], steps["numpy"])
+    q = runs["compiled"].q_steps
+    assert q is not None
+    beyond = np.any((q[:, 1:] < bounds[:, 0]) | (q[:, 1:] > bounds[:, 1]), axis=-1)
+    np.testing.assert_array_equal(steps["compiled"], np.where(beyond.any(1), beyond.argmax(1), -1))
+    crossing = steps["compiled"]
+    assert np.all(crossing >= 0) and np.all(crossing < 300)  # every start, in cycle 1
+    ends = runs["compiled"].end_of_cycle
+    assert np.all((ends >= bounds[:, 0]) & (ends <= bounds[:, 1]))  # the ends alone miss it
+    unrecorded = integrate_batch(Pseudoinverse(arm), loop, starts, backend="compiled", **options)  # type: ignore[arg-type]
+    assert unrecorded.limit_step is not None
+    np.testing.assert_array_equal(unrecorded.limit_step, steps["numpy"])

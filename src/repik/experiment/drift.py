@@ -22,9 +22,9 @@ and a note says so.
 the rows of a start left out (``valid`` false) and the cycles from a control's singular
 stop on (``singular`` true, ``s_stop`` where) hold NaN. Where the arm has position
 limits, ``cycles_to_limit`` gives each start the cycle (from 1) in which it first
-crosses one (:attr:`~repik.simulation.batch.BatchResult.limit_cycle`: at the step of
-the crossing with the NumPy backend, at the end of the cycle with the compiled one),
-NaN where it never does within the run (or was left out); the summary gives their
+crosses one (:attr:`~repik.simulation.batch.BatchResult.limit_cycle`, from the step of
+the crossing, which both backends check after every step), NaN where it never does
+within the run (or was left out); the summary gives their
 quantiles over the starts that cross and how many do.
 """
 

@@ -189,17 +189,24 @@ def explicit_rk(
     singular: Ints,
     F: Array,
     I: Ints,
+    lower: Array,
+    upper: Array,
+    crossed: Ints,
 ) -> None:
     """Explicit Runge–Kutta for ``q̇ = G(q) ẋ`` from every row of ``Q0 (B, n)``.
 
     Step ``k`` has stages ``Y_i = q + h_k Σ_{j<i} a_ij K_j``, ``K_i = G(Y_i) XD[k, i]`` and
     ``q ← q + h_k Σ_i b_i K_i``. ``out[:, s]`` is the state after step ``save[s]``.
     A start whose stage is singular at step ``k`` gets ``singular = k`` (else −1) and NaN
-    states from step ``k`` on; the other starts are unaffected. The stages after the first
-    take the joints' sines and cosines from the step's start
+    states from step ``k`` on; the other starts are unaffected. A live start whose state
+    after step ``k`` first has a joint outside ``[lower, upper] (n,)`` gets
+    ``crossed = k`` (rows already ``≥ 0`` are kept; the start runs on). The stages
+    after the first take the joints' sines and cosines from the step's start
     (:func:`._kinematics.shifted_angles`).
     """
-    spread(_rk_chunks, Q0.shape[0], Q0, XD, h, a, b, save, out, singular, F, I)
+    spread(
+        _rk_chunks, Q0.shape[0], Q0, XD, h, a, b, save, out, singular, F, I, lower, upper, crossed
+    )
 
 
 @numba.njit(**CHUNK)
@@ -214,6 +221,9 @@ def _rk_chunks(
     singular: Ints,
     F: Array,
     I: Ints,
+    lower: Array,
+    upper: Array,
+    crossed: Ints,
     start: int,
     stop: int,
 ) -> None:
@@ -255,6 +265,13 @@ def _rk_chunks(
                     flag[lane] = k if dies else flag[lane]
                     alive[lane] = 0.0 if dies else alive[lane]
             _advance(q, K, b, hk, n, alive)
+            for lane in range(count):
+                if alive[lane] == 1.0 and crossed[lo + lane] < 0:
+                    for j in range(n):
+                        value = q[at(j) + lane]
+                        if value < lower[j] or value > upper[j]:
+                            crossed[lo + lane] = k
+                            break
             while saved < save.shape[0] and save[saved] == k:
                 for lane in range(count):
                     for j in range(n):

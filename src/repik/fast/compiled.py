@@ -149,6 +149,9 @@ class CompiledInverse:
         a: ArrayLike,
         b: ArrayLike,
         save: ArrayLike,
+        *,
+        bounds: ArrayLike | None = None,
+        crossed: NDArray[np.int64] | None = None,
     ) -> tuple[FloatArray, NDArray[np.int64]]:
         """Integrate ``q̇ = G(q) ẋ(t)`` by an explicit Runge–Kutta tableau from every start.
 
@@ -156,7 +159,10 @@ class CompiledInverse:
         all starts; ``h (S,)`` step sizes; ``a (s, s)`` (strictly lower), ``b (s,)``;
         ``save (K,)`` ascending step indices. Returns ``states (B, K, n)``, the state
         after each saved step, and ``singular_step (B,)``: the first step with a singular
-        stage (−1 if none); that start's states from that step on are NaN.
+        stage (−1 if none); that start's states from that step on are NaN. With position
+        ``bounds (n, 2)`` and ``crossed (B,)`` (int64, ``−1`` where not yet crossed), every
+        step is checked, and a live start first beyond a bound after step ``k`` gets
+        ``crossed = k``, as the NumPy kernel does.
         """
         Q0 = self._batch(q0, "q0", self.n, ndim=2)
         XD = _array(xdot, "xdot", 3)
@@ -177,7 +183,20 @@ class CompiledInverse:
             raise InputError(f"save must be ascending step indices in [0, {S})")
         states = np.full((Q0.shape[0], K.size, self.n), np.nan)
         singular = np.empty(Q0.shape[0], dtype=np.int64)
-        batch_explicit_rk(Q0, XD, H, A, B_, K, states, singular, self._F, self._I)
+        if bounds is None:
+            lower, upper = np.full(self.n, -np.inf), np.full(self.n, np.inf)
+        else:
+            limits = _array(bounds, "bounds", 2)
+            if limits.shape != (self.n, 2):
+                raise InputError(f"bounds must have shape ({self.n}, 2), got {limits.shape}")
+            lower, upper = np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1])
+        if crossed is None:
+            crossed = np.full(Q0.shape[0], -1, dtype=np.int64)
+        elif crossed.shape != (Q0.shape[0],) or crossed.dtype != np.int64:
+            raise InputError(f"crossed must be an int64 array of shape ({Q0.shape[0]},)")
+        batch_explicit_rk(
+            Q0, XD, H, A, B_, K, states, singular, self._F, self._I, lower, upper, crossed
+        )
         return states, singular
 
     def _batch(

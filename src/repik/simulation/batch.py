@@ -21,10 +21,8 @@ recorded; it is evaluated no further, so the other starts run exactly as they wo
 alone (the batch of one gives the same numbers, to the bit).
 
 Joint limits. Where the arm has position limits, ``limit_step`` flags, per start, the
-first step after which a joint lies beyond one (the start runs on): the NumPy kernel
-checks after every step; the compiled kernels do not watch limits, so there it is the
-first saved state beyond a bound (the end of a cycle, or any step with
-``record_steps``).
+first step after which a joint lies beyond one (the start runs on): both kernels check
+after every step.
 
 Backends. ``"numpy"`` evaluates ``inverse._evaluate`` on the whole batch, so it
 serves every :class:`~repik.inverses.base.GeneralizedInverse`; ``"compiled"`` calls the
@@ -220,8 +218,6 @@ def integrate_batch(
             inverse, q0[redo], xdot, h, tableau.a, tableau.b, save.astype(np.int64)
         )
         states[redo], stop[redo] = again[0], again[1]
-    if name == "compiled" and bounds is not None:
-        crossed = _saved_crossings(states, save, bounds)
     q_final = states[:, -1].copy()
     at_ends = np.flatnonzero(np.isin(save, ends))  # the saved entries at the cycle ends
     lost, gap = _lost_track(
@@ -259,16 +255,6 @@ def integrate_batch(
         q_steps,
         None if bounds is None else crossed,
     )
-
-
-def _saved_crossings(
-    states: FloatArray, save: NDArray[np.intp], bounds: FloatArray
-) -> NDArray[np.int64]:
-    """The first saved step whose state lies beyond a bound, ``−1`` if none: ``(B,)``."""
-    with np.errstate(invalid="ignore"):
-        out = np.any((states < bounds[:, 0]) | (states > bounds[:, 1]), axis=-1)
-    first = np.argmax(out, axis=1)
-    return np.where(out.any(axis=1), save[first], -1).astype(np.int64)
 
 
 def _lost_track(
@@ -339,15 +325,18 @@ def _kernel(
     bounds: FloatArray | None = None,
     crossed: NDArray[np.int64] | None = None,
 ) -> tuple[str, Kernel]:
-    """The backend that will run and its ``explicit_rk(q0, xdot, h, a, b, save)``; the
-    NumPy kernel flags position-limit crossings in ``crossed`` where ``bounds`` are given."""
+    """The backend that will run and its ``explicit_rk(q0, xdot, h, a, b, save)``; both
+    kernels flag position-limit crossings in ``crossed`` where ``bounds`` are given."""
     if backend not in BACKENDS:
         raise UnknownNameError("backend", backend, BACKENDS)
     if backend != "numpy":
         compiled = _compiled(inverse)
         if compiled is not None:
-            kernel: Kernel = compiled.explicit_rk
-            return "compiled", kernel
+
+            def compiled_kernel(*args: Any) -> tuple[FloatArray, NDArray[np.int64]]:
+                return compiled.explicit_rk(*args, bounds=bounds, crossed=crossed)
+
+            return "compiled", compiled_kernel
         if backend == "compiled":
             raise InputError(
                 f"backend 'compiled': no compiled kernel for {inverse!r} (repik.fast does "
