@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+    from repik.manipulators.base import Manipulator
     from repik.simulation.paths import Path
 
 DPI = 150
@@ -144,9 +145,14 @@ def unit_label(name: str, unit: str) -> str:
     return f"{pretty(name)} ({unit})"
 
 
+def arm_units(arm: Manipulator) -> tuple[str, ...]:
+    """Each joint's unit: ``m`` for prismatic joints, ``rad`` for revolute ones."""
+    return tuple("m" if kind == "P" else "rad" for kind in arm.joint_kinds)
+
+
 def joint_units(result: SimulationResult) -> tuple[str, ...]:
-    """``m`` for prismatic joints, ``rad`` for revolute ones."""
-    return tuple("m" if k == "P" else "rad" for k in result.inverse.manipulator.joint_kinds)
+    """:func:`arm_units` of the simulated arm."""
+    return arm_units(result.inverse.manipulator)
 
 
 def joint_labels(result: SimulationResult) -> list[str]:

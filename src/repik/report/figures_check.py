@@ -26,6 +26,7 @@ import numpy as np
 
 from repik.report._style import (
     FLOOR,
+    arm_units,
     check_controls,
     floor_legend,
     floored,
@@ -123,8 +124,8 @@ def _map(report: CheckReport, grid: ResidualMap) -> Figure:
     return fig
 
 
-def _units(report: CheckReport) -> list[str]:
-    return ["m" if k == "P" else "rad" for k in report.spec.manipulator.joint_kinds]
+def _units(report: CheckReport) -> tuple[str, ...]:
+    return arm_units(report.spec.manipulator)
 
 
 def _map_title(report: CheckReport, shown: tuple[int, ...]) -> str:

@@ -23,7 +23,15 @@ from matplotlib.ticker import MaxNLocator, ScalarFormatter
 from repik.errors import InputError
 from repik.report._joint_space_3d import draw_surface
 from repik.report._level_set import level_set
-from repik.report._style import new_figure, output_dir, pretty, save, start_marker, unit_label
+from repik.report._style import (
+    arm_units,
+    new_figure,
+    output_dir,
+    pretty,
+    save,
+    start_marker,
+    unit_label,
+)
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -132,7 +140,7 @@ def _margin_map(run: DesignRun) -> Figure:
     fig = new_figure(6.4, 4.6)
     ax = fig.add_subplot()
     names = _axis_labels(spec.manipulator)
-    units = _units(spec.manipulator)
+    units = arm_units(spec.manipulator)
     eps = result.margin.epsilon
     if len(free) == 1:
         (j,) = free
@@ -170,11 +178,7 @@ def _margin_map(run: DesignRun) -> Figure:
     return fig
 
 
-def _units(arm: Manipulator) -> list[str]:
-    return ["m" if kind == "P" else "rad" for kind in arm.joint_kinds]
-
-
 def _axis_labels(arm: Manipulator) -> list[str]:
     """``"θ₃ (rad)"`` for each joint."""
-    pairs = zip(arm.joint_names, _units(arm), strict=True)
+    pairs = zip(arm.joint_names, arm_units(arm), strict=True)
     return [unit_label(name, unit) for name, unit in pairs]

@@ -31,6 +31,7 @@ from repik.report._style import (
     FLOOR,
     PAPER_STYLES,
     Style,
+    arm_units,
     floored,
     mixed_unit,
     new_figure,
@@ -89,8 +90,7 @@ def _first_cycle(result: DriftMap) -> list[FloatArray]:
 
 
 def _unit(result: DriftMap) -> str:
-    kinds = result.experiment.manipulator.joint_kinds
-    return mixed_unit(["m" if k == "P" else "rad" for k in kinds])
+    return mixed_unit(arm_units(result.experiment.manipulator))
 
 
 def _histogram(result: DriftMap) -> Figure:
@@ -128,7 +128,7 @@ def _map(result: DriftMap, pair: tuple[int, int]) -> Figure:
 
     i, j = pair
     arm = result.experiment.manipulator
-    units = ["m" if k == "P" else "rad" for k in arm.joint_kinds]
+    units = arm_units(arm)
     k = len(result.controls)
     fig = new_figure(4.2 * k + 1.2, 4.2)
     where = np.where(result.valid[:, None], result.starts, result.samples)
