@@ -69,10 +69,19 @@ def test_each_control_reports_its_limits_and_the_table_says_where_it_stopped() -
     result = run_experiment(parse(BASE))
     data = json.loads(json.dumps(result.results_dict(), allow_nan=False))
     pinv, keep = data["controls"]["pinv"], data["controls"]["keep"]
-    assert set(pinv["limits"]) == {"first_violation", "min_position_margin", "max_velocity_ratio"}
+    keys = {"first_violation", "stopped_by", "min_position_margin", "max_velocity_ratio"}
+    assert set(pinv["limits"]) == keys
     first = pinv["limits"]["first_violation"]
     assert first is not None and first["kind"] == "velocity" and first["joint"] == "q3"
     assert first["cycle"] == 1 and first["bound"] in ("lower", "upper")
+    # the file says where the run stopped, though the first crossing was a speed one
+    stop = pinv["limits"]["stopped_by"]
+    assert stop is not None and (stop["kind"], stop["joint"], stop["bound"]) == (
+        "position",
+        "q2",
+        "lower",
+    )
+    assert stop["cycle"] == 3 and keep["limits"]["stopped_by"] is None
     # pinv crosses q2's lower bound in cycle 3 and stops: two cycles of drift.
     assert len(pinv["drift"]) == 2 and len(pinv["end_of_cycle"]) == 2
     assert len(keep["drift"]) == 4
@@ -104,6 +113,7 @@ def test_an_arm_without_limits_reports_nulls() -> None:
     for block in result.results_dict()["controls"].values():
         assert block["limits"] == {
             "first_violation": None,
+            "stopped_by": None,
             "min_position_margin": None,
             "max_velocity_ratio": None,
         }

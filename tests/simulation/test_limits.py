@@ -128,7 +128,8 @@ def test_margin_and_speed_ratio_match_a_reference_over_the_samples() -> None:
     assert result.cycles == 4 and result.drift.shape == (4,)
     assert report.first_violation is not None and report.first_violation.kind == "velocity"
     summary = report.summary()
-    assert set(summary) == {"first_violation", "min_position_margin", "max_velocity_ratio"}
+    keys = {"first_violation", "stopped_by", "min_position_margin", "max_velocity_ratio"}
+    assert set(summary) == keys and summary["stopped_by"] is None  # it ran on
     assert set(summary["first_violation"]) == {"cycle", "time_s", "s", "joint", "bound", "kind"}
 
 

@@ -158,11 +158,13 @@ arclength where the joints leave its design region (``null`` if they never do, a
 every other inverse). A control that fails (a singularity, or an inverse undefined on
 the way) does not stop the others: its ``error`` is the one-line message and
 ``stopped_at_s`` the arclength of the stop, its other values ``null``.
-``limits`` is ``{"first_violation", "min_position_margin", "max_velocity_ratio"}``
-(:class:`~repik.simulation.watch.LimitReport`): the first crossing of a position or
-speed limit, ``null`` or ``{"cycle" (from 1), "time_s", "s" (arclength summed over
-cycles), "joint" (the arm's joint name), "bound" ("lower" | "upper"), "kind"
-("position" | "velocity")}``; the smallest distance to a position limit over the run
+``limits`` is ``{"first_violation", "stopped_by", "min_position_margin",
+"max_velocity_ratio"}`` (:class:`~repik.simulation.watch.LimitReport`): the first
+crossing of a position or speed limit, ``null`` or ``{"cycle" (from 1), "time_s", "s"
+(arclength summed over cycles), "joint" (the arm's joint name), "bound" ("lower" |
+"upper"), "kind" ("position" | "velocity")}``; the position-limit crossing the run
+stopped at, in the same form (``null`` if it did not stop); the smallest signed
+distance to a position limit over the run (negative beyond one)
 (``null`` without position limits); and the largest ``|q̇ᵢ| / v_max,i`` (``null``
 without speed limits).
 """

@@ -92,14 +92,11 @@ def run_table(result: ExperimentResult) -> str:
     lines += [
         _limits_line(r.name, r.limits, len(r.simulation.drift))
         for r in result.controls
-        if r.simulation is not None and r.limits is not None and r.limits.summary() != _NO_LIMITS
+        if r.simulation is not None and r.limits is not None and r.limits.watched
     ]
     for failure in result.failures:
         lines.append(f"FAILED: {failure.error}")
     return "\n".join(lines)
-
-
-_NO_LIMITS = {"first_violation": None, "min_position_margin": None, "max_velocity_ratio": None}
 
 
 def _limits_line(name: str, report: LimitReport, cycles: int) -> str:

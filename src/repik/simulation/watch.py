@@ -76,11 +76,17 @@ class LimitReport:
         """Whether the run stopped at a position limit."""
         return self.stopped_by is not None
 
+    @property
+    def watched(self) -> bool:
+        """Whether the arm had any limit to watch (position or speed)."""
+        return self.min_position_margin is not None or self.max_velocity_ratio is not None
+
     def summary(self) -> dict[str, Any]:
         """The ``limits`` entry of a control in the results file."""
-        first = self.first_violation
+        first, stop = self.first_violation, self.stopped_by
         return {
             "first_violation": None if first is None else first.summary(),
+            "stopped_by": None if stop is None else stop.summary(),
             "min_position_margin": self.min_position_margin,
             "max_velocity_ratio": self.max_velocity_ratio,
         }
