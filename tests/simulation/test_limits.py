@@ -278,3 +278,24 @@ def test_the_compiled_kernel_flags_the_same_step_as_numpy() -> None:
     unrecorded = integrate_batch(Pseudoinverse(arm), loop, starts, backend="compiled", **options)  # type: ignore[arg-type]
     assert unrecorded.limit_step is not None
     np.testing.assert_array_equal(unrecorded.limit_step, steps["numpy"])
+
+
+def test_a_crossing_on_the_last_step_of_a_cycle_leaves_that_cycle_uncompleted() -> None:
+    """As in the adaptive run, the cycle a control stops in is not a completed one, even
+    when the fixed step that crosses the bound is the cycle's last."""
+    from repik.simulation import integrate_batch, simulate_fixed
+
+    options = {"steps_per_cycle": 400, "backend": "numpy"}
+    free = integrate_batch(Pseudoinverse(arm()), circle(), Q0[None], record_steps=True, **options)  # type: ignore[arg-type]
+    assert free.q_steps is not None
+    q2 = free.q_steps[0, 1:401, 1]  # q2 after each step of cycle 1: smallest after the last
+    assert int(np.argmin(q2)) == 399
+    low = float(np.mean(np.sort(q2)[:2]))  # only the state after step 399 lies below it
+    bounds = np.array(POSITION)
+    bounds[1, 0] = low
+    limited = Pseudoinverse(arm().with_limits(position=bounds))
+    stopped = simulate_fixed(limited, circle(), Q0, cycles=2, **options)  # type: ignore[arg-type]
+    report = stopped.limits
+    assert report is not None and report.stopped_by is not None
+    assert (report.stopped_by.joint, report.stopped_by.cycle) == ("q2", 1)
+    assert stopped.cycles == 0 and stopped.drift.shape == (0,)

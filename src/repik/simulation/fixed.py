@@ -95,7 +95,7 @@ def simulate_fixed(
             rows = cycle * per_cycle + np.arange(first, last + 1)
             keep = rows <= (rows[-1] if stop_row is None else stop_row)
             pieces.append(Piece(cycle, index, s_local[keep], np.array(q[rows[keep]])))
-            if not keep[-1]:
+            if not keep[-1] or rows[-1] == stop_row:  # the crossing ends this cycle too
                 crossing = cycle * path.length + float(s_local[keep][-1])
                 break
         if crossing is not None:
