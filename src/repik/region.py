@@ -120,7 +120,7 @@ class Box:
     def grid(self, points_per_joint: int) -> FloatArray:
         """A tensor grid including the bounds, over the free joints: ``(k, n)``."""
         points_per_joint = count(points_per_joint, "points_per_joint", 2)
-        _check_tensor(points_per_joint, len(self.free))
+        self.check_tensor(points_per_joint)
         axes = [np.linspace(self.lower[i], self.upper[i], points_per_joint) for i in self.free]
         return self._tensor(axes)
 
@@ -130,7 +130,7 @@ class Box:
         Exact for polynomials of degree ``2·points_per_joint − 1`` in each free joint.
         """
         points_per_joint = count(points_per_joint, "points_per_joint")
-        _check_tensor(points_per_joint, len(self.free))
+        self.check_tensor(points_per_joint)
         x, w = np.polynomial.legendre.leggauss(points_per_joint)
         axes, weights = [], []
         for i in self.free:
@@ -172,10 +172,7 @@ class Box:
         ``TENSOR_MAX_DIM`` free joints, Sobol beyond). ``points``: per free joint for
         Gauss–Legendre (default 32), in all for Sobol (default 4096).
         """
-        if rule == "auto":
-            rule = "gauss-legendre" if len(self.free) <= TENSOR_MAX_DIM else "sobol"
-        if rule not in RULES:
-            raise UnknownNameError("quadrature rule", rule, ("auto", *RULES))
+        rule = self.rule_for(rule)
         if rule == "gauss-legendre":
             points = 32 if points is None else count(points, "points")
             nodes, weights = self.gauss_legendre(points)
@@ -183,6 +180,26 @@ class Box:
         points = 4096 if points is None else count(points, "points")
         nodes, weights = self.sobol(points, seed)
         return Quadrature(nodes, weights, rule, int(weights.shape[0]), seed)
+
+    def rule_for(self, rule: str) -> str:
+        """The rule :meth:`quadrature` uses for ``rule``: ``"auto"`` resolved to
+        Gauss–Legendre up to ``TENSOR_MAX_DIM`` free joints and Sobol beyond."""
+        if rule == "auto":
+            return "gauss-legendre" if len(self.free) <= TENSOR_MAX_DIM else "sobol"
+        if rule not in RULES:
+            raise UnknownNameError("quadrature rule", rule, ("auto", *RULES))
+        return rule
+
+    def check_tensor(self, points_per_joint: int) -> None:
+        """Refuse a tensor rule of more than ``MAX_POINTS`` nodes over the free joints,
+        by counting them, before any is built."""
+        free = len(self.free)
+        if points_per_joint**free > MAX_POINTS:
+            raise InputError(
+                f"{points_per_joint} points per joint over {free} free joints make "
+                f"{points_per_joint}^{free} nodes, more than {MAX_POINTS}; use fewer points "
+                "or the Sobol rule"
+            )
 
     def _tensor(self, axes: list[FloatArray]) -> FloatArray:
         free = self.free
@@ -193,13 +210,3 @@ class Box:
         for index, values in zip(free, mesh, strict=True):
             points[:, index] = values.ravel()
         return points
-
-
-def _check_tensor(points_per_joint: int, free: int) -> None:
-    """Refuse a tensor rule of more than ``MAX_POINTS`` nodes before it is built."""
-    if points_per_joint**free > MAX_POINTS:
-        raise InputError(
-            f"{points_per_joint} points per joint over {free} free joints make "
-            f"{points_per_joint}^{free} nodes, more than {MAX_POINTS}; use fewer points or "
-            "the Sobol rule"
-        )

@@ -129,6 +129,12 @@ def test_the_examples_parse() -> None:
 RRRR = {"kind": "planar", "joints": "RRRR", "lengths": [1.0, 1.0, 1.0, 1.0]}
 
 
+def _tensor_too_large(data: dict[str, Any]) -> None:
+    """Two free joints at 3000 Gauss–Legendre points each: 9·10⁶ nodes, counted first."""
+    data["region"] = {"lower": [0.0, 0.0, -W], "upper": [0.0, 0.1, W]}
+    data["quadrature"] = {"rule": "gauss-legendre", "points": 3000}
+
+
 def _set(path: str, value: Any) -> Any:
     """An edit of the tiny file: ``section.key = value`` (``section`` alone replaces it)."""
 
@@ -237,6 +243,7 @@ BAD = [
     (_set("pde", {"variables": ["q3"]}), "[pde].variables", ("depends_on",)),
     (_set("quadrature.rule", "simpson"), "[quadrature].rule", ("gauss-legendre", "sobol")),
     (_set("quadrature.points", 0), "[quadrature].points", ("≥ 1",)),
+    (_tensor_too_large, "[quadrature].points", ("3000^2 nodes", "Sobol")),
     (_set("optimiser.starts", 0), "[optimiser].starts", ("≥ 1",)),
     (_set("optimiser.start", 1), "[optimiser].start", ("starts",)),
     (_set("desired", {"inverse": "magic"}), "[desired].inverse", ("pseudoinverse",)),

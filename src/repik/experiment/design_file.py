@@ -36,7 +36,7 @@ from repik.inverses.base import GeneralizedInverse
 from repik.inverses.registry import make_inverse
 from repik.limits import MAX_CYCLES, MAX_OPTIMISER_STARTS, MAX_POINTS, RADIUS_MAX
 from repik.manipulators.base import Manipulator
-from repik.region import RULES, TENSOR_MAX_DIM, Box
+from repik.region import RULES, Box
 
 SECTIONS = (
     "robot",
@@ -132,14 +132,9 @@ def parse_design_spec(
     quad.only(("rule", "points", "seed"))
     rule = quad.choice("rule", ("auto", *RULES), "auto")
     points = quad.integer("points", minimum=1, maximum=MAX_POINTS) if "points" in quad else None
-    free = len(region.free)
-    tensor = rule == "gauss-legendre" or (rule == "auto" and free <= TENSOR_MAX_DIM)
-    if tensor and points is not None and points**free > MAX_POINTS:
-        raise quad.error(
-            "points",
-            f"{points} Gauss–Legendre points per joint over {free} free joints make "
-            f'{points}^{free} nodes, more than {MAX_POINTS}; use fewer, or rule = "sobol"',
-        )
+    if points is not None and region.rule_for(rule) == "gauss-legendre":
+        with quad.building("points"):
+            region.check_tensor(points)  # refused by counting, before any node is built
     seed = quad.integer("seed", 0)
     opt = root.table("optimiser") if "optimiser" in root else Table({}, "[optimiser]", source)
     opt.only(("starts",))
