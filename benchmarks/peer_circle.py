@@ -78,6 +78,7 @@ class PeerRun:
     max_orientation_error: np.ndarray  # (cycles,) rad
     max_joint_speed: np.ndarray  # (cycles,) rad/s, max_k max_i |v_k,i|
     step_time: float  # s, mean wall time of one control step (solve and integrate)
+    step_time_median: float  # s, its median, less sensitive to a shared machine
     q: np.ndarray  # (cycles + 1, 7) rad, the configurations at the cycle ends
 
 
@@ -133,7 +134,8 @@ class CycleMeter:
             self.cycles.append(s.copy())
             s[:] = 0.0
 
-    def result(self, peer: str, posture_cost: float, step_time: float) -> PeerRun:
+    def result(self, peer: str, posture_cost: float, step_times: np.ndarray) -> PeerRun:
+        """The run, from the wall times ``(steps,)`` of its control steps, s."""
         ends, per = np.array(self.ends), np.array(self.cycles).reshape(-1, 5)
         return PeerRun(
             peer=peer,
@@ -147,7 +149,8 @@ class CycleMeter:
             max_tracking_error=per[:, 2],
             max_orientation_error=per[:, 3],
             max_joint_speed=per[:, 4],
-            step_time=step_time,
+            step_time=float(np.mean(step_times)),
+            step_time_median=float(np.median(step_times)),
             q=ends,
         )
 
@@ -180,14 +183,16 @@ def table(runs: Sequence[PeerRun]) -> str:
     """The head-to-head columns of issue 14, one line a run (``cK``: the last cycle)."""
     lines = [
         f"{'peer':<12} {'posture':>7} {'drift c1':>9} {'drift cK':>9} {'change cK':>9} "
-        f"{'E c1':>7} {'X c1':>8} {'track m':>8} {'orient':>8} {'speed':>6} {'µs/step':>7}"
+        f"{'E c1':>7} {'X c1':>8} {'track m':>8} {'orient':>8} {'speed':>6} {'µs mean':>7} "
+        f"{'median':>6}"
     ]
     for r in runs:
         lines.append(
             f"{r.peer:<12} {r.posture_cost:>7.0e} {r.drift[0]:>9.2e} {r.drift[-1]:>9.2e} "
             f"{r.cycle_change[-1]:>9.2e} {r.effort[0]:>7.4f} {r.excess_effort[0]:>8.2e} "
             f"{r.max_tracking_error.max():>8.2e} {r.max_orientation_error.max():>8.1e} "
-            f"{r.max_joint_speed.max():>6.3f} {r.step_time * 1e6:>7.0f}"
+            f"{r.max_joint_speed.max():>6.3f} {r.step_time * 1e6:>7.0f} "
+            f"{r.step_time_median * 1e6:>6.0f}"
         )
     return "\n".join(lines)
 

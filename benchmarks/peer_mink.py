@@ -111,8 +111,8 @@ def run_mink(
     posture_task.set_target(np.array(q0, dtype=float))
     tasks = [frame_task, posture_task]
     rotation = mink.SO3.from_matrix(meter.rotation)
-    spent = 0.0
     steps = cycles * meter.steps_per_cycle
+    spent = np.empty(steps)
     for k in range(steps):
         q = configuration.q.copy()
         begin = time.perf_counter()
@@ -120,11 +120,11 @@ def run_mink(
         frame_task.set_target(mink.SE3.from_rotation_and_translation(rotation, target))
         v = mink.solve_ik(configuration, tasks, dt, solver=solver)
         configuration.integrate_inplace(v, dt)
-        spent += time.perf_counter() - begin
+        spent[k] = time.perf_counter() - begin
         meter.step(k, q, v, configuration.q)
         if progress is not None and (k + 1) % meter.steps_per_cycle == 0:
             progress((k + 1) // meter.steps_per_cycle)
-    return meter.result(f"mink {solver}", posture_cost, spent / steps)
+    return meter.result(f"mink {solver}", posture_cost, spent)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -63,8 +63,8 @@ def run_pink(
     posture_task.set_target(np.array(q0, dtype=float))
     tasks = [frame_task, posture_task]
     target = configuration.get_transform_frame_to_world(FRAME).copy()
-    spent = 0.0
     steps = cycles * meter.steps_per_cycle
+    spent = np.empty(steps)
     for k in range(steps):
         q = configuration.q.copy()
         begin = time.perf_counter()
@@ -72,11 +72,11 @@ def run_pink(
         frame_task.set_target(target)
         v = pink.solve_ik(configuration, tasks, dt, solver=solver)
         configuration.integrate_inplace(v, dt)
-        spent += time.perf_counter() - begin
+        spent[k] = time.perf_counter() - begin
         meter.step(k, q, v, configuration.q)
         if progress is not None and (k + 1) % meter.steps_per_cycle == 0:
             progress((k + 1) // meter.steps_per_cycle)
-    return meter.result(f"pink {solver}", posture_cost, spent / steps)
+    return meter.result(f"pink {solver}", posture_cost, spent)
 
 
 def main(argv: list[str] | None = None) -> None:
