@@ -113,7 +113,10 @@ class CycleMeter:
         pin = self._pin
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
-        return pin.getFrameJacobian(self.model, self.data, self.frame, pin.LOCAL_WORLD_ALIGNED)
+        J: np.ndarray = pin.getFrameJacobian(
+            self.model, self.data, self.frame, pin.LOCAL_WORLD_ALIGNED
+        )
+        return J
 
     def step(self, k: int, q: np.ndarray, v: np.ndarray, q_next: np.ndarray) -> None:
         """Record step ``k``: ``v`` held from ``q`` at ``t_k`` to ``q_next`` at ``t_{k+1}``."""
