@@ -66,6 +66,15 @@ class SimulationResult:
         return self.inverse.manipulator.task_error(self.q, self.x_desired)
 
     @property
+    def task_velocity(self) -> FloatArray:
+        """The task velocity the control was given at each sample: ``(K, m)``, the path's
+        ``ẋ_d(s)`` at ``speed``, plus ``K e(f(q), x_desired)`` with task feedback
+        (:func:`~repik.simulation.feedback.closed_loop_velocity`), as in the run."""
+        arm = self.inverse.manipulator
+        xdot = self.path.task_velocity(self.s_in_cycle, self.speed, arm.m, self.piece_index)
+        return closed_loop_velocity(arm.task_names, xdot, self.x, self.x_desired, self.feedback)
+
+    @property
     def joint_speed(self) -> FloatArray:
         """``‖q̇‖``: ``(K,)``."""
         return np.asarray(np.linalg.norm(self.joint_velocity, axis=-1))
