@@ -141,6 +141,9 @@ def test_results_dict_has_exactly_the_documented_shape(three_link: ExperimentRes
             "end_of_cycle",
             "drift",
             "max_joint_speed",
+            "effort",
+            "excess_effort",
+            "cycle_change",
             "max_tracking_error",
             "feedback",
             "lbc_residual",
@@ -154,8 +157,10 @@ def test_results_dict_has_exactly_the_documented_shape(three_link: ExperimentRes
         assert entry["end_of_cycle"] == sim.end_of_cycle.tolist()
         assert all(type(x) is float for row in entry["end_of_cycle"] for x in row)
         assert all(type(x) is float for x in entry["drift"])
-        for key in ("max_joint_speed", "max_tracking_error", "lbc_residual"):
+        for key in ("max_joint_speed", "lbc_residual"):
             assert type(entry[key]) is float
+        for key in ("effort", "excess_effort", "cycle_change", "max_tracking_error"):
+            assert len(entry[key]) == 3 and all(type(x) is float for x in entry[key])
 
 
 def test_results_dict_round_trips_through_json_at_full_precision(
@@ -357,7 +362,7 @@ def _case(base: str, old: str, new: str, key: str, *also: str) -> Any:
 BAD = [
     # sections
     _case(
-        BASE_3R, "[start]", "[starts]", "[starts]", "unknown section", "valid sections: control"
+        BASE_3R, "[start]", "[starts]", "[starts]", "unknown section", "valid sections: compare, control"
     ),
     _case(BASE_3R, '[robot]\nkind = "planar"', '[robot]\nkind = "planar"\n[extra]', "[extra]"),
     _case(BASE_PPR, '[robot]\nkind = "ppr"\n', "", "[robot]", "missing required"),

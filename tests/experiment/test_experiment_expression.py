@@ -47,9 +47,8 @@ def test_run_reports_drift_tracking_error_and_feedback(tmp_path: Path) -> None:
         controls["hold-q3-feedback"]["feedback"] == 10.0 and controls["hold-q3"]["feedback"] == 0
     )
     for name in ("pinv", "hold-q3"):
-        assert (
-            controls[f"{name}-feedback"]["max_tracking_error"]
-            < controls[name]["max_tracking_error"]
+        assert max(controls[f"{name}-feedback"]["max_tracking_error"]) < max(
+            controls[name]["max_tracking_error"]
         )
 
 

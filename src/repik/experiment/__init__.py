@@ -125,6 +125,13 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
     ``end_of_cycle`` hold the completed cycles); ``false`` runs every cycle and only
     records the crossing.
 
+``[compare]`` (optional)
+    ``desired`` (table, required): the desired inverse ``G_d`` against which every
+    control's excess effort is measured, with ``inverse`` and the keys that inverse
+    takes in a ``[[control]]`` (below; no ``name`` or ``feedback``), e.g. ``desired =
+    {inverse = "weighted_pseudoinverse", weights = [1, 2, 3]}``; default the
+    pseudoinverse. It must be regular at the start.
+
 ``[[control]]`` (one or more)
     - ``name`` (string, required, unique): 1–64 letters, digits and ``_ . + -``,
       starting with a letter or digit;
@@ -148,8 +155,13 @@ Results
 -------
 ``results_dict()`` is ``{"repik_version", "experiment": the file as read,
 "controls": {name: {"end_of_cycle": [[q per joint] per cycle], "drift": [‖q_end − q0‖
-per cycle], "max_joint_speed", "max_tracking_error", "feedback", "lbc_residual",
-"left_design_region_at_s", "limits", "error", "stopped_at_s"}}}`` in plain JSON floats.
+per cycle], "max_joint_speed", "effort", "excess_effort", "cycle_change",
+"max_tracking_error", "feedback", "lbc_residual", "left_design_region_at_s", "limits",
+"error", "stopped_at_s"}}}`` in plain JSON floats. ``max_joint_speed`` is the largest
+``‖q̇‖`` over the first cycle; ``effort`` (``∮‖q̇‖² dt``), ``excess_effort``
+(``∮‖q̇ − G_d(q)ẋ‖² dt``, ``G_d`` of ``[compare]``; ``null`` for a cycle where ``G_d`` is
+singular), ``cycle_change`` (``‖q_k − q_{k−1}‖``) and ``max_tracking_error`` are lists
+with one value per completed cycle (:mod:`repik.simulation.measures`).
 ``feedback`` is the control's task-space gain ``K`` (1/s, 0 for open loop).
 ``lbc_residual`` is the numeric Lie bracket residual (eq. (4)) maximised over 64 random
 points (seed 0) of the box ``q0 ± 0.1`` in every joint (``null`` if that box holds a

@@ -4,7 +4,8 @@ Each control names an inverse of :data:`~repik.experiment.inverse_keys.PARAMETER
 with the keys it takes. The inverse is built through
 :func:`repik.inverses.make_inverse`; expressions ``h`` go through the safe parser
 (:mod:`repik.expressions`) inside :class:`~repik.inverses.AugmentedInverse`. Each
-control is checked to be regular at the start configuration. ``inverse = "design"``
+control is checked to be regular at the start configuration. The ``[compare]
+desired`` table names an inverse the same way (:func:`read_inverse`). ``inverse = "design"``
 loads a ``design.json`` written by ``repik design`` (``file``, relative to the
 experiment file), refused unless it was designed for the same robot.
 """
@@ -69,9 +70,23 @@ def read_control(
             "name",
             f"must be 1–64 letters, digits or _ . + - (not starting with a symbol), got {name!r}",
         )
-    kind = table.choice("inverse", tuple(PARAMETERS))
-    table.only(("name", "inverse", "feedback", *PARAMETERS[kind]), f" for inverse {kind!r}")
+    inverse = read_inverse(table, arm, q0, folder, ("name", "feedback"))
     feedback = table.number("feedback", 0.0, within=FEEDBACK_RANGE)
+    return ControlSpec(name, inverse, feedback)
+
+
+def read_inverse(
+    table: Table,
+    arm: Manipulator,
+    q0: FloatArray,
+    folder: pathlib.Path | None = None,
+    other_keys: tuple[str, ...] = (),
+) -> GeneralizedInverse:
+    """The inverse a table names with ``inverse`` and the keys that inverse takes
+    (:data:`~repik.experiment.inverse_keys.PARAMETERS`), checked to be regular at ``q0``:
+    a control's, or ``[compare] desired``. ``other_keys`` are the table's own keys."""
+    kind = table.choice("inverse", tuple(PARAMETERS))
+    table.only(("inverse", *other_keys, *PARAMETERS[kind]), f" for inverse {kind!r}")
     if kind == "design":
         key = "file"
         file = pathlib.Path(table.text("file"))
@@ -85,7 +100,16 @@ def read_control(
         with table.building(key):
             inverse = make_inverse(kind, arm, **parameters)
     _check_start(table, key, inverse, q0)
-    return ControlSpec(name, inverse, feedback)
+    return inverse
+
+
+def read_compare(
+    table: Table, arm: Manipulator, q0: FloatArray, folder: pathlib.Path | None = None
+) -> GeneralizedInverse:
+    """The desired inverse ``G_d`` of the ``[compare]`` table's ``desired``, against which
+    the excess effort of every control is measured (:mod:`repik.simulation.measures`)."""
+    table.only(("desired",))
+    return read_inverse(table.table("desired"), arm, q0, folder)
 
 
 def _check_start(table: Table, key: str, inverse: GeneralizedInverse, q0: FloatArray) -> None:

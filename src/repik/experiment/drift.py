@@ -26,6 +26,14 @@ crosses one (:attr:`~repik.simulation.batch.BatchResult.limit_cycle`, from the s
 the crossing, which both backends check after every step), NaN where it never does
 within the run (or was left out); the summary gives their
 quantiles over the starts that cross and how many do.
+
+Every start is also measured cycle by cycle from its recorded step boundaries
+(:func:`~repik.simulation.measures.batch_measures`, with the experiment's ``[compare]
+desired`` inverse): ``effort``, ``excess_effort``, ``cycle_change`` and
+``max_tracking_error`` (the last at every :data:`TRACK_STRIDE`-th step and at the
+piece ends), arrays ``(N, cycles)`` in ``drift.npz`` and quantiles per cycle over the
+completed starts in the summary. The chunks are cut to hold at most
+:data:`TRAJECTORY_BYTES` of recorded states.
 """
 
 from __future__ import annotations
@@ -51,6 +59,7 @@ from repik.experiment.robots import joint_limits
 from repik.experiment.spec import Experiment
 from repik.files import FileReadError, read_input
 from repik.simulation.batch import BatchResult, integrate_batch
+from repik.simulation.measures import RESULT_KEYS, CycleMeasures, batch_measures
 from repik.simulation.starts import project_starts, sample_box
 from repik.simulation.tableaus import FIXED_METHODS
 
@@ -60,6 +69,8 @@ DEFAULT_METHOD, DEFAULT_STEPS = "rk4", 1000
 CHUNK = 256
 QUANTILES = (5, 25, 50, 75, 95)
 WORST = 5
+TRACK_STRIDE = 10  # steps between the samples of the tracking error (and piece ends)
+TRAJECTORY_BYTES = 2**27  # recorded states per chunk, at most (one start at least)
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,6 +88,7 @@ class ControlDrift:
     # (S, cycles): step-doubling estimates on S completed starts (NaN where one stopped)
     cycles_to_limit: FloatArray | None = None  # (N,) the cycle of the first position-limit
     # crossing, NaN where none; None for an arm without position limits
+    measures: CycleMeasures | None = None  # (N, cycles) each, NaN where drift is
 
     def __post_init__(self) -> None:
         freeze_arrays(self)
@@ -128,6 +140,10 @@ class DriftMap:
             "drift": np.stack([c.drift for c in self.controls]),
             "singular": np.stack([c.singular for c in self.controls]),
             "s_stop": np.stack([c.s_stop for c in self.controls]),
+            **{
+                key: np.stack([_measure(c, key, len(self.starts)) for c in self.controls])
+                for key in RESULT_KEYS
+            },
             "cycles_to_limit": np.stack(
                 [
                     np.full(len(self.starts), np.nan)
@@ -161,6 +177,20 @@ class DriftMap:
             "drift_map": settings,
             "controls": {c.name: _summary(c, self.starts) for c in self.controls},
         }
+
+
+def _measure(control: ControlDrift, key: str, starts: int) -> FloatArray:
+    """One measure of a control's every start, NaN where it has none: ``(N, cycles)``."""
+    if control.measures is None:
+        return np.full((starts, control.drift.shape[1]), np.nan)
+    return np.asarray(getattr(control.measures, key))
+
+
+def trajectory_rows(chunk: int, cycles: int, steps: int, n: int) -> int:
+    """Starts per chunk whose recorded states fit :data:`TRAJECTORY_BYTES` (at least one,
+    at most ``chunk``)."""
+    per_start = 8 * n * (cycles * steps + 1)
+    return max(1, min(chunk, TRAJECTORY_BYTES // per_start))
 
 
 def drift_map(
@@ -352,7 +382,9 @@ def _run(
     kinds: list[str | None] = [None] * N
     to_limit = np.full(N, np.nan)
     has_limits = experiment.manipulator.limits.has_position
-    for begin in range(0, len(rows), max(1, chunk)):
+    measured = {key: np.full((N, K), np.nan) for key in (*RESULT_KEYS, "max_joint_speed")}
+    chunk = trajectory_rows(max(1, chunk), K, steps, n)
+    for begin in range(0, len(rows), chunk):
         part = rows[begin : begin + chunk]
         batch: BatchResult = integrate_batch(
             control.inverse,
@@ -364,7 +396,11 @@ def _run(
             method=method,
             backend=backend,
             relative=mode == "relative",
+            record_steps=True,
         )
+        measures = batch_measures(batch, experiment.desired, track_stride=TRACK_STRIDE)
+        for key, values in measured.items():
+            values[part] = getattr(measures, key)
         end[part], singular[part], s_stop[part], used = (
             batch.end_of_cycle,
             batch.singular,
@@ -383,6 +419,8 @@ def _run(
             f"{steps} steps ({time.perf_counter() - clock:.1f} s)"
         )
     drift = np.linalg.norm(end - q[:, None], axis=-1)
+    ends = np.concatenate([q[:, None], end], axis=1)
+    measured["cycle_change"] = np.linalg.norm(np.diff(ends, axis=1), axis=-1)
     error = _integration_error(experiment, control, q, end, mode, integrator)
     result = ControlDrift(
         control.name,
@@ -394,6 +432,11 @@ def _run(
         tuple(kinds),
         error,
         to_limit if has_limits else None,
+        CycleMeasures(
+            "pseudoinverse" if experiment.desired is None else experiment.desired.name,
+            drift=drift,
+            **measured,
+        ),
     )
     return result, used
 
@@ -460,6 +503,25 @@ def _summary(control: ControlDrift, starts: FloatArray) -> dict[str, Any]:
         finite.size and len(done) and stats["median"][-1] <= BELOW_ERROR * finite[:, -1].max()
     )
     stats["cycles_to_limit"] = _cycles_to_limit(control.cycles_to_limit)
+    for key in RESULT_KEYS:
+        stats[key] = _quantiles(_measure(control, key, len(starts))[done])
+    return stats
+
+
+def _quantiles(values: FloatArray) -> dict[str, list[float | None] | None]:
+    """The quantiles and the maximum per cycle of ``values: (S, cycles)`` over the starts,
+    NaN left out (``None`` per cycle where all are NaN; ``None`` for no starts)."""
+    stats: dict[str, list[float | None] | None] = {}
+    finite = np.isfinite(values)
+    for p in (*QUANTILES, 100):
+        key = "max" if p == 100 else "median" if p == 50 else f"q{p:02d}"
+        if not len(values):
+            stats[key] = None
+            continue
+        stats[key] = [
+            float(np.percentile(v[f], p)) if f.any() else None
+            for v, f in zip(values.T, finite.T, strict=True)
+        ]
     return stats
 
 

@@ -7,7 +7,10 @@ over the neighbourhood of the start :func:`lbc_region`: the box ``q0 ± 0.1`` in
 joint (rad for R joints, m for P joints), at :data:`LBC_SAMPLES` uniform random points
 drawn with seed :data:`LBC_SEED`. ``lbc_residual`` is the largest bracket residual
 there (:mod:`repik.repeatability.lie_bracket`): round-off (``≲ 1e-12``) for a repeatable
-inverse, of order one when the bracket's terms do not cancel.
+inverse, of order one when the bracket's terms do not cancel. Every simulation is also
+measured cycle by cycle (:func:`repik.simulation.measures.cycle_measures`: effort, excess
+effort against the ``[compare] desired`` inverse or the pseudoinverse, cycle change,
+tracking error).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from repik.experiment.spec import Experiment
 from repik.region import Box
 from repik.repeatability.lie_bracket import check_lie_bracket
 from repik.simulation.fixed import simulate_fixed
+from repik.simulation.measures import RESULT_KEYS, CycleMeasures, cycle_measures
 from repik.simulation.simulate import SimulationResult, simulate
 from repik.simulation.watch import LimitReport
 
@@ -45,6 +49,7 @@ class ControlResult:
     error: str | None = None
     stopped_at_s: float | None = None
     feedback: float = 0.0  # the control's task-space gain K (1/s)
+    measures: CycleMeasures | None = None  # per completed cycle; None where it failed
 
     @property
     def failed(self) -> bool:
@@ -63,7 +68,7 @@ class ControlResult:
             "end_of_cycle": None if sim is None else sim.end_of_cycle.tolist(),
             "drift": None if sim is None else sim.drift.tolist(),
             "max_joint_speed": None if sim is None else float(sim.max_joint_speed),
-            "max_tracking_error": None if sim is None else float(sim.max_tracking_error),
+            **self._measures(),
             "feedback": self.feedback,
             "lbc_residual": None if self.lbc_residual is None else float(self.lbc_residual),
             "left_design_region_at_s": self.left_design_region_at_s,
@@ -71,6 +76,13 @@ class ControlResult:
             "error": self.error,
             "stopped_at_s": self.stopped_at_s,
         }
+
+    def _measures(self) -> dict[str, Any]:
+        """The per-cycle lists of :data:`~repik.simulation.measures.RESULT_KEYS`, each
+        ``null`` for a failed control."""
+        if self.measures is None:
+            return dict.fromkeys(RESULT_KEYS)
+        return self.measures.summary()
 
 
 @dataclass(frozen=True, eq=False)
@@ -171,13 +183,16 @@ def _run_control(
             f"cycle {hit.cycle} (t = {hit.time_s:.6g} s), after {simulation.cycles} "
             "complete cycle(s)"
         )
+    measures = cycle_measures(simulation, experiment.desired)
     left = _left_region(control, simulation)
     if left is not None:
         say(
             f"{control.name}: WARNING: the joints leave the design's region at s = {left:.4g} m; "
             "its margin is certified only inside"
         )
-    return ControlResult(control.name, simulation, residual, left, feedback=control.feedback)
+    return ControlResult(
+        control.name, simulation, residual, left, feedback=control.feedback, measures=measures
+    )
 
 
 def _left_region(control: ControlSpec, simulation: SimulationResult) -> float | None:

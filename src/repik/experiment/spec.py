@@ -14,7 +14,7 @@ from typing import Any
 
 from repik._validation import FloatArray
 from repik.errors import InputError
-from repik.experiment.controls import ControlSpec, read_controls
+from repik.experiment.controls import ControlSpec, read_compare, read_controls
 from repik.experiment.fields import Table, nesting_guarded, plain, read_toml
 from repik.experiment.robots import read_robot
 from repik.experiment.sections import (
@@ -24,10 +24,11 @@ from repik.experiment.sections import (
     read_path,
     read_start,
 )
+from repik.inverses.base import GeneralizedInverse
 from repik.manipulators.base import Manipulator
 from repik.simulation.paths import Path
 
-SECTIONS = ("robot", "start", "path", "integrator", "limits", "control")
+SECTIONS = ("robot", "start", "path", "integrator", "limits", "compare", "control")
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,6 +46,8 @@ class Experiment:
     source: str = "<dict>"
     notes: tuple[str, ...] = ()  # what parsing adjusted (a centre projected onto its plane)
     stop_at_limit: bool = True  # [limits] stop: a control's run ends at a position limit
+    desired: GeneralizedInverse | None = None  # [compare] desired: G_d of the excess
+    # effort (repik.simulation.measures); None for the pseudoinverse
 
     def __post_init__(self) -> None:
         self.q0.setflags(write=False)
@@ -98,6 +101,7 @@ def parse_experiment(
     )
     stop = read_limit_policy(root.table("limits")) if "limits" in root else True
     controls = read_controls(root, arm, q0, where)
+    desired = read_compare(root.table("compare"), arm, q0, where) if "compare" in root else None
     if integrator.fixed_step:
         for table, control in zip(root.tables("control"), controls, strict=True):
             if control.feedback:
@@ -118,4 +122,5 @@ def parse_experiment(
         source,
         tuple(notes),
         stop,
+        desired,
     )

@@ -15,6 +15,7 @@ import numpy as np
 
 from repik._version import __version__
 from repik.paper import ControlRun, PaperReproduction
+from repik.simulation.measures import cycle_measures
 
 SCHEMA_NAME = "results.schema.json"
 
@@ -54,9 +55,11 @@ def paper_results(repro: PaperReproduction) -> dict[str, Any]:
 
 
 def control_results(run: ControlRun) -> dict[str, Any]:
-    """The per-control block: corners, end of each cycle, drift, speeds, errors, cost and
-    the joint limits met (none on the paper's arm)."""
+    """The per-control block: corners, end of each cycle, drift, speeds, errors, cost, the
+    effort, excess effort (against the pseudoinverse) and change of each cycle, and the
+    joint limits met (none on the paper's arm)."""
     sim = run.simulation
+    measures = cycle_measures(sim)
     return {
         "label": run.label,
         "corners": to_json(sim.corners),
@@ -65,6 +68,9 @@ def control_results(run: ControlRun) -> dict[str, Any]:
         "max_joint_speed": float(sim.max_joint_speed),
         "max_tracking_error": float(sim.max_tracking_error),
         "cost": float(run.cost),
+        "effort": to_json(measures.effort),
+        "excess_effort": to_json(measures.excess_effort),
+        "cycle_change": to_json(measures.cycle_change),
         "limits": None if sim.limits is None else sim.limits.summary(),
     }
 

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -62,14 +62,15 @@ def paper_table(repro: PaperReproduction) -> str:
 
 
 def run_table(result: ExperimentResult) -> str:
-    """Per-control drift, joint speed, tracking error and Lie bracket residual, and the
-    joint limits each control met (where it stopped at one and after how many
-    cycles), as text."""
+    """Per-control drift, joint speed, tracking error and Lie bracket residual, effort,
+    excess effort and cycle change (first and last cycle), and the joint limits each
+    control met (where it stopped at one and after how many cycles), as text."""
     widths = [20, 13, 13, 13, 40]
     lines = [
         _row(["control", "LBC residual", "max ‖q̇‖", "max track err", "drift per cycle"], widths)
     ]
-    for name, block in result.results_dict()["controls"].items():
+    blocks = result.results_dict()["controls"]
+    for name, block in blocks.items():
         if block["error"] is not None:
             where = (
                 "" if block["stopped_at_s"] is None else f" at s = {block['stopped_at_s']:.4g} m"
@@ -83,7 +84,7 @@ def run_table(result: ExperimentResult) -> str:
                     name,
                     "undefined" if residual is None else f"{residual:.3e}",
                     f"{block['max_joint_speed']:.4g}",
-                    f"{block['max_tracking_error']:.2e}",
+                    _largest(block["max_tracking_error"]),
                     _long_drifts(block["drift"]),
                 ],
                 widths,
@@ -94,9 +95,45 @@ def run_table(result: ExperimentResult) -> str:
         for r in result.controls
         if r.simulation is not None and r.limits is not None and r.limits.watched
     ]
+    desired = result.experiment.desired
+    lines += _measures_rows(blocks, "pseudoinverse" if desired is None else desired.name)
     for failure in result.failures:
         lines.append(f"FAILED: {failure.error}")
     return "\n".join(lines)
+
+
+MEASURE_WIDTHS = [20, 22, 26, 22]
+
+
+def _measures_rows(blocks: dict[str, dict[str, Any]], desired: str) -> list[str]:
+    """Effort, excess effort and cycle change of each control's first and last cycle."""
+    lines = [
+        "",
+        "per cycle, the first → the last: effort ∮‖q̇‖² dt, excess ∮‖q̇ − G_d ẋ‖² dt, "
+        "cycle change ‖q_k − q_{k−1}‖",
+        _row(["control", "effort", f"excess vs {desired}", "cycle change"], MEASURE_WIDTHS),
+    ]
+    for name, block in blocks.items():
+        if block["error"] is None:
+            cells = [_span(block[key]) for key in ("effort", "excess_effort", "cycle_change")]
+            lines.append(_row([name, *cells], MEASURE_WIDTHS))
+    return lines
+
+
+def _span(values: list[float | None] | None) -> str:
+    """``first → last`` of per-cycle values (``—`` for none or an undefined one)."""
+    if not values:
+        return "—"
+    shown = [_value(values[0]), _value(values[-1])]
+    return shown[0] if len(values) == 1 else " → ".join(shown)
+
+
+def _value(x: float | None) -> str:
+    return "—" if x is None else "0" if x == 0 else f"{x:.4g}"
+
+
+def _largest(values: list[float] | None) -> str:
+    return "—" if not values else f"{max(values):.2e}"
 
 
 def _limits_line(name: str, report: LimitReport, cycles: int) -> str:
@@ -229,8 +266,9 @@ def design_table(run: DesignRun) -> str:
 def drift_table(result: DriftMap) -> str:
     """Per-control completed and singular counts and first-cycle drift quantiles, the
     median drift after every cycle when there are several (ten at most: the first and
-    last five), a note where the drift is below the integration error, and how many
-    starts cross a position limit and in which cycle, as text."""
+    last five), a note where the drift is below the integration error, how many
+    starts cross a position limit and in which cycle, and the median effort, excess
+    effort and cycle change, as text."""
     widths = [20, 10, 9, 13, 11, 11]
     head = ["control", "completed", "singular", "median drift", "q95", "max"]
     lines = [
@@ -277,10 +315,27 @@ def drift_table(result: DriftMap) -> str:
                 f"{name}: {block['singular']} singular start(s) ({kinds}); the first: "
                 f"{block['first_singularity']}"
             )
+    lines += _drift_measures(blocks, result.cycles)
     failed = int((~result.valid).sum())
     if result.mode == "project" and failed:
         lines.append(f"{failed} start(s) did not project onto the path's start and were left out")
     return "\n".join(lines)
+
+
+def _drift_measures(blocks: dict[str, dict[str, Any]], cycles: int) -> list[str]:
+    """The medians over the starts of the effort, excess effort and cycle change, after
+    the first and the last cycle."""
+    what = "cycle 1" if cycles == 1 else f"cycle 1 → cycle {cycles}"
+    lines = [
+        f"median over the completed starts, {what}",
+        _row(["control", "effort", "excess effort", "cycle change"], MEASURE_WIDTHS),
+    ]
+    for name, block in blocks.items():
+        cells = [
+            _span(block[key]["median"]) for key in ("effort", "excess_effort", "cycle_change")
+        ]
+        lines.append(_row([name, *cells], MEASURE_WIDTHS))
+    return lines
 
 
 def _cut(values: list[float], most: int = 10) -> list[float]:
