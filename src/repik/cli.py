@@ -386,7 +386,13 @@ def _run(args: argparse.Namespace) -> int:
         if not controls:  # every control failed: results.json alone says how
             return []
         arm = experiment.manipulator
-        return run_figures(controls, out, joint_names=arm.joint_names, task_names=arm.task_names)
+        return run_figures(
+            controls,
+            out,
+            joint_names=arm.joint_names,
+            task_names=arm.task_names,
+            desired=experiment.desired,
+        )
 
     _write(args, out_dir, result.results_dict(), figures, run_table(result))
     if result.failures:

@@ -33,7 +33,13 @@ PAPER_NAMES = [
     "fig6_joint_speed",
     "fig7_drift_per_cycle",
 ]
-RUN_NAMES = ["joints_along_path", "drift_per_cycle", "tracking_error", "task_space_path"]
+RUN_NAMES = [
+    "joints_along_path",
+    "drift_per_cycle",
+    "tracking_error",
+    "task_space_path",
+    "measures_per_cycle",
+]
 Controls = dict[str, tuple[str, SimulationResult]]
 
 

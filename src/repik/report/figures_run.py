@@ -18,6 +18,9 @@ and SVG:
   distance to a position limit, ``minᵢ min(qᵢ − lowerᵢ, upperᵢ − qᵢ)``, over each
   cycle (the one a control stopped in included), against the cycle, with the joint
   nearest its limit named in the last cycle; negative beyond a limit;
+- ``measures_per_cycle``, where a control completed a cycle: effort, excess effort
+  against the desired inverse and cycle change per cycle
+  (:mod:`repik.report.figures_measures`);
 - ``tool_path_3d``, for spatial arms whose task has orientation rows: the path in 3-D
   with the tool's frames along it (:mod:`repik.report.figures_tool_path`).
 
@@ -37,6 +40,7 @@ from numpy.typing import NDArray
 
 from repik._validation import FloatArray
 from repik.errors import InputError
+from repik.inverses.base import GeneralizedInverse
 from repik.report._style import (
     FLOOR,
     Control,
@@ -54,6 +58,7 @@ from repik.report._style import (
     save,
     unit_label,
 )
+from repik.report.figures_measures import measures_figure
 from repik.report.figures_tool_path import has_tool_frames, tool_path_figure
 from repik.simulation.paths import IntArray, Path
 from repik.simulation.simulate import SimulationResult
@@ -71,10 +76,12 @@ def run_figures(
     *,
     joint_names: Sequence[str],
     task_names: Sequence[str],
+    desired: GeneralizedInverse | None = None,
 ) -> list[pathlib.Path]:
     """Write the run figures (see the module) to ``out_dir``; the files, PNG then SVG each.
 
-    ``joint_names`` (``n``) and ``task_names`` (``m``) label the axes. Raises
+    ``joint_names`` (``n``) and ``task_names`` (``m``) label the axes; ``desired`` is the
+    ``G_d`` of the excess effort (the pseudoinverse when ``None``). Raises
     :class:`~repik.errors.InputError` for empty or malformed ``controls``, names of the
     wrong length, or an ``out_dir`` that is not a directory.
     """
@@ -86,6 +93,9 @@ def run_figures(
         files += save(draw(entries, names), out, name)
     if entries[0].result.inverse.manipulator.limits.has_position:
         files += save(_limits_margin(entries, names), out, "limits_margin")
+    measures = measures_figure(entries, desired)
+    if measures is not None:
+        files += save(measures, out, "measures_per_cycle")
     if has_tool_frames(entries):
         files += save(tool_path_figure(entries, names.tasks), out, "tool_path_3d")
     return files
