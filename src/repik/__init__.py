@@ -19,7 +19,8 @@ The pipeline, one front door per workflow:
   :class:`ExpressionPath` and :class:`WaypointPath` task trajectories (orientation
   included), with optional
   task-space feedback, :func:`simulate_fixed` and the batched :func:`integrate_batch`
-  at fixed steps;
+  at fixed steps, and the effort, excess effort and cycle change of every cycle,
+  :func:`cycle_measures`;
 - the paper end to end: :func:`reproduce_paper`; experiment files:
   :func:`load_experiment`, :func:`run_experiment`, and drift maps from many starts,
   :func:`drift_map`.
@@ -69,10 +70,12 @@ from repik.scalar import ScalarFunction
 from repik.simulation import (
     BatchResult,
     Circle,
+    CycleMeasures,
     ExpressionPath,
     Polygon,
     SimulationResult,
     WaypointPath,
+    cycle_measures,
     integrate_batch,
     paper_square,
     simulate,
@@ -85,6 +88,7 @@ __all__ = [
     "BatchResult",
     "Box",
     "Circle",
+    "CycleMeasures",
     "DesignError",
     "DesignResult",
     "DesignedInverse",
@@ -116,6 +120,7 @@ __all__ = [
     "__version__",
     "check_lie_bracket",
     "check_symbolic",
+    "cycle_measures",
     "design_direct",
     "design_inverse",
     "design_method1",

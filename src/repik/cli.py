@@ -242,7 +242,9 @@ def _add_run(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
         description=(
             "Simulate every control of EXPERIMENT.toml on its closed path, write "
             "results.json (end of each cycle, drift, joint speed, tracking error, Lie "
-            "bracket residual near the start) and figures."
+            "bracket residual near the start, and per cycle the effort ∮‖q̇‖² dt, the "
+            "excess effort ∮‖q̇ − G_d ẋ‖² dt over the [compare] desired inverse, default "
+            "the pseudoinverse, and the cycle change ‖q_k − q_(k−1)‖) and figures."
         ),
         handler=_run,
     )
@@ -277,8 +279,9 @@ def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         description=(
             "Drive every control of EXPERIMENT.toml around its path from many starts near "
             "[start].q (drawn in a box, or read from a file) with the batched fixed-step "
-            "integrator; write drift.npz (every start's end of each cycle and drift), "
-            "results.json (drift quantiles, worst starts, singular counts) and figures."
+            "integrator; write drift.npz (every start's end of each cycle, drift, effort, "
+            "excess effort, cycle change and tracking error per cycle), results.json "
+            "(their quantiles, worst starts, singular counts) and figures."
         ),
         epilog=_example("drift"),
         formatter_class=_Help,
@@ -409,7 +412,7 @@ def _drift(args: argparse.Namespace) -> int:
     import numpy as np
 
     from repik.experiment import load_experiment
-    from repik.experiment.drift import HALF_WIDTH, drift_map, load_starts
+    from repik.experiment.drift import HALF_WIDTH, drift_map, load_starts, trajectory_bytes
     from repik.report.table import drift_table
 
     _bounded("--cycles", args.cycles, MAX_CYCLES)
@@ -434,6 +437,7 @@ def _drift(args: argparse.Namespace) -> int:
         )
     controls = len(args.control or experiment.controls)
     need = DRIFT_BYTES_PER_VALUE * count * (experiment.cycles + 3) * n * controls
+    need += trajectory_bytes(experiment, count)
     require_memory(need, f"the results of {count} starts", force=args.force_large)
     out_dir = _default_out(args, args.experiment, OUT_SUFFIXES["drift"])
     result = drift_map(

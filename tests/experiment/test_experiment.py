@@ -362,7 +362,12 @@ def _case(base: str, old: str, new: str, key: str, *also: str) -> Any:
 BAD = [
     # sections
     _case(
-        BASE_3R, "[start]", "[starts]", "[starts]", "unknown section", "valid sections: compare, control"
+        BASE_3R,
+        "[start]",
+        "[starts]",
+        "[starts]",
+        "unknown section",
+        "valid sections: compare, control",
     ),
     _case(BASE_3R, '[robot]\nkind = "planar"', '[robot]\nkind = "planar"\n[extra]', "[extra]"),
     _case(BASE_PPR, '[robot]\nkind = "ppr"\n', "", "[robot]", "missing required"),

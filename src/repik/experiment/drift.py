@@ -193,6 +193,15 @@ def trajectory_rows(chunk: int, cycles: int, steps: int, n: int) -> int:
     return max(1, min(chunk, TRAJECTORY_BYTES // per_start))
 
 
+def trajectory_bytes(experiment: Experiment, count: int) -> int:
+    """Memory (bytes) a chunk's recorded states take for ``count`` starts of
+    ``experiment`` (the kernel's saves and the copy with the starts prepended)."""
+    _, steps = _method(experiment)
+    cycles, n = experiment.cycles, experiment.manipulator.n
+    rows = min(count, trajectory_rows(CHUNK, cycles, steps, n))
+    return 2 * rows * 8 * n * (cycles * steps + 1)
+
+
 def drift_map(
     experiment: Experiment,
     starts: ArrayLike | None = None,

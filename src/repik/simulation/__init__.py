@@ -4,6 +4,7 @@ from repik.simulation.batch import BatchResult, integrate_batch
 from repik.simulation.expression_path import ExpressionPath
 from repik.simulation.feedback import task_error_vector
 from repik.simulation.fixed import simulate_fixed
+from repik.simulation.measures import CycleMeasures, batch_measures, cycle_measures
 from repik.simulation.paths import Circle, Path, Polygon, paper_square
 from repik.simulation.segment_path import SegmentLoop
 from repik.simulation.simulate import METHODS, SimulationResult, simulate
@@ -18,6 +19,7 @@ __all__ = [
     "TABLEAUS",
     "BatchResult",
     "Circle",
+    "CycleMeasures",
     "ExpressionPath",
     "LimitReport",
     "Path",
@@ -28,6 +30,8 @@ __all__ = [
     "Tableau",
     "Violation",
     "WaypointPath",
+    "batch_measures",
+    "cycle_measures",
     "integrate_batch",
     "paper_square",
     "project_starts",
