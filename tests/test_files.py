@@ -300,8 +300,9 @@ def test_a_drift_map_larger_than_free_memory_is_refused(
     monkeypatch.setattr(repik.limits, "free_memory", lambda: 2**20)  # 1 MiB free
     example = str(ROOT / "examples" / "three_link_circle.toml")
     argv = ["drift", example, "--starts", "10000", "--out", str(tmp_path / "d")]
-    # 32 B × 10⁴ starts × (3 + 3) cycles × 3 joints × 3 controls = 17 MB
-    one_line_exit_2(capsys, argv, r"10000 starts would need about 16 MiB of memory, more than")
+    # 32 B × 10⁴ starts × ((3 + 3) cycles × 3 joints + 5 measures × 3 cycles) × 3 controls
+    # = 32 MB, and a chunk's recorded states 2 × 256 starts × 8 B × 3 × 3001 = 37 MB
+    one_line_exit_2(capsys, argv, r"10000 starts would need about 65 MiB of memory, more than")
     assert not (tmp_path / "d").exists()
 
 

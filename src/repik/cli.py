@@ -23,6 +23,7 @@ from repik.limits import MAX_CYCLES, MAX_DRIFT_WORK, MAX_STARTS, require_memory
 EXIT_USAGE = 2
 EXIT_INTERNAL = 1
 DRIFT_BYTES_PER_VALUE = 8 * 4  # float64 ends, drifts, the npz copy and its compression
+MEASURES_PER_CYCLE = 5  # a drift map's effort, excess, cycle change, tracking, joint speed
 OUT_SUFFIXES = {"run": "-results", "drift": "-drift", "design": "-design", "check": "-check"}
 EXIT_FAILED = 3  # some controls failed; the others' results were written
 MESSAGE_CHARS = 400  # a longer error line is cut (a huge user value would flood the terminal)
@@ -436,7 +437,8 @@ def _drift(args: argparse.Namespace) -> int:
             f"more than {MAX_DRIFT_WORK:.0e}; pass --force-large to run it anyway"
         )
     controls = len(args.control or experiment.controls)
-    need = DRIFT_BYTES_PER_VALUE * count * (experiment.cycles + 3) * n * controls
+    per_start = (experiment.cycles + 3) * n + MEASURES_PER_CYCLE * experiment.cycles
+    need = DRIFT_BYTES_PER_VALUE * count * per_start * controls
     need += trajectory_bytes(experiment, count)
     require_memory(need, f"the results of {count} starts", force=args.force_large)
     out_dir = _default_out(args, args.experiment, OUT_SUFFIXES["drift"])
