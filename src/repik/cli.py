@@ -23,6 +23,7 @@ from repik.limits import MAX_CYCLES, MAX_DRIFT_WORK, MAX_STARTS, require_memory
 EXIT_USAGE = 2
 EXIT_INTERNAL = 1
 DRIFT_BYTES_PER_VALUE = 8 * 4  # float64 ends, drifts, the npz copy and its compression
+MEASURES_PER_CYCLE = 5  # a drift map's effort, excess, cycle change, tracking, joint speed
 OUT_SUFFIXES = {"run": "-results", "drift": "-drift", "design": "-design", "check": "-check"}
 EXIT_FAILED = 3  # some controls failed; the others' results were written
 MESSAGE_CHARS = 400  # a longer error line is cut (a huge user value would flood the terminal)
@@ -242,7 +243,9 @@ def _add_run(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
         description=(
             "Simulate every control of EXPERIMENT.toml on its closed path, write "
             "results.json (end of each cycle, drift, joint speed, tracking error, Lie "
-            "bracket residual near the start) and figures."
+            "bracket residual near the start, and per cycle the effort ∮‖q̇‖² dt, the "
+            "excess effort ∮‖q̇ − G_d ẋ‖² dt over the [compare] desired inverse, default "
+            "the pseudoinverse, and the cycle change ‖q_k − q_(k−1)‖) and figures."
         ),
         handler=_run,
     )
@@ -277,8 +280,9 @@ def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         description=(
             "Drive every control of EXPERIMENT.toml around its path from many starts near "
             "[start].q (drawn in a box, or read from a file) with the batched fixed-step "
-            "integrator; write drift.npz (every start's end of each cycle and drift), "
-            "results.json (drift quantiles, worst starts, singular counts) and figures."
+            "integrator; write drift.npz (every start's end of each cycle, drift, effort, "
+            "excess effort, cycle change and tracking error per cycle), results.json "
+            "(their quantiles, worst starts, singular counts) and figures."
         ),
         epilog=_example("drift"),
         formatter_class=_Help,
@@ -386,7 +390,13 @@ def _run(args: argparse.Namespace) -> int:
         if not controls:  # every control failed: results.json alone says how
             return []
         arm = experiment.manipulator
-        return run_figures(controls, out, joint_names=arm.joint_names, task_names=arm.task_names)
+        return run_figures(
+            controls,
+            out,
+            joint_names=arm.joint_names,
+            task_names=arm.task_names,
+            desired=experiment.desired,
+        )
 
     _write(args, out_dir, result.results_dict(), figures, run_table(result))
     if result.failures:
@@ -403,7 +413,7 @@ def _drift(args: argparse.Namespace) -> int:
     import numpy as np
 
     from repik.experiment import load_experiment
-    from repik.experiment.drift import HALF_WIDTH, drift_map, load_starts
+    from repik.experiment.drift import HALF_WIDTH, drift_map, load_starts, trajectory_bytes
     from repik.report.table import drift_table
 
     _bounded("--cycles", args.cycles, MAX_CYCLES)
@@ -427,7 +437,9 @@ def _drift(args: argparse.Namespace) -> int:
             f"more than {MAX_DRIFT_WORK:.0e}; pass --force-large to run it anyway"
         )
     controls = len(args.control or experiment.controls)
-    need = DRIFT_BYTES_PER_VALUE * count * (experiment.cycles + 3) * n * controls
+    per_start = (experiment.cycles + 3) * n + MEASURES_PER_CYCLE * experiment.cycles
+    need = DRIFT_BYTES_PER_VALUE * count * per_start * controls
+    need += trajectory_bytes(experiment, count)
     require_memory(need, f"the results of {count} starts", force=args.force_large)
     out_dir = _default_out(args, args.experiment, OUT_SUFFIXES["drift"])
     result = drift_map(
