@@ -7,7 +7,8 @@ The pipeline, one front door per workflow:
   ``jacobian`` on ``(..., n)``);
 - inverses ``G(q)`` with ``J G = I``: :class:`Pseudoinverse`,
   :class:`WeightedPseudoinverse`, :class:`NullSpaceInverse` (eq. (5)),
-  :class:`AugmentedInverse` (eqs. (12)–(15), repeatable by construction);
+  :class:`AugmentedInverse` (eqs. (12)–(15), repeatable by construction) and
+  :class:`ExtendedJacobianInverse` (Baillieul's, from an objective ``φ``);
 - analysis: :func:`check_lie_bracket` (numeric, eq. (4)) and :func:`check_symbolic`
   (exact brackets, eq. (8) and the general integrability condition);
 - design: :func:`design_inverse` (the engine: the repeatable inverse nearest to a desired
@@ -44,6 +45,7 @@ from repik.experiment import ExperimentResult, load_experiment, run_experiment
 from repik.experiment.drift import DriftMap, drift_map
 from repik.inverses import (
     AugmentedInverse,
+    ExtendedJacobianInverse,
     GeneralizedInverse,
     NullSpaceInverse,
     Pseudoinverse,
@@ -92,6 +94,7 @@ __all__ = [
     "DriftMap",
     "ExperimentResult",
     "ExpressionPath",
+    "ExtendedJacobianInverse",
     "GeneralizedInverse",
     "InputError",
     "KinematicSingularityError",

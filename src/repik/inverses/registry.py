@@ -7,17 +7,20 @@ from typing import Any
 from repik.errors import InputError, UnknownNameError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
+from repik.inverses.extended import ExtendedJacobianInverse
 from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
 from repik.manipulators.base import Manipulator
 
 INVERSES: dict[str, type[GeneralizedInverse]] = {
-    cls.name: cls for cls in (Pseudoinverse, WeightedPseudoinverse, AugmentedInverse)
+    cls.name: cls
+    for cls in (Pseudoinverse, WeightedPseudoinverse, AugmentedInverse, ExtendedJacobianInverse)
 }
 
 PARAMETERS: dict[str, tuple[str, ...]] = {
     "pseudoinverse": (),
     "weighted_pseudoinverse": ("weights",),
     "augmented": ("h", "gradient"),
+    "extended_jacobian": ("objective", "reference"),
 }
 
 
