@@ -133,7 +133,11 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
       of ``W``, or the full symmetric positive definite n×n ``W``), or ``"augmented"``
       with exactly one of ``h`` (an expression in ``q1 … qn``, or a list of r of them
       for r redundant degrees; parsed by :mod:`repik.expressions`, never evaluated)
-      or ``gradient`` (a constant ``∇h``: n numbers, or r lists of n);
+      or ``gradient`` (a constant ``∇h``: n numbers, or r lists of n), or
+      ``"extended_jacobian"`` with ``objective`` (required: ``φ``, an expression in
+      ``q1 … qn``; the control holds ``N_Jᵀ∇φ`` at its start value) and, for r > 1
+      only, ``reference`` (n joint values anchoring the smooth ``N_J``; default the
+      start);
     - ``feedback`` (number ≥ 0, default 0): the task-space gain ``K`` (1/s) of the
       closed-loop ``ẋ = ẋ_d + K e`` (:mod:`repik.simulation.feedback`); only with an
       adaptive ``[integrator]`` (``repik drift`` runs every control open loop);

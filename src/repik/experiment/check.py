@@ -262,7 +262,7 @@ def parse_check(
     where = None if folder is None else pathlib.Path(folder)
     arm = read_robot(root.table("robot"), where)
     region = read_box(root.table("region"), arm, "lower", "upper")
-    name, inverse = _inverse(root.table("inverse"), arm, where)
+    name, inverse = _inverse(root.table("inverse"), arm, where, region.center)
     table = root.table("check") if "check" in root else Table({}, "[check]", source)
     table.only(CHECK_KEYS)
     samples = table.integer("samples", 512, minimum=1, maximum=MAX_SAMPLES)
@@ -293,7 +293,7 @@ def parse_check(
 
 
 def _inverse(
-    table: Table, arm: Manipulator, folder: pathlib.Path | None
+    table: Table, arm: Manipulator, folder: pathlib.Path | None, center: FloatArray
 ) -> tuple[str, GeneralizedInverse]:
     kind = table.choice("inverse", tuple(PARAMETERS))
     table.only(("name", "inverse", *PARAMETERS[kind]), f" for inverse {kind!r}")
@@ -310,7 +310,7 @@ def _inverse(
         with table.building("file"):
             path = file if folder is None or file.is_absolute() else folder / file
             return name, load_design(path, arm).inverse
-    parameters = inverse_parameters(table, kind, arm)
+    parameters = inverse_parameters(table, kind, arm, center)
     with table.building(next(iter(parameters), "inverse")):
         return name, make_inverse(kind, arm, **parameters)
 

@@ -80,7 +80,7 @@ def read_control(
                 file if folder is None or file.is_absolute() else folder / file, arm
             ).inverse
     else:
-        parameters = inverse_parameters(table, kind, arm)
+        parameters = inverse_parameters(table, kind, arm, q0)
         key = next(iter(parameters), "inverse")
         with table.building(key):
             inverse = make_inverse(kind, arm, **parameters)

@@ -116,7 +116,9 @@ def parse_design_spec(
     where = None if folder is None else pathlib.Path(folder)
     arm = read_robot(root.table("robot"), where)
     region = read_box(root.table("region"), arm, "lower", "upper")
-    desired = _desired(root.table("desired") if "desired" in root else None, arm, source)
+    desired = _desired(
+        root.table("desired") if "desired" in root else None, arm, source, region.center
+    )
     families = _families(root, arm, region)
     margin = root.table("margin") if "margin" in root else Table({}, "[margin]", source)
     margin.only(("epsilon", "safety_lower", "safety_upper"))
@@ -184,12 +186,14 @@ def read_box(table: Table, arm: Manipulator, low: str, high: str) -> Box:
     return Box(lower, upper)
 
 
-def _desired(table: Table | None, arm: Manipulator, source: str) -> GeneralizedInverse:
+def _desired(
+    table: Table | None, arm: Manipulator, source: str, center: FloatArray
+) -> GeneralizedInverse:
     if table is None:
         return make_inverse("pseudoinverse", arm)
     kind = table.choice("inverse", DESIRED, "pseudoinverse")
     table.only(("inverse", *INVERSE_PARAMETERS[kind]), f" for inverse {kind!r}")
-    parameters = inverse_parameters(table, kind, arm)
+    parameters = inverse_parameters(table, kind, arm, center)
     with table.building(next(iter(parameters), "inverse")):
         return make_inverse(kind, arm, **parameters)
 

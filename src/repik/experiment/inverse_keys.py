@@ -5,13 +5,17 @@ accept (a name of :data:`repik.inverses.INVERSES`, plus ``design`` for a stored
 ``design.json``) to the keys it takes; :func:`inverse_parameters` reads them as the
 keyword arguments of :func:`repik.inverses.make_inverse`. Expressions ``h`` are
 passed on as text, for the safe parser (:mod:`repik.expressions`) inside
-:class:`~repik.inverses.AugmentedInverse`.
+:class:`~repik.inverses.AugmentedInverse`, and so is the ``objective`` ``φ`` of
+``extended_jacobian``. Its ``reference`` configuration (``r > 1`` only) defaults to
+the ``start`` the caller gives: the start of an experiment, the centre of the region
+of a check or design file.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+from repik._validation import FloatArray
 from repik.experiment.fields import Table, describe
 from repik.manipulators.base import Manipulator
 
@@ -19,14 +23,20 @@ PARAMETERS: dict[str, tuple[str, ...]] = {
     "pseudoinverse": (),
     "weighted_pseudoinverse": ("weights",),
     "augmented": ("h", "gradient"),
+    "extended_jacobian": ("objective", "reference"),
     "design": ("file",),
 }
 
 
-def inverse_parameters(table: Table, kind: str, arm: Manipulator) -> dict[str, Any]:
-    """The keyword arguments of :func:`~repik.inverses.make_inverse` for ``kind``."""
+def inverse_parameters(
+    table: Table, kind: str, arm: Manipulator, start: FloatArray | None = None
+) -> dict[str, Any]:
+    """The keyword arguments of :func:`~repik.inverses.make_inverse` for ``kind``;
+    ``start: (n,)`` is the default ``reference`` of an ``extended_jacobian``."""
     if kind == "weighted_pseudoinverse":
         return {"weights": table.numbers("weights")}
+    if kind == "extended_jacobian":
+        return _extended(table, arm, start)
     if kind != "augmented":
         return {}
     given = [key for key in ("h", "gradient") if key in table]
@@ -51,3 +61,20 @@ def _expressions(table: Table, arm: Manipulator) -> str | list[str]:
         f"must be an expression in q1..q{arm.n} or a list of {arm.r} of them, "
         f"got {describe(value)}",
     )
+
+
+def _extended(table: Table, arm: Manipulator, start: FloatArray | None) -> dict[str, Any]:
+    objective = table.get("objective")
+    if not isinstance(objective, str):
+        raise table.error(
+            "objective", f"must be an expression in q1..q{arm.n}, got {describe(objective)}"
+        )
+    if arm.r == 1:
+        if "reference" in table:
+            raise table.error("reference", f"is used only for r > 1; {arm.name} has r = 1")
+        return {"objective": objective}
+    if "reference" in table:
+        start = table.vector("reference", arm.n, f"joint values of {arm.name}")
+    if start is None:
+        raise table.error("reference", f"missing required key ({arm.name} has r = {arm.r})")
+    return {"objective": objective, "reference": start}
