@@ -1,16 +1,23 @@
 """The generalized-inverse contract.
 
 A :class:`GeneralizedInverse` of a manipulator gives ``G(q)`` (n×m) for the control
-``q̇ = G(q) ẋ`` (eq. (3)). Subclasses promise:
+``q̇ = G(q) ẋ + b(q)`` (eq. (3), plus an affine bias ``b`` that is zero for every
+inverse of the paper). Subclasses promise:
 
-1. ``J(q) G(q) = I_m`` to round-off wherever ``G`` is defined (tested for every class).
+1. ``J(q) G(q) = I_m`` to round-off wherever ``G`` is defined, for *exact* inverses
+   (``exact = True``, the default; tested for every class). An inexact one
+   (``exact = False``: damped least squares) tracks ``ẋ`` only approximately, so its
+   simulations report a tracking error that does not vanish with the step size.
 2. ``__call__(q)`` accepts ``q: (..., n)`` and returns ``(..., n, m)``; where ``G`` does
    not exist (a kinematic or algorithmic singularity, i.e. ``margin(q)`` below
    ``singularity_tol``) it raises a :class:`~repik.errors.SingularityError` naming the
    configuration, never returning NaN.
 3. ``margin(q) → (...)`` is a continuous, scale-free measure, zero exactly where ``G``
-   fails: ``σ_min(J)/σ_max(J)`` for kinematic singularities and, for augmented
-   inverses, the smaller of that and the algorithmic margin ``|n_J·v|/‖v‖``.
+   fails: the :meth:`~GeneralizedInverse.rank_margin` ``σ_min(J)/σ_max(J)`` for
+   kinematic singularities and, for augmented inverses, the smaller of that and the
+   algorithmic margin ``|n_J·v|/‖v‖``. An inverse that exists where ``J`` loses rank
+   (damped least squares) measures the matrix it does invert instead, and its margin
+   stays positive there.
 4. ``derivative(q) → (..., n, m, n)`` is ``∂G_ai/∂q_k`` at ``[..., a, i, k]``. The base
    class uses fourth-order central differences with step ``h = 1e-3`` (truncation
    error ``h⁴/30`` times the fifth derivative, round-off about ``1e-13`` of ``G``);
@@ -18,6 +25,12 @@ A :class:`GeneralizedInverse` of a manipulator gives ``G(q)`` (n×m) for the con
 5. ``symbolic()`` gives ``G`` as a SymPy matrix in ``q1 … qn`` where a closed form
    exists; ``symbolic_distribution()`` and ``symbolic_null_vector()`` give the
    cheapest exact forms for the symbolic tests.
+6. ``bias(q) → (..., n)`` is the affine term ``b(q)`` of the control, zero unless the
+   class sets ``affine = True`` (the posture task's ``k(I − G J)(q_rest − q)``). For an
+   exact inverse ``J(q) b(q) = 0``: the bias moves the joints in the null space only,
+   so the task still follows ``ẋ``. The Lie bracket test and the designs read ``G``
+   alone, which says nothing about the repeatability of an affine control: they
+   refuse one.
 
 Kernel interface
     ``_evaluate(q)`` is the unchecked kernel that ``__call__`` wraps: it takes ``q``
@@ -26,6 +39,11 @@ Kernel interface
     implement it; repik's integrators, experiments and design code call it directly,
     where solver events or an explicit margin check watch ``margin`` instead. It is
     protected: other code calls ``__call__``.
+
+    ``_bias(q)`` is the unchecked kernel of :meth:`GeneralizedInverse.bias`: for ``q``
+    validated as for ``_evaluate`` it returns ``b(q)`` as ``(..., n)``, or ``None`` (the
+    default) where the control is linear, ``q̇ = G(q) ẋ``. Every integrator builds
+    ``q̇ = G(q) ẋ + b(q)`` from the two kernels, adding the bias where it is not ``None``.
 """
 
 from __future__ import annotations
@@ -87,6 +105,8 @@ class GeneralizedInverse(ABC):
     """A generalized inverse ``G(q)`` of a manipulator; see the module docstring."""
 
     name: ClassVar[str]
+    exact: ClassVar[bool] = True  # J G = I (contract item 1)
+    affine: ClassVar[bool] = False  # whether _bias may return a bias (contract item 6)
     singularity_tol: float = SINGULARITY_TOL
 
     def __init__(self, manipulator: Manipulator) -> None:
@@ -107,7 +127,8 @@ class GeneralizedInverse(ABC):
         return self._evaluate(q)
 
     def apply(self, q: ArrayLike, xdot: ArrayLike) -> FloatArray:
-        """Joint velocity ``q̇ = G(q) ẋ``: ``(..., n), (..., m) → (..., n)``."""
+        """Joint velocity ``q̇ = G(q) ẋ + b(q)``: ``(..., n), (..., m) → (..., n)``."""
+        q = self.manipulator.check_q(q)
         G = self(q)
         xdot = as_batch(xdot, "xdot", (self.m,))
         try:
@@ -117,11 +138,24 @@ class GeneralizedInverse(ABC):
                 f"q batch {G.shape[:-2]} and xdot batch {xdot.shape[:-1]} do not broadcast"
             ) from None
         qdot: FloatArray = np.einsum("...am,...m->...a", G, xdot)
-        return qdot
+        b = self._bias(q)
+        return qdot if b is None else np.asarray(qdot + b)
+
+    def bias(self, q: ArrayLike) -> FloatArray:
+        """The affine term ``b(q)`` of ``q̇ = G(q) ẋ + b(q)`` (contract item 6):
+        ``(..., n) → (..., n)``, zero for a linear control; raises where ``G`` does not
+        exist."""
+        q = self.manipulator.check_q(q)
+        self.check_regular(q)
+        b = self._bias(q)
+        return np.zeros(q.shape) if b is None else b
+
+    def _bias(self, q: FloatArray) -> FloatArray | None:
+        return None
 
     def check_regular(self, q: FloatArray) -> None:
         """Raise a :class:`SingularityError` if any configuration of the batch is singular."""
-        kin = kinematic_margin(self.manipulator._jacobian(q))
+        kin = self.rank_margin(q)
         _raise_below(
             kin,
             self.singularity_tol,
@@ -146,9 +180,14 @@ class GeneralizedInverse(ABC):
     def margin(self, q: ArrayLike) -> FloatArray:
         """Distance-to-failure measure, see contract item 3: ``(..., n) → (...)``."""
         q = self.manipulator.check_q(q)
-        kin = kinematic_margin(self.manipulator._jacobian(q))
+        kin = self.rank_margin(q)
         alg = self.algorithmic_margin(q)
         return kin if alg is None else np.minimum(kin, alg)
+
+    def rank_margin(self, q: FloatArray) -> FloatArray:
+        """``σ_min/σ_max`` of the matrix whose rank ``G`` needs, at a checked ``q``:
+        ``J(q)`` unless overridden (contract item 3): ``(..., n) → (...)``."""
+        return kinematic_margin(self.manipulator._jacobian(q))
 
     def algorithmic_margin(self, q: FloatArray) -> FloatArray | None:
         """``|n_J·v|/‖v‖`` style margin for inverses that have one; ``None`` otherwise."""

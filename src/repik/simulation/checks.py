@@ -26,7 +26,7 @@ from repik.errors import (
     RepikError,
     SingularityError,
 )
-from repik.inverses.base import GeneralizedInverse, kinematic_margin
+from repik.inverses.base import GeneralizedInverse
 from repik.manipulators.base import Manipulator
 from repik.simulation.paths import Path
 
@@ -98,7 +98,7 @@ def check_start(setup: Setup, q0: FloatArray, start_tol: float) -> None:
 def margins(inverse: GeneralizedInverse, q: FloatArray) -> tuple[float, ...]:
     """The kinematic margin at a checked ``q: (n,)`` and, where the inverse has one, the
     algorithmic margin."""
-    kin = float(kinematic_margin(inverse.manipulator._jacobian(q)))
+    kin = float(inverse.rank_margin(q))
     alg = inverse.algorithmic_margin(q)
     return (kin,) if alg is None else (kin, float(alg))
 
