@@ -7,7 +7,9 @@ The pipeline, one front door per workflow:
   ``jacobian`` on ``(..., n)``);
 - inverses ``G(q)`` with ``J G = I``: :class:`Pseudoinverse`,
   :class:`WeightedPseudoinverse`, :class:`NullSpaceInverse` (eq. (5)),
-  :class:`AugmentedInverse` (eqs. (12)–(15), repeatable by construction);
+  :class:`AugmentedInverse` (eqs. (12)–(15), repeatable by construction); and the
+  practitioners' controls :class:`DampedPseudoinverse` (not exact) and
+  :class:`PostureInverse` (affine: ``q̇ = G ẋ + b(q)``);
 - analysis: :func:`check_lie_bracket` (numeric, eq. (4)) and :func:`check_symbolic`
   (exact brackets, eq. (8) and the general integrability condition);
 - design: :func:`design_inverse` (the engine: the repeatable inverse nearest to a desired
@@ -44,8 +46,10 @@ from repik.experiment import ExperimentResult, load_experiment, run_experiment
 from repik.experiment.drift import DriftMap, drift_map
 from repik.inverses import (
     AugmentedInverse,
+    DampedPseudoinverse,
     GeneralizedInverse,
     NullSpaceInverse,
+    PostureInverse,
     Pseudoinverse,
     WeightedPseudoinverse,
     make_inverse,
@@ -85,6 +89,7 @@ __all__ = [
     "BatchResult",
     "Box",
     "Circle",
+    "DampedPseudoinverse",
     "DesignError",
     "DesignResult",
     "DesignedInverse",
@@ -104,6 +109,7 @@ __all__ = [
     "PathError",
     "PlanarChain",
     "Polygon",
+    "PostureInverse",
     "Pseudoinverse",
     "RepikError",
     "ScalarFunction",

@@ -226,7 +226,9 @@ def test_registry_names_and_unknown_name() -> None:
     assert isinstance(make_inverse("pseudoinverse", arm), Pseudoinverse)
     assert isinstance(make_inverse("augmented", arm, h="q1 + q2 + q3"), AugmentedInverse)
     with pytest.raises(
-        UnknownNameError, match="valid choices: augmented, pseudoinverse, weighted_pseudoinverse"
+        UnknownNameError,
+        match="valid choices: augmented, damped_pseudoinverse, posture, pseudoinverse, "
+        "weighted_pseudoinverse",
     ):
         make_inverse("transpose", arm)
 

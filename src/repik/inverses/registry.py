@@ -7,17 +7,28 @@ from typing import Any
 from repik.errors import InputError, UnknownNameError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
+from repik.inverses.damped import DampedPseudoinverse
+from repik.inverses.posture import PostureInverse
 from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
 from repik.manipulators.base import Manipulator
 
 INVERSES: dict[str, type[GeneralizedInverse]] = {
-    cls.name: cls for cls in (Pseudoinverse, WeightedPseudoinverse, AugmentedInverse)
+    cls.name: cls
+    for cls in (
+        Pseudoinverse,
+        WeightedPseudoinverse,
+        AugmentedInverse,
+        DampedPseudoinverse,
+        PostureInverse,
+    )
 }
 
 PARAMETERS: dict[str, tuple[str, ...]] = {
     "pseudoinverse": (),
     "weighted_pseudoinverse": ("weights",),
     "augmented": ("h", "gradient"),
+    "damped_pseudoinverse": ("damping",),
+    "posture": ("gain", "rest", "weights"),
 }
 
 
