@@ -1,6 +1,7 @@
 """Batched fixed-step cyclic simulation: ``B`` starts driven around a closed path at once.
 
-The ODE is that of :mod:`repik.simulation.simulate`, ``q̇ = G(q) ẋ`` (eq. (3)) with
+The ODE is that of :mod:`repik.simulation.simulate`, ``q̇ = G(q) ẋ + b(q)`` (eq. (3),
+``b`` the affine bias of contract item 6 of :mod:`repik.inverses.base`) with
 the path's task velocity ``ẋ = ẋ_d(s)`` (``speed·(p'(s), 0)`` for circles and polygons;
 no task-space feedback), integrated by an explicit Runge–Kutta method with a
 :class:`~repik.simulation.tableaus.Tableau` (``"rk4"``, ``"rk8"``) at fixed steps.
@@ -188,7 +189,9 @@ def integrate_batch(
     ``q_steps``. Singular starts are flagged, not raised (see :class:`BatchResult`);
     so is a start whose state at the end of a cycle is more than ``track_tol`` off its
     task value ``f(q0)``, where the path closes (its fixed steps have lost the path:
-    they jumped a singularity between two margin checks, or are far too coarse).
+    they jumped a singularity between two margin checks, or are far too coarse). An
+    inexact inverse (``exact = False``, damped least squares) lags the path by design
+    and has no singularity to jump, so it is never flagged for that.
     """
     arm = check_pair(inverse, path)
     tableau = _tableau(method)
@@ -269,6 +272,8 @@ def _lost_track(
     (the path closes there) among those finished before any stop, ``−1`` if none, and
     that distance (NaN if none): ``(B,)`` each."""
     arm = inverse.manipulator
+    if not inverse.exact:  # it lags the path by design (see integrate_batch)
+        return np.full(len(q0), -1, dtype=np.intp), np.full(len(q0), np.nan)
     finished = (stop[:, None] < 0) | (ends[None, :] < stop[:, None])
     with np.errstate(all="ignore"):
         gap = arm._task_error(cycle_ends, arm._fk(q0)[:, None])

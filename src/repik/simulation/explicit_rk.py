@@ -34,7 +34,7 @@ def explicit_rk_numpy(
     bounds: FloatArray | None = None,
     crossed: NDArray[np.int64] | None = None,
 ) -> tuple[FloatArray, NDArray[np.int64]]:
-    """Explicit Runge–Kutta steps of ``q̇ = G(q) ẋ`` for a batch, in NumPy.
+    """Explicit Runge–Kutta steps of ``q̇ = G(q) ẋ + b(q)`` for a batch, in NumPy.
 
     ``q0: (B, n)``; ``xdot: (S, s, m)`` the task velocity at every stage of every step;
     ``h: (S,)`` the step times; ``a: (s, s)``, ``b: (s,)`` the tableau; ``save: (K,)``
@@ -110,13 +110,25 @@ def _combine(weights: FloatArray, k: FloatArray) -> FloatArray:
 def _velocity(
     inverse: GeneralizedInverse, y: FloatArray, xdot: FloatArray
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """``q̇ = G(y) ẋ`` for ``y: (B', n)`` and whether each row is finite."""
+    """``q̇ = G(y) ẋ + b(y)`` for ``y: (B', n)`` and whether each row is finite."""
     qdot = np.full(y.shape, np.nan)
     finite = np.flatnonzero(np.all(np.isfinite(y), axis=-1))
     if finite.size:
         G = _rows(inverse._evaluate, y[finite], (inverse.n, inverse.m))
         qdot[finite] = np.sum(G * xdot, axis=-1)  # elementwise: the same bits in any batch
+        if inverse.affine:
+            qdot[finite] += _rows(_bias_of(inverse), y[finite], (inverse.n,))
     return qdot, np.all(np.isfinite(qdot), axis=-1)
+
+
+def _bias_of(inverse: GeneralizedInverse) -> Callable[[FloatArray], FloatArray]:
+    """The bias kernel of an affine ``inverse`` as a function of a batch (zero if ``None``)."""
+
+    def bias(q: FloatArray) -> FloatArray:
+        b = inverse._bias(q)
+        return np.zeros(q.shape) if b is None else b
+
+    return bias
 
 
 def regular(inverse: GeneralizedInverse, q: FloatArray) -> NDArray[np.bool_]:

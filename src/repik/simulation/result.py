@@ -46,7 +46,7 @@ class SimulationResult:
     cycle_index: NDArray[np.intp]  # (K,)
     piece_index: NDArray[np.intp]  # (K,) index of the path piece
     q: FloatArray  # (K, n)
-    joint_velocity: FloatArray  # (K, n) q̇ = G(q) ẋ
+    joint_velocity: FloatArray  # (K, n) q̇ = G(q) ẋ + b(q)
     x: FloatArray  # (K, m) f(q)
     x_desired: FloatArray  # (K, m)
     h: FloatArray | None  # (K, r) stable-surface functions, where known and finite at q0
@@ -148,7 +148,7 @@ def assemble(
         cycle_index=cycle,
         piece_index=piece,
         q=q,
-        joint_velocity=np.einsum("kam,km->ka", inverse._evaluate(q), xdot),
+        joint_velocity=_joint_velocity(inverse, q, xdot),
         x=x,
         x_desired=x_desired,
         h=_stable_surface_values(inverse, q),
@@ -157,6 +157,13 @@ def assemble(
         nfev=nfev,
         feedback=setup.feedback,
     )
+
+
+def _joint_velocity(inverse: GeneralizedInverse, q: FloatArray, xdot: FloatArray) -> FloatArray:
+    """``q̇ = G(q) ẋ + b(q)`` at the samples ``q: (K, n)``, ``ẋ: (K, m)``: ``(K, n)``."""
+    qdot = np.einsum("kam,km->ka", inverse._evaluate(q), xdot)
+    bias = inverse._bias(q)
+    return np.asarray(qdot if bias is None else qdot + bias)
 
 
 def _stable_surface_values(inverse: GeneralizedInverse, q: FloatArray) -> FloatArray | None:

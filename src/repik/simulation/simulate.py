@@ -1,4 +1,7 @@
-"""Cyclic simulation: integrate ``q̇ = G(q) ẋ`` (eq. (3)) around a closed path.
+"""Cyclic simulation: integrate ``q̇ = G(q) ẋ + b(q)`` (eq. (3)) around a closed path.
+
+``b`` is the affine bias of the inverse (contract item 6 of :mod:`repik.inverses.base`;
+zero except for the posture task).
 
 The end effector moves along ``path`` at constant ``speed``: ``s = speed·t`` and
 ``ẋ = ẋ_d(s)``, the path's task velocity (:mod:`repik.simulation.paths`, kernel
@@ -157,6 +160,9 @@ def _run_piece(
                 x_d = path._task_value(piece, s, setup.hold)
                 xdot = closed_loop_velocity(arm.task_names, xdot, arm._fk(q), x_d, gain)
             qdot = np.asarray(setup.inverse._evaluate(q) @ xdot)
+            bias = setup.inverse._bias(q)
+            if bias is not None:  # an affine control, q̇ = G ẋ + b (inverses.base, item 6)
+                qdot = qdot + bias
         nonfinite[0] |= not np.all(np.isfinite(qdot))
         return qdot
 
