@@ -7,7 +7,8 @@ over the neighbourhood of the start :func:`lbc_region`: the box ``q0 ± 0.1`` in
 joint (rad for R joints, m for P joints), at :data:`LBC_SAMPLES` uniform random points
 drawn with seed :data:`LBC_SEED`. ``lbc_residual`` is the largest bracket residual
 there (:mod:`repik.repeatability.lie_bracket`): round-off (``≲ 1e-12``) for a repeatable
-inverse, of order one when the bracket's terms do not cancel.
+inverse, of order one when the bracket's terms do not cancel; ``None`` for an affine
+control (the posture task), whose repeatability the brackets of ``G`` do not tell.
 """
 
 from __future__ import annotations
@@ -149,13 +150,16 @@ def _run_control(
             stopped_at_s=stop,
             feedback=control.feedback,
         )
-    try:
-        residual: float | None = check_lie_bracket(
-            control.inverse, lbc_region(experiment), samples=LBC_SAMPLES, seed=LBC_SEED
-        ).max_residual
-    except SingularityError as exc:  # the box about q0 holds a singular point
-        say(f"{control.name}: no Lie bracket residual: {exc}")
-        residual = None
+    residual: float | None = None
+    if control.inverse.affine:
+        say(f"{control.name}: no Lie bracket residual: an affine control, q̇ = G ẋ + b(q)")
+    else:
+        try:
+            residual = check_lie_bracket(
+                control.inverse, lbc_region(experiment), samples=LBC_SAMPLES, seed=LBC_SEED
+            ).max_residual
+        except SingularityError as exc:  # the box about q0 holds a singular point
+            say(f"{control.name}: no Lie bracket residual: {exc}")
     shown = "undefined" if residual is None else f"{residual:.3e}"
     drift = simulation.drift
     last = f"{drift[-1]:.3e}" if drift.size else "none (no cycle completed)"

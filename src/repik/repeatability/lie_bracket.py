@@ -24,6 +24,15 @@ what the derivatives of ``G`` could give count as round-off, so terms that vanis
 exactly (``(∂g_i/∂q) g_j = 0``, or ``P t = 0`` when ``span(G)`` is a coordinate plane)
 read as ``≈ 0`` rather than ``0/0``.
 
+Inexact and affine controls. For an inverse with ``J G ≠ I`` (``exact = False``, damped
+least squares) ``P`` is the oblique projector ``I − G (J G)⁻¹ J``, again onto
+``null(J)`` along ``span(G)``, so the test still asks whether ``span(G)`` is
+involutive; DLS's span is the row space of ``J``, so its verdict is the
+pseudoinverse's (and it drifts in the task as well). An affine control
+``q̇ = G ẋ + b(q)`` (the posture task) is refused with an
+:class:`~repik.errors.InputError`: the bias moves the joints across ``span(G)``, so
+the brackets of ``G`` say nothing about whether the arm returns.
+
 Invariances, exact by construction: every entry of row ``a`` scales by ``d_a`` under a
 change of joint units ``q → D q`` (``D`` diagonal, or a permutation), so ``ρ`` cannot
 shrink by choosing units; scaling all task coordinates by one factor scales every
@@ -151,22 +160,34 @@ def bracket_residuals(inverse: GeneralizedInverse, q: ArrayLike) -> FloatArray:
     the largest step reaches across it), while a bracket that does not cancel keeps it
     large at every step.
     """
+    refuse_affine(inverse)
     q = inverse.manipulator.check_q(q)
     G = inverse(q)  # (..., n, m); raises at singular configurations
     J = inverse.manipulator.jacobian(q)
     if has_analytic_derivative(inverse):
-        return _residuals(G, inverse.derivative(q), J)
-    out = _residuals(G, inverse.finite_difference(q, FD_STEPS[0]), J)
+        return _residuals(G, inverse.derivative(q), J, inverse.exact)
+    out = _residuals(G, inverse.finite_difference(q, FD_STEPS[0]), J, inverse.exact)
     for step in FD_STEPS[1:]:
-        out = np.fmin(out, _residuals(G, inverse.finite_difference(q, step), J))
+        out = np.fmin(out, _residuals(G, inverse.finite_difference(q, step), J, inverse.exact))
     return out
 
 
-def _residuals(G: FloatArray, dG: FloatArray, J: FloatArray) -> FloatArray:
-    """The residuals from ``G (..., n, m)``, ``∂G (..., n, m, n)`` and ``J (..., m, n)``."""
+def refuse_affine(inverse: GeneralizedInverse) -> None:
+    """An :class:`~repik.errors.InputError` for an affine control (module docstring)."""
+    if inverse.affine:
+        raise InputError(
+            f"{inverse.name}: an affine control q̇ = G ẋ + b(q); the Lie bracket test of G "
+            "says nothing about its repeatability (simulate it instead, with repik run)"
+        )
+
+
+def _residuals(G: FloatArray, dG: FloatArray, J: FloatArray, exact: bool = True) -> FloatArray:
+    """The residuals from ``G (..., n, m)``, ``∂G (..., n, m, n)`` and ``J (..., m, n)``;
+    ``exact = False`` takes the oblique projector for ``J G ≠ I``."""
     n, m = G.shape[-2:]
-    P = np.eye(n) - G @ J
-    P_bound = np.eye(n) + np.abs(G) @ np.abs(J)  # |P| without cancellation
+    oblique = G if exact else G @ np.linalg.inv(J @ G)  # G (J G)⁻¹: J (G (J G)⁻¹) = I
+    P = np.eye(n) - oblique @ J
+    P_bound = np.eye(n) + np.abs(oblique) @ np.abs(J)  # |P| without cancellation
     size = np.abs(dG) @ np.abs(G).sum(axis=-1)[..., None, :, None]  # (..., n, m, 1)
     out = []
     for i, j in combinations(range(m), 2):
@@ -200,8 +221,10 @@ def check_lie_bracket(
     ``samples`` uniform random points of a :class:`~repik.region.Box`.
 
     ``thresholds`` defaults to :func:`thresholds_for` the inverse. Raises a
-    :class:`~repik.errors.SingularityError` if a point is singular for ``G``.
+    :class:`~repik.errors.SingularityError` if a point is singular for ``G``, and an
+    :class:`~repik.errors.InputError` for an affine control (module docstring).
     """
+    refuse_affine(inverse)
     if isinstance(where, Box):
         samples = count(samples, "samples", maximum=MAX_POINTS)
         if where.n != inverse.n:
