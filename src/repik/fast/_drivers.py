@@ -109,7 +109,8 @@ def _chunk_workspace(P: Params) -> Workspace:
 
 
 def velocities(Q: Array, X: Array, out: Array, F: Array, I: Ints) -> None:
-    """``out[b] = G(Q[b]) X[b]`` (``X (B, m)``); NaN rows where ``G`` does not exist."""
+    """``out[b] = G(Q[b]) X[b] + b(Q[b])`` (``X (B, m)``; the bias of a posture task);
+    NaN rows where ``G`` does not exist."""
     spread(_velocities_chunks, Q.shape[0], Q, X, out, F, I, grain=GRAIN_V)
 
 
@@ -128,7 +129,7 @@ def _velocities_chunks(
             src = lo + lane if lane < count else lo
             for i in range(P.m):
                 ws.X[at(i) + lane] = X[src, i]
-        apply(P, ws)
+        apply(P, ws, True)
         for lane in range(count):
             for j in range(P.n):
                 out[lo + lane, j] = ws.QD[at(j) + lane]
@@ -152,7 +153,7 @@ def _matrices_chunks(Q: Array, out: Array, F: Array, I: Ints, start: int, stop: 
             for i in range(P.m):
                 for lane in range(LANES):
                     ws.X[at(i) + lane] = 1.0 if i == col else 0.0
-            apply(P, ws)
+            apply(P, ws, False)  # G alone: no bias
             for lane in range(count):
                 for j in range(P.n):
                     out[lo + lane, j, col] = ws.QD[at(j) + lane]
@@ -171,7 +172,7 @@ def velocity(q: Array, x: Array, out: Array, F: Array, I: Ints, buf: Array) -> f
             ws.X[at(i) + lane] = x[i]
         ws.AL[lane] = 1.0 if lane == 0 else 0.0
     evaluate(P, ws, False)
-    apply(P, ws)
+    apply(P, ws, True)
     for j in range(P.n):
         out[j] = ws.QD[at(j)]
     status: float = ws.ST[0]
@@ -193,10 +194,11 @@ def explicit_rk(
     upper: Array,
     crossed: Ints,
 ) -> None:
-    """Explicit Runge–Kutta for ``q̇ = G(q) ẋ`` from every row of ``Q0 (B, n)``.
+    """Explicit Runge–Kutta for ``q̇ = G(q) ẋ + b(q)`` from every row of ``Q0 (B, n)``.
 
-    Step ``k`` has stages ``Y_i = q + h_k Σ_{j<i} a_ij K_j``, ``K_i = G(Y_i) XD[k, i]`` and
-    ``q ← q + h_k Σ_i b_i K_i``. ``out[:, s]`` is the state after step ``save[s]``.
+    Step ``k`` has stages ``Y_i = q + h_k Σ_{j<i} a_ij K_j``,
+    ``K_i = G(Y_i) XD[k, i] + b(Y_i)`` and ``q ← q + h_k Σ_i b_i K_i``. ``out[:, s]`` is
+    the state after step ``save[s]``.
     A start whose stage is singular at step ``k`` gets ``singular = k`` (else −1) and NaN
     states from step ``k`` on; the other starts are unaffected. A live start whose state
     after step ``k`` first has a joint outside ``[lower, upper] (n,)`` gets
@@ -256,7 +258,7 @@ def _rk_chunks(
                 else:
                     shifted_angles(ws.Y, q, SCq, ws.SC, n)
                     evaluate(P, ws, True)
-                apply(P, ws)
+                apply(P, ws, True)
                 Ki = K[i]
                 for e in range(n * LANES):
                     Ki[e] = ws.QD[e]

@@ -13,6 +13,9 @@ whether ``G`` exists, with repik's criterion ``margin(q) ≥ singularity_tol``:
    is computed as repik does (singular values of ``J``, and of ``N_Jᵀ V̂`` for the
    algorithmic margin) and compared with ``singularity_tol``.
 
+For damped least squares (``λ² > 0``, :mod:`repik.inverses.damped`) the matrix
+factored is ``J Jᵀ + λ²I = J_λ J_λᵀ`` and the margins are those of ``J_λ = [J  λI]``.
+
 Status per lane (``ST``): 0 regular, 1 singular (or dead/padding), 2 a candidate that
 passed. :func:`apply` turns an ``ẋ`` per lane into ``q̇`` (NaN where singular; a
 candidate whose fast solve is not finite is solved again by SVD or LU).
@@ -36,6 +39,7 @@ from repik.fast._linalg import (
     factor_pinv,
     solve_spd,
     times_B,
+    times_J,
 )
 from repik.fast._terms import gradient_field
 
@@ -47,7 +51,7 @@ UNSURE = 3.0  # status of a lane the screen leaves to the exact margin
 Params = namedtuple(
     "Params",
     "n m r mode nft ntab nent tol lam_w prismatic rows lmax kmax toff mptr mslot optr oidx "
-    "geo winv v0 coef center scale linvt",
+    "geo winv v0 coef center scale linvt damping2 gain rest",
 )
 Workspace = namedtuple(
     "Workspace", "Y SC AO T JF B A D LI LB X Z W1 QD V PV G DG LG WA WB FT ST AL"
@@ -92,6 +96,9 @@ def unpack(F: Array, I: Ints) -> Params:
         floats(5),
         floats(6),
         floats(7).reshape((n, n)),
+        scalars[2],
+        scalars[3],
+        floats(8),
     )
 
 
@@ -179,7 +186,10 @@ def evaluate(P: Params, ws: Workspace, given: bool) -> None:
         angles(ws.Y, ws.SC, P.n)
     forward(P.geo, P.prismatic, ws.Y, ws.SC, ws.AO, ws.T)
     jacobian(P.prismatic, ws.AO, ws.T, ws.JF)
-    factor_pinv(ws.JF, P.rows, P.n, P.winv, P.mode == 1, P.lam_w, ws.B, ws.A, ws.D, ws.LI, ws.LB)
+    weighted = P.mode == 1
+    factor_pinv(
+        ws.JF, P.rows, P.n, P.winv, weighted, P.lam_w, P.damping2, ws.B, ws.A, ws.D, ws.LI, ws.LB
+    )
     if P.mode == 2:
         gradient_field(
             ws.Y,
@@ -222,8 +232,19 @@ def evaluate(P: Params, ws: Workspace, given: bool) -> None:
 
 
 @numba.njit(**JIT)
-def apply(P: Params, ws: Workspace) -> None:
-    """``ws.QD = G ws.X`` per lane after :func:`evaluate` (NaN where singular)."""
+def apply(P: Params, ws: Workspace, bias: bool) -> None:
+    """``ws.QD = G ws.X`` per lane after :func:`evaluate` (NaN where singular), plus with
+    ``bias`` the posture task's ``k (I − G_d J)(q_rest − q)``: ``q̇ = G_d (ẋ − k J e) + k e``
+    with ``e = q_rest − q``, which reuses the factorisation of ``G_d`` (``ws.X`` is
+    overwritten by ``ẋ − k J e``)."""
+    posture = bias and P.gain > 0.0
+    if posture:
+        _rest_offset(P, ws, ws.QD)  # e, in QD until the solve overwrites it
+        times_J(ws.JF, P.rows, P.n, ws.QD, ws.Z)
+        for i in range(P.m):
+            o = at(i)
+            for lane in range(L):
+                ws.X[o + lane] -= P.gain * ws.Z[o + lane]
     solve_spd(ws.LI, ws.D, P.m, ws.X, ws.Z, ws.W1)
     times_B(ws.JF, P.rows, P.n, ws.B, P.mode == 1, ws.Z, ws.QD)
     if P.mode == 2:
@@ -238,22 +259,39 @@ def apply(P: Params, ws: Workspace) -> None:
     odd = 0
     for lane in range(L):
         odd += 1 if (ws.ST[lane] == 1.0) | (probe[lane] != 0.0) else 0
-    if odd == 0:
-        return
-    for lane in range(L):
-        if ws.ST[lane] == 1.0:
-            for j in range(P.n):
-                ws.QD[at(j) + lane] = np.nan
-        elif probe[lane] != 0.0:
-            _exact_solve(P, ws, lane)
+    if odd != 0:
+        for lane in range(L):
+            if ws.ST[lane] == 1.0:
+                for j in range(P.n):
+                    ws.QD[at(j) + lane] = np.nan
+            elif probe[lane] != 0.0:
+                _exact_solve(P, ws, lane)
+    if posture:
+        for j in range(P.n):
+            o, rest = at(j), P.gain * P.rest[j]
+            for lane in range(L):
+                ws.QD[o + lane] += rest - P.gain * ws.Y[o + lane]
+
+
+@numba.njit(**JIT)
+def _rest_offset(P: Params, ws: Workspace, out: Array) -> None:
+    """``out (n slots) = q_rest − q`` for the lanes' ``q = ws.Y``."""
+    for j in range(P.n):
+        o, rest = at(j), P.rest[j]
+        for lane in range(L):
+            out[o + lane] = rest - ws.Y[o + lane]
 
 
 @numba.njit(cache=True)
 def _lane_jacobian(P: Params, ws: Workspace, lane: int) -> Array:
-    J = np.empty((P.m, P.n))
+    """``J`` of one lane, or for damped least squares ``J_λ = [J  λI]`` (m × (n + m))."""
+    damped = P.damping2 > 0.0
+    J = np.zeros((P.m, P.n + P.m if damped else P.n))
     for i in range(P.m):
         for j in range(P.n):
             J[i, j] = ws.JF[at(6 * j + P.rows[i]) + lane]
+        if damped:
+            J[i, P.n + i] = np.sqrt(P.damping2)
     return J
 
 
@@ -272,6 +310,8 @@ def exact_margin(P: Params, ws: Workspace, lane: int) -> float:
     J = _lane_jacobian(P, ws, lane)
     if not np.all(np.isfinite(J)):
         return -1.0
+    if P.damping2 > 0.0:  # the margin of J_λ (repik.inverses.damped)
+        return jacobi_margin(J, np.empty((J.shape[1], 0)))
     Vh = _lane_gradients(P, ws, lane)
     if not np.all(np.isfinite(Vh)):
         return 0.0  # a vanishing gradient: J_v is singular
@@ -284,6 +324,10 @@ def _exact_solve(P: Params, ws: Workspace, lane: int) -> None:
     x = np.empty(P.m)
     for i in range(P.m):
         x[i] = ws.X[at(i) + lane]
-    q = jacobi_solve(_lane_jacobian(P, ws, lane), P.linvt, _lane_gradients(P, ws, lane), x)
+    J = _lane_jacobian(P, ws, lane)
+    if P.damping2 > 0.0:  # the top block of J_λ⁺ (unweighted: W = I)
+        q = jacobi_solve(J, np.eye(J.shape[1]), np.empty((J.shape[1], 0)), x)
+    else:
+        q = jacobi_solve(J, P.linvt, _lane_gradients(P, ws, lane), x)
     for j in range(P.n):
         ws.QD[at(j) + lane] = q[j]

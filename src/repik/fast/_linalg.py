@@ -4,7 +4,9 @@ Pseudoinverse (weighted: ``B = W⁻¹Jᵀ``; plain: ``B = Jᵀ``). ``A = J B = U
 (``LDLᵀ``, ``U⁻¹`` formed explicitly; ``L = U diag(d)^½`` is the Cholesky factor),
 ``q̇ = B U⁻ᵀ diag(d)⁻¹ U⁻¹ ẋ``. Bound: ``λ_min(A) ≥ 1/‖L⁻¹‖_F²``,
 ``σ_min(J)² ≥ λ_min(A) λ_min(W)`` and ``σ_max(J)² ≤ ‖J‖_F²`` give
-``(σ_min/σ_max)² ≥ λ_min(W) / (‖J‖_F² ‖L⁻¹‖_F²)``.
+``(σ_min/σ_max)² ≥ λ_min(W) / (‖J‖_F² ‖L⁻¹‖_F²)``. Damped least squares factors
+``A = J Jᵀ + λ²I = J_λ J_λᵀ`` (``J_λ = [J  λI]``), and the same bound with
+``tr A = ‖J_λ‖_F²`` in place of ``‖J‖_F²`` bounds its margin ``σ_min(J_λ)/σ_max(J_λ)``.
 
 Augmented (``[J; V̂ᵀ] q̇ = [ẋ; 0]``, ``V̂`` the unit gradients: scaling the zero rows does
 not change ``q̇``). With ``q₀ = J⁺ẋ`` and the null-space projector ``P = I − J⁺J``,
@@ -50,13 +52,15 @@ def factor_pinv(
     winv: Array,
     weighted: bool,
     lam_w: float,
+    damping2: float,
     B: Array,
     A: Array,
     D: Array,
     LI: Array,
     LB: Array,
 ) -> None:
-    """``B``, the LDLᵀ factors of ``A = J B``, ``U⁻¹`` and the kinematic bound ``LB[0]``."""
+    """``B``, the LDLᵀ factors of ``A = J B + λ² I`` (``damping2 = λ²``, zero but for damped
+    least squares), ``U⁻¹`` and the kinematic bound ``LB[0]``."""
     m = rows.shape[0]
     if weighted:
         for j in range(n):
@@ -90,7 +94,12 @@ def factor_pinv(
                     jk = at(6 * j + rows[k])
                     for lane in range(L):
                         A[a + lane] += JF[ji + lane] * JF[jk + lane]
-    fill(LB, 1, 0.0)  # ‖J‖_F² (the trace of A = J Jᵀ when unweighted), then the bound
+    if damping2 > 0.0:
+        for i in range(m):
+            a = at(i * m + i)
+            for lane in range(L):
+                A[a + lane] += damping2
+    fill(LB, 1, 0.0)  # ‖J‖_F² (the trace of A = J Jᵀ + λ²I when unweighted), then the bound
     for i in range(m):
         if weighted:
             for j in range(n):

@@ -4,7 +4,9 @@ Two flat arrays keep the compiled entry points' argument lists short (numba's di
 cost grows with every argument). :func:`pack` writes the sections below;
 :func:`repik.fast._engine.unpack` reads them back as views.
 
-Integer header ``I[0:8]``: ``n, m, r, mode`` (0 pseudoinverse, 1 weighted, 2 augmented),
+Integer header ``I[0:8]``: ``n, m, r, mode`` (0 pseudoinverse, 1 weighted, 2 augmented;
+with ``scalars = [tol, λ_min(W), λ², k]`` a damping ``λ² > 0`` makes mode 0 damped least
+squares and a gain ``k > 0`` makes mode 0 or 1 the posture task about ``rest``),
 ``nft`` (value slots: factor tables and monomials), ``ntab`` (factor-table slots), ``E``
 (gradient-field entries; :mod:`repik.fast._tables`), 0.
 ``I[8 + 2k], I[9 + 2k]`` bound int section ``k`` of :data:`INT_SECTIONS` in ``I``;
@@ -21,7 +23,7 @@ from repik._validation import FloatArray
 from repik.fast.model import ChainModel, IntArray
 
 INT_SECTIONS = ("prismatic", "rows", "lmax", "kmax", "toff", "mptr", "mslot", "optr", "oidx")
-FLOAT_SECTIONS = ("geo", "winv", "scalars", "v0", "coef", "center", "scale", "linvt")
+FLOAT_SECTIONS = ("geo", "winv", "scalars", "v0", "coef", "center", "scale", "linvt", "rest")
 MODES = {"pseudoinverse": 0, "weighted": 1, "augmented": 2}
 HEADER = 56
 
@@ -47,8 +49,14 @@ def pack(
     *,
     W: FloatArray | None = None,
     gradients: Field | None = None,
+    damping: float = 0.0,
+    gain: float = 0.0,
+    rest: FloatArray | None = None,
 ) -> tuple[FloatArray, IntArray]:
-    """``(F, I)`` for the chain ``model`` and one inverse (see the module docstring)."""
+    """``(F, I)`` for the chain ``model`` and one inverse (see the module docstring):
+    ``damping`` ``λ`` of damped least squares (mode ``"pseudoinverse"``), ``gain`` ``k``
+    and ``rest`` ``q_rest (n,)`` of the posture task (mode ``"pseudoinverse"`` or
+    ``"weighted"``); zero for neither."""
     n, m = model.n, model.m
     r = 0 if gradients is None else gradients.v0.shape[1]
     W = np.eye(n) if W is None else W
@@ -71,12 +79,13 @@ def pack(
     floats: dict[str, FloatArray] = {
         "geo": model.geo,
         "winv": np.asarray(np.linalg.inv(W), dtype=np.float64),
-        "scalars": np.array([tol, lam_w]),
+        "scalars": np.array([tol, lam_w, damping * damping, gain]),
         "v0": g.v0,
         "coef": g.coef,
         "center": g.center if g.center is not None else np.zeros(n),
         "scale": g.scale if g.scale is not None else np.ones(n),
         "linvt": np.asarray(np.linalg.inv(L).T, dtype=np.float64),
+        "rest": np.zeros(n) if rest is None else rest,
     }
     header = [n, m, r, MODES[mode], g.ntab + g.nmon, g.ntab, E, 0]
     I = np.zeros(HEADER, dtype=np.int64)

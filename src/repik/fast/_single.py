@@ -3,7 +3,9 @@
 The same arithmetic as the lane kernels (:mod:`._kinematics`, :mod:`._linalg`,
 :mod:`._terms`) on a single configuration, without the ``LANES``-wide chunk: forward
 kinematics and Jacobian, LDLᵀ of ``A = J B`` with ``U⁻¹``, and for gradients the
-projected correction ``q̇ = q₀ + P V̂ c``, ``(V̂ᵀ P V̂) c = −V̂ᵀ q₀``. It decides only the
+projected correction ``q̇ = q₀ + P V̂ c``, ``(V̂ᵀ P V̂) c = −V̂ᵀ q₀``; damped least squares
+adds ``λ²`` to the diagonal of ``A``, and the posture task solves with
+``ẋ − k J (q_rest − q)`` and adds ``k (q_rest − q)``. It decides only the
 clearly regular configurations (the cheap bounds of :mod:`._engine` pass and ``q̇`` is
 finite) and returns 1 for any other, which the caller sends through the chunk kernel
 (exact margins and solves), or 2 when ``q`` or ``ẋ`` has the wrong length.
@@ -38,7 +40,7 @@ JIT: JitOptions = {
 
 # sections of :func:`repik.fast._pack.pack`: INT_SECTIONS and FLOAT_SECTIONS, in order
 PRISMATIC, ROWS, LMAX, KMAX, TOFF, MPTR, MSLOT, OPTR, OIDX = range(9)
-GEO, WINV, SCALARS, V0, COEF, CENTER, SCALE = range(7)
+GEO, WINV, SCALARS, V0, COEF, CENTER, SCALE, LINVT, REST = range(9)
 
 
 @numba.njit(cache=True, inline="always")
@@ -59,7 +61,7 @@ def _floats(I: Ints, k: int) -> int:
 def size(F: Array, I: Ints) -> int:
     n, m, r, nft = I[0], I[1], I[2], I[4]
     fixed = 7 * n + 2 * m * m + 3 * m + 2 * r * n + 2 * r * r + 2 * r
-    total: int = fixed + nft + 3 * (m + r)
+    total: int = fixed + nft + 3 * (m + r) + m  # the last m: the posture's ẋ − k J e
     return total
 
 
@@ -154,6 +156,7 @@ def _velocity(q: Array, x: Array, out: Array, F: Array, I: Ints, buf: Array) -> 
         buf[U(c6 + 3)], buf[U(c6 + 4)], buf[U(c6 + 5)] = ax, ay, az
     weighted = mode == 1
     winv = _floats(I, WINV)
+    damping2 = F[U(_floats(I, SCALARS) + 2)]  # λ² of damped least squares, else 0
     frob = 0.0
     for i in range(m):
         ri = oJ + I[U(rows + i)]
@@ -168,17 +171,23 @@ def _velocity(q: Array, x: Array, out: Array, F: Array, I: Ints, buf: Array) -> 
                 else:
                     b = buf[U(rk + 6 * j)]
                 acc += buf[U(ri + 6 * j)] * b
-            buf[U(oA + i * m + k)] = acc
+            buf[U(oA + i * m + k)] = acc + damping2 if k == i else acc
         for j in range(n):
             v = buf[U(ri + 6 * j)]
             frob += v * v
     linv2 = _ldlt(buf, oA, oD, oL, m)
     tol = F[U(_floats(I, SCALARS))]
     floor = max(CANDIDATE, tol * tol)  # as in :func:`._engine.evaluate`
-    kin2 = F[U(_floats(I, SCALARS) + 1)] / (frob * linv2)
+    kin2 = F[U(_floats(I, SCALARS) + 1)] / ((frob + m * damping2) * linv2)  # tr A = ‖J_λ‖²
     if not kin2 >= floor:
         return 1
-    _solve(buf, oL, oD, m, x, 0, buf, ow, oz)  # z = A⁻¹ x
+    gain = F[U(_floats(I, SCALARS) + 3)]  # k of the posture task, else 0
+    if gain > 0.0:
+        ox = size(F, I) - m  # ẋ − k J (q_rest − q)
+        _shifted_task(q, x, F, I, buf, ox, gain)
+        _solve(buf, oL, oD, m, buf, ox, buf, ow, oz)
+    else:
+        _solve(buf, oL, oD, m, x, 0, buf, ow, oz)  # z = A⁻¹ x
     for j in range(n):  # q₀ = B z
         acc = 0.0
         for i in range(m):
@@ -194,10 +203,27 @@ def _velocity(q: Array, x: Array, out: Array, F: Array, I: Ints, buf: Array) -> 
             out[U(j)] = buf[U(oS + j)]
     if mode == 2 and not _augment(q, F, I, buf, oD + 3 * m, oL, out, kin2, floor):
         return 1
+    if gain > 0.0:  # + k (q_rest − q)
+        rest = _floats(I, REST)
+        for j in range(n):
+            out[U(j)] += gain * (F[U(rest + j)] - q[U(j)])
     for j in range(n):
         if not np.isfinite(out[U(j)]):
             return 1
     return 0
+
+
+@numba.njit(**JIT)
+def _shifted_task(q: Array, x: Array, F: Array, I: Ints, buf: Array, ox: int, gain: float) -> None:
+    """``buf[ox …] = x − k J (q_rest − q)`` (``J`` at ``buf[6j + row]``, :func:`_velocity`)."""
+    n, m = I[0], I[1]
+    rows, rest = _ints(I, ROWS), _floats(I, REST)
+    for i in range(m):
+        acc = 0.0
+        ri = I[U(rows + i)]
+        for j in range(n):
+            acc += buf[U(6 * j + ri)] * (F[U(rest + j)] - q[U(j)])
+        buf[U(ox + i)] = x[U(i)] - gain * acc
 
 
 @numba.njit(**JIT)

@@ -1,7 +1,11 @@
 """The compiled form of a generalized inverse: :func:`compiled` and :class:`CompiledInverse`.
 
-Supported: :class:`~repik.inverses.Pseudoinverse`, :class:`~repik.inverses.WeightedPseudoinverse`
-and :class:`~repik.inverses.AugmentedInverse` with constant gradients, and any inverse
+Supported: :class:`~repik.inverses.Pseudoinverse`, :class:`~repik.inverses.WeightedPseudoinverse`,
+:class:`~repik.inverses.DampedPseudoinverse` (``λ²`` added to the diagonal of ``J Jᵀ``),
+:class:`~repik.inverses.PostureInverse` (``q̇ = G_d (ẋ − k J e) + k e``,
+``e = q_rest − q``, on the factorisation of ``G_d``; :meth:`CompiledInverse.matrix` gives
+``G_d`` alone, the velocity methods add the bias) and
+:class:`~repik.inverses.AugmentedInverse` with constant gradients, and any inverse
 with a ``gradient_field = (terms: ProductTerms, coefficients (T, r))`` attribute
 (designed inverses, ``V(q) = terms.gradients(q) @ coefficients``), on spatial
 (:class:`~repik.manipulators.SerialChain`) and planar chains. Everything else gives
@@ -34,6 +38,8 @@ from repik.fast._tables import product_field
 from repik.fast.model import chain_model
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
+from repik.inverses.damped import DampedPseudoinverse
+from repik.inverses.posture import PostureInverse
 from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
 
 F64 = np.dtype(np.float64)
@@ -53,6 +59,15 @@ def compiled(inverse: GeneralizedInverse) -> CompiledInverse | None:
     kind = type(inverse)
     if kind is Pseudoinverse:
         return CompiledInverse(inverse, *pack(model, "pseudoinverse", tol))
+    if isinstance(inverse, DampedPseudoinverse) and kind is DampedPseudoinverse:
+        return CompiledInverse(
+            inverse, *pack(model, "pseudoinverse", tol, damping=inverse.damping)
+        )
+    if isinstance(inverse, PostureInverse) and kind is PostureInverse:
+        W = inverse.weights
+        mode = "pseudoinverse" if W is None else "weighted"
+        packed = pack(model, mode, tol, W=W, gain=inverse.gain, rest=inverse.rest)
+        return CompiledInverse(inverse, *packed)
     if isinstance(inverse, WeightedPseudoinverse) and kind is WeightedPseudoinverse:
         return CompiledInverse(inverse, *pack(model, "weighted", tol, W=inverse.W))
     if (
@@ -82,7 +97,7 @@ class CompiledInverse:
         self._one = np.empty(int(single_size(F, I)))
 
     def velocity(self, q: ArrayLike, xdot: ArrayLike) -> FloatArray:
-        """``q̇ = G(q) ẋ`` for one configuration: ``(n,), (m,) → (n,)`` (control rate).
+        """``q̇ = G(q) ẋ + b(q)`` for one configuration: ``(n,), (m,) → (n,)`` (control rate).
 
         Raises :class:`~repik.errors.SingularityError` where ``G`` does not exist.
         Not thread-safe (one preallocated workspace per object).
@@ -129,8 +144,9 @@ class CompiledInverse:
         return out.reshape((*np.shape(q)[:-1], self.n, self.m))
 
     def velocities(self, q: ArrayLike, xdot: ArrayLike) -> FloatArray:
-        """``q̇_b = G(q_b) ẋ_b``: ``(B, n), (B, m) or (m,) → (B, n)``; NaN rows where singular
-        (never an error); NaN, inf or complex input is an :class:`~repik.errors.InputError`."""
+        """``q̇_b = G(q_b) ẋ_b + b(q_b)``: ``(B, n), (B, m) or (m,) → (B, n)``; NaN rows where
+        singular (never an error); NaN, inf or complex input is an
+        :class:`~repik.errors.InputError`."""
         Q = self._batch(q, "q", self.n, ndim=2)
         X = as_float_array(xdot, "xdot")
         if X.shape == (self.m,):
@@ -153,7 +169,7 @@ class CompiledInverse:
         bounds: ArrayLike | None = None,
         crossed: NDArray[np.int64] | None = None,
     ) -> tuple[FloatArray, NDArray[np.int64]]:
-        """Integrate ``q̇ = G(q) ẋ(t)`` by an explicit Runge–Kutta tableau from every start.
+        """Integrate ``q̇ = G(q) ẋ(t) + b(q)`` by an explicit Runge–Kutta tableau from every start.
 
         ``q0 (B, n)``; ``xdot (S, s, m)``: ``ẋ`` at stage ``i`` of step ``k``, the same for
         all starts; ``h (S,)`` step sizes; ``a (s, s)`` (strictly lower), ``b (s,)``;
