@@ -133,7 +133,12 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
       of ``W``, or the full symmetric positive definite n×n ``W``), or ``"augmented"``
       with exactly one of ``h`` (an expression in ``q1 … qn``, or a list of r of them
       for r redundant degrees; parsed by :mod:`repik.expressions`, never evaluated)
-      or ``gradient`` (a constant ``∇h``: n numbers, or r lists of n);
+      or ``gradient`` (a constant ``∇h``: n numbers, or r lists of n); or the
+      practitioners' controls: ``"damped_pseudoinverse"`` with ``damping`` (``λ``, in
+      [1e-6, 100]; ``G = Jᵀ(JJᵀ + λ²I)⁻¹``, not exact), or ``"posture"`` with
+      ``gain`` (``k`` in [1e-6, 1e6], 1/s), ``rest`` (n joint values, default the
+      start) and optional ``weights`` (``q̇ = G_d ẋ + k (I − G_d J)(q_rest − q)``,
+      :class:`~repik.inverses.PostureInverse`);
     - ``feedback`` (number ≥ 0, default 0): the task-space gain ``K`` (1/s) of the
       closed-loop ``ẋ = ẋ_d + K e`` (:mod:`repik.simulation.feedback`); only with an
       adaptive ``[integrator]`` (``repik drift`` runs every control open loop);

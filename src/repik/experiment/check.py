@@ -41,7 +41,7 @@ from repik.errors import SingularityError
 from repik.experiment.controls import NAME
 from repik.experiment.design_file import read_box
 from repik.experiment.fields import Table, nesting_guarded, plain, read_toml
-from repik.experiment.inverse_keys import PARAMETERS, inverse_parameters
+from repik.experiment.inverse_keys import AFFINE, AFFINE_REFUSAL, PARAMETERS, inverse_parameters
 from repik.experiment.robots import read_robot
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.registry import make_inverse
@@ -310,6 +310,8 @@ def _inverse(
         with table.building("file"):
             path = file if folder is None or file.is_absolute() else folder / file
             return name, load_design(path, arm).inverse
+    if kind in AFFINE:
+        raise table.error("inverse", f"{kind!r} {AFFINE_REFUSAL}")
     parameters = inverse_parameters(table, kind, arm)
     with table.building(next(iter(parameters), "inverse")):
         return name, make_inverse(kind, arm, **parameters)

@@ -80,8 +80,10 @@ def read_control(
                 file if folder is None or file.is_absolute() else folder / file, arm
             ).inverse
     else:
-        parameters = inverse_parameters(table, kind, arm)
+        parameters = inverse_parameters(table, kind, arm, q0)
         key = next(iter(parameters), "inverse")
+        if kind == "posture":  # its errors are those of the weights (rest, gain: read)
+            key = "weights" if "weights" in table else "inverse"
         with table.building(key):
             inverse = make_inverse(kind, arm, **parameters)
     _check_start(table, key, inverse, q0)

@@ -29,8 +29,8 @@ from repik.design.engine import DesignResult, design_inverse
 from repik.design.verification import VerifyOptions
 from repik.errors import DesignError, InputError
 from repik.experiment.fields import ExperimentError, Table, nesting_guarded, plain, read_toml
+from repik.experiment.inverse_keys import AFFINE, inverse_parameters
 from repik.experiment.inverse_keys import PARAMETERS as INVERSE_PARAMETERS
-from repik.experiment.inverse_keys import inverse_parameters
 from repik.experiment.robots import read_robot
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.registry import make_inverse
@@ -188,6 +188,12 @@ def _desired(table: Table | None, arm: Manipulator, source: str) -> GeneralizedI
     if table is None:
         return make_inverse("pseudoinverse", arm)
     kind = table.choice("inverse", DESIRED, "pseudoinverse")
+    if kind in AFFINE:
+        raise table.error(
+            "inverse",
+            f"{kind!r} is an affine control q̇ = G_d ẋ + b(q); a design comes near a G alone: "
+            "name its G_d (pseudoinverse, or weighted_pseudoinverse with its weights)",
+        )
     table.only(("inverse", *INVERSE_PARAMETERS[kind]), f" for inverse {kind!r}")
     parameters = inverse_parameters(table, kind, arm)
     with table.building(next(iter(parameters), "inverse")):
