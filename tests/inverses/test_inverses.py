@@ -16,6 +16,7 @@ from repik.errors import (
     UnknownNameError,
 )
 from repik.inverses import (
+    INVERSES,
     AugmentedInverse,
     GeneralizedInverse,
     NullSpaceInverse,
@@ -219,6 +220,30 @@ def test_algorithmic_singularity_is_an_error() -> None:
 def test_bad_parameters(make, message: str) -> None:
     with pytest.raises(InputError, match=message):
         make(ppr_arm())
+
+
+def registered(arm: PlanarChain) -> list[GeneralizedInverse]:
+    """One inverse of every registered kind, with parameters that fit ``arm``."""
+    parameters = {
+        "weighted_pseudoinverse": {"weights": np.arange(1.0, arm.n + 1)},
+        "augmented": {"gradient": np.eye(arm.n)[arm.m :] + 0.1},
+        "damped_pseudoinverse": {"damping": 0.1},
+        "posture": {"gain": 10.0, "rest": np.zeros(arm.n)},
+    }
+    return [make_inverse(name, arm, **parameters.get(name, {})) for name in INVERSES]
+
+
+def test_J_G_is_identity_for_every_registered_exact_inverse() -> None:
+    arm = PlanarChain("RRRR", [1.0, 0.8, 0.6, 0.4], task="pose")
+    q = np.array([[0.3, 0.9, -0.7, 0.5], [1.2, -0.4, 0.8, 0.2]])
+    J = arm.jacobian(q)
+    for inverse in registered(arm):
+        gap = np.abs(J @ inverse(q) - np.eye(arm.m)).max()
+        if inverse.exact:
+            assert gap < 1e-12, inverse
+            np.testing.assert_allclose(np.einsum("bia,ba->bi", J, inverse.bias(q)), 0, atol=1e-12)
+        else:  # damped least squares: J G = JJᵀ(JJᵀ + λ²I)⁻¹
+            assert gap > 1e-4, inverse
 
 
 def test_registry_names_and_unknown_name() -> None:
