@@ -9,6 +9,9 @@ The pipeline, one front door per workflow:
   :class:`WeightedPseudoinverse`, :class:`NullSpaceInverse` (eq. (5)),
   :class:`AugmentedInverse` (eqs. (12)–(15), repeatable by construction) and
   :class:`ExtendedJacobianInverse` (Baillieul's, from an objective ``φ``);
+  :class:`AugmentedInverse` (eqs. (12)–(15), repeatable by construction); and the
+  practitioners' controls :class:`DampedPseudoinverse` (not exact) and
+  :class:`PostureInverse` (affine: ``q̇ = G ẋ + b(q)``);
 - analysis: :func:`check_lie_bracket` (numeric, eq. (4)) and :func:`check_symbolic`
   (exact brackets, eq. (8) and the general integrability condition);
 - design: :func:`design_inverse` (the engine: the repeatable inverse nearest to a desired
@@ -46,9 +49,11 @@ from repik.experiment import ExperimentResult, load_experiment, run_experiment
 from repik.experiment.drift import DriftMap, drift_map
 from repik.inverses import (
     AugmentedInverse,
+    DampedPseudoinverse,
     ExtendedJacobianInverse,
     GeneralizedInverse,
     NullSpaceInverse,
+    PostureInverse,
     Pseudoinverse,
     WeightedPseudoinverse,
     make_inverse,
@@ -91,6 +96,7 @@ __all__ = [
     "Box",
     "Circle",
     "CycleMeasures",
+    "DampedPseudoinverse",
     "DesignError",
     "DesignResult",
     "DesignedInverse",
@@ -111,6 +117,7 @@ __all__ = [
     "PathError",
     "PlanarChain",
     "Polygon",
+    "PostureInverse",
     "Pseudoinverse",
     "RepikError",
     "ScalarFunction",

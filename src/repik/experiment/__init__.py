@@ -144,7 +144,11 @@ Every key not listed is an error; so are wrong types and lengths. Units: m, rad,
       ``"extended_jacobian"`` with ``objective`` (required: ``φ``, an expression in
       ``q1 … qn``; the control holds ``N_Jᵀ∇φ`` at its start value) and, for r > 1
       only, ``reference`` (n joint values anchoring the smooth ``N_J``; default the
-      start);
+      start); or the practitioners' controls: ``"damped_pseudoinverse"`` with
+      ``damping`` (``λ``, in [1e-6, 100]; ``G = Jᵀ(JJᵀ + λ²I)⁻¹``, not exact), or
+      ``"posture"`` with ``gain`` (``k`` in [1e-6, 1e6], 1/s), ``rest`` (n joint
+      values, default the start) and optional ``weights``
+      (``q̇ = G_d ẋ + k (I − G_d J)(q_rest − q)``, :class:`~repik.inverses.PostureInverse`);
     - ``feedback`` (number ≥ 0, default 0): the task-space gain ``K`` (1/s) of the
       closed-loop ``ẋ = ẋ_d + K e`` (:mod:`repik.simulation.feedback`); only with an
       adaptive ``[integrator]`` (``repik drift`` runs every control open loop);

@@ -21,7 +21,7 @@ import numpy as np
 from repik._validation import FloatArray
 from repik.experiment.design_store import load_design
 from repik.experiment.fields import Table
-from repik.experiment.inverse_keys import PARAMETERS, inverse_parameters
+from repik.experiment.inverse_keys import AFFINE, AFFINE_REFUSAL, PARAMETERS, inverse_parameters
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.registry import make_inverse
 from repik.manipulators.base import Manipulator
@@ -97,6 +97,8 @@ def read_inverse(
     else:
         parameters = inverse_parameters(table, kind, arm, q0)
         key = next(iter(parameters), "inverse")
+        if kind == "posture":  # its errors are those of the weights (rest, gain: read)
+            key = "weights" if "weights" in table else "inverse"
         with table.building(key):
             inverse = make_inverse(kind, arm, **parameters)
     _check_start(table, key, inverse, q0)
@@ -109,7 +111,10 @@ def read_compare(
     """The desired inverse ``G_d`` of the ``[compare]`` table's ``desired``, against which
     the excess effort of every control is measured (:mod:`repik.simulation.measures`)."""
     table.only(("desired",))
-    return read_inverse(table.table("desired"), arm, q0, folder)
+    desired = table.table("desired")
+    if desired.get("inverse") in AFFINE:
+        raise desired.error("inverse", f"{desired.get('inverse')!r} {AFFINE_REFUSAL}")
+    return read_inverse(desired, arm, q0, folder)
 
 
 def _check_start(table: Table, key: str, inverse: GeneralizedInverse, q0: FloatArray) -> None:

@@ -7,13 +7,22 @@ from typing import Any
 from repik.errors import InputError, UnknownNameError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
+from repik.inverses.damped import DampedPseudoinverse
 from repik.inverses.extended import ExtendedJacobianInverse
+from repik.inverses.posture import PostureInverse
 from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
 from repik.manipulators.base import Manipulator
 
 INVERSES: dict[str, type[GeneralizedInverse]] = {
     cls.name: cls
-    for cls in (Pseudoinverse, WeightedPseudoinverse, AugmentedInverse, ExtendedJacobianInverse)
+    for cls in (
+        Pseudoinverse,
+        WeightedPseudoinverse,
+        AugmentedInverse,
+        ExtendedJacobianInverse,
+        DampedPseudoinverse,
+        PostureInverse,
+    )
 }
 
 PARAMETERS: dict[str, tuple[str, ...]] = {
@@ -21,6 +30,8 @@ PARAMETERS: dict[str, tuple[str, ...]] = {
     "weighted_pseudoinverse": ("weights",),
     "augmented": ("h", "gradient"),
     "extended_jacobian": ("objective", "reference"),
+    "damped_pseudoinverse": ("damping",),
+    "posture": ("gain", "rest", "weights"),
 }
 
 

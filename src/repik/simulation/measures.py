@@ -216,6 +216,11 @@ def _desired(
             f"desired inverse {G_d!r} is for n = {G_d.n}, m = {G_d.m}; the simulation's arm "
             f"has n = {arm.n}, m = {arm.m}"
         )
+    if G_d.affine:
+        raise InputError(
+            f"desired inverse {G_d.name!r} is an affine control q̇ = G ẋ + b(q); the excess "
+            "effort is measured against an inverse q̇ = G_d ẋ"
+        )
     return G_d
 
 
@@ -231,11 +236,15 @@ def _fast(batch: BatchResult, inverse: GeneralizedInverse) -> CompiledInverse | 
 def _velocities(
     inverse: GeneralizedInverse, fast: CompiledInverse | None, q: FloatArray, xdot: FloatArray
 ) -> FloatArray:
-    """``G(q) ẋ`` row by row, ``(K, n), (K, m) → (K, n)``; NaN where ``G`` is singular."""
+    """The control's ``G(q) ẋ + b(q)`` row by row, ``(K, n), (K, m) → (K, n)``; NaN where
+    ``G`` is singular."""
     if fast is not None:
         return fast.velocities(q, xdot)
     with np.errstate(all="ignore"):
         qdot = np.einsum("kam,km->ka", inverse._evaluate(q), xdot)
+        bias = inverse._bias(q)
+        if bias is not None:
+            qdot = qdot + bias
         singular = ~(np.asarray(inverse.margin(q)) >= inverse.singularity_tol)
     qdot[singular] = np.nan
     return np.asarray(qdot)
