@@ -229,6 +229,7 @@ def registered(arm: PlanarChain) -> list[GeneralizedInverse]:
         "augmented": {"gradient": np.eye(arm.n)[arm.m :] + 0.1},
         "damped_pseudoinverse": {"damping": 0.1},
         "posture": {"gain": 10.0, "rest": np.zeros(arm.n)},
+        "extended_jacobian": {"objective": "-0.5*(q1**2 + q2**2 + q3**2 + q4**2)"},
     }
     return [make_inverse(name, arm, **parameters.get(name, {})) for name in INVERSES]
 
