@@ -164,7 +164,7 @@ def design_inverse(
             quadrature=quad,
             extra_constraint_points=extra,
         )
-        A, report = _optimise(span, epsilon * (1 + PROOF_ROOM), starts, Watch(say))
+        A, report = optimise_span(span, epsilon * (1 + PROOF_ROOM), starts, Watch(say))
         inverse = span.inverse(A)
         say("certifying the margin")
         certificate = certify_margin(span, A, report.sign, epsilon, safety_region, inverse)
@@ -181,7 +181,7 @@ def design_inverse(
     verification = None
     if verify is not None:
         say("verifying: baselines, Lie bracket, drift")
-        verification = verify_design(inverse, span, verify, say, _optimise)
+        verification = verify_design(inverse, span, verify, say, optimise_span)
     return DesignResult(
         inverse=inverse,
         basis=span.basis,
@@ -217,7 +217,7 @@ def _as_gradient_basis(
     return as_basis(basis, manipulator.n)
 
 
-def _optimise(
+def optimise_span(
     span: GradientSpan, epsilon: float, starts: int, watch: Watch | None = None
 ) -> tuple[FloatArray, OptimiserReport]:
     """The best feasible coefficients ``A (N, r)`` from several starts; progress goes to

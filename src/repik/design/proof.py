@@ -190,7 +190,7 @@ class _Search:
         """Bisect each box along the free joint with the largest reach (the widest one
         where a reach is not finite or all reaches are 0)."""
         width = (hi - lo)[:, self.free]
-        usable = np.all(np.isfinite(reach), axis=1) & (np.sum(reach, axis=1) > 0)
+        usable = np.all(np.isfinite(reach), axis=1) & np.any(reach > 0, axis=1)
         key = np.where(usable[:, None], reach, width)
         joint = np.asarray(self.free)[np.argmax(key, axis=1)]
         rows = np.arange(lo.shape[0])

@@ -105,6 +105,7 @@ class GradientSpan:
         quadrature: Quadrature | None = None,
         check: bool = True,
         extra_constraint_points: FloatArray | None = None,
+        targets: FloatArray | None = None,
     ) -> GradientSpan:
         """Validate the inputs and precompute the node arrays (see the class docstring).
 
@@ -113,6 +114,9 @@ class GradientSpan:
         gradients in the row space of ``J`` (for scoring fixed baselines). The margin
         constraints hold at the nodes and at ``extra_constraint_points (Q, n)``, which
         also serve :func:`~repik.design.bases.check_span` as the independent sample.
+        ``targets (P, n, m)``: the joint velocities ``T_p`` whose change by ``G_r`` the cost
+        measures, ``C = Σ_p w_p ‖(G_r J − I) T_p‖²_F`` (``K_p = T_pᵀB_p``); the default
+        ``T_p = G_d(q_p)`` is eq. (16), since ``(G_r J − I) G_d = G_r − G_d``.
         """
         _check_setting(manipulator, region, desired, quadrature_points)
         functions = as_basis(basis, manipulator.n)
@@ -129,7 +133,13 @@ class GradientSpan:
         with np.errstate(all="ignore"):
             B = functions.gradients(nodes)
         _check_finite(B, nodes, functions.labels)
-        K = np.swapaxes(G_d(nodes), -1, -2) @ B
+        T = G_d(nodes) if targets is None else as_float_array(targets, "targets")
+        if T.shape != (nodes.shape[0], manipulator.n, manipulator.m):
+            raise InputError(
+                f"targets must have shape ({nodes.shape[0]}, {manipulator.n}, "
+                f"{manipulator.m}), got {T.shape}"
+            )
+        K = np.swapaxes(T, -1, -2) @ B
         N_J = null_space_basis_for(manipulator, region, nodes)
         Nb = np.swapaxes(N_J, -1, -2) @ B
         points, C_B, C_Nb = nodes, B, Nb

@@ -1,0 +1,136 @@
+"""A tube in joint space around closed joint paths: the region a task-aware design certifies.
+
+The tube of radius ``ρ (n,)`` (rad, or m for prismatic joints) around centre lines
+``c_k (K_k, n)`` (each a closed polyline through its samples) is the set of ``q`` with
+``min_k min_{s} max_j |q_j − c_k(s)_j| / ρ_j ≤ 1``: a box of half-widths ``ρ`` swept
+along each line. :meth:`Tube.distance` is that scaled ∞-norm distance, exact for the
+polylines; "leaving the tube" is a distance above 1.
+
+A proof over a box covers every configuration in it, so :meth:`Tube.cover` returns
+boxes whose union contains the tube: consecutive stretches of a line, each boxed with
+its bounding box widened by ``ρ``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from repik._validation import FloatArray, as_float_array
+from repik.errors import InputError
+from repik.region import Box
+
+COVER_WIDTH = 2.0  # a cover box's stretch of centre line spans at most this many ρ per joint
+
+
+@dataclass(frozen=True, eq=False)
+class Tube:
+    """The tube of :attr:`radius` ``(n,)`` around :attr:`lines`, closed polylines ``(K, n)``."""
+
+    lines: tuple[FloatArray, ...]
+    radius: FloatArray
+
+    @classmethod
+    def around(cls, lines: Sequence[ArrayLike], radius: float | ArrayLike) -> Tube:
+        """Validate: at least one line of ≥ 2 finite samples of one ``n``; ``radius`` one
+        positive number or one per joint."""
+        checked = tuple(as_float_array(line, "tube line") for line in lines)
+        if not checked or any(c.ndim != 2 or c.shape[0] < 2 for c in checked):
+            raise InputError("tube: give at least one centre line of shape (K ≥ 2, n)")
+        n = checked[0].shape[1]
+        if any(c.shape[1] != n or not np.all(np.isfinite(c)) for c in checked):
+            raise InputError(f"tube: every centre line must be finite with {n} joints")
+        rho = np.broadcast_to(as_float_array(radius, "radius"), (n,)).copy()
+        if not (np.all(np.isfinite(rho)) and np.all(rho > 0)):
+            raise InputError(f"tube radius must be positive and finite, got {radius!r}")
+        return cls(checked, rho)
+
+    @property
+    def n(self) -> int:
+        return int(self.radius.shape[0])
+
+    def bounding_box(self) -> Box:
+        """The smallest box holding the tube."""
+        points = np.concatenate(self.lines)
+        return Box(points.min(axis=0) - self.radius, points.max(axis=0) + self.radius)
+
+    def distance(self, q: ArrayLike) -> FloatArray:
+        """``min_s max_j |q_j − c(s)_j|/ρ_j`` over every segment of every line:
+        ``(..., n) → (...)``."""
+        q = np.asarray(q, dtype=np.float64)
+        flat = q.reshape(-1, self.n) / self.radius
+        best = np.full(flat.shape[0], np.inf)
+        for line in self.lines:
+            a = line / self.radius
+            b = np.roll(a, -1, axis=0)  # closed: the last sample joins the first
+            for start, end in zip(a, b, strict=True):
+                best = np.minimum(best, _segment_distance(flat, start, end))
+        return best.reshape(q.shape[:-1])
+
+    def first_exit(self, q: ArrayLike, rtol: float = 1e-9) -> tuple[int, int] | None:
+        """The first row of ``q: (k, n)`` outside the tube (distance above ``1 + rtol``) and
+        the joint farthest out there (from the nearest sample), or ``None``."""
+        q = np.atleast_2d(np.asarray(q, dtype=np.float64))
+        outside = np.flatnonzero(self.distance(q) > 1 + rtol)
+        if outside.size == 0:
+            return None
+        row = int(outside[0])
+        samples = np.concatenate(self.lines)
+        nearest = samples[np.argmin(np.max(np.abs(samples - q[row]) / self.radius, axis=1))]
+        return row, int(np.argmax(np.abs(q[row] - nearest) / self.radius))
+
+    def sample(self, size: int, seed: int = 0) -> FloatArray:
+        """``size`` points of the tube: a uniform point of a random segment, plus a uniform
+        offset in the box of half-widths ``ρ``: ``(size, n)``."""
+        rng = np.random.default_rng(seed)
+        starts = np.concatenate(self.lines)
+        ends = np.concatenate([np.roll(line, -1, axis=0) for line in self.lines])
+        k = rng.integers(0, starts.shape[0], size)
+        s = rng.uniform(0.0, 1.0, (size, 1))
+        centre = starts[k] + s * (ends[k] - starts[k])
+        return np.asarray(centre + self.radius * rng.uniform(-1.0, 1.0, (size, self.n)))
+
+    def cover(self) -> tuple[Box, ...]:
+        """Boxes whose union contains the tube (module docstring)."""
+        boxes = []
+        for line in self.lines:
+            closed = np.concatenate([line, line[:1]])
+            first = 0
+            while first < closed.shape[0] - 1:
+                last = first + 1
+                while last + 1 < closed.shape[0]:
+                    span = np.ptp(closed[first : last + 2], axis=0) / self.radius
+                    if np.max(span) > COVER_WIDTH:
+                        break
+                    last += 1
+                stretch = closed[first : last + 1]
+                boxes.append(
+                    Box(stretch.min(axis=0) - self.radius, stretch.max(axis=0) + self.radius)
+                )
+                first = last
+        return tuple(boxes)
+
+
+def _segment_distance(q: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
+    """``min_{s ∈ [0, 1]} ‖q − (a + s(b − a))‖_∞`` for points ``q (P, n)``: ``(P,)``.
+
+    ``g(s) = max_j |q_j − a_j − s d_j|`` is convex and piecewise linear in ``s``; its
+    minimum is at an end or where two of the lines ``±(q_j − a_j − s d_j)`` cross, so
+    the candidates are ``s = 0, 1`` and every crossing ``s = (e_i ± e_j)/(d_i ± d_j)``.
+    """
+    d = b - a
+    e = q - a  # (P, n)
+    with np.errstate(all="ignore"):
+        plus = (e[:, :, None] + e[:, None, :]) / (d[:, None] + d[None, :])
+        minus = (e[:, :, None] - e[:, None, :]) / (d[:, None] - d[None, :])
+    candidates = np.concatenate(
+        [np.zeros((q.shape[0], 1)), np.ones((q.shape[0], 1)), plus.reshape(q.shape[0], -1),
+         minus.reshape(q.shape[0], -1)],
+        axis=1,
+    )
+    candidates = np.clip(np.nan_to_num(candidates, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
+    values = np.max(np.abs(e[:, None, :] - candidates[:, :, None] * d), axis=-1)
+    return np.asarray(values.min(axis=1))
