@@ -89,21 +89,14 @@ class MarginEnclosure:
         """For boxes ``(B, n)``: a lower bound of ``m`` on each ``(B,)`` and the reach of
         each free joint's noise symbol ``(B, d)``, where to split: ``Σ_ij |∂E_ij/∂ε_k|``
         (:class:`~repik.design.enclosure_null.NullVector`: what makes the null vector's
-        remainder) plus ``|∂m/∂ε_k|`` and the share of ``m``'s remainder ``r`` of the
-        joint's width relative to the region's (the widest joint takes ``r`` whole), where
-        the bound is finite: a joint that moves ``m`` only through its nonlinear remainder
-        (``∇h`` in a joint ``J`` does not depend on, say) is split too, and where the
-        remainder is unbounded the reach is infinite (the proof then splits the widest)."""
-        free = self.region.free
-        form, system = self._over(lower, upper, free)
+        remainder) plus ``|∂m/∂ε_k|`` where the bound is finite; where ``m``'s remainder is
+        unbounded (``‖v‖`` not bounded away from 0: ``∇h`` too loose, e.g. in joints that
+        ``J`` does not depend on, which the system's reach never names) the reach is
+        infinite, and the proof splits the widest joint."""
+        form, system = self._over(lower, upper, self.region.free)
         bound = form.lower()
-        span = (self.region.upper - self.region.lower)[list(free)]
-        relative = (upper - lower)[:, free] / span
-        share = relative / np.maximum(relative.max(axis=1, keepdims=True), np.finfo(float).tiny)
-        # An unbounded remainder gives an infinite reach: the proof splits the widest joint.
-        r = np.nan_to_num(np.asarray(form.r), nan=np.inf)[:, None]
-        remainder = np.where(share > 0, r, 0.0) * share
-        own = np.where(np.isfinite(bound)[:, None], np.abs(form.g), 0.0) + remainder
+        own = np.where(np.isfinite(bound)[:, None], np.abs(form.g), 0.0)
+        own[~np.isfinite(np.asarray(form.r))] = np.inf
         return bound, system + own
 
     def at_points(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
