@@ -19,7 +19,7 @@ Q0 = np.array([0.3, 0.9, 0.7])
 
 def circle(radius: float = 0.3) -> Circle:
     p0 = ARM.fk(Q0)
-    return Circle(p0 - [radius, 0.0], radius, p0)
+    return Circle(p0 - [radius, 0.0], p0)
 
 
 def independent_closure(u: float, speed: float, path: Circle) -> np.ndarray:

@@ -154,7 +154,7 @@ def optimal_lift(
     ``f(q0)`` must be the path's start. Raises :class:`~repik.errors.DesignError` when
     no closing ``u`` is found.
     """
-    if not getattr(desired, "exact", True) or getattr(desired, "_bias", lambda q: None)(q0) is not None:
+    if not desired.exact or desired.affine:
         raise InputError(
             f"the desired inverse {desired.name!r} is not an exact inverse without a bias"
             " term; a lift is measured from an exact G_d"
