@@ -55,7 +55,9 @@ def test_the_lift_closes_and_is_at_least_as_good_as_the_best_constant_speed() ->
     n0 /= np.linalg.norm(n0)
     guess = float(lift.coefficients[0, 0])
     u_const = brentq(
-        lambda u: float(n0 @ independent_closure(u, speed, path)), guess - 0.5, guess + 0.5,
+        lambda u: float(n0 @ independent_closure(u, speed, path)),
+        guess - 0.5,
+        guess + 0.5,
         xtol=1e-13,
     )
     assert np.linalg.norm(independent_closure(u_const, speed, path)) < 1e-8

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -17,7 +19,7 @@ def brute_distance(tube: Tube, q: np.ndarray) -> np.ndarray:
     """min over a fine resampling of the closed polyline of the scaled ∞-norm distance."""
     closed = np.concatenate([tube.lines[0], tube.lines[0][:1]])
     s = np.linspace(0.0, 1.0, 4001)[:, None]
-    dense = np.concatenate([a + s * (b - a) for a, b in zip(closed[:-1], closed[1:], strict=True)])
+    dense = np.concatenate([a + s * (b - a) for a, b in itertools.pairwise(closed)])
     return np.min(np.max(np.abs(q[:, None, :] - dense[None]) / tube.radius, axis=-1), axis=1)
 
 

@@ -52,6 +52,7 @@ from repik.inverses.pseudoinverse import Pseudoinverse
 from repik.manipulators.base import Manipulator
 from repik.region import Quadrature
 from repik.simulation.fixed import simulate_fixed
+from repik.simulation.measures import cycle_measures
 from repik.simulation.paths import Path
 
 REGULARISATION_POINTS = 2048
@@ -74,8 +75,9 @@ class Task:
 
 @dataclass(frozen=True)
 class TaskCheck:
-    """The designed inverse simulated on one task (rk8, fixed steps): per cycle
-    ``drift`` ``‖q_k − q₀‖``, ``cycle_change`` ``‖q_k − q_{k−1}‖`` and ``excess``
+    """The designed inverse simulated on one task (rk8, fixed steps) and measured by
+    :func:`~repik.simulation.measures.cycle_measures`: per cycle ``drift``
+    ``‖q_k − q₀‖``, ``cycle_change`` ``‖q_k − q_{k−1}‖`` and ``excess``
     ``∮‖q̇ − G_d ẋ‖² dt``; ``floor`` the lift's ``X*``; ``left_tube_at_s`` the first
     arclength where the joints leave the tube (``None``: never)."""
 
@@ -174,7 +176,9 @@ def design_for_task(
             targets=targets,
         )
         say(f"optimising {functions.size} coefficients on {nodes.shape[0]} nodes")
-        A, report = optimise_span(span, epsilon * (1 + PROOF_ROOM), count(starts, "starts"), Watch(say))
+        A, report = optimise_span(
+            span, epsilon * (1 + PROOF_ROOM), count(starts, "starts"), Watch(say)
+        )
         sample = tube.sample(CERTIFY_POINTS, CERTIFY_SEED)
         values = principal_margin(span, A, sample)
         if values.min() >= epsilon:
@@ -254,7 +258,11 @@ def _certify(
             say(f"proving the margin on box {k} of {len(boxes)} covering the tube")
             proofs.append(
                 prove_margin(
-                    span.manipulator, span.basis, A[:, 0], box, epsilon,
+                    span.manipulator,
+                    span.basis,
+                    A[:, 0],
+                    box,
+                    epsilon,
                     seconds=seconds / len(boxes),
                 )
             )
@@ -282,37 +290,13 @@ def _verify(
         steps_per_cycle=VERIFY_STEPS,
         stop_at_limit=False,
     )
-    ends = np.concatenate([task.q0[None], result.end_of_cycle])
+    measures = cycle_measures(result, G_d)
     leaving = tube.first_exit(result.q)
-    excess = _excess_per_cycle(result.q, result.joint_velocity, result.s, G_d, task, cycles)
     return TaskCheck(
         task.name,
-        np.linalg.norm(ends[1:] - task.q0, axis=-1),
-        np.linalg.norm(np.diff(ends, axis=0), axis=-1),
-        excess,
+        measures.drift,
+        measures.cycle_change,
+        measures.excess_effort,
         lift.excess,
         None if leaving is None else float(result.s[leaving[0]]),
     )
-
-
-def _excess_per_cycle(
-    q: FloatArray,
-    qdot: FloatArray,
-    s: FloatArray,
-    G_d: GeneralizedInverse,
-    task: Task,
-    cycles: int,
-) -> FloatArray:
-    """``∮‖q̇ − G_d(q) J(q) q̇‖² dt`` per cycle by the trapezoidal rule on the samples
-    (``J q̇ = ẋ`` for an exact inverse)."""
-    J = G_d.manipulator._jacobian(q)
-    xdot = np.einsum("kmn,kn->km", J, qdot)
-    e = qdot - np.einsum("knm,km->kn", G_d._evaluate(q), xdot)
-    f = np.sum(e**2, axis=-1)
-    t = s / task.speed
-    length = task.path.length
-    out = []
-    for k in range(cycles):
-        inside = (s >= k * length - 1e-12) & (s <= (k + 1) * length + 1e-12)
-        out.append(float(np.trapezoid(f[inside], t[inside])))
-    return np.asarray(out)

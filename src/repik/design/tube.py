@@ -127,8 +127,12 @@ def _segment_distance(q: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray
         plus = (e[:, :, None] + e[:, None, :]) / (d[:, None] + d[None, :])
         minus = (e[:, :, None] - e[:, None, :]) / (d[:, None] - d[None, :])
     candidates = np.concatenate(
-        [np.zeros((q.shape[0], 1)), np.ones((q.shape[0], 1)), plus.reshape(q.shape[0], -1),
-         minus.reshape(q.shape[0], -1)],
+        [
+            np.zeros((q.shape[0], 1)),
+            np.ones((q.shape[0], 1)),
+            plus.reshape(q.shape[0], -1),
+            minus.reshape(q.shape[0], -1),
+        ],
         axis=1,
     )
     candidates = np.clip(np.nan_to_num(candidates, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
