@@ -89,14 +89,22 @@ class MarginEnclosure:
         """For boxes ``(B, n)``: a lower bound of ``m`` on each ``(B,)`` and the reach of
         each free joint's noise symbol ``(B, d)``, where to split: ``Σ_ij |∂E_ij/∂ε_k|``
         (:class:`~repik.design.enclosure_null.NullVector`: what makes the null vector's
-        remainder) plus ``|∂m/∂ε_k|`` where the bound is finite; where ``m``'s remainder is
-        unbounded (``‖v‖`` not bounded away from 0: ``∇h`` too loose, e.g. in joints that
-        ``J`` does not depend on, which the system's reach never names) the reach is
-        infinite, and the proof splits the widest joint."""
-        form, system = self._over(lower, upper, self.region.free)
+        remainder) plus ``|∂m/∂ε_k|`` where the bound is finite. Where ``m``'s remainder is
+        unbounded (``‖v‖`` not bounded away from 0: ``∇h`` too loose, perhaps in a joint
+        that ``J`` does not depend on, which the system's reach never names), each joint
+        also gets the row's largest reach times its width relative to the region's (1 for
+        the relatively widest joint), so such a joint is split in its turn."""
+        free = self.region.free
+        form, system = self._over(lower, upper, free)
         bound = form.lower()
         own = np.where(np.isfinite(bound)[:, None], np.abs(form.g), 0.0)
-        own[~np.isfinite(np.asarray(form.r))] = np.inf
+        loose = ~np.isfinite(np.asarray(form.r))
+        if np.any(loose):
+            span = (self.region.upper - self.region.lower)[list(free)]
+            relative = (upper[loose] - lower[loose])[:, free] / span
+            share = relative / np.maximum(relative.max(axis=1, keepdims=True), 1e-300)
+            largest = np.max(np.where(np.isfinite(system[loose]), system[loose], 0.0), axis=1)
+            own[loose] += np.maximum(largest, 1.0)[:, None] * share
         return bound, system + own
 
     def at_points(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:

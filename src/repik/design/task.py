@@ -44,7 +44,7 @@ from repik.design.lift import Lift, optimal_lift
 from repik.design.progress import Watch
 from repik.design.proof import PROOF_SECONDS, MarginProof, prove_margin
 from repik.design.span import GradientSpan
-from repik.design.tube import Tube
+from repik.design.tube import Tube, tube_radius
 from repik.errors import InputError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
@@ -151,6 +151,7 @@ def design_for_task(
     say = progress or (lambda message: None)
     G_d = Pseudoinverse(manipulator) if desired is None else desired
     _check(manipulator, tasks, epsilon, regularisation)
+    tube_radius(radius, manipulator.n)
     lifts = []
     for task in tasks:
         say(f"{task.name}: the optimal closed lift (the floor of the excess effort)")

@@ -43,10 +43,7 @@ class Tube:
         n = checked[0].shape[1]
         if any(c.shape[1] != n or not np.all(np.isfinite(c)) for c in checked):
             raise InputError(f"tube: every centre line must be finite with {n} joints")
-        rho = np.broadcast_to(as_float_array(radius, "radius"), (n,)).copy()
-        if not (np.all(np.isfinite(rho)) and np.all(rho > 0)):
-            raise InputError(f"tube radius must be positive and finite, got {radius!r}")
-        return cls(checked, rho)
+        return cls(checked, tube_radius(radius, n))
 
     @property
     def n(self) -> int:
@@ -112,6 +109,17 @@ class Tube:
                 )
                 first = last
         return tuple(boxes)
+
+
+def tube_radius(radius: float | ArrayLike, n: int) -> FloatArray:
+    """``radius`` as ``(n,)``: one positive finite number for every joint, or ``n`` of them."""
+    rho = as_float_array(radius, "radius")
+    if rho.shape not in ((), (1,), (n,)):
+        raise InputError(f"tube radius: give one number or {n}, got shape {rho.shape}")
+    rho = np.broadcast_to(rho, (n,)).copy()
+    if not (np.all(np.isfinite(rho)) and np.all(rho > 0)):
+        raise InputError(f"tube radius must be positive and finite, got {radius!r}")
+    return rho
 
 
 def _segment_distance(q: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
