@@ -11,7 +11,6 @@ from repik.design.task import Task, design_for_task
 from repik.errors import InputError
 from repik.inverses import DampedPseudoinverse
 from repik.manipulators import PlanarChain
-from repik.region import Box
 from repik.simulation import Circle, cycle_measures, simulate
 
 ARM = PlanarChain("RRR", [1.0, 0.8, 0.6])  # position task: n = 3, m = 2, r = 1

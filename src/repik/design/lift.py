@@ -40,6 +40,7 @@ from repik.simulation.paths import Path
 RTOL, ATOL = 1e-11, 1e-12  # the lift's ODE: far below the excess being optimised
 CLOSURE_TOL = 1e-10  # rad: the closed lift returns to q₀ to this in N_J(q₀) coordinates
 FD_STEP = 1e-6  # forward-difference step of the closure Jacobian in the coefficients
+FTOL, FTOL_RELATIVE = 1e-14, 1e-9  # SLSQP stops at a change below max(FTOL, rel · X)
 MAX_HARMONICS = 16
 NODES_PER_PIECE = 128  # Gauss–Legendre nodes in time per piece of the path
 
@@ -188,6 +189,9 @@ def _solve(cycle: _Cycle, c0: FloatArray) -> FloatArray:
     weights[0] = cycle.period
     Q = np.repeat(weights, shape[1])
     cache: dict[bytes, tuple[FloatArray, FloatArray]] = {}
+    # Relative to the warm start's excess: an absolute goal far below the excess is below
+    # the noise of the differenced Jacobian, and SLSQP then wanders to its iteration limit.
+    ftol = max(FTOL, FTOL_RELATIVE * float(Q @ c0.ravel() ** 2))
 
     def closure_and_jacobian(x: FloatArray) -> tuple[FloatArray, FloatArray]:
         key = x.tobytes()
@@ -210,7 +214,7 @@ def _solve(cycle: _Cycle, c0: FloatArray) -> FloatArray:
                 "jac": lambda x: closure_and_jacobian(x)[1],
             }
         ],
-        options={"ftol": 1e-14, "maxiter": 50},
+        options={"ftol": ftol, "maxiter": 50},
     )
     c = np.asarray(result.x).reshape(shape)
     residual = float(np.max(np.abs(cycle.closures(c[None]))))
