@@ -492,8 +492,8 @@ def _add_design(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -
 
 
 def _design(args: argparse.Namespace) -> int:
+    from repik.experiment.design_document import design_document
     from repik.experiment.design_file import load_design_spec, run_design
-    from repik.experiment.design_store import design_document
     from repik.report.table import design_table
 
     spec = load_design_spec(args.design)

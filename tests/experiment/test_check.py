@@ -199,8 +199,9 @@ def test_a_region_where_every_point_is_singular_is_undetermined() -> None:
 @pytest.fixture(scope="module")
 def design_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A small PPR design (linear basis), saved as design.json."""
+    from repik.experiment.design_document import design_document
     from repik.experiment.design_file import parse_design_spec, run_design
-    from repik.experiment.design_store import design_document, save_design
+    from repik.experiment.design_store import save_design
 
     spec = parse_design_spec(
         {

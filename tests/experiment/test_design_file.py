@@ -166,7 +166,7 @@ def _r2_pde(data: dict[str, Any]) -> None:
 BAD = [
     # (edit, key named, further words the line must hold)
     (_set("colour", {}), "[colour]", ("unknown section", "region", "verify", "figures")),
-    (_set("region.middle", [0, 0, 0]), "[region].middle", ("valid keys: lower, upper",)),
+    (_set("region.middle", [0, 0, 0]), "[region].middle", ("valid keys: kind, lower, upper",)),
     (_set("region", None), "[region]", ("missing",)),
     (_set("region.lower", [0.0, 0.0]), "[region].lower", ("3 numbers", "got 2")),
     (_set("region.upper", [[0.0], [0.0], [W]]), "[region].upper", ("shape (3, 1)",)),

@@ -15,13 +15,13 @@ import pytest
 
 from repik import __version__
 from repik.design.designed import DesignedInverse
+from repik.experiment.design_document import design_document
 from repik.experiment.design_file import DesignRun, parse_design_spec, run_design
 from repik.experiment.design_store import (
     FORMAT,
     VERSION,
     DesignFileError,
     check_same_robot,
-    design_document,
     load_design,
     robot_table,
     save_design,

@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike
 from repik._validation import FloatArray, as_batch, as_float_array
 from repik.design.bases import GradientBasis
 from repik.design.terms import ProductTerms
+from repik.design.tube import Tube
 from repik.errors import InputError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
@@ -59,7 +60,8 @@ class BasisCombination(ScalarFunction):
 
 class DesignedInverse(AugmentedInverse):
     """``G_r`` from ``V = B(q) A``: ``basis`` of ``N`` functions, ``coefficients (N, r)``;
-    ``region``: the box it was designed (and its margin certified) on, if known."""
+    ``region``: the box, or a task-aware design's tube, it was designed (and its margin
+    certified) on, if known; either answers ``first_exit(q)``."""
 
     name: ClassVar[str] = "design"
 
@@ -68,7 +70,7 @@ class DesignedInverse(AugmentedInverse):
         manipulator: Manipulator,
         basis: GradientBasis,
         coefficients: ArrayLike,
-        region: Box | None = None,
+        region: Box | Tube | None = None,
     ) -> None:
         GeneralizedInverse.__init__(self, manipulator)
         A = as_float_array(coefficients, "coefficients")

@@ -39,7 +39,7 @@ from repik._version import __version__
 from repik.design.verification import verification_circle
 from repik.errors import SingularityError
 from repik.experiment.controls import NAME
-from repik.experiment.design_file import read_box
+from repik.experiment.design_sections import read_box
 from repik.experiment.fields import Table, nesting_guarded, plain, read_toml
 from repik.experiment.inverse_keys import AFFINE, AFFINE_REFUSAL, PARAMETERS, inverse_parameters
 from repik.experiment.robots import read_robot

@@ -1,10 +1,13 @@
 """Design files (TOML): ``repik design DESIGN.toml``; see the README for the schema.
 
-Sections: ``[robot]`` exactly as in experiment files; ``[region]`` ``lower``/``upper``
-(one bound per joint); ``[desired]`` ``inverse`` (a registered name) with its options;
-``[[basis]]`` families (``linear``, ``polynomial``, ``trigonometric``, ``expressions``,
-see :mod:`repik.design.bases`); ``[margin]`` ``epsilon`` and an optional safety box
-``safety_lower``/``safety_upper``; ``[quadrature]`` ``rule``, ``points``, ``seed``;
+Sections: ``[robot]`` exactly as in experiment files; ``[objective]`` ``kind``
+(``"region"``, the default: nearest over the box; ``"task"``: least excess effort on
+experiments' cycles, parsed by :mod:`repik.experiment.design_task_file`); ``[region]``
+``lower``/``upper`` (one bound per joint; ``kind = "box"``, the default); ``[desired]``
+``inverse`` (a registered name) with its options; ``[[basis]]`` families (``linear``,
+``polynomial``, ``trigonometric``, ``expressions``, see :mod:`repik.design.bases`);
+``[margin]`` ``epsilon``, an optional safety box ``safety_lower``/``safety_upper`` and
+the proof's budget ``proof_seconds``; ``[quadrature]`` ``rule``, ``points``, ``seed``;
 ``[optimiser]`` ``starts``; ``[verify]`` ``start``, ``radius``, ``cycles``,
 ``lbc_samples``, ``baselines``, ``simulate``; ``[pde]`` ``depends_on`` (method 1's
 integrability PDE under that ansatz, for ``r = 1``); ``[figures]`` ``through`` (the
@@ -26,20 +29,34 @@ import numpy as np
 from repik._validation import FloatArray
 from repik.design.bases import build_basis
 from repik.design.engine import DesignResult, design_inverse
+from repik.design.proof import PROOF_SECONDS
 from repik.design.verification import VerifyOptions
 from repik.errors import DesignError, InputError
-from repik.experiment.fields import ExperimentError, Table, nesting_guarded, plain, read_toml
-from repik.experiment.inverse_keys import AFFINE, inverse_parameters
-from repik.experiment.inverse_keys import PARAMETERS as INVERSE_PARAMETERS
+from repik.experiment.design_sections import (
+    optional,
+    read_box,
+    read_desired,
+    read_epsilon,
+    read_families,
+    read_objective,
+    read_proof_seconds,
+)
+from repik.experiment.design_task_file import (
+    TaskDesignRun,
+    TaskDesignSpec,
+    parse_task_design,
+    run_task_design,
+)
+from repik.experiment.fields import Table, nesting_guarded, plain, read_toml
 from repik.experiment.robots import read_robot
 from repik.inverses.base import GeneralizedInverse
-from repik.inverses.registry import make_inverse
 from repik.limits import MAX_CYCLES, MAX_OPTIMISER_STARTS, MAX_POINTS, RADIUS_MAX
 from repik.manipulators.base import Manipulator
 from repik.region import RULES, Box
 
 SECTIONS = (
     "robot",
+    "objective",
     "region",
     "desired",
     "basis",
@@ -50,7 +67,6 @@ SECTIONS = (
     "pde",
     "figures",
 )
-DESIRED = tuple(name for name in INVERSE_PARAMETERS if name != "design")
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,6 +90,7 @@ class DesignSpec:
     sweep: bool
     source: str = "<dict>"
     folder: pathlib.Path | None = None
+    proof_seconds: float = PROOF_SECONDS
 
 
 @dataclass(frozen=True)
@@ -97,7 +114,7 @@ class DesignRun:
     timings_s: dict[str, float] = field(default_factory=dict)
 
 
-def load_design_spec(path: str | os.PathLike[str]) -> DesignSpec:
+def load_design_spec(path: str | os.PathLike[str]) -> DesignSpec | TaskDesignSpec:
     """Read and validate the TOML design file ``path``; see the module docstring."""
     data, source, folder = read_toml(path)
     return parse_design_spec(data, source, folder=folder)
@@ -109,28 +126,40 @@ def parse_design_spec(
     source: str = "<dict>",
     *,
     folder: str | os.PathLike[str] | None = None,
-) -> DesignSpec:
-    """Validate the design ``data`` (a parsed TOML document) and build its objects."""
+) -> DesignSpec | TaskDesignSpec:
+    """Validate the design ``data`` (a parsed TOML document) and build its objects: a
+    :class:`DesignSpec` for the region objective (the default), a
+    :class:`~repik.experiment.design_task_file.TaskDesignSpec` for ``[objective] kind =
+    "task"``."""
     root = Table(data, "", source)
     root.only(SECTIONS)
     where = None if folder is None else pathlib.Path(folder)
     arm = read_robot(root.table("robot"), where)
-    region = read_box(root.table("region"), arm, "lower", "upper")
-    desired = _desired(
-        root.table("desired") if "desired" in root else None, arm, source, region.center
+    kind, objective = read_objective(root)
+    if kind == "task":
+        return parse_task_design(root, arm, where)
+    objective.only(("kind",), " for the region objective")
+    region_table = root.table("region")
+    if region_table.choice("kind", ("box", "tube"), "box") == "tube":
+        raise region_table.error(
+            "kind",
+            'a tube is the region of a task objective ([objective] kind = "task"); the '
+            "region objective takes a box (lower, upper)",
+        )
+    region = read_box(region_table, arm, "lower", "upper", ("kind",))
+    desired = read_desired(
+        root.table("desired") if "desired" in root else None, arm, region.center
     )
-    families = _families(root, arm, region)
-    margin = root.table("margin") if "margin" in root else Table({}, "[margin]", source)
-    margin.only(("epsilon", "safety_lower", "safety_upper"))
-    epsilon = margin.number("epsilon", 0.0)
-    if not 0.0 <= epsilon < 1.0:
-        raise margin.error("epsilon", f"must be in [0, 1) (|n_J·v|/‖v‖ ≤ 1), got {epsilon:g}")
+    families = read_families(root, arm, region)
+    margin = optional(root, "margin")
+    margin.only(("epsilon", "safety_lower", "safety_upper", "proof_seconds"))
+    epsilon = read_epsilon(margin)
     safety = None
     if "safety_lower" in margin or "safety_upper" in margin:
         safety = read_box(margin, arm, "safety_lower", "safety_upper")
         if np.any(safety.lower > region.lower) or np.any(safety.upper < region.upper):
             raise margin.error("safety_lower", "the safety box must contain [region]")
-    quad = root.table("quadrature") if "quadrature" in root else Table({}, "[quadrature]", source)
+    quad = optional(root, "quadrature")
     quad.only(("rule", "points", "seed"))
     rule = quad.choice("rule", ("auto", *RULES), "auto")
     points = quad.integer("points", minimum=1, maximum=MAX_POINTS) if "points" in quad else None
@@ -138,12 +167,12 @@ def parse_design_spec(
         with quad.building("points"):
             region.check_tensor(points)  # refused by counting, before any node is built
     seed = quad.integer("seed", 0)
-    opt = root.table("optimiser") if "optimiser" in root else Table({}, "[optimiser]", source)
+    opt = optional(root, "optimiser")
     opt.only(("starts",))
     starts = opt.integer("starts", 2, minimum=1, maximum=MAX_OPTIMISER_STARTS)
     verify = _verify(root, arm, region, source)
     depends_on = _pde(root, arm)
-    figures = root.table("figures") if "figures" in root else Table({}, "[figures]", source)
+    figures = optional(root, "figures")
     figures.only(("through", "sweep"))
     through = (
         figures.vector("through", arm.n, f"joint values of {arm.name}")
@@ -171,52 +200,12 @@ def parse_design_spec(
         sweep,
         source,
         where,
+        read_proof_seconds(margin),
     )
 
 
-def read_box(table: Table, arm: Manipulator, low: str, high: str) -> Box:
-    """The box ``table[low] ≤ q ≤ table[high]`` (one bound per joint of ``arm``)."""
-    if table.label == "[region]":
-        table.only((low, high))
-    lower = table.vector(low, arm.n, f"one bound per joint of {arm.name}")
-    upper = table.vector(high, arm.n, f"one bound per joint of {arm.name}")
-    if np.any(upper < lower):
-        bad = int(np.flatnonzero(upper < lower)[0])
-        raise table.error(high, f"below {low} for joint {arm.joint_names[bad]}")
-    return Box(lower, upper)
-
-
-def _desired(
-    table: Table | None, arm: Manipulator, source: str, center: FloatArray
-) -> GeneralizedInverse:
-    if table is None:
-        return make_inverse("pseudoinverse", arm)
-    kind = table.choice("inverse", DESIRED, "pseudoinverse")
-    if kind in AFFINE:
-        raise table.error(
-            "inverse",
-            f"{kind!r} is an affine control q̇ = G_d ẋ + b(q); a design comes near a G alone: "
-            "name its G_d (pseudoinverse, or weighted_pseudoinverse with its weights)",
-        )
-    table.only(("inverse", *INVERSE_PARAMETERS[kind]), f" for inverse {kind!r}")
-    parameters = inverse_parameters(table, kind, arm, center)
-    with table.building(next(iter(parameters), "inverse")):
-        return make_inverse(kind, arm, **parameters)
-
-
-def _families(root: Table, arm: Manipulator, region: Box) -> tuple[dict[str, Any], ...]:
-    tables = root.tables("basis")
-    families = tuple(dict(t.data) for t in tables)
-    with root.building("basis"):
-        try:
-            build_basis(families, arm.n, region=region, manipulator=arm)
-        except InputError as exc:
-            raise ExperimentError(str(exc), key="[[basis]]", source=root.source) from None
-    return families
-
-
 def _verify(root: Table, arm: Manipulator, region: Box, source: str) -> VerifyOptions:
-    table = root.table("verify") if "verify" in root else Table({}, "[verify]", source)
+    table = optional(root, "verify")
     table.only(("start", "radius", "cycles", "lbc_samples", "baselines", "simulate"))
     start = (
         table.vector("start", arm.n, f"joint values of {arm.name}") if "start" in table else None
@@ -257,13 +246,16 @@ def _pde(root: Table, arm: Manipulator) -> tuple[str, ...] | None:
 
 
 def run_design(
-    spec: DesignSpec,
+    spec: DesignSpec | TaskDesignSpec,
     progress: Callable[[str], None] | None = None,
     *,
     force_large: bool = False,
-) -> DesignRun:
+) -> DesignRun | TaskDesignRun:
     """Design, sweep the basis size (if asked) and derive the PDE (if asked);
-    ``force_large`` designs even beyond the free memory (see :func:`design_inverse`)."""
+    ``force_large`` designs even beyond the free memory (see :func:`design_inverse`).
+    A task objective runs :func:`~repik.experiment.design_task_file.run_task_design`."""
+    if isinstance(spec, TaskDesignSpec):
+        return run_task_design(spec, progress)
     say = progress or (lambda message: None)
     timings: dict[str, float] = {}
     began = time.perf_counter()
@@ -281,6 +273,7 @@ def run_design(
         verify=spec.verify,
         progress=say,
         force_large=force_large,
+        proof_seconds=spec.proof_seconds,
     )
     timings["design"] = time.perf_counter() - began
     sweep: tuple[SweepPoint, ...] = ()

@@ -1,14 +1,16 @@
 """``design.json``: a designed inverse saved, versioned and checked, and loaded back.
 
 The document (``format = "repik-design"``, ``version = 1``) holds the robot table (as
-in experiment files; a URDF ``file`` made absolute), the region, the desired inverse,
+in experiment files; a URDF ``file`` made absolute), the region (a box, or for a
+task-aware design the tube: :func:`read_region`), the desired inverse,
 the basis (the family tables, and the product terms and expressions they expand to),
 the coefficients ``A`` (N×r), the cost and its error estimate, the margin (``certified``:
 the proven bound or ``null``; ``observed_min``: the refined sample; see
 :func:`margin_status`, which reads old files' sampled ``certified`` as "sampled, not
 proven"),
 the baselines, the Lie bracket residual, the drift, the sweep and timings, and a
-``sha256`` over everything else. :func:`load_design` refuses a file that is not
+``sha256`` over everything else (:mod:`repik.experiment.design_document` writes it).
+:func:`load_design` refuses a file that is not
 JSON, has another format or version, misses keys, has the wrong shapes or a checksum
 that does not match (a corrupt or hand-edited file), or was designed for another
 robot than the one given (the same ``n`` and ``m``, and ``f`` and ``J`` equal at sample
@@ -31,8 +33,8 @@ from repik._version import __version__
 from repik.design.bases import GradientBasis, build_basis
 from repik.design.designed import DesignedInverse
 from repik.design.proof import MarginProof
+from repik.design.tube import Tube
 from repik.errors import InputError, RepikError
-from repik.experiment.design_file import DesignRun
 from repik.experiment.fields import Table
 from repik.experiment.robots import read_robot
 from repik.files import FileReadError, read_input, write_file
@@ -73,7 +75,7 @@ class LoadedDesign:
 
     document: dict[str, Any]
     manipulator: Manipulator
-    region: Box
+    region: Box | Tube
     basis: GradientBasis
     inverse: DesignedInverse
     source: str
@@ -149,16 +151,29 @@ def load_design(
     if manipulator is not None and (arm.n, arm.m) != (manipulator.n, manipulator.m):
         check_same_robot(arm, manipulator, Box(np.zeros(arm.n), np.zeros(arm.n)), source)
     try:
-        region = Box(document["region"]["lower"], document["region"]["upper"])
-        basis = build_basis(document["basis"], arm.n, region=region, manipulator=arm)
+        region = read_region(document["region"])
+        box = region if isinstance(region, Box) else region.bounding_box()
+        basis = build_basis(document["basis"], arm.n, region=box, manipulator=arm)
         coefficients = np.asarray(document["coefficients"], dtype=np.float64)
         inverse = DesignedInverse(manipulator or arm, basis, coefficients, region)
     except (RepikError, KeyError, TypeError, ValueError) as exc:
         raise DesignFileError(source, f"corrupt design file: {exc}") from None
     _check_terms(document, basis, source)
     if manipulator is not None:
-        check_same_robot(arm, manipulator, region, source)
+        check_same_robot(arm, manipulator, box, source)
     return LoadedDesign(document, manipulator or arm, region, basis, inverse, source)
+
+
+def read_region(table: dict[str, Any]) -> Box | Tube:
+    """The ``region`` of a document: a box (``lower``, ``upper``; ``kind = "box"`` or
+    none, as files before the tube had) or a tube (``kind = "tube"``, ``lines``: closed
+    centre lines ``(K, n)`` each, ``radius (n,)``)."""
+    kind = table.get("kind", "box")
+    if kind == "tube":
+        return Tube.around(table["lines"], table["radius"])
+    if kind != "box":
+        raise ValueError(f"unknown region kind {kind!r}")
+    return Box(table["lower"], table["upper"])
 
 
 def _finite(text: str) -> float:
@@ -218,82 +233,6 @@ def as_list(values: FloatArray | None) -> list[Any] | None:
         if array.ndim <= 1
         else [as_list(row) for row in array]
     )
-
-
-def design_document(run: DesignRun) -> dict[str, Any]:
-    """The sealed ``design.json`` of a :func:`~repik.experiment.design_file.run_design`."""
-    spec, result = run.spec, run.result
-    margin, verification = result.margin, result.verification
-    document: dict[str, Any] = {
-        "robot": robot_table(spec.raw["robot"], spec.folder),
-        "region": {"lower": as_list(spec.region.lower), "upper": as_list(spec.region.upper)},
-        "desired": spec.raw.get("desired", {"inverse": "pseudoinverse"}),
-        "basis": [dict(family) for family in spec.families],
-        "terms": None if result.basis.terms is None else result.basis.terms.spec(),
-        "labels": list(result.basis.labels),
-        "coefficients": as_list(result.coefficients),
-        "cost": result.cost,
-        "cost_error": result.cost_error,
-        "quadrature": {
-            "rule": result.quadrature.rule,
-            "points": result.quadrature.points,
-            "nodes": result.quadrature.size,
-            "seed": result.quadrature.seed,
-        },
-        "margin": margin.certified,
-        "margins": {
-            "epsilon": margin.epsilon,
-            "certified": margin.certified,
-            "proof": proof_summary(margin.proof),
-            "observed_min": margin.observed_min,
-            "observed_at": as_list(margin.observed_at),
-            "sample_min": margin.sample_min,
-            "sample_at": as_list(margin.sample_at),
-            "sample_size": margin.sample_size,
-            "node_margin": margin.node_margin,
-            "meets_epsilon": margin.meets_epsilon,
-            "safety_region": None
-            if margin.safety_region is None
-            else {
-                "lower": as_list(margin.safety_region.lower),
-                "upper": as_list(margin.safety_region.upper),
-            },
-            "safety_margin": margin.safety_margin,
-            "safety_at": as_list(margin.safety_at),
-        },
-        "optimiser": {
-            "message": result.optimiser.message,
-            "iterations": result.optimiser.iterations,
-            "starts_tried": result.optimiser.starts_tried,
-            "starts_converged": result.optimiser.starts_converged,
-            "seconds": result.optimiser.seconds,
-        },
-        "baselines": {} if verification is None else dict(verification.baselines),
-        "lbc_residual": None if verification is None else verification.lbc_residual,
-        "lbc_worst_at": None if verification is None else as_list(verification.lbc_worst_at),
-        "drift": None if verification is None else as_list(verification.drift),
-        "verification": None
-        if verification is None
-        else {
-            "path": None if verification.path is None else repr(verification.path),
-            "start": as_list(verification.q0),
-            "cycles": None if verification.drift is None else int(verification.drift.shape[0]),
-            "desired_drift": as_list(verification.desired_drift),
-            "max_distance_to_desired": verification.max_distance_to_desired,
-            "path_margin": verification.path_margin,
-            "left_region_at_s": verification.left_region_at_s,
-            "left_region_joint": verification.left_region_joint,
-            "lbc_samples": verification.lbc_samples,
-            "note": verification.note,
-        },
-        "sweep": [
-            {"label": p.label, "size": p.size, "cost": p.cost, "message": p.message}
-            for p in run.sweep
-        ],
-        "pde": None if run.pde is None else pde_summary(run.pde),
-        "timings_s": dict(run.timings_s),
-    }
-    return seal(document)
 
 
 def proof_summary(proof: MarginProof | None) -> dict[str, Any] | None:

@@ -10,6 +10,8 @@
   margin ``|n_J·v|/‖v‖``, over the region's last two free joints (the others at the
   ``through`` configuration), with the point where the certificate found it smallest;
   for one free joint, the margin along it.
+
+A task-aware design draws the figures of :mod:`repik.report.figures_task` instead.
 """
 
 from __future__ import annotations
@@ -37,14 +39,24 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from repik.experiment.design_file import DesignRun
+    from repik.experiment.design_task_file import TaskDesignRun
     from repik.manipulators.base import Manipulator
 
 GRID = 60
 MARGIN_LABEL = "algorithmic margin |n_J·v|/‖v‖ (unitless, 0 … 1)"
 
 
-def design_figures(run: DesignRun, out_dir: str | pathlib.Path) -> list[pathlib.Path]:
-    """Write the figures of the module docstring to ``out_dir``; the files written."""
+def design_figures(
+    run: DesignRun | TaskDesignRun, out_dir: str | pathlib.Path
+) -> list[pathlib.Path]:
+    """Write the figures of the module docstring to ``out_dir``; the files written (a
+    task-aware design's: :func:`~repik.report.figures_task.task_design_figures`)."""
+    from repik.experiment.design_task_file import TaskDesignRun
+
+    if isinstance(run, TaskDesignRun):
+        from repik.report.figures_task import task_design_figures
+
+        return task_design_figures(run, out_dir)
     out = output_dir(out_dir)
     files: list[pathlib.Path] = []
     if run.sweep:
