@@ -16,7 +16,7 @@ import pathlib
 from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.ticker import MaxNLocator
+from matplotlib.ticker import MaxNLocator, ScalarFormatter
 
 from repik.report._style import EXTRA_STYLES, arm_units, new_figure, output_dir, save, unit_label
 
@@ -105,7 +105,8 @@ def _excess(run: TaskDesignRun) -> Figure:
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.margins(y=0.5)
     ax.set_xlabel("cycle")
-    ax.set_ylabel("excess effort ∮‖q̇ − G_d ẋ‖² dt (rad²/s)")
+    ax.yaxis.set_major_formatter(ScalarFormatter(useOffset=False))
+    ax.set_ylabel("excess effort ∫‖q̇ − G_d ẋ‖² dt per cycle (rad²/s)")
     ax.set_title("excess effort per cycle against the floor of any closing control")
     ax.legend(fontsize=7, loc="best")
     ax.grid(True, alpha=0.3)

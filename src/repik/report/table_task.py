@@ -14,7 +14,6 @@ if TYPE_CHECKING:
     from repik.design.task import TaskCheck, TubeCertificate
     from repik.experiment.design_task_file import TaskDesignRun
 
-WIDTHS = [14, 7, 22, 10, 12, 20, 20, 10]
 HEAD = [
     "task",
     "weight",
@@ -40,10 +39,11 @@ def task_design_table(run: TaskDesignRun) -> str:
         f"tube: radius {shown} (rad or m) around the optimal lifts, "
         f"{len(result.tube.cover())} cover boxes; cost {result.cost:.6e}",
         "",
-        _row(HEAD),
     ]
     weights = {task.name: task.weight for task in spec.tasks}
-    lines += [_check_row(check, weights[check.name]) for check in result.checks]
+    rows = [HEAD] + [_check_row(check, weights[check.name]) for check in result.checks]
+    widths = [max(len(row[k]) for row in rows) for k in range(len(HEAD))]
+    lines += [_row(row, widths) for row in rows]
     lines += ["", *_margin_lines(margin)]
     for check in result.checks:
         if check.left_tube_at_s is not None:
@@ -54,21 +54,19 @@ def task_design_table(run: TaskDesignRun) -> str:
     return "\n".join(lines)
 
 
-def _check_row(check: TaskCheck, weight: float) -> str:
+def _check_row(check: TaskCheck, weight: float) -> list[str]:
     above = f"{100 * (check.excess[0] / check.floor - 1):+.3f} %" if check.floor > 0 else "—"
     left = "never" if check.left_tube_at_s is None else f"s = {check.left_tube_at_s:.4g} m"
-    return _row(
-        [
-            check.name,
-            f"{weight:g}",
-            _values(check.excess, "{:.6g}"),
-            f"{check.floor:.6g}",
-            above,
-            _values(check.drift, "{:.1e}"),
-            _values(check.cycle_change, "{:.1e}"),
-            left,
-        ]
-    )
+    return [
+        check.name,
+        f"{weight:g}",
+        _values(check.excess, "{:.6g}"),
+        f"{check.floor:.6g}",
+        above,
+        _values(check.drift, "{:.1e}"),
+        _values(check.cycle_change, "{:.1e}"),
+        left,
+    ]
 
 
 def _margin_lines(margin: TubeCertificate) -> list[str]:
@@ -107,5 +105,5 @@ def _values(values: Sequence[float] | np.ndarray, form: str) -> str:
     return " ".join(form.format(float(v)) for v in values)
 
 
-def _row(cells: Sequence[str]) -> str:
-    return "".join(f"{c:<{w}} " for c, w in zip(cells, WIDTHS, strict=False)).rstrip()
+def _row(cells: Sequence[str], widths: Sequence[int]) -> str:
+    return "  ".join(f"{c:<{w}}" for c, w in zip(cells, widths, strict=True)).rstrip()
