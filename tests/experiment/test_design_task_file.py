@@ -251,3 +251,18 @@ def _refused(file: Path, message: str, capsys: pytest.CaptureFixture[str]) -> No
     assert err.count("\n") == 1 and err.startswith("repik: error: ")
     assert str(file) in err and message in err, err
     assert not out.exists()
+
+
+def test_an_unbounded_proof_is_written_as_null() -> None:
+    from repik.design.proof import MarginProof
+    from repik.experiment.design_document import union_summary
+    from repik.experiment.design_store import proof_summary
+
+    open_box = MarginProof(
+        "not proven", 0.05, -math.inf, 7, 1.0, "affine", "budget", None, -math.inf
+    )
+    summary = proof_summary(open_box)
+    assert summary is not None and summary["bound"] is None and summary["unresolved_bound"] is None
+    union = union_summary((open_box,))
+    assert union is not None and union["status"] == "not proven" and union["bound"] is None
+    json.dumps(summary, allow_nan=False)

@@ -29,7 +29,14 @@ from typing import Any
 from repik.design.proof import MarginProof
 from repik.design.task import TaskCheck
 from repik.experiment.design_file import DesignRun
-from repik.experiment.design_store import as_list, pde_summary, proof_summary, robot_table, seal
+from repik.experiment.design_store import (
+    as_list,
+    finite_or_none,
+    pde_summary,
+    proof_summary,
+    robot_table,
+    seal,
+)
 from repik.experiment.design_task_file import TaskDesignRun
 
 
@@ -204,7 +211,7 @@ def union_summary(proofs: tuple[MarginProof, ...]) -> dict[str, Any] | None:
     if not proofs:
         return None
     failed = [p for p in proofs if not p.proven]
-    bounds = [float(p.bound) for p in proofs if p.bound is not None]
+    bounds = [b for b in (finite_or_none(p.bound) for p in proofs) if b is not None]
     return {
         "status": failed[0].status if failed else "proven",
         "bound": min(bounds) if bounds and not failed else None,

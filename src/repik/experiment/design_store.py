@@ -242,7 +242,7 @@ def proof_summary(proof: MarginProof | None) -> dict[str, Any] | None:
     box = proof.unresolved
     return {
         "status": proof.status,
-        "bound": proof.bound,
+        "bound": finite_or_none(proof.bound),
         "boxes": proof.boxes,
         "method": proof.method,
         "seconds": proof.seconds,
@@ -250,10 +250,16 @@ def proof_summary(proof: MarginProof | None) -> dict[str, Any] | None:
         "unresolved": None
         if box is None
         else {"lower": as_list(box.lower), "upper": as_list(box.upper)},
-        "unresolved_bound": proof.unresolved_bound,
+        "unresolved_bound": finite_or_none(proof.unresolved_bound),
         "counterexample": as_list(proof.counterexample),
-        "counterexample_margin": proof.counterexample_margin,
+        "counterexample_margin": finite_or_none(proof.counterexample_margin),
     }
+
+
+def finite_or_none(value: float | None) -> float | None:
+    """``value`` as a float, ``None`` where it is ``None`` or not finite (an unbounded
+    remainder's bound is ``-inf``; JSON has no infinities)."""
+    return None if value is None or not np.isfinite(value) else float(value)
 
 
 def margin_status(document: dict[str, Any]) -> str:
