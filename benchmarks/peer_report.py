@@ -32,6 +32,7 @@ class Row:
     step: float  # s
     timing: str  # "compiled", "numpy" or "pink"
     steps: int  # per cycle, from the start
+    error: float | None  # rad: ‖q_K(h) − q_K(h/2)‖ from the start, step doubling
     map_drift: tuple[float, float] | None = None
     map_change: tuple[float, float] | None = None
     map_excess: tuple[float, float] | None = None
@@ -62,15 +63,15 @@ def start_table(rows: Sequence[Row], cycles: int) -> str:
     k = f"c{cycles}"
     lines = [
         f"| control | drift c1 | drift {k} | change {k} | excess c1 | excess {k} | "
-        "max abs q̇ᵢ | track | limit | steps | step |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "max abs q̇ᵢ | track | limit | steps | integration error | step |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         limit = "—" if r.limit is None else f"c{r.limit}"
         lines.append(
             f"| {r.control} | {fmt(r.drift[0])} | {fmt(r.drift[-1])} | {fmt(r.change[-1])} "
             f"| {fmt(r.excess[0], '.4g')} | {fmt(r.excess[-1], '.4g')} | {r.speed:.3f} "
-            f"| {fmt(r.track)} | {limit} | {r.steps} | {step_label(r)} |"
+            f"| {fmt(r.track)} | {limit} | {r.steps} | {fmt(r.error, '.1e')} | {step_label(r)} |"
         )
     return "\n".join(lines)
 

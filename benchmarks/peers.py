@@ -12,23 +12,31 @@ Jacobian with joint centering φ = −½‖q − q₀‖²; the box design of
 (:mod:`benchmarks.peer_designs`); pink with a PostureTask of cost 1e-3 on the circle,
 where the ``bench`` extra is installed (:mod:`benchmarks.peer_pink`, its own 1 ms loop).
 
-Per pair, from the start (:func:`repik.simulation.simulate_fixed`, rk8, at least
-``--steps`` steps a cycle; :func:`repik.simulation.measures.cycle_measures`): drift
-after cycle 1 and K, cycle change at K, excess effort ``∮‖q̇ − J⁺ẋ‖² dt`` at 1 and K,
-the largest ``|q̇ᵢ|``, the largest tracking error, the first cycle in which a joint is
-beyond a position limit (the run does not stop there), and the time of one control step
+Per pair, from the start (:func:`repik.simulation.simulate_fixed`, rk8 at
+:attr:`Settings.steps` steps a cycle, :func:`repik.simulation.measures.cycle_measures`):
+drift after cycle 1 and K, cycle change at K, excess effort ``∮‖q̇ − J⁺ẋ‖² dt`` at 1 and
+K, the largest ``|q̇ᵢ|``, the largest tracking error, the first cycle in which a joint is
+beyond a position limit (the run does not stop there), the step-doubling estimate
+``‖q_K(h) − q_K(h/2)‖`` and the time of one control step
 (``repik.fast.compiled(inverse).velocity``, or NumPy ``inverse.apply`` where the
-inverse has no compiled form; pink's median step). From ``--starts`` drift-map starts
-(:func:`repik.experiment.drift.drift_map`: uniform in start ± ``--box`` rad, clipped to
-the joint limits, projected onto the start pose; rk8 at ``--map-steps`` a cycle, with
-its step-doubling error estimate on 32 starts): median and 95th percentile of the drift
-and of the excess at cycle K. The extended Jacobian runs in NumPy only, so it takes
-``--ext-starts`` of the same starts and the start itself in one batch at
-``--ext-steps`` (its "from the start" row is that batch's first row).
+inverse has no compiled form; pink's median step, its QP solve and integration).
 
-Posture gains make the ODE stiff: each control takes at least ``k·T / 3`` steps a cycle
-(``k h ≤ 3``, inside rk8's stability interval of −6.4). The integration floor is the
-drift of the task-aware design (exactly repeatable) at the steps used and at half of them.
+From :attr:`Settings.starts` drift-map starts (:func:`repik.experiment.drift.drift_map`:
+uniform in start ± :attr:`Settings.box` rad, clipped to the joint limits, projected onto
+the start pose, as ``repik drift`` draws them; rk8 at :attr:`Settings.map_steps` a
+cycle, with drift_map's step-doubling estimate on 32 starts): median and 95th
+percentile of the drift, the cycle change and the excess at cycle K. The extended
+Jacobian runs in NumPy only: the start and :attr:`Settings.ext_starts` of the same starts
+in one batch at :attr:`Settings.ext_steps` (its "from the start" row is that batch's
+first row, without a step-doubling estimate).
+
+Posture gains make the ODE stiff: a control with gain ``k`` takes at least ``k·T``
+steps a cycle from the start (``k h ≤ 1``) and ``k·T / 3`` in the maps (``k h ≤ 3``,
+inside rk8's real stability interval of −6.4). The integration floor is the drift of the
+task-aware design (exactly repeatable) from the start at the steps used and at half.
+
+``python -m benchmarks.peers [--quick] [--tasks …] [--controls …] [--starts N]
+[--cycles K] [--box HALF_WIDTH]``; pink needs the ``bench`` extra.
 """
 
 from __future__ import annotations
@@ -78,7 +86,8 @@ CONTROLS = (
     "task-design",
     "pink",
 )
-STIFF = 3.0  # k h at most: inside rk8's real stability interval (−6.4)
+STIFF = 3.0  # k h at most in the drift maps: inside rk8's real stability interval (−6.4)
+STIFF_START = 1.0  # k h at most from the start (one start: accuracy is cheap there)
 PINK_COST = 1e-3
 
 
@@ -98,10 +107,10 @@ class Settings:
 QUICK = Settings(starts=64, ext_starts=3, cycles=3, steps=1000)
 
 
-def steps_for(inverse: GeneralizedInverse, base: int, period: float) -> int:
-    """``base`` steps a cycle, more where a posture gain ``k`` needs ``k h ≤ STIFF``."""
+def steps_for(inverse: GeneralizedInverse, base: int, period: float, stiff: float) -> int:
+    """``base`` steps a cycle, more where a posture gain ``k`` needs ``k h ≤ stiff``."""
     gain = float(getattr(inverse, "gain", 0.0))
-    return max(base, math.ceil(gain * period / STIFF))
+    return max(base, math.ceil(gain * period / stiff))
 
 
 def centering(q0: np.ndarray) -> str:
@@ -167,6 +176,16 @@ def from_start(
     )
     m = cycle_measures(result)
     step, timing = step_time(inverse, experiment)
+    fine = integrate_batch(
+        inverse,
+        experiment.path,
+        np.array(experiment.q0)[None],
+        cycles=experiment.cycles,
+        speed=experiment.speed,
+        steps_per_cycle=2 * steps,
+        method="rk8",
+    )
+    error = float(np.linalg.norm(fine.end_of_cycle[0, -1] - result.end_of_cycle[-1]))
     return Row(
         task,
         name,
@@ -179,6 +198,7 @@ def from_start(
         step,
         timing,
         steps,
+        error,
     )
 
 
@@ -228,8 +248,9 @@ def compiled_pair(
 ) -> Row:
     """A compiled control: rk8 from the start, then the drift map from ``starts``."""
     period = experiment.path.length / experiment.speed
-    row = from_start(task, name, inverse, experiment, steps_for(inverse, settings.steps, period))
-    steps = steps_for(inverse, settings.map_steps, period)
+    steps = steps_for(inverse, settings.steps, period, STIFF_START)
+    row = from_start(task, name, inverse, experiment, steps)
+    steps = steps_for(inverse, settings.map_steps, period, STIFF)
     spec = replace(experiment, integrator=Integrator("rk8", steps_per_cycle=steps))
     spec = replace(spec, controls=(ControlSpec(name, inverse),))
     chunks = lambda message: say(message) if "start(s), " in message else None  # noqa: E731
@@ -279,6 +300,7 @@ def numpy_pair(
         step,
         timing,
         settings.ext_steps,
+        None,
     )
     keys = ("effort", "excess_effort", "cycle_change", "drift")
     keys += ("max_tracking_error", "max_joint_speed")
@@ -309,6 +331,7 @@ def pink_pair(cycles: int, say: Callable[[str], None]) -> Row | None:
         run.step_time_median,
         "pink",
         round(run.period / run.dt),
+        None,
     )
 
 
