@@ -28,7 +28,7 @@ class Row:
     excess: np.ndarray  # (K,) rad²/s
     speed: float  # rad/s, max |q̇ᵢ|
     track: float  # m (and rad), max tracking error
-    limit: int | None  # the first cycle beyond a position limit
+    limit: str  # the first cycle beyond a position and a speed limit, "—" for none
     step: float  # s
     timing: str  # "compiled", "numpy" or "pink"
     steps: int  # per cycle, from the start
@@ -38,6 +38,7 @@ class Row:
     map_excess: tuple[float, float] | None = None
     map_done: str = "—"  # completed / drawn starts
     map_error: float | None = None  # step-doubling estimate at cycle K, largest
+    map_limit: str = "—"  # starts beyond a position limit within K cycles
 
 
 def design_note(info: dict[str, Any]) -> str:
@@ -67,11 +68,10 @@ def start_table(rows: Sequence[Row], cycles: int) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        limit = "—" if r.limit is None else f"c{r.limit}"
         lines.append(
             f"| {r.control} | {fmt(r.drift[0])} | {fmt(r.drift[-1])} | {fmt(r.change[-1])} "
             f"| {fmt(r.excess[0], '.4g')} | {fmt(r.excess[-1], '.4g')} | {r.speed:.3f} "
-            f"| {fmt(r.track)} | {limit} | {r.steps} | {fmt(r.error, '.1e')} | {step_label(r)} |"
+            f"| {fmt(r.track)} | {r.limit} | {r.steps} | {fmt(r.error, '.1e')} | {step_label(r)} |"
         )
     return "\n".join(lines)
 
@@ -81,8 +81,8 @@ def map_table(rows: Sequence[Row], cycles: int) -> str:
     k = f"c{cycles}"
     lines = [
         f"| control | starts done | drift {k} median | p95 | change {k} median | p95 "
-        f"| excess {k} median | p95 | integration error |",
-        "|---|---|---|---|---|---|---|---|---|",
+        f"| excess {k} median | p95 | beyond a position limit | integration error |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         if r.map_drift is None or r.map_change is None or r.map_excess is None:
@@ -91,7 +91,7 @@ def map_table(rows: Sequence[Row], cycles: int) -> str:
             f"| {r.control} | {r.map_done} | {fmt(r.map_drift[0])} | {fmt(r.map_drift[1])} "
             f"| {fmt(r.map_change[0])} | {fmt(r.map_change[1])} "
             f"| {fmt(r.map_excess[0], '.4g')} | {fmt(r.map_excess[1], '.4g')} "
-            f"| {fmt(r.map_error, '.1e')} |"
+            f"| {r.map_limit} | {fmt(r.map_error, '.1e')} |"
         )
     return "\n".join(lines)
 

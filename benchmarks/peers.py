@@ -16,7 +16,8 @@ Per pair, from the start (:func:`repik.simulation.simulate_fixed`, rk8 at
 :attr:`Settings.steps` steps a cycle, :func:`repik.simulation.measures.cycle_measures`):
 drift after cycle 1 and K, cycle change at K, excess effort ``∮‖q̇ − J⁺ẋ‖² dt`` at 1 and
 K, the largest ``|q̇ᵢ|``, the largest tracking error, the first cycle in which a joint is
-beyond a position limit (the run does not stop there), the step-doubling estimate
+beyond a position limit and a speed limit (the run does not stop there), the
+step-doubling estimate
 ``‖q_K(h) − q_K(h/2)‖`` and the time of one control step
 (``repik.fast.compiled(inverse).velocity``, or NumPy ``inverse.apply`` where the
 inverse has no compiled form; pink's median step, its QP solve and integration).
@@ -25,7 +26,8 @@ From :attr:`Settings.starts` drift-map starts (:func:`repik.experiment.drift.dri
 uniform in start ± :attr:`Settings.box` rad, clipped to the joint limits, projected onto
 the start pose, as ``repik drift`` draws them; rk8 at :attr:`Settings.map_steps` a
 cycle, with drift_map's step-doubling estimate on 32 starts): median and 95th
-percentile of the drift, the cycle change and the excess at cycle K. The extended
+percentile of the drift, the cycle change and the excess at cycle K, and how many
+starts cross a position limit within the K cycles. The extended
 Jacobian runs in NumPy only: the start and :attr:`Settings.ext_starts` of the same starts
 in one batch at :attr:`Settings.ext_steps` (its "from the start" row is that batch's
 first row, without a step-doubling estimate).
@@ -151,13 +153,31 @@ def step_time(inverse: GeneralizedInverse, experiment: Experiment) -> tuple[floa
     return float(np.median(times)), "compiled" if fast is not None else "numpy"
 
 
-def limit_cycle(inverse: GeneralizedInverse, q: np.ndarray, cycle: np.ndarray) -> int | None:
-    """The cycle (from 1) of the first sample beyond a position limit, ``None`` if none."""
-    limits = inverse.manipulator.limits
-    if not limits.has_position:
-        return None
-    beyond = np.flatnonzero(np.min(limits.position_margin(q), axis=-1) < 0)
-    return None if not beyond.size else int(cycle[beyond[0]]) + 1
+def limit_label(
+    inverse: GeneralizedInverse, q: np.ndarray, qdot: np.ndarray, cycle: np.ndarray
+) -> str:
+    """The first cycle (from 1) of a sample ``q, q̇: (K, n)`` beyond a position limit and
+    beyond a speed limit, with the joint; ``—`` for none."""
+    arm = inverse.manipulator
+    found = []
+    beyond = {
+        "position": -arm.limits.position_margin(q),
+        "speed": arm.limits.velocity_ratio(qdot) - 1.0,
+    }
+    for kind, excess in beyond.items():
+        rows = np.flatnonzero(np.max(excess, axis=-1) > 0)
+        if rows.size:
+            joint = arm.joint_names[int(np.argmax(excess[rows[0]]))]
+            found.append(f"{kind} c{int(cycle[rows[0]]) + 1} ({joint})")
+    return ", ".join(found) or "—"
+
+
+def map_limits(cycles: np.ndarray | None) -> str:
+    """How many starts cross a position limit, and the median cycle they do it in."""
+    if cycles is None:
+        return "—"
+    crossed = cycles[np.isfinite(cycles) & (cycles > 0)]
+    return f"{crossed.size} (median c{np.median(crossed):.0f})" if crossed.size else "0"
 
 
 def from_start(
@@ -194,7 +214,7 @@ def from_start(
         m.excess_effort,
         float(np.abs(result.joint_velocity).max()),
         float(m.max_tracking_error.max()),
-        limit_cycle(inverse, result.q, result.cycle_index),
+        limit_label(inverse, result.q, result.joint_velocity, result.cycle_index),
         step,
         timing,
         steps,
@@ -258,6 +278,7 @@ def compiled_pair(
     error = result.integration_error
     worst = float(np.nanmax(error[:, -1])) if error.size else None
     assert result.measures is not None
+    row = replace(row, map_limit=map_limits(result.cycles_to_limit))
     return with_map(row, result.measures, result.kinds, worst)
 
 
@@ -296,7 +317,7 @@ def numpy_pair(
         m.excess_effort[0],
         float(np.abs(qdot).max()),
         float(m.max_tracking_error[0].max()),
-        limit_cycle(inverse, batch.q_steps[0], cycle),
+        limit_label(inverse, batch.q_steps[0, :-1], qdot, cycle[:-1]),
         step,
         timing,
         settings.ext_steps,
@@ -305,6 +326,8 @@ def numpy_pair(
     keys = ("effort", "excess_effort", "cycle_change", "drift")
     keys += ("max_tracking_error", "max_joint_speed")
     rest = replace(m, **{key: getattr(m, key)[1:] for key in keys})
+    crossed = None if batch.limit_cycle is None else batch.limit_cycle[1:].astype(float)
+    row = replace(row, map_limit=map_limits(crossed))
     return with_map(row, rest, batch.kinds[1:], None)
 
 
@@ -327,7 +350,7 @@ def pink_pair(cycles: int, say: Callable[[str], None]) -> Row | None:
         run.excess_effort,
         float(run.max_joint_speed.max()),
         float(track),
-        None,
+        "— (its QP's limits)",
         run.step_time_median,
         "pink",
         round(run.period / run.dt),
