@@ -13,7 +13,7 @@ import numpy as np
 
 from benchmarks.peer_designs import PROOF_SECONDS
 
-PROOF_NOTE = f"{PROOF_SECONDS:g} s proof budget (`repik design` makes the certificate)"
+PROOF_NOTE = f"{PROOF_SECONDS:g} s proof budget (design_for_task's default is 60 s)"
 
 
 @dataclass(frozen=True)
