@@ -34,7 +34,9 @@ def test_the_task_design_sits_at_the_floor_and_closes(designed) -> None:  # type
     assert np.all(check.drift < 1e-9)
     assert np.all(check.excess >= check.floor * (1 - 1e-6))  # nothing closes below the floor
     assert check.excess[0] < 1.05 * check.floor
-    assert check.left_tube_at_s is None
+    assert check.left_tube_at_s is None and check.failure is None
+    # in memory as when loaded from design.json, the inverse's region is the tube itself
+    assert designed.inverse.region is designed.tube
 
 
 def test_the_task_design_beats_the_box_design_on_the_task(designed) -> None:  # type: ignore[no-untyped-def]
@@ -67,3 +69,17 @@ def test_bad_task_designs_are_refused() -> None:
         design_for_task(ARM, FAMILIES, [task()], desired=DampedPseudoinverse(ARM, 0.1))
     with pytest.raises(InputError, match="radius"):
         design_for_task(ARM, FAMILIES, [task()], radius=-1.0)
+
+
+def test_a_refutation_outside_the_tube_refutes_nothing_there(designed) -> None:  # type: ignore[no-untyped-def]
+    from repik.design.proof import NOT_PROVEN, REFUTED, MarginProof
+    from repik.design.task import read_for_tube
+
+    tube = designed.tube
+    far = tube.lines[0][0] + 3 * tube.radius  # in a cover box's corner, off the tube
+    near = tube.lines[0][0]
+    for q, status in ((far, NOT_PROVEN), (near, REFUTED)):
+        proof = MarginProof(
+            REFUTED, 0.05, None, 1, 0.0, "m", "r", counterexample=q, counterexample_margin=0.01
+        )
+        assert read_for_tube(tube, proof).status == status

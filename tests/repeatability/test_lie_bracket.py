@@ -258,3 +258,19 @@ def test_an_undefined_point_never_hides_a_drift_nor_makes_a_verdict() -> None:
     assert report.repeatable is False  # the defined point drifts
     lone = check_lie_bracket(inverse, [[0.4999999, 1.0, 1.0]])
     assert lone.undefined == 1 and lone.repeatable is None and "undefined" in lone.verdict
+
+
+def test_a_damped_inverse_at_an_exact_singularity_reads_undefined_not_a_traceback() -> None:
+    """DLS still has a G where J loses rank, but J G is singular there: the oblique
+    projector G (J G)⁻¹ and so the residual are undefined at that point (counted, no
+    traceback), and defined at the regular ones."""
+    from repik.inverses import DampedPseudoinverse
+    from repik.manipulators import PlanarChain
+
+    arm = PlanarChain("RRR", [1.0, 0.8, 0.6])
+    straight = np.zeros(3)  # rank 1: every link along x
+    bent = np.array([0.3, 0.9, 0.7])
+    report = check_lie_bracket(DampedPseudoinverse(arm, 0.1), np.stack([straight, bent]))
+    residuals = np.asarray(report.residuals)
+    assert not np.isfinite(residuals[0]).all()
+    assert np.isfinite(residuals[1]).all()

@@ -16,10 +16,13 @@ which these are local coordinates). ``X = cᵀQc`` is exact (``Q`` is diagonal:
 ``T`` for the constant, ``T/2`` for each harmonic), so only the constraint needs the
 ODE: SLSQP with its Jacobian by forward differences of ``q(T)`` (``rtol = 1e-11``).
 
-The result is the *floor*: no control that closes this cycle, repeatable inverse or
-not, has a smaller excess than ``X*`` (to the truncation of the series, which the
-:class:`Lift` reports by the change from ``harmonics − 1``). Its joint path ``c(t)``
-is what a task-aware design makes its own (:mod:`repik.design.task`).
+The result, ``X*``, is the least excess found among closed lifts whose ``u`` has
+``harmonics`` harmonics: a local optimum of SLSQP, so an upper bound of the least excess
+of any closing control, not a proven lower one (more harmonics can only lower it; the
+:class:`Lift` reports the optimum with one harmonic fewer, whose change estimates the
+truncation). It is called the *floor* below in that sense: the best closing motion
+found for the task. Its joint path ``c(t)`` is what a task-aware design makes its own
+(:mod:`repik.design.task`).
 """
 
 from __future__ import annotations

@@ -6,8 +6,9 @@ instead the excess effort ``X = ∮‖(G_r(q) − G_d(q)) ẋ‖² dt`` along th
 that ``G_r`` itself drives around each task, in two stages:
 
 1. **The floor.** :func:`~repik.design.lift.optimal_lift` finds, for each task, the
-   closed joint path ``c(t)`` of least excess among *all* controls that track the task
-   and close the cycle, ``X*``. No repeatable inverse can do better on that task.
+   closed joint path ``c(t)`` of least excess among the controls that track the task
+   and close the cycle with a null-space speed of a few harmonics, ``X*`` (a local
+   optimum: the best closing motion found, not a proven lower bound).
 2. **Making it the inverse's own.** ``G_r`` drives ``c`` exactly when ``G_r ẋ = ċ``
    along it, i.e. when ``(G_r J − I) ċ = 0`` (``J ċ = ẋ``). The span's cost
    (:class:`~repik.design.span.GradientSpan` with ``targets``) is therefore
@@ -31,7 +32,7 @@ is observed on a dense sample of the tube and proven on boxes covering it
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -39,13 +40,14 @@ from numpy.typing import ArrayLike
 from repik._validation import FloatArray, as_vector, count, positive
 from repik.design.bases import GradientBasis, build_basis
 from repik.design.certificate import CERTIFY_POINTS, CONSTRAINT_POINTS, principal_margin
+from repik.design.designed import DesignedInverse
 from repik.design.engine import PROOF_ROOM, OptimiserReport, optimise_span
 from repik.design.lift import Lift, optimal_lift
 from repik.design.progress import Watch
-from repik.design.proof import PROOF_SECONDS, MarginProof, prove_margin
+from repik.design.proof import NOT_PROVEN, PROOF_SECONDS, REFUTED, MarginProof, prove_margin
 from repik.design.span import GradientSpan
 from repik.design.tube import Tube, tube_radius
-from repik.errors import InputError
+from repik.errors import InputError, RepikError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.pseudoinverse import Pseudoinverse
@@ -79,7 +81,8 @@ class TaskCheck:
     :func:`~repik.simulation.measures.cycle_measures`: per cycle ``drift``
     ``‖q_k − q₀‖``, ``cycle_change`` ``‖q_k − q_{k−1}‖`` and ``excess``
     ``∮‖q̇ − G_d ẋ‖² dt``; ``floor`` the lift's ``X*``; ``left_tube_at_s`` the first
-    arclength where the joints leave the tube (``None``: never)."""
+    arclength where the joints leave the tube (``None``: never); ``failure`` why the run
+    stopped (a singularity on the task; the lists are then NaN), else ``None``."""
 
     name: str
     drift: FloatArray
@@ -87,6 +90,7 @@ class TaskCheck:
     excess: FloatArray
     floor: float
     left_tube_at_s: float | None
+    failure: str | None = None
 
 
 @dataclass(frozen=True)
@@ -152,9 +156,10 @@ def design_for_task(
     G_d = Pseudoinverse(manipulator) if desired is None else desired
     _check(manipulator, tasks, epsilon, regularisation)
     tube_radius(radius, manipulator.n)
+    starts = count(starts, "starts")
     lifts = []
     for task in tasks:
-        say(f"{task.name}: the optimal closed lift (the floor of the excess effort)")
+        say(f"{task.name}: the optimal closed lift (the least excess found that closes)")
         lifts.append(optimal_lift(G_d, task.path, task.q0, task.speed, harmonics=harmonics))
     tube = Tube.around([lift.q for lift in lifts], radius)
     box = tube.bounding_box()
@@ -177,15 +182,13 @@ def design_for_task(
             targets=targets,
         )
         say(f"optimising {functions.size} coefficients on {nodes.shape[0]} nodes")
-        A, report = optimise_span(
-            span, epsilon * (1 + PROOF_ROOM), count(starts, "starts"), Watch(say)
-        )
+        A, report = optimise_span(span, epsilon * (1 + PROOF_ROOM), starts, Watch(say))
         sample = tube.sample(CERTIFY_POINTS, CERTIFY_SEED)
         values = principal_margin(span, A, sample)
         if values.min() >= epsilon:
             break
         extra = np.concatenate([extra, sample[np.argsort(values)[:RECUT_POINTS]]])
-    inverse = span.inverse(A)
+    inverse = DesignedInverse(manipulator, functions, A, region=tube)
     certificate = _certify(span, A, tube, sample, values, epsilon, proof_seconds, say)
     say("verifying: each task simulated with the design")
     checks = tuple(
@@ -258,17 +261,36 @@ def _certify(
         for k, box in enumerate(boxes, 1):
             say(f"proving the margin on box {k} of {len(boxes)} covering the tube")
             proofs.append(
-                prove_margin(
-                    span.manipulator,
-                    span.basis,
-                    A[:, 0],
-                    box,
-                    epsilon,
-                    seconds=seconds / len(boxes),
+                read_for_tube(
+                    tube,
+                    prove_margin(
+                        span.manipulator,
+                        span.basis,
+                        A[:, 0],
+                        box,
+                        epsilon,
+                        seconds=seconds / len(boxes),
+                    ),
                 )
             )
     return TubeCertificate(
         epsilon, float(every[worst]), points[worst], int(sample.shape[0]), tuple(proofs)
+    )
+
+
+def read_for_tube(tube: Tube, proof: MarginProof) -> MarginProof:
+    """A cover box's proof, read for the tube: a box is larger than its part of the tube,
+    so a refuting configuration outside the tube refutes nothing there (the box is then
+    "not proven")."""
+    q = proof.counterexample
+    if proof.status != REFUTED or q is None or float(tube.distance(q)) <= 1.0:
+        return proof
+    return replace(
+        proof,
+        status=NOT_PROVEN,
+        reason=f"{proof.reason}, outside the tube (distance {float(tube.distance(q)):.3g})",
+        counterexample=None,
+        counterexample_margin=None,
     )
 
 
@@ -280,17 +302,23 @@ def _verify(
     tube: Tube,
     cycles: int,
 ) -> TaskCheck:
-    """Simulate ``task`` with ``inverse`` (rk8) and measure it per cycle."""
-    result = simulate_fixed(
-        inverse,
-        task.path,
-        task.q0,
-        cycles=cycles,
-        speed=task.speed,
-        method="rk8",
-        steps_per_cycle=VERIFY_STEPS,
-        stop_at_limit=False,
-    )
+    """Simulate ``task`` with ``inverse`` (rk8) and measure it per cycle; a run the
+    design cannot finish (a singularity on the task) is recorded, not raised, so the
+    design is kept."""
+    try:
+        result = simulate_fixed(
+            inverse,
+            task.path,
+            task.q0,
+            cycles=cycles,
+            speed=task.speed,
+            method="rk8",
+            steps_per_cycle=VERIFY_STEPS,
+            stop_at_limit=False,
+        )
+    except RepikError as exc:
+        nan = np.full(cycles, np.nan)
+        return TaskCheck(task.name, nan, nan, nan, lift.excess, None, str(exc))
     measures = cycle_measures(result, G_d)
     leaving = tube.first_exit(result.q)
     return TaskCheck(

@@ -199,8 +199,11 @@ def check_summary(check: TaskCheck) -> dict[str, Any]:
         "cycle_change": as_list(check.cycle_change),
         "excess": as_list(check.excess),
         "floor": check.floor,
-        "above_floor": float(check.excess[0] / check.floor - 1) if check.floor > 0 else None,
+        "above_floor": (
+            finite_or_none(float(check.excess[0] / check.floor - 1)) if check.floor > 0 else None
+        ),
         "left_tube_at_s": check.left_tube_at_s,
+        "failure": check.failure,
     }
 
 

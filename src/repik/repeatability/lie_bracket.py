@@ -181,11 +181,24 @@ def refuse_affine(inverse: GeneralizedInverse) -> None:
         )
 
 
+def _oblique(G: FloatArray, J: FloatArray) -> FloatArray:
+    """``G (J G)⁻¹`` (so that ``J G (J G)⁻¹ = I``), NaN where ``J G`` is singular to
+    round-off (a damped inverse at a kinematic singularity): the residual is undefined
+    there, and undefined points never make a verdict."""
+    JG = J @ G
+    sigma = np.linalg.svd(JG, compute_uv=False)
+    singular = ~(sigma[..., -1] > 1e-12 * sigma[..., 0])
+    safe = np.where(singular[..., None, None], np.eye(JG.shape[-1]), JG)
+    oblique = np.asarray(G @ np.linalg.inv(safe))
+    oblique[singular] = np.nan
+    return oblique
+
+
 def _residuals(G: FloatArray, dG: FloatArray, J: FloatArray, exact: bool = True) -> FloatArray:
     """The residuals from ``G (..., n, m)``, ``∂G (..., n, m, n)`` and ``J (..., m, n)``;
     ``exact = False`` takes the oblique projector for ``J G ≠ I``."""
     n, m = G.shape[-2:]
-    oblique = G if exact else G @ np.linalg.inv(J @ G)  # G (J G)⁻¹: J (G (J G)⁻¹) = I
+    oblique = G if exact else _oblique(G, J)
     P = np.eye(n) - oblique @ J
     P_bound = np.eye(n) + np.abs(oblique) @ np.abs(J)  # |P| without cancellation
     size = np.abs(dG) @ np.abs(G).sum(axis=-1)[..., None, :, None]  # (..., n, m, 1)

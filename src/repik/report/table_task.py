@@ -46,6 +46,10 @@ def task_design_table(run: TaskDesignRun) -> str:
     lines += [_row(row, widths) for row in rows]
     lines += ["", *_margin_lines(margin)]
     for check in result.checks:
+        if check.failure is not None:
+            lines.append(
+                f"WARNING: {check.name}: the design did not finish the task: {check.failure}"
+            )
         if check.left_tube_at_s is not None:
             lines.append(
                 f"WARNING: {check.name} leaves the tube at s = {check.left_tube_at_s:.4g} m; "
