@@ -42,6 +42,7 @@ from repik.simulation.paths import Path
 
 RTOL, ATOL = 1e-11, 1e-12  # the lift's ODE: far below the excess being optimised
 CLOSURE_TOL = 1e-10  # rad: the closed lift returns to q₀ to this in N_J(q₀) coordinates
+END_TOL = 1e-8  # rad: and to this in all joints (N_J(q₀) coordinates are only local)
 FD_STEP = 1e-6  # forward-difference step of the closure Jacobian in the coefficients
 FTOL, FTOL_RELATIVE = 1e-14, 1e-9  # SLSQP stops at a change below max(FTOL, rel · X)
 MAX_HARMONICS = 16
@@ -81,11 +82,13 @@ class _Cycle:
         self.desired, self.path, self.q0, self.speed = desired, path, q0, speed
         self.arm = desired.manipulator
         self.period = path.length / speed
-        self.reference = self.null_basis(q0[None])[0] if self.arm.r > 1 else None
-        self.N0 = self.null_basis(q0[None])[0]
+        J0 = self.arm._jacobian(q0[None])
+        # r > 1: the Löwdin basis anchored at the start, smooth along the cycle
+        self.reference = null_space_basis(J0)[0] if self.arm.r > 1 else None
+        self.N0 = null_space_basis(J0, self.reference)[0]
 
     def null_basis(self, q: FloatArray) -> FloatArray:
-        return null_space_basis(self.arm._jacobian(q), getattr(self, "reference", None))
+        return null_space_basis(self.arm._jacobian(q), self.reference)
 
     def xdot(self, piece: int, t: FloatArray) -> FloatArray:
         """``ẋ_d`` at times ``t (P,)`` of one piece: ``(P, m)``."""
@@ -245,6 +248,12 @@ def _sample(cycle: _Cycle, c: FloatArray, fewer: float | None) -> Lift:
     )
     xdot = np.concatenate([cycle.xdot(k, t) for k, t in enumerate(times)])
     end = cycle.run(c[None])[-1][-1, 0]
+    closure = float(np.linalg.norm(end - cycle.q0))
+    if closure > END_TOL:  # closed in N_J(q₀) coordinates, but on another branch
+        raise DesignError(
+            f"the optimal lift ends at ‖q(T) − q0‖ = {closure:.2e}, away from the start on "
+            "another branch of the self-motion manifold"
+        )
     return Lift(
         t=np.concatenate(times),
         weights=np.concatenate(weights),
@@ -254,6 +263,6 @@ def _sample(cycle: _Cycle, c: FloatArray, fewer: float | None) -> Lift:
         coefficients=c,
         excess=_excess(cycle, c),
         excess_fewer=fewer,
-        closure=float(np.linalg.norm(end - cycle.q0)),
+        closure=closure,
         period=cycle.period,
     )

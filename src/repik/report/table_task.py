@@ -53,7 +53,7 @@ def task_design_table(run: TaskDesignRun) -> str:
         if check.left_tube_at_s is not None:
             lines.append(
                 f"WARNING: {check.name} leaves the tube at s = {check.left_tube_at_s:.4g} m; "
-                "the margin is certified only inside"
+                "its margin was designed and checked only inside"
             )
     return "\n".join(lines)
 
