@@ -67,6 +67,7 @@ from repik.inverses.registry import make_inverse
 from repik.simulation.batch import integrate_batch, step_grid
 from repik.simulation.fixed import simulate_fixed
 from repik.simulation.measures import CycleMeasures, batch_measures, cycle_measures
+from repik.simulation.result import SimulationResult
 from repik.simulation.starts import project_starts, sample_box
 
 EXAMPLES = Path(__file__).parents[1] / "examples"
@@ -180,11 +181,11 @@ def map_limits(cycles: np.ndarray | None) -> str:
     return f"{crossed.size} (median c{np.median(crossed):.0f})" if crossed.size else "0"
 
 
-def from_start(
-    task: str, name: str, inverse: GeneralizedInverse, experiment: Experiment, steps: int
-) -> Row:
-    """The pair run from the start with rk8 at ``steps`` a cycle."""
-    result = simulate_fixed(
+def rk8_from_start(
+    inverse: GeneralizedInverse, experiment: Experiment, steps: int
+) -> SimulationResult:
+    """``experiment``'s cycles from its start, rk8 at ``steps`` a cycle, past any limit."""
+    return simulate_fixed(
         inverse,
         experiment.path,
         experiment.q0,
@@ -194,6 +195,13 @@ def from_start(
         steps_per_cycle=steps,
         stop_at_limit=False,
     )
+
+
+def from_start(
+    task: str, name: str, inverse: GeneralizedInverse, experiment: Experiment, steps: int
+) -> Row:
+    """The pair run from the start with rk8 at ``steps`` a cycle."""
+    result = rk8_from_start(inverse, experiment, steps)
     m = cycle_measures(result)
     step, timing = step_time(inverse, experiment)
     fine = integrate_batch(
@@ -363,16 +371,7 @@ def floor(experiment: Experiment, inverse: GeneralizedInverse, steps: int) -> st
     ``steps // 2`` steps a cycle (rk8, from the start): the integration floor."""
     drifts = []
     for count in (steps, steps // 2):
-        result = simulate_fixed(
-            inverse,
-            experiment.path,
-            experiment.q0,
-            cycles=experiment.cycles,
-            speed=experiment.speed,
-            method="rk8",
-            steps_per_cycle=count,
-            stop_at_limit=False,
-        )
+        result = rk8_from_start(inverse, experiment, count)
         drifts.append(f"{result.drift[-1]:.1e} rad at {count}")
     return ", ".join(drifts) + " steps a cycle"
 

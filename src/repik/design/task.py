@@ -171,6 +171,7 @@ def design_for_task(
     nodes, weights, targets = _objective(manipulator, G_d, tasks, lifts, tube, regularisation)
     quadrature = Quadrature(nodes, weights, "task", int(nodes.shape[0]))
     extra = tube.sample(CONSTRAINT_POINTS, CONSTRAINT_SEED)
+    sample = tube.sample(CERTIFY_POINTS, CERTIFY_SEED)  # the margin's independent check
     for _ in range(1 + RECUT_ROUNDS):
         span = GradientSpan.build(
             manipulator,
@@ -183,7 +184,6 @@ def design_for_task(
         )
         say(f"optimising {functions.size} coefficients on {nodes.shape[0]} nodes")
         A, report = optimise_span(span, epsilon * (1 + PROOF_ROOM), starts, Watch(say))
-        sample = tube.sample(CERTIFY_POINTS, CERTIFY_SEED)
         values = principal_margin(span, A, sample)
         if values.min() >= epsilon:
             break

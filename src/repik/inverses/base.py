@@ -42,8 +42,12 @@ Kernel interface
 
     ``_bias(q)`` is the unchecked kernel of :meth:`GeneralizedInverse.bias`: for ``q``
     validated as for ``_evaluate`` it returns ``b(q)`` as ``(..., n)``, or ``None`` (the
-    default) where the control is linear, ``q̇ = G(q) ẋ``. Every integrator builds
-    ``q̇ = G(q) ẋ + b(q)`` from the two kernels, adding the bias where it is not ``None``.
+    default) where the control is linear, ``q̇ = G(q) ẋ``.
+
+    ``_velocity(q, xdot)`` is ``q̇ = G(q) ẋ + b(q)`` from the two kernels, for ``q: (..., n)``
+    and ``xdot: (..., m)`` validated and broadcastable: ``(..., n)``. Repik's integrators
+    and measures call it; a subclass may override it where the sum shares work (the
+    posture task evaluates ``J`` and ``G_d`` once for both terms).
 """
 
 from __future__ import annotations
@@ -137,9 +141,7 @@ class GeneralizedInverse(ABC):
             raise InputError(
                 f"q batch {G.shape[:-2]} and xdot batch {xdot.shape[:-1]} do not broadcast"
             ) from None
-        qdot: FloatArray = np.einsum("...am,...m->...a", G, xdot)
-        b = self._bias(q)
-        return qdot if b is None else np.asarray(qdot + b)
+        return self._velocity(q, xdot)
 
     def bias(self, q: ArrayLike) -> FloatArray:
         """The affine term ``b(q)`` of ``q̇ = G(q) ẋ + b(q)`` (contract item 6):
@@ -152,6 +154,11 @@ class GeneralizedInverse(ABC):
 
     def _bias(self, q: FloatArray) -> FloatArray | None:
         return None
+
+    def _velocity(self, q: FloatArray, xdot: FloatArray) -> FloatArray:
+        qdot = np.einsum("...am,...m->...a", self._evaluate(q), xdot)
+        b = self._bias(q)
+        return np.asarray(qdot if b is None else qdot + b)
 
     def check_regular(self, q: FloatArray) -> None:
         """Raise a :class:`SingularityError` if any configuration of the batch is singular."""

@@ -88,6 +88,13 @@ class PostureInverse(GeneralizedInverse):
         Je = np.einsum("...ia,...a->...i", J, e)
         return np.asarray(self.gain * (e - np.einsum("...ai,...i->...a", self._evaluate(q), Je)))
 
+    def _velocity(self, q: FloatArray, xdot: FloatArray) -> FloatArray:
+        """``G_d (ẋ − k J e) + k e``, ``e = q_rest − q``: the same ``q̇`` with ``G_d`` once."""
+        J = self.manipulator._jacobian(q)
+        e = self.rest - q
+        y = xdot - self.gain * np.einsum("...ia,...a->...i", J, e)
+        return np.asarray(np.einsum("...ai,...i->...a", self._evaluate(q), y) + self.gain * e)
+
     def derivative(self, q: ArrayLike) -> FloatArray:
         return self.desired.derivative(q)
 

@@ -241,10 +241,7 @@ def _velocities(
     if fast is not None:
         return fast.velocities(q, xdot)
     with np.errstate(all="ignore"):
-        qdot = np.einsum("kam,km->ka", inverse._evaluate(q), xdot)
-        bias = inverse._bias(q)
-        if bias is not None:
-            qdot = qdot + bias
+        qdot = inverse._velocity(q, xdot)
         singular = ~(np.asarray(inverse.margin(q)) >= inverse.singularity_tol)
     qdot[singular] = np.nan
     return np.asarray(qdot)

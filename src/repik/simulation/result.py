@@ -157,7 +157,7 @@ def assemble(
         cycle_index=cycle,
         piece_index=piece,
         q=q,
-        joint_velocity=_joint_velocity(inverse, q, xdot),
+        joint_velocity=inverse._velocity(q, xdot),
         x=x,
         x_desired=x_desired,
         h=_stable_surface_values(inverse, q),
@@ -166,13 +166,6 @@ def assemble(
         nfev=nfev,
         feedback=setup.feedback,
     )
-
-
-def _joint_velocity(inverse: GeneralizedInverse, q: FloatArray, xdot: FloatArray) -> FloatArray:
-    """``q̇ = G(q) ẋ + b(q)`` at the samples ``q: (K, n)``, ``ẋ: (K, m)``: ``(K, n)``."""
-    qdot = np.einsum("kam,km->ka", inverse._evaluate(q), xdot)
-    bias = inverse._bias(q)
-    return np.asarray(qdot if bias is None else qdot + bias)
 
 
 def _stable_surface_values(inverse: GeneralizedInverse, q: FloatArray) -> FloatArray | None:

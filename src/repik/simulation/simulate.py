@@ -159,10 +159,7 @@ def _run_piece(
             if gain:
                 x_d = path._task_value(piece, s, setup.hold)
                 xdot = closed_loop_velocity(arm.task_names, xdot, arm._fk(q), x_d, gain)
-            qdot = np.asarray(setup.inverse._evaluate(q) @ xdot)
-            bias = setup.inverse._bias(q)
-            if bias is not None:  # an affine control, q̇ = G ẋ + b (inverses.base, item 6)
-                qdot = qdot + bias
+            qdot = setup.inverse._velocity(q, xdot)  # G ẋ + b (inverses.base, item 6)
         nonfinite[0] |= not np.all(np.isfinite(qdot))
         return qdot
 
