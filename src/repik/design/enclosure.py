@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from repik._validation import FloatArray
-from repik.design.affine import AffineForm, total, variables
+from repik.design.affine import TINY, AffineForm, total, variables
 from repik.design.bases import GradientBasis
 from repik.design.enclosure_basis import gradient_forms
 from repik.design.enclosure_kinematics import null_space_rows, supports
@@ -83,13 +83,17 @@ class MarginEnclosure:
         v = gradient_forms(self.terms, self.a, lower, upper, free)
         dot = n.dot(v)
         norms = (n.norm2() * total([y.square() for y in v])).sqrt()
-        return (dot * np.where(dot.x0 < 0, -1.0, 1.0)) / norms, n.reach
+        size = np.sqrt(sum(y.x0**2 for y in v))
+        moves_v = sum(np.abs(y.g) for y in v) / np.maximum(size, TINY)[:, None]
+        return (dot * np.where(dot.x0 < 0, -1.0, 1.0)) / norms, n.reach + moves_v
 
     def lower_bounds(self, lower: FloatArray, upper: FloatArray) -> tuple[FloatArray, FloatArray]:
         """For boxes ``(B, n)``: a lower bound of ``m`` on each ``(B,)`` and the reach of
         each free joint's noise symbol ``(B, d)``, where to split: ``Σ_ij |∂E_ij/∂ε_k|``
         (:class:`~repik.design.enclosure_null.NullVector`: what makes the null vector's
-        remainder) plus ``|∂m/∂ε_k|`` where the bound is finite. Where ``m``'s remainder is
+        remainder), plus ``Σ_i |∂v_i/∂ε_k| / ‖v₀‖`` (what makes the remainders of ``v``
+        and ``‖v‖``: a joint that ``J`` does not depend on, such as the first of a
+        spatial arm, moves ``v`` only), plus ``|∂m/∂ε_k|`` where the bound is finite. Where ``m``'s remainder is
         unbounded (``‖v‖`` not bounded away from 0: ``∇h`` too loose, perhaps in a joint
         that ``J`` does not depend on, which the system's reach never names), each joint
         also gets the row's largest reach times its width relative to the region's (1 for
