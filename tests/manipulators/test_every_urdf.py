@@ -5,9 +5,11 @@ so a missing package fails here, never skips). For each file the chain runs from
 root link to the deepest link (the body frame with the most joints above it, in
 Pinocchio's model); repik's pose and Jacobian must equal Pinocchio's there at random
 configurations within the limits, with every joint off the chain at Pinocchio's
-neutral value. A chain through a moving mimic joint is refused by repik (a coupling
-it does not model), and the test checks with the XML itself that the joint named
-there does carry a ``<mimic>``.
+neutral value. A chain through a moving mimic joint is a coupling: where its leader is
+on the chain, the chain is compared with Pinocchio's model read with ``mimic=True``
+(whose mimic joints have no coordinate and add their motion to their leaders' Jacobian
+columns); where the leader is off the chain or missing, repik refuses the chain, and the
+test checks with the XML itself that the joint it names does mimic such a leader.
 """
 
 from __future__ import annotations
@@ -57,20 +59,38 @@ def task_for(n: int) -> str | list[str] | None:
     return ["x", "y"] if n == 3 else None
 
 
-def mimics(path: Path) -> set[str]:
-    """The joints that carry a ``<mimic>`` in the file, read with ElementTree."""
+def mimics(path: Path) -> dict[str, str]:
+    """Each joint that carries a ``<mimic>`` in the file, and its leader (ElementTree)."""
     root = ElementTree.parse(path).getroot()
-    return {j.get("name", "") for j in root.iter("joint") if j.find("mimic") is not None}
+    found = {j.get("name", ""): j.find("mimic") for j in root.findall("joint")}
+    return {name: str(m.get("joint")) for name, m in found.items() if m is not None}
+
+
+def refused(path: Path, message: str, on_chain: list[str]) -> str:
+    """``"mimic refused"`` where ``message`` names a mimic joint on the chain whose leader,
+    by the XML, is off the chain (or no joint at all); fails otherwise."""
+    named = message.split("joint '", 1)[1].split("'", 1)[0]
+    leaders = mimics(path)
+    assert named in leaders and named in on_chain, (path.name, message)
+    assert leaders[named] not in on_chain, (path.name, message)
+    root = ElementTree.parse(path).getroot()
+    exists = leaders[named] in {j.get("name") for j in root.findall("joint")}
+    reason = "which is not on the chain" if exists else "which is no joint of the file"
+    assert reason in message, (path.name, message)
+    return "mimic refused"
 
 
 def compare(path: Path) -> str:
-    """``"compared"``, ``"mimic"``, ``"short"`` or ``"no reference"``; fails on a mismatch."""
+    """``"compared"``, ``"mimic refused"``, ``"short"`` or ``"no reference"``; fails on a
+    mismatch."""
     try:
         model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError):
         return "no reference"  # Pinocchio cannot read this file (e.g. a missing include)
     tip, joints = deepest(model)
-    task = task_for(len(joints))
+    on_chain = [model.names[j] for j in joints]
+    coupled = set(mimics(path)) & set(on_chain)  # moving mimic joints on the chain
+    task = task_for(len(joints) - len(coupled))
     if task is None:
         return "short"
     with warnings.catch_warnings():
@@ -78,14 +98,15 @@ def compare(path: Path) -> str:
         try:
             chain = load_urdf(path, tip=tip, task=task)
         except RobotDescriptionError as exc:
-            assert "mimic joints are not supported" in str(exc), (path.name, str(exc))
-            named = str(exc).split("joint '", 1)[1].split("'", 1)[0]
-            assert named in mimics(path), (path.name, named)
-            return "mimic"
+            return refused(path, str(exc), on_chain)
+    if coupled:
+        model = pin.buildModelFromUrdf(str(path), mimic=True)
+        above = model.supports[model.frames[model.getFrameId(tip, pin.FrameType.BODY)].parentJoint]
+        joints = [j for j in above if j != 0 and model.joints[j].nv > 0]  # mimics: nv = 0
     assert chain.joint_names == tuple(model.names[j] for j in joints), path.name
     data, frame = model.createData(), model.getFrameId(tip, pin.FrameType.BODY)
-    lower = np.maximum([j.lower for j in chain.joints], -np.pi)
-    upper = np.minimum([j.upper for j in chain.joints], np.pi)
+    lower = np.maximum(chain.lower, -np.pi)
+    upper = np.minimum(chain.upper, np.pi)
     rows = list(chain.task.rows)
     for q in np.random.default_rng(0).uniform(lower, upper, (CONFIGURATIONS, chain.n)):
         q_pin = pin.neutral(model)
@@ -109,5 +130,6 @@ def test_every_example_robot_data_urdf_equals_pinocchio() -> None:
     compared = [name for name, outcome in outcomes.items() if outcome == "compared"]
     assert len(compared) >= AT_LEAST, outcomes
     assert outcomes.get("panda.urdf") == "compared" and outcomes.get("xarm7.urdf") == "compared"
+    assert outcomes.get("pr2.urdf") == "compared"  # through a mimic joint of its gripper
     missing = [name for name, outcome in outcomes.items() if outcome == "no reference"]
     assert len(missing) <= 2, missing  # files Pinocchio itself cannot read

@@ -316,10 +316,57 @@ BAD: list[Any] = [
         id="planar",
     ),
     pytest.param(
-        urdf_text(joint("j1", "a", "b", extra='<mimic joint="j2"/>'), *CHAIN[1:]),
+        urdf_text(
+            joint("j1", "a", "b", extra='<mimic joint="side"/>'),
+            *CHAIN[1:],
+            joint("side", "a", "s"),
+            links="abcdes",
+        ),
         {},
-        "joint 'j1' on the chain mimics 'j2'",
-        id="mimic",
+        "joint 'j1' on the chain mimics 'side', which is not on the chain from the base to "
+        "the tip: the chain cannot drive it; lock 'j1' to hold it",
+        id="mimic of a joint off the chain",
+    ),
+    pytest.param(
+        urdf_text(joint("j1", "a", "b", extra='<mimic joint="nope"/>'), *CHAIN[1:]),
+        {},
+        "joint 'j1' on the chain mimics 'nope', which is no joint of the file",
+        id="mimic of no joint",
+    ),
+    pytest.param(
+        urdf_text(joint("j1", "a", "b", extra="<mimic/>"), *CHAIN[1:]),
+        {},
+        "joint 'j1': <mimic> has no joint attribute",
+        id="mimic without a leader",
+    ),
+    pytest.param(
+        urdf_text(joint("j1", "a", "b", extra='<mimic joint="j3"/>'), *CHAIN[1:]),
+        {},
+        "mimics 'j3', a fixed joint: a leader must move",
+        id="mimic of a fixed joint",
+    ),
+    pytest.param(
+        urdf_text(
+            joint("j1", "a", "b", extra='<mimic joint="j2"/>'),
+            joint("j2", "b", "c", extra='<mimic joint="j4"/>'),
+            *CHAIN[2:],
+        ),
+        {},
+        "mimics 'j2', itself a mimic joint (of 'j4'): a leader must be free",
+        id="mimic of a mimic",
+    ),
+    pytest.param(
+        urdf_text(joint("j1", "a", "b", extra='<mimic joint="j2" multiplier="0"/>'), *CHAIN[1:]),
+        {},
+        "mimic joint 'j1': multiplier must be nonzero",
+        id="mimic multiplier 0",
+    ),
+    pytest.param(
+        urdf_text(joint("j1", "a", "b", extra='<mimic joint="j4" offset="5"/>'), *CHAIN[1:]),
+        {},
+        "joint 'j4': its limits and those of its mimic joint 'j1', mapped through "
+        "q = 1·q_leader + 5, leave no range",
+        id="mimic limits leave no range",
     ),
     pytest.param(
         urdf_text(*CHAIN),

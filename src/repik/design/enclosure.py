@@ -39,7 +39,8 @@ def unsupported(manipulator: Manipulator, basis: GradientBasis) -> str | None:
     if manipulator.r != 1:
         return f"the proof covers one degree of redundancy; this arm has r = {manipulator.r}"
     if not supports(manipulator):
-        return f"no interval kinematics for {type(manipulator).__name__} arms"
+        mimic = " with mimic joints" if getattr(manipulator, "coupling", None) else ""
+        return f"no interval kinematics for {type(manipulator).__name__} arms{mimic}"
     if basis.functions or basis.terms is None:
         return "expression basis functions have no enclosure (only product terms)"
     return None

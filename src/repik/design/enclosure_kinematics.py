@@ -32,8 +32,10 @@ ORTHOGONAL = 1e-3  # how far from a rotation (and a unit axis) the link-frame ro
 
 
 def supports(manipulator: Manipulator) -> bool:
-    """Whether :func:`jacobian_jets` knows this arm's kinematics."""
-    return type(manipulator) in (PlanarChain, SerialChain)
+    """Whether :func:`jacobian_jets` knows this arm's kinematics (not a chain with mimic
+    joints: these formulas drive every joint by its own coordinate)."""
+    coupled = getattr(manipulator, "coupling", None) is not None
+    return type(manipulator) in (PlanarChain, SerialChain) and not coupled
 
 
 def jacobian_jets(manipulator: Manipulator, q: list[Jet]) -> Rows:

@@ -10,6 +10,10 @@ folded into the first origin, so the tip pose is ``O_0 M_0(q_0) O_1 … M_{n−1
 A planar chain is the spatial chain in the ``xy``-plane of its module docstring:
 revolute joints about ``z``, prismatic joints along the heading, the pose task's ``φ``
 row being ``ω_z``.
+
+A spatial chain with mimic joints (:mod:`repik.manipulators.coupling`) has no model:
+the kernels drive every joint by its own coordinate, so :func:`chain_model` gives
+``None`` (and :func:`unsupported` the reason) and callers keep the NumPy path.
 """
 
 from __future__ import annotations
@@ -47,8 +51,20 @@ class ChainModel:
         return int(self.rows.shape[0])
 
 
+def unsupported(manipulator: Manipulator) -> str | None:
+    """Why :func:`chain_model` has no model of ``manipulator`` (one line), or ``None``."""
+    if isinstance(manipulator, SerialChain) and manipulator.coupling is not None:
+        return f"{manipulator.name} has mimic joints, which the compiled kernels do not model"
+    if isinstance(manipulator, SerialChain | PlanarChain):
+        return None
+    return f"{type(manipulator).__name__} arms have no compiled model"
+
+
 def chain_model(manipulator: Manipulator) -> ChainModel | None:
-    """The :class:`ChainModel` of a spatial or planar chain; ``None`` for other kinds."""
+    """The :class:`ChainModel` of a spatial or planar chain; ``None`` for other kinds and
+    for chains with mimic joints (:func:`unsupported`)."""
+    if unsupported(manipulator) is not None:
+        return None
     if isinstance(manipulator, SerialChain):
         origins = [joint.origin for joint in manipulator.joints]
         origins[0] = manipulator.base @ origins[0]

@@ -17,6 +17,12 @@ by the Jacobi identity these reduce to
 
 The task (:mod:`repik.manipulators.tasks`) selects rows; angular rows are angular
 velocities, not derivatives of the angular coordinates of ``fk``.
+
+Mimic joints. With ``mimics`` (:class:`~repik.manipulators.coupling.Mimic`), the chain's
+coordinates ``q ∈ Rⁿ`` are those of its actuated joints (the ones that mimic nothing),
+every joint moves by ``q_all = C q + d``, and ``pose``, ``J`` and ``∂J/∂q`` are those
+above at ``q_all`` by the chain rule of :mod:`repik.manipulators.coupling` (``J = J_all C``);
+``joint_names``, ``joint_kinds`` and the limits are the actuated joints'.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ from repik._symbolic import nice_constant
 from repik._validation import FloatArray
 from repik.errors import InputError
 from repik.manipulators.base import Manipulator, SymbolicKinematics
+from repik.manipulators.coupling import Coupling, Mimic
 from repik.manipulators.joint_limits import JointLimits
 from repik.manipulators.joints import JointSpec, as_transform
 from repik.manipulators.tasks import TaskSelection, skew, symbolic_rotation_vector
@@ -45,11 +52,15 @@ class SerialChain(Manipulator):
     Parameters
     ----------
     joints:
-        The moving joints from base to tip (fixed joints folded into their origins).
+        The moving joints from base to tip (fixed joints folded into their origins),
+        mimic joints included.
     tip, base:
         Fixed 4×4 transforms after the last joint and before the first one.
     task:
         ``"pose"``, ``"position"`` or a selection of ``x, y, z, wx, wy, wz``.
+    mimics:
+        Joints of ``joints`` that follow another one, ``q_j = a q_i + b``; ``coupling``
+        is then their :class:`~repik.manipulators.coupling.Coupling` (else ``None``).
     """
 
     def __init__(
@@ -60,6 +71,7 @@ class SerialChain(Manipulator):
         base: ArrayLike | None = None,
         task: str | Sequence[str] = "pose",
         name: str = "chain",
+        mimics: Sequence[Mimic] = (),
     ) -> None:
         if isinstance(joints, JointSpec) or not all(isinstance(j, JointSpec) for j in joints):
             raise InputError("joints must be a sequence of JointSpec")
@@ -71,8 +83,10 @@ class SerialChain(Manipulator):
         self.base = as_transform(np.eye(4) if base is None else base, "base")
         self.task = TaskSelection.parse(task)
         self.name = name
-        self.joint_names = names
-        self.joint_kinds = tuple(j.kind for j in self.joints)
+        self.coupling = Coupling.build(self.joints, mimics) if len(mimics) else None
+        free = range(len(names)) if self.coupling is None else self.coupling.actuated
+        self.joint_names = tuple(names[i] for i in free)
+        self.joint_kinds = tuple(self.joints[i].kind for i in free)
         self.task_names = self.task.names
         self.position_dim = self.task.position_dim
         if self.n <= self.m:
@@ -80,22 +94,24 @@ class SerialChain(Manipulator):
                 f"{name}: a {self.m}-D task ({self.task.label}) needs more than {self.m} "
                 f"joints to be redundant, got {self.n}"
             )
-        self.lower = np.array([j.lower for j in self.joints])
-        self.upper = np.array([j.upper for j in self.joints])
-        self._revolute = np.array([k == "R" for k in self.joint_kinds])
+        if self.coupling is None:
+            self.lower = np.array([j.lower for j in self.joints])
+            self.upper = np.array([j.upper for j in self.joints])
+            self._velocity = np.array([j.velocity for j in self.joints])
+        else:
+            c = self.coupling
+            self.lower, self.upper, self._velocity = c.lower, c.upper, c.velocity
+        self._revolute = np.array([j.kind == "R" for j in self.joints])
 
     def default_limits(self) -> JointLimits:
-        """The joints' own position and speed limits."""
-        return JointLimits(
-            np.stack([self.lower, self.upper], axis=-1),
-            np.array([j.velocity for j in self.joints]),
-        )
+        """The joints' own position and speed limits (with mimics: intersected)."""
+        return JointLimits(np.stack([self.lower, self.upper], axis=-1), self._velocity)
 
     # --- numeric kinematics ----------------------------------------------------------
 
     def pose(self, q: ArrayLike) -> FloatArray:
         """Tip pose ``base ∏ origin_i M_i(q_i) tip``: ``(..., n) → (..., 4, 4)``."""
-        return self._frames(self.check_q(q))[2]
+        return self._frames(self._all(self.check_q(q)))[2]
 
     def geometric_jacobian(self, q: ArrayLike) -> FloatArray:
         """All six twist rows ``[v; ω]``: ``(..., n) → (..., 6, n)``."""
@@ -105,8 +121,13 @@ class SerialChain(Manipulator):
         """``∂J_ij/∂q_k`` of all six rows: ``(..., n) → (..., 6, n, n)``."""
         return self._full_jacobian_derivative(self.check_q(q))
 
+    def _all(self, q: FloatArray) -> FloatArray:
+        """Every joint's coordinate ``q_all = C q + d``: ``(..., n) → (..., N)``."""
+        return q if self.coupling is None else self.coupling.expand(q)
+
     def _frames(self, q: FloatArray) -> _Frames:
-        """World axes ``a`` (..., n, 3), joint origins ``o`` (..., n, 3), tip pose (..., 4, 4)."""
+        """At every joint's coordinate ``q (..., N)``: world axes ``a`` (..., N, 3), joint
+        origins ``o`` (..., N, 3), tip pose (..., 4, 4)."""
         T = np.broadcast_to(self.base, (*q.shape[:-1], 4, 4))
         axes, origins = [], []
         for i, joint in enumerate(self.joints):
@@ -117,7 +138,7 @@ class SerialChain(Manipulator):
         return np.stack(axes, axis=-2), np.stack(origins, axis=-2), T @ self.tip
 
     def _columns(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Axes ``a`` and the twist columns ``v``, ``ω``, each ``(..., n, 3)``."""
+        """Axes ``a``, twist columns ``v``, ``ω``, each ``(..., N, 3)``, at ``q (..., N)``."""
         a, o, T = self._frames(q)
         rev = self._revolute[:, None]
         v = np.where(rev, np.cross(a, T[..., None, :3, 3] - o), a)
@@ -125,12 +146,13 @@ class SerialChain(Manipulator):
         return a, v, w
 
     def _full_jacobian(self, q: FloatArray) -> FloatArray:
-        _, v, w = self._columns(q)
-        return np.swapaxes(np.concatenate([v, w], axis=-1), -1, -2)
+        _, v, w = self._columns(self._all(q))
+        J = np.swapaxes(np.concatenate([v, w], axis=-1), -1, -2)
+        return J if self.coupling is None else self.coupling.jacobian(J)
 
     def _full_jacobian_derivative(self, q: FloatArray) -> FloatArray:
-        a, v, w = self._columns(q)
-        n = self.n
+        a, v, w = self._columns(self._all(q))
+        n = len(self.joints)
         Cv = np.cross(a[..., :, None, :], v[..., None, :, :])  # [x, y] = a_x × v_y
         Cw = np.cross(a[..., :, None, :], w[..., None, :, :])
         j, k = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
@@ -138,10 +160,11 @@ class SerialChain(Manipulator):
         after = ((k >= j) & self._revolute[j])[..., None]  # column j sees p move
         dv = np.where(before, np.swapaxes(Cv, -2, -3), 0.0) + np.where(after, Cv, 0.0)
         dw = np.where(before, np.swapaxes(Cw, -2, -3), 0.0)
-        return np.moveaxis(np.concatenate([dv, dw], axis=-1), -1, -3)  # (..., 6, j, k)
+        H = np.moveaxis(np.concatenate([dv, dw], axis=-1), -1, -3)  # (..., 6, j, k)
+        return H if self.coupling is None else self.coupling.jacobian_derivative(H)
 
     def _fk(self, q: FloatArray) -> FloatArray:
-        return self.task.coordinates(self._frames(q)[2])
+        return self.task.coordinates(self._frames(self._all(q))[2])
 
     def _jacobian(self, q: FloatArray) -> FloatArray:
         return self._full_jacobian(q)[..., list(self.task.rows), :]
@@ -150,7 +173,7 @@ class SerialChain(Manipulator):
         return self._full_jacobian_derivative(q)[..., list(self.task.rows), :, :]
 
     def _task_error(self, q: FloatArray, x_desired: FloatArray) -> FloatArray:
-        return self.task.error(self._frames(q)[2], x_desired)
+        return self.task.error(self._frames(self._all(q))[2], x_desired)
 
     # --- symbolic kinematics ---------------------------------------------------------
 
@@ -181,7 +204,9 @@ class SerialChain(Manipulator):
         """The tip pose (4×4) and the 6×n geometric Jacobian in ``q1 … qn``."""
         T = _exact(self.base)
         axes, origins = [], []
-        for joint, q in zip(self.joints, self.symbols, strict=True):
+        coupled = self.coupling
+        coordinates = self.symbols if coupled is None else coupled.symbolic(self.symbols)
+        for joint, q in zip(self.joints, coordinates, strict=True):
             F = T * _exact(joint.origin)
             axes.append(F[:3, :3] * _exact(joint.axis))
             origins.append(F[:3, 3])
@@ -190,9 +215,10 @@ class SerialChain(Manipulator):
         p = T[:3, 3]
         columns = [
             a.cross(p - o).col_join(a) if kind == "R" else a.col_join(sp.zeros(3, 1))
-            for a, o, kind in zip(axes, origins, self.joint_kinds, strict=True)
+            for a, o, kind in zip(axes, origins, (j.kind for j in self.joints), strict=True)
         ]
-        return T, sp.Matrix.hstack(*columns)
+        J = sp.Matrix.hstack(*columns)
+        return T, J if coupled is None else J * coupled.symbolic_matrix()
 
     def __repr__(self) -> str:
         kinds, task = "".join(self.joint_kinds), self.task.label
@@ -211,7 +237,7 @@ def _motion(joint: JointSpec, q: FloatArray) -> FloatArray:
     return M
 
 
-def _symbolic_motion(joint: JointSpec, q: sp.Symbol) -> sp.Matrix:
+def _symbolic_motion(joint: JointSpec, q: sp.Expr) -> sp.Matrix:
     """:func:`_motion` in SymPy, with the axis as exact constants where possible."""
     a = _exact(joint.axis)
     M = sp.eye(4)

@@ -21,9 +21,17 @@ that path are ignored. Along the path
 - a joint named in ``lock`` is treated as fixed at its locked value: its motion
   ``origin · motion(axis, value)`` is folded in like a fixed joint, so every lock on
   the path lowers ``n`` by one;
-- ``floating`` and ``planar`` joints, and moving ``mimic`` joints on the path, are
-  errors; a ``fixed`` joint that carries a stray ``<mimic>`` is read as fixed, with a
-  :class:`RobotDescriptionWarning`, and mimic joints off the path are ignored.
+- a moving joint with ``<mimic joint="i" multiplier="a" offset="b"/>`` (defaults 1, 0)
+  follows ``q = a·q_i + b`` (:mod:`repik.manipulators.coupling`): the chain's
+  coordinates are its other moving joints, and the leader ``i``'s limits are
+  intersected with the mimic's, mapped through the coupling. The leader must be a
+  moving joint on the path that mimics nothing: a leader off the path (the chain cannot
+  drive the joint; ``lock`` the mimic to hold it), missing, fixed or itself a mimic is
+  an error, and so is a lock on a mimic whose leader is on the path (lock the leader:
+  the mimic is then held at ``a·value + b``, which must lie within its limits);
+- ``floating`` and ``planar`` joints are errors; a ``fixed`` joint that carries a stray
+  ``<mimic>`` is read as fixed, with a :class:`RobotDescriptionWarning`, and mimic
+  joints off the path are ignored.
 
 ``lock`` may also name moving joints off the path (e.g. the Panda's fingers, which are
 not between ``panda_link0`` and ``panda_link8``): they have no effect on the chain, but
@@ -52,6 +60,7 @@ from repik.errors import InputError
 from repik.files import FileReadError, read_input
 from repik.limits import MAX_JOINTS
 from repik.manipulators.base import JointKind
+from repik.manipulators.coupling import Coupling, Mimic
 from repik.manipulators.joints import JointSpec
 from repik.manipulators.spatial import SerialChain
 
@@ -94,6 +103,8 @@ class _Joint:
     upper: float
     velocity: float
     mimic: str | None
+    multiplier: float = 1.0
+    offset: float = 0.0
 
 
 def load_urdf(
@@ -124,9 +135,14 @@ def load_urdf(
             f"{label}: the chain from {base!r} to {tip!r} has {len(path)} joints; at most "
             f"{MAX_JOINTS} are supported"
         )
-    locks = _check_locks(lock or {}, {j.name: j for j in joints}, label)
+    by_name = {j.name: j for j in joints}
+    locks = _check_locks(lock or {}, by_name, label)
+    mimics = _mimics(path, by_name, locks, label)
+    locks |= _held(path, locks, label)
     specs, tip_transform = _fold(path, locks, label)
-    return SerialChain(specs, tip=tip_transform, task=task, name=name or robot.name)
+    with _context(label):
+        Coupling.build(specs, mimics)  # the file's limits: its error, not the task's
+    return SerialChain(specs, tip=tip_transform, task=task, name=name or robot.name, mimics=mimics)
 
 
 # --- reading and parsing -------------------------------------------------------------------------
@@ -247,8 +263,18 @@ def _joint(joint: Any) -> _Joint:
         lower=lower,
         upper=upper,
         velocity=velocity,
-        mimic=None if joint.mimic is None else str(joint.mimic.joint),
+        mimic=_leader(joint),
+        multiplier=1.0 if joint.mimic is None else float(joint.mimic.multiplier),
+        offset=0.0 if joint.mimic is None else float(joint.mimic.offset),
     )
+
+
+def _leader(joint: Any) -> str | None:
+    if joint.mimic is None:
+        return None
+    if not joint.mimic.joint:
+        raise ValueError(f"joint {joint.name!r}: <mimic> has no joint attribute")
+    return str(joint.mimic.joint)
 
 
 def _link_names(robot: Any) -> tuple[str, ...]:
@@ -347,6 +373,66 @@ def _lock_value(value: object, joint: _Joint, label: str) -> float:
     return number
 
 
+def _mimics(
+    path: Sequence[_Joint], joints: Mapping[str, _Joint], locks: Mapping[str, float], label: str
+) -> list[Mimic]:
+    """The couplings of the moving mimic joints on the path that are not held (by a lock
+    on them or on their leader); the module docstring's rules."""
+    on_path = {joint.name for joint in path}
+    found = []
+    for joint in path:
+        if joint.mimic is None or joint.type not in MOVING:
+            continue  # a stray <mimic> on a fixed joint: _fold warns
+        leader = joints.get(joint.mimic)
+        what = f"{label}: joint {joint.name!r} on the chain mimics {joint.mimic!r}"
+        if leader is None:
+            raise RobotDescriptionError(f"{what}, which is no joint of the file")
+        if leader.type not in MOVING:
+            raise RobotDescriptionError(f"{what}, a {leader.type} joint: a leader must move")
+        if leader.mimic is not None:
+            raise RobotDescriptionError(
+                f"{what}, itself a mimic joint (of {leader.mimic!r}): a leader must be free"
+            )
+        if joint.name in locks and leader.name in on_path:
+            raise RobotDescriptionError(
+                f"{label}: lock: joint {joint.name!r} mimics {leader.name!r} on the chain; "
+                f"lock {leader.name!r} instead",
+                "lock",
+            )
+        if joint.name in locks or leader.name in locks:
+            continue  # held: by its own lock (leader off the path) or its leader's
+        if leader.name not in on_path:
+            raise RobotDescriptionError(
+                f"{what}, which is not on the chain from the base to the tip: the chain "
+                f"cannot drive it; lock {joint.name!r} to hold it",
+                "lock",
+            )
+        with _context(label):
+            found.append(Mimic(joint.name, leader.name, joint.multiplier, joint.offset))
+    return found
+
+
+def _held(path: Sequence[_Joint], locks: Mapping[str, float], label: str) -> dict[str, float]:
+    """The mimic joints on the path whose leader is locked, at ``a·value + b``."""
+    held = {}
+    for joint in path:
+        if joint.type not in MOVING or joint.mimic is None or joint.name in locks:
+            continue
+        if joint.mimic not in locks:
+            continue
+        leader = locks[joint.mimic]
+        value = joint.multiplier * leader + joint.offset
+        if not joint.lower <= value <= joint.upper:
+            raise RobotDescriptionError(
+                f"{label}: lock: {joint.mimic!r} at {leader:g} holds its mimic joint "
+                f"{joint.name!r} at {value:g}, outside its limits "
+                f"[{joint.lower:g}, {joint.upper:g}]",
+                "lock",
+            )
+        held[joint.name] = value
+    return held
+
+
 def _fold(
     path: Sequence[_Joint], locks: Mapping[str, float], label: str
 ) -> tuple[list[JointSpec], FloatArray]:
@@ -366,11 +452,6 @@ def _fold(
                 "read as fixed",
                 RobotDescriptionWarning,
                 stacklevel=3,
-            )
-        elif joint.mimic is not None:
-            raise RobotDescriptionError(
-                f"{label}: joint {joint.name!r} on the chain mimics {joint.mimic!r}: "
-                "mimic joints are not supported"
             )
         if joint.type == "fixed" or joint.name in locks:
             motion = _motion(joint, locks.get(joint.name, 0.0), label)

@@ -343,9 +343,12 @@ def _kernel(
 
             return "compiled", compiled_kernel
         if backend == "compiled":
+            from repik.fast.model import unsupported  # here: importing repik.fast loads numba
+
+            why = unsupported(inverse.manipulator) or "repik.fast does not support this inverse"
             raise InputError(
-                f"backend 'compiled': no compiled kernel for {inverse!r} (repik.fast does "
-                "not support this inverse); use backend 'auto' or 'numpy'"
+                f"backend 'compiled': no compiled kernel for {inverse!r} ({why}); use "
+                "backend 'auto' or 'numpy'"
             )
 
     def numpy_kernel(*args: Any) -> tuple[FloatArray, NDArray[np.int64]]:
