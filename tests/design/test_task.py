@@ -73,7 +73,7 @@ def test_bad_task_designs_are_refused() -> None:
 
 def test_a_refutation_outside_the_tube_refutes_nothing_there(designed) -> None:  # type: ignore[no-untyped-def]
     from repik.design.proof import NOT_PROVEN, REFUTED, MarginProof
-    from repik.design.task import read_for_tube
+    from repik.design.tube_check import read_for_tube
 
     tube = designed.tube
     far = tube.lines[0][0] + 3 * tube.radius  # in a cover box's corner, off the tube

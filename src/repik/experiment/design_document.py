@@ -27,7 +27,7 @@ from __future__ import annotations
 from typing import Any
 
 from repik.design.proof import MarginProof
-from repik.design.task import TaskCheck
+from repik.design.tube_check import TaskCheck
 from repik.experiment.design_file import DesignRun
 from repik.experiment.design_store import (
     as_list,

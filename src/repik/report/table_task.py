@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from repik.design.task import TaskCheck, TubeCertificate
+    from repik.design.tube_check import TaskCheck, TubeCertificate
     from repik.experiment.design_task_file import TaskDesignRun
 
 HEAD = [
