@@ -9,6 +9,10 @@ polylines; "leaving the tube" is a distance above 1.
 A proof over a box covers every configuration in it, so :meth:`Tube.cover` returns
 boxes whose union contains the tube: consecutive stretches of a line, each boxed with
 its bounding box widened by ``ρ``.
+
+:meth:`Tube.quadrature` integrates over the tube by its parametrisation ``q = c(s) + u``,
+``s`` uniform in the arclength of the lines and ``u`` uniform in the box ``[−ρ, ρ]``: the
+mean ``(1/L) ∫₀ᴸ (1/|□|) ∫_□ f(c(s) + u) du ds``, so its weights sum to 1.
 """
 
 from __future__ import annotations
@@ -19,9 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from repik._validation import FloatArray, as_float_array
+from repik._validation import FloatArray, as_float_array, count
 from repik.errors import InputError
-from repik.region import Box
+from repik.limits import MAX_POINTS
+from repik.region import Box, Quadrature
 
 COVER_WIDTH = 2.0  # a cover box's stretch of centre line spans at most this many ρ per joint
 
@@ -89,6 +94,37 @@ class Tube:
         s = rng.uniform(0.0, 1.0, (size, 1))
         centre = starts[k] + s * (ends[k] - starts[k])
         return np.asarray(centre + self.radius * rng.uniform(-1.0, 1.0, (size, self.n)))
+
+    def quadrature(self, along: int = 64, points: int = 16, seed: int = 0) -> Quadrature:
+        """Nodes ``(along·P, n)`` and equal weights ``1/(along·P)`` of the tube's mean
+        (module docstring): the centre points ``c(s_i)`` at the midpoints
+        ``s_i = (i + ½) L/along`` of ``along`` equal pieces of the lines' total arclength
+        ``L`` (measured in tube units, ``‖Δc/ρ‖₂``; each line closed by its last segment),
+        each plus the same ``P`` offsets ``u_k``: ``points`` scrambled Sobol points of the
+        box ``[−ρ, ρ]`` (rounded up to a power of two, scrambled with ``seed``). Every
+        node lies in the tube; a centre line's stretch gets nodes in proportion to its
+        length. ``rule`` is ``"tube"``, ``points`` ``P``."""
+        along = count(along, "along", maximum=MAX_POINTS)
+        offsets, _ = Box(-self.radius, self.radius).sobol(points, seed)
+        if along * offsets.shape[0] > MAX_POINTS:
+            raise InputError(
+                f"tube quadrature: {along} × {offsets.shape[0]} nodes exceed {MAX_POINTS}"
+            )
+        starts = np.concatenate(self.lines)
+        ends = np.concatenate([np.roll(line, -1, axis=0) for line in self.lines])
+        lengths = np.linalg.norm((ends - starts) / self.radius, axis=1)
+        edges = np.concatenate([[0.0], np.cumsum(lengths)])
+        total = float(edges[-1])
+        if total == 0.0:  # every line a single point
+            centres = np.repeat(starts[:1], along, axis=0)
+        else:
+            s = (np.arange(along) + 0.5) * total / along
+            k = np.clip(np.searchsorted(edges, s, side="right") - 1, 0, lengths.size - 1)
+            t = np.clip((s - edges[k]) / np.where(lengths[k] > 0, lengths[k], 1.0), 0.0, 1.0)
+            centres = starts[k] + t[:, None] * (ends[k] - starts[k])
+        nodes = (centres[:, None, :] + offsets[None, :, :]).reshape(-1, self.n)
+        size = nodes.shape[0]
+        return Quadrature(nodes, np.full(size, 1.0 / size), "tube", int(offsets.shape[0]), seed)
 
     def cover(self) -> tuple[Box, ...]:
         """Boxes whose union contains the tube (module docstring)."""
