@@ -20,14 +20,23 @@ task-aware design (``objective.kind = "task"``) writes in addition:
 
 ``drift`` is the largest drift over the tasks per cycle; ``baselines`` is empty and
 ``lbc_residual`` ``null`` (a task design runs neither).
+
+A region-objective design on a tube (``[region] kind = "tube"``) writes the tube as its
+``region`` as above, with ``centre_line``: the ``experiment`` file, the ``control``
+whose one simulated cycle is the line, its ``start``, ``speed``, ``path`` and number of
+``samples``; ``objective`` ``{"kind": "region"}``; ``quadrature`` ``{"rule": "tube",
+"along", "points", "nodes", "seed"}`` (:meth:`~repik.design.tube.Tube.quadrature`;
+``cost`` is the mean over the tube); ``margins`` as a task design's; ``checks`` the one
+verification run on the experiment's task (``floor`` and ``above_floor`` ``null``).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+from repik.design.engine import OptimiserReport
 from repik.design.proof import MarginProof
-from repik.design.tube_check import TaskCheck
+from repik.design.tube_check import TaskCheck, TubeCertificate
 from repik.experiment.design_file import DesignRun
 from repik.experiment.design_store import (
     as_list,
@@ -38,12 +47,15 @@ from repik.experiment.design_store import (
     seal,
 )
 from repik.experiment.design_task_file import TaskDesignRun
+from repik.experiment.design_tube_file import TubeDesignRun
 
 
-def design_document(run: DesignRun | TaskDesignRun) -> dict[str, Any]:
+def design_document(run: DesignRun | TaskDesignRun | TubeDesignRun) -> dict[str, Any]:
     """The sealed ``design.json`` of a :func:`~repik.experiment.design_file.run_design`."""
     if isinstance(run, TaskDesignRun):
         return task_document(run)
+    if isinstance(run, TubeDesignRun):
+        return tube_document(run)
     return box_document(run)
 
 
@@ -88,13 +100,7 @@ def box_document(run: DesignRun) -> dict[str, Any]:
             "safety_margin": margin.safety_margin,
             "safety_at": as_list(margin.safety_at),
         },
-        "optimiser": {
-            "message": result.optimiser.message,
-            "iterations": result.optimiser.iterations,
-            "starts_tried": result.optimiser.starts_tried,
-            "starts_converged": result.optimiser.starts_converged,
-            "seconds": result.optimiser.seconds,
-        },
+        "optimiser": optimiser_summary(result.optimiser),
         "baselines": {} if verification is None else dict(verification.baselines),
         "lbc_residual": None if verification is None else verification.lbc_residual,
         "lbc_worst_at": None if verification is None else as_list(verification.lbc_worst_at),
@@ -165,30 +171,88 @@ def task_document(run: TaskDesignRun) -> dict[str, Any]:
         "cost": result.cost,
         "cost_error": None,
         "margin": margin.certified,
-        "margins": {
-            "epsilon": margin.epsilon,
-            "certified": margin.certified,
-            "proof": union_summary(margin.proofs),
-            "proofs": [proof_summary(p) for p in margin.proofs],
-            "observed_min": margin.observed_min,
-            "observed_at": as_list(margin.observed_at),
-            "sample_size": margin.sample_size,
-            "meets_epsilon": margin.meets_epsilon,
-        },
+        "margins": tube_margins(margin),
         "checks": [check_summary(check) for check in result.checks],
-        "optimiser": {
-            "message": result.optimiser.message,
-            "iterations": result.optimiser.iterations,
-            "starts_tried": result.optimiser.starts_tried,
-            "starts_converged": result.optimiser.starts_converged,
-            "seconds": result.optimiser.seconds,
-        },
+        "optimiser": optimiser_summary(result.optimiser),
         "baselines": {},
         "lbc_residual": None,
         "drift": drift,
         "timings_s": dict(run.timings_s),
     }
     return seal(document)
+
+
+def tube_document(run: TubeDesignRun) -> dict[str, Any]:
+    """The sealed ``design.json`` of a region-objective design on a tube (module
+    docstring)."""
+    spec, result = run.spec, run.result
+    check, task, quad = result.check, spec.task, result.quadrature
+    document: dict[str, Any] = {
+        "robot": robot_table(spec.raw["robot"], spec.folder),
+        "region": {
+            "kind": "tube",
+            "radius": as_list(result.tube.radius),
+            "lines": [as_list(line) for line in result.tube.lines],
+            "centre_line": {
+                "experiment": str(spec.experiment.resolve()),
+                "control": spec.control,
+                "start": as_list(task.q0),
+                "speed": task.speed,
+                "path": repr(task.path),
+                "samples": int(result.tube.lines[0].shape[0]),
+            },
+        },
+        "objective": {"kind": "region"},
+        "desired": spec.desired_table,
+        "basis": [dict(family) for family in spec.families],
+        "terms": None if result.basis.terms is None else result.basis.terms.spec(),
+        "labels": list(result.basis.labels),
+        "coefficients": as_list(result.coefficients),
+        "cost": result.cost,
+        "cost_error": None,
+        "quadrature": {
+            "rule": quad.rule,
+            "along": spec.along,
+            "points": quad.points,
+            "nodes": quad.size,
+            "seed": quad.seed,
+        },
+        "margin": result.margin.certified,
+        "margins": tube_margins(result.margin),
+        "checks": [] if check is None else [check_summary(check)],
+        "optimiser": optimiser_summary(result.optimiser),
+        "baselines": {},
+        "lbc_residual": None,
+        "drift": None if check is None else as_list(check.drift),
+        "timings_s": dict(run.timings_s),
+    }
+    return seal(document)
+
+
+def tube_margins(margin: TubeCertificate) -> dict[str, Any]:
+    """A tube's certificate as JSON: the proofs' union and each proof, the observed
+    minimum."""
+    return {
+        "epsilon": margin.epsilon,
+        "certified": margin.certified,
+        "proof": union_summary(margin.proofs),
+        "proofs": [proof_summary(p) for p in margin.proofs],
+        "observed_min": margin.observed_min,
+        "observed_at": as_list(margin.observed_at),
+        "sample_size": margin.sample_size,
+        "meets_epsilon": margin.meets_epsilon,
+    }
+
+
+def optimiser_summary(report: OptimiserReport) -> dict[str, Any]:
+    """How the optimiser went, as JSON."""
+    return {
+        "message": report.message,
+        "iterations": report.iterations,
+        "starts_tried": report.starts_tried,
+        "starts_converged": report.starts_converged,
+        "seconds": report.seconds,
+    }
 
 
 def check_summary(check: TaskCheck) -> dict[str, Any]:
@@ -198,7 +262,7 @@ def check_summary(check: TaskCheck) -> dict[str, Any]:
         "drift": as_list(check.drift),
         "cycle_change": as_list(check.cycle_change),
         "excess": as_list(check.excess),
-        "floor": check.floor,
+        "floor": finite_or_none(check.floor),
         "above_floor": (
             finite_or_none(float(check.excess[0] / check.floor - 1)) if check.floor > 0 else None
         ),

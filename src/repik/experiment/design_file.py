@@ -3,7 +3,9 @@
 Sections: ``[robot]`` exactly as in experiment files; ``[objective]`` ``kind``
 (``"region"``, the default: nearest over the box; ``"task"``: least excess effort on
 experiments' cycles, parsed by :mod:`repik.experiment.design_task_file`); ``[region]``
-``lower``/``upper`` (one bound per joint; ``kind = "box"``, the default); ``[desired]``
+``lower``/``upper`` (one bound per joint; ``kind = "box"``, the default; ``kind =
+"tube"`` with the region objective: nearest over a tube around an experiment's control's
+trajectory, parsed by :mod:`repik.experiment.design_tube_file`); ``[desired]``
 ``inverse`` (a registered name) with its options; ``[[basis]]`` families (``linear``,
 ``polynomial``, ``trigonometric``, ``expressions``, see :mod:`repik.design.bases`);
 ``[margin]`` ``epsilon``, an optional safety box ``safety_lower``/``safety_upper`` and
@@ -46,6 +48,12 @@ from repik.experiment.design_task_file import (
     TaskDesignSpec,
     parse_task_design,
     run_task_design,
+)
+from repik.experiment.design_tube_file import (
+    TubeDesignRun,
+    TubeDesignSpec,
+    parse_tube_design,
+    run_tube_design,
 )
 from repik.experiment.fields import Table, nesting_guarded, plain, read_toml
 from repik.experiment.robots import read_robot
@@ -114,7 +122,11 @@ class DesignRun:
     timings_s: dict[str, float] = field(default_factory=dict)
 
 
-def load_design_spec(path: str | os.PathLike[str]) -> DesignSpec | TaskDesignSpec:
+AnySpec = DesignSpec | TaskDesignSpec | TubeDesignSpec
+AnyRun = DesignRun | TaskDesignRun | TubeDesignRun
+
+
+def load_design_spec(path: str | os.PathLike[str]) -> AnySpec:
     """Read and validate the TOML design file ``path``; see the module docstring."""
     data, source, folder = read_toml(path)
     return parse_design_spec(data, source, folder=folder)
@@ -126,11 +138,12 @@ def parse_design_spec(
     source: str = "<dict>",
     *,
     folder: str | os.PathLike[str] | None = None,
-) -> DesignSpec | TaskDesignSpec:
+) -> AnySpec:
     """Validate the design ``data`` (a parsed TOML document) and build its objects: a
     :class:`DesignSpec` for the region objective (the default), a
     :class:`~repik.experiment.design_task_file.TaskDesignSpec` for ``[objective] kind =
-    "task"``."""
+    "task"``, a :class:`~repik.experiment.design_tube_file.TubeDesignSpec` for the
+    region objective on ``[region] kind = "tube"``."""
     root = Table(data, "", source)
     root.only(SECTIONS)
     where = None if folder is None else pathlib.Path(folder)
@@ -141,11 +154,7 @@ def parse_design_spec(
     objective.only(("kind",), " for the region objective")
     region_table = root.table("region")
     if region_table.choice("kind", ("box", "tube"), "box") == "tube":
-        raise region_table.error(
-            "kind",
-            'a tube is the region of a task objective ([objective] kind = "task"); the '
-            "region objective takes a box (lower, upper)",
-        )
+        return parse_tube_design(root, arm, where)
     region = read_box(region_table, arm, "lower", "upper", ("kind",))
     desired = read_desired(
         root.table("desired") if "desired" in root else None, arm, region.center
@@ -246,16 +255,19 @@ def _pde(root: Table, arm: Manipulator) -> tuple[str, ...] | None:
 
 
 def run_design(
-    spec: DesignSpec | TaskDesignSpec,
+    spec: AnySpec,
     progress: Callable[[str], None] | None = None,
     *,
     force_large: bool = False,
-) -> DesignRun | TaskDesignRun:
+) -> AnyRun:
     """Design, sweep the basis size (if asked) and derive the PDE (if asked);
     ``force_large`` designs even beyond the free memory (see :func:`design_inverse`).
-    A task objective runs :func:`~repik.experiment.design_task_file.run_task_design`."""
+    A task objective runs :func:`~repik.experiment.design_task_file.run_task_design`, a
+    tube region :func:`~repik.experiment.design_tube_file.run_tube_design`."""
     if isinstance(spec, TaskDesignSpec):
         return run_task_design(spec, progress)
+    if isinstance(spec, TubeDesignSpec):
+        return run_tube_design(spec, progress, force_large=force_large)
     say = progress or (lambda message: None)
     timings: dict[str, float] = {}
     began = time.perf_counter()

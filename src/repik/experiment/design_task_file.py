@@ -115,7 +115,7 @@ def parse_task_design(
     objective = root.table("objective")
     objective.only(OBJECTIVE_KEYS, " for a task objective")
     entries = _task_tables(objective)
-    experiments = [_experiment(table, arm, folder) for table in entries]
+    experiments = [read_experiment(table, arm, folder) for table in entries]
     tasks = _tasks(entries, experiments)
     desired, desired_table = _desired(root, objective, experiments[0], arm)
     region = root.table("region")
@@ -124,7 +124,7 @@ def parse_task_design(
             "kind", 'a task objective is certified on a tube: give kind = "tube" and radius'
         )
     region.only(("kind", "radius"), " for a tube")
-    radius = _radius(region, arm)
+    radius = read_tube_radius(region, arm)
     starts = np.array([task.q0 for task in tasks])
     reach = np.maximum(radius, 1.0)  # a basis-check box only: the tube's comes later
     families = read_families(root, arm, Box(starts.min(0) - reach, starts.max(0) + reach))
@@ -172,7 +172,7 @@ def _task_tables(objective: Table) -> list[Table]:
     return tables
 
 
-def _experiment(
+def read_experiment(
     table: Table, arm: Manipulator, folder: pathlib.Path | None
 ) -> tuple[pathlib.Path, Experiment]:
     """The task's experiment file, read and checked to be for ``arm``."""
@@ -253,7 +253,7 @@ def _desired(
     return inverse, table
 
 
-def _radius(region: Table, arm: Manipulator) -> FloatArray:
+def read_tube_radius(region: Table, arm: Manipulator) -> FloatArray:
     """``radius``: one number or one per joint, each in ``(0, 2π]`` (rad or m)."""
     values = region.numbers("radius")
     with region.building("radius"):

@@ -149,7 +149,7 @@ def _run_control(
 ) -> ControlResult:
     say(f"{control.name}: simulating {experiment.cycles} cycle(s) of {experiment.path!r}")
     try:
-        simulation = _simulate(experiment, control)
+        simulation = simulate_control(experiment, control)
     except RepikError as exc:  # a singularity on the way, or an inverse undefined there
         message = f"control {control.name!r}: {exc}"
         say(f"{control.name}: FAILED: {exc}")
@@ -208,7 +208,7 @@ def _left_region(control: ControlSpec, simulation: SimulationResult) -> float | 
     return None if leaving is None else float(simulation.s[leaving[0]])
 
 
-def _simulate(experiment: Experiment, control: ControlSpec) -> SimulationResult:
+def simulate_control(experiment: Experiment, control: ControlSpec) -> SimulationResult:
     """The control's simulation by the experiment's adaptive or fixed-step integrator."""
     settings = experiment.integrator
     if settings.fixed_step:

@@ -11,7 +11,8 @@
   ``through`` configuration), with the point where the certificate found it smallest;
   for one free joint, the margin along it.
 
-A task-aware design draws the figures of :mod:`repik.report.figures_task` instead.
+A task-aware design draws the figures of :mod:`repik.report.figures_task` instead; a
+region-objective design on a tube draws none.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ if TYPE_CHECKING:
 
     from repik.experiment.design_file import DesignRun
     from repik.experiment.design_task_file import TaskDesignRun
+    from repik.experiment.design_tube_file import TubeDesignRun
     from repik.manipulators.base import Manipulator
 
 GRID = 60
@@ -47,16 +49,20 @@ MARGIN_LABEL = "algorithmic margin |n_J·v|/‖v‖ (unitless, 0 … 1)"
 
 
 def design_figures(
-    run: DesignRun | TaskDesignRun, out_dir: str | pathlib.Path
+    run: DesignRun | TaskDesignRun | TubeDesignRun, out_dir: str | pathlib.Path
 ) -> list[pathlib.Path]:
     """Write the figures of the module docstring to ``out_dir``; the files written (a
-    task-aware design's: :func:`~repik.report.figures_task.task_design_figures`)."""
+    task-aware design's: :func:`~repik.report.figures_task.task_design_figures`; none for
+    a region-objective design on a tube)."""
     from repik.experiment.design_task_file import TaskDesignRun
+    from repik.experiment.design_tube_file import TubeDesignRun
 
     if isinstance(run, TaskDesignRun):
         from repik.report.figures_task import task_design_figures
 
         return task_design_figures(run, out_dir)
+    if isinstance(run, TubeDesignRun):
+        return []  # a tube-region design draws no figure yet: design.json holds it all
     out = output_dir(out_dir)
     files: list[pathlib.Path] = []
     if run.sweep:

@@ -10,8 +10,9 @@ import numpy as np
 
 from repik.experiment.check import METHOD, RTOL, SPEED, format_q
 from repik.experiment.design_task_file import TaskDesignRun
+from repik.experiment.design_tube_file import TubeDesignRun
 from repik.experiment.drift import BELOW_ERROR
-from repik.report.table_task import task_design_table
+from repik.report.table_task import task_design_table, tube_design_table
 
 if TYPE_CHECKING:
     from repik.design.certificate import MarginCertificate
@@ -202,11 +203,13 @@ def _certified(margin: MarginCertificate) -> str:
     return f"certified margin      none: NOT PROVEN ({proof.status}: {proof.reason})"
 
 
-def design_table(run: DesignRun | TaskDesignRun) -> str:
+def design_table(run: DesignRun | TaskDesignRun | TubeDesignRun) -> str:
     """The design, its certificate and verification, the sweep and the PDE, as text
     (a task-aware design's: :func:`~repik.report.table_task.task_design_table`)."""
     if isinstance(run, TaskDesignRun):
         return task_design_table(run)
+    if isinstance(run, TubeDesignRun):
+        return tube_design_table(run)
     spec, result = run.spec, run.result
     arm, margin, v = spec.manipulator, result.margin, result.verification
     where = np.array2string(margin.observed_at, precision=4, separator=", ")

@@ -1,7 +1,9 @@
 """The terminal summary of a task-aware design (``repik design`` with ``[objective]
 kind = "task"``): per task the excess effort per cycle against its floor ``X*`` and how
 far above it, the drift and the cycle change per cycle, where the joints left the
-tube; then the tube's certified margin and the smallest observed one."""
+tube; then the tube's certified margin and the smallest observed one. A region-objective
+design on a tube (:func:`tube_design_table`): its cost on the tube, the verification
+run's excess effort, drift and cycle change per cycle, and the same margin lines."""
 
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ import numpy as np
 if TYPE_CHECKING:
     from repik.design.tube_check import TaskCheck, TubeCertificate
     from repik.experiment.design_task_file import TaskDesignRun
+    from repik.experiment.design_tube_file import TubeDesignRun
 
 HEAD = [
     "task",
@@ -58,6 +61,35 @@ def task_design_table(run: TaskDesignRun) -> str:
     return "\n".join(lines)
 
 
+def tube_design_table(run: TubeDesignRun) -> str:
+    """The tube-region design, its verification run and its certificate, as text."""
+    spec, result = run.spec, run.result
+    arm, check = spec.manipulator, result.check
+    radius = np.unique(result.tube.radius)
+    shown = f"{radius[0]:g}" if radius.size == 1 else np.array2string(radius, precision=4)
+    lines = [
+        f"{arm.name}: n = {arm.n}, m = {arm.m}, r = {arm.r}; region objective on a tube, "
+        f"desired {spec.desired.name}; {result.basis.size} basis functions",
+        f"tube: radius {shown} (rad or m) around {spec.control!r} of {spec.experiment.name} "
+        f"({result.tube.lines[0].shape[0]} samples), {len(result.tube.cover())} cover "
+        f"boxes; cost {result.cost:.6e} (mean over {result.quadrature.size} tube nodes)",
+        "",
+    ]
+    if check is not None:
+        rows = [HEAD, _check_row(check, 1.0)]
+        widths = [max(len(row[k]) for row in rows) for k in range(len(HEAD))]
+        lines += [_row(row, widths) for row in rows] + [""]
+    lines += _margin_lines(result.margin)
+    if check is not None and check.failure is not None:
+        lines.append(f"WARNING: the design did not finish {check.name}: {check.failure}")
+    if check is not None and check.left_tube_at_s is not None:
+        lines.append(
+            f"WARNING: the design's own run leaves the tube at s = {check.left_tube_at_s:.4g} "
+            "m; its margin was designed and checked only inside"
+        )
+    return "\n".join(lines)
+
+
 def _check_row(check: TaskCheck, weight: float) -> list[str]:
     above = f"{100 * (check.excess[0] / check.floor - 1):+.3f} %" if check.floor > 0 else "—"
     left = "never" if check.left_tube_at_s is None else f"s = {check.left_tube_at_s:.4g} m"
@@ -65,7 +97,7 @@ def _check_row(check: TaskCheck, weight: float) -> list[str]:
         check.name,
         f"{weight:g}",
         _values(check.excess, "{:.6g}"),
-        f"{check.floor:.6g}",
+        f"{check.floor:.6g}" if np.isfinite(check.floor) else "—",
         above,
         _values(check.drift, "{:.1e}"),
         _values(check.cycle_change, "{:.1e}"),
