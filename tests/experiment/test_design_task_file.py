@@ -235,12 +235,12 @@ def test_bad_task_design_files_fail_in_one_line(
     _refused(file, message, capsys)
 
 
-def test_a_tube_needs_the_task_objective(
+def test_a_tube_for_the_region_objective_takes_no_box_bounds(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     file = tmp_path / "tube.toml"
     file.write_text(TUBE_FOR_REGION, encoding="utf-8")
-    _refused(file, "[region].kind: a tube is the region of a task objective", capsys)
+    _refused(file, "[region].lower: unknown key", capsys)
 
 
 def _refused(file: Path, message: str, capsys: pytest.CaptureFixture[str]) -> None:

@@ -19,6 +19,7 @@ from repik.experiment.check import SECTIONS as CHECK_SECTIONS
 from repik.experiment.design_file import SECTIONS as DESIGN_SECTIONS
 from repik.experiment.design_file import parse_design_spec
 from repik.experiment.design_task_file import OBJECTIVE_KEYS, TASK_SECTIONS
+from repik.experiment.design_tube_file import TUBE_KEYS, TUBE_QUADRATURE_KEYS
 from repik.experiment.fields import Table
 from repik.experiment.inverse_keys import PARAMETERS
 from repik.experiment.robots import ROBOT_KEYS
@@ -72,7 +73,8 @@ def every_variant(kind: str) -> set[str]:
     # design and check files take [robot] exactly as experiment files do, and say so
     if kind == "design":
         task = set(TASK_SECTIONS) | set(OBJECTIVE_KEYS) | {"radius", "proof_seconds"}
-        return set(DESIGN_SECTIONS) | task | (inverse - {"name", "file"})
+        tube = set(TUBE_KEYS) | set(TUBE_QUADRATURE_KEYS)
+        return set(DESIGN_SECTIONS) | task | tube | (inverse - {"name", "file"})
     return set(CHECK_SECTIONS) | set(CHECK_KEYS) | inverse
 
 
