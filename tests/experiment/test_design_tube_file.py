@@ -161,7 +161,6 @@ def test_the_design_is_repeatable_and_nearer_on_the_tube_than_the_box_design(
     quad, tube = result.quadrature, result.tube
     box = tube.bounding_box()
     assert np.all(box.lower <= quad.nodes) and np.all(quad.nodes <= box.upper)
-    )
     boxed = design_inverse(
         ARM, FAMILIES, box, epsilon=0.05, points=8, verify=None, proof_seconds=1
     )
