@@ -22,6 +22,8 @@ from repik.experiment.design_store import load_design
 from repik.experiment.design_tube_file import TubeDesignRun
 from repik.inverses import AugmentedInverse, Pseudoinverse
 from repik.manipulators import PlanarChain
+from repik.report.figures_design import design_figures
+from repik.report.table import design_table
 from repik.simulation import Circle, simulate
 from repik.simulation.fixed import simulate_fixed
 
@@ -190,6 +192,9 @@ def test_design_json_records_the_tube_and_loads_back(
     q = designed.result.quadrature.nodes[:16]
     np.testing.assert_allclose(loaded.inverse(q), designed.result.inverse(q), atol=1e-13)
     assert not np.allclose(loaded.inverse(q), Pseudoinverse(ARM)(q))
+    text = design_table(designed)
+    assert "region objective on a tube" in text and "'keep' of arm.toml" in text
+    assert design_figures(designed, folder / "figures") == []
 
 
 BAD = [
