@@ -39,6 +39,7 @@ RUN_NAMES = [
     "tracking_error",
     "task_space_path",
     "measures_per_cycle",
+    "margins_along_path",
 ]
 Controls = dict[str, tuple[str, SimulationResult]]
 

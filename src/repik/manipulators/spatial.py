@@ -97,6 +97,14 @@ class SerialChain(Manipulator):
         """Tip pose ``base ∏ origin_i M_i(q_i) tip``: ``(..., n) → (..., 4, 4)``."""
         return self._frames(self.check_q(q))[2]
 
+    def skeleton(self, q: ArrayLike) -> FloatArray:
+        """The arm as a polyline, for drawing: the base origin, the joint origins ``o_1 … o_n``
+        and the tip position, in world coordinates: ``(..., n) → (..., n + 2, 3)`` (m)."""
+        q = self.check_q(q)
+        _, origins, tip = self._frames(q)
+        base = np.broadcast_to(self.base[:3, 3], (*q.shape[:-1], 1, 3))
+        return np.concatenate([base, origins, tip[..., None, :3, 3]], axis=-2)
+
     def geometric_jacobian(self, q: ArrayLike) -> FloatArray:
         """All six twist rows ``[v; ω]``: ``(..., n) → (..., 6, n)``."""
         return self._full_jacobian(self.check_q(q))

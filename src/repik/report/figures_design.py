@@ -17,6 +17,7 @@ A task-aware design draws the figures of :mod:`repik.report.figures_task` instea
 from __future__ import annotations
 
 import pathlib
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -43,6 +44,7 @@ if TYPE_CHECKING:
     from repik.manipulators.base import Manipulator
 
 GRID = 60
+SUPERSCRIPTS = str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹")
 MARGIN_LABEL = "algorithmic margin |n_J·v|/‖v‖ (unitless, 0 … 1)"
 
 
@@ -98,7 +100,9 @@ def _cost_vs_size(run: DesignRun) -> Figure:
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.margins(x=0.15, y=0.3)
     ax.set_xlabel("basis size N (functions h_i)")
-    ax.set_ylabel("cost ∫‖G_r − G_d‖²_F dq")
+    ax.set_ylabel(
+        f"cost ∫‖G_r − G_d‖²_F dq\n({cost_unit(run.spec.manipulator, run.spec.region.free)})"
+    )
     ax.set_title(f"{run.spec.manipulator.name}: cost versus basis size")
     ax.legend(fontsize=7, loc="best")
     ax.grid(True, which="both", alpha=0.3)
@@ -176,6 +180,9 @@ def _margin_map(run: DesignRun) -> Figure:
         bar.formatter = ScalarFormatter(useOffset=False)
         bar.update_ticks()
         start_marker(ax, at[i], at[j], label="smallest observed margin")
+        for setter, values in ((ax.set_xlim, a), (ax.set_ylim, b)):  # the star never on an edge
+            pad = 0.06 * float(values[-1] - values[0] or 1.0)
+            setter(float(values[0]) - pad, float(values[-1]) + pad)
         others = [k for k in range(len(at)) if k not in (i, j)]
         shown = ", ".join(
             f"{pretty(spec.manipulator.joint_names[k])} = {at[k]:.4g} {units[k]}" for k in others
@@ -188,6 +195,21 @@ def _margin_map(run: DesignRun) -> Figure:
         f"margin of the design: observed min {result.margin.observed_min:.4f} (ε = {eps:g})"
     )
     return fig
+
+
+def cost_unit(arm: Manipulator, free: Sequence[int]) -> str:
+    """The unit of ``∫‖G‖²_F dq`` over the ``free`` joints, ``"G² in rad²/m², dq in rad³"``:
+    ``G``'s entries are joint units per task unit (``1`` where they agree), squared;
+    ``dq`` has the free joints' units."""
+    joints = arm_units(arm)
+    tasks = ["m" if i < arm.position_dim else "rad" for i in range(arm.m)]
+    entries = ["1" if j == t else f"{j}²/{t}²" for j in joints for t in tasks]
+    squared = " or ".join(dict.fromkeys(entries))
+    powers = {u: sum(joints[k] == u for k in free) for u in dict.fromkeys(joints[k] for k in free)}
+    volume = "·".join(
+        u + ("" if p == 1 else str(p).translate(SUPERSCRIPTS)) for u, p in powers.items()
+    )
+    return f"G² in {squared}, dq in {volume or '1'}"
 
 
 def _axis_labels(arm: Manipulator) -> list[str]:

@@ -10,7 +10,8 @@ PNG and SVG:
   unit), singular starts as crosses, starts whose projection failed as grey pluses,
   the experiment's start as a star;
 - ``drift_per_cycle``: the median and the 95 % quantile over the completed starts of
-  ``‖q_end(k) − q₀‖`` after every cycle ``k``, per control, on a log axis.
+  ``‖q_end(k) − q₀‖`` after every cycle ``k`` of the map, per control, on a log axis
+  (the band between them shaded).
 
 Drifts below ``1e-16`` (a repeatable control's round-off, an exact zero) are drawn at
 ``1e-16``, and the figures say so.
@@ -150,7 +151,7 @@ def _map(result: DriftMap, pair: tuple[int, int]) -> Figure:
             s=14,
             cmap="viridis",
             norm=norm,
-            label="start",
+            label="sampled start (colour: its drift)",
         )
         if control.singular.any():
             ax.scatter(
@@ -171,7 +172,12 @@ def _map(result: DriftMap, pair: tuple[int, int]) -> Figure:
                 s=22,
                 label="not projected",
             )
-        start_marker(ax, float(result.experiment.q0[i]), float(result.experiment.q0[j]))
+        start_marker(
+            ax,
+            float(result.experiment.q0[i]),
+            float(result.experiment.q0[j]),
+            label="the experiment's start q₀",
+        )
         ax.set_xlabel(unit_label(arm.joint_names[i], units[i]))
         ax.set_ylabel(unit_label(arm.joint_names[j], units[j]))
         ax.set_title(control.name, fontsize="medium")
@@ -185,12 +191,13 @@ def _map(result: DriftMap, pair: tuple[int, int]) -> Figure:
 
 
 def _per_cycle(result: DriftMap) -> Figure:
+    from matplotlib.lines import Line2D
     from matplotlib.ticker import MaxNLocator
 
-    fig = new_figure(6.4, 4.0)
+    fig = new_figure(6.4, 4.4)
     ax = fig.add_subplot()
     cycles = np.arange(1, result.cycles + 1)
-    clipped = False
+    clipped, handles = False, []
     for control, style in zip(result.controls, _styles(result), strict=True):
         drift = control.drift[control.completed]
         if not drift.size:
@@ -198,35 +205,24 @@ def _per_cycle(result: DriftMap) -> Figure:
         median, low = floored(np.median(drift, axis=0))
         q95, high = floored(np.quantile(drift, 0.95, axis=0))
         clipped |= low or high
-        color, line = style.color, style.linestyle
-        ax.plot(
-            cycles,
-            median,
-            marker="o",
-            color=color,
-            linestyle=line,
-            linewidth=1.6,
-            label=f"{control.name}: median",
-        )
-        ax.plot(
-            cycles,
-            q95,
-            color=color,
-            linestyle=line,
-            linewidth=0.9,
-            alpha=0.7,
-            label=f"{control.name}: 95 %",
-        )
+        line = {"color": style.color, "linestyle": style.linestyle}
+        ax.fill_between(cycles, median, q95, color=style.color, alpha=0.15, linewidth=0)
+        ax.plot(cycles, q95, linewidth=0.9, **line)
+        (median_line,) = ax.plot(cycles, median, marker="o", linewidth=1.8, **line)
+        median_line.set_label(f"{control.name} ({len(drift)} of {len(control.drift)} starts)")
+        handles.append(median_line)
+    handles += [
+        Line2D([], [], color="0.3", marker="o", linewidth=1.8, label="median over the starts"),
+        Line2D([], [], color="0.3", linewidth=0.9, label="95 % of the starts below"),
+    ]
     ax.set_yscale("log")
     ax.set_xlabel("cycle k")
     ax.set_ylabel(f"drift ‖q_end(k) − q₀‖ ({_unit(result)})")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_title(
-        f"drift after each cycle over the completed of {len(result.samples)} starts, "
-        f"{result.mode} mode",
-        fontsize="medium",
-    )
+    ax.set_xlim(0.8, result.cycles + 0.2)
+    ax.set_title(f"drift after each of the {result.cycles} cycles, {result.mode} mode",
+                 fontsize="medium")  # fmt: skip
     title = f"values below {FLOOR:.0e} drawn at {FLOOR:.0e}" if clipped else None
-    ax.legend(title=title, title_fontsize="x-small", fontsize="x-small")
+    ax.legend(handles=handles, title=title, title_fontsize="x-small", fontsize="x-small")
     ax.grid(True, which="major", alpha=0.3)
     return fig

@@ -168,14 +168,20 @@ def _first_cycle_plot(
 ) -> tuple[Figure, Axes]:
     fig = new_figure(8.0, 4.6)
     ax = fig.add_subplot()
+    _first_cycle_lines(ax, controls, values)
+    ax.set_xlabel("arclength s along the path (m), first cycle")
+    return fig, ax
+
+
+def _first_cycle_lines(
+    ax: Axes, controls: Sequence[Control], values: Callable[[SimulationResult], np.ndarray]
+) -> None:
     for c in controls:
         mask = c.result.first_cycle
         ax.plot(c.result.s_in_cycle[mask], values(c.result)[mask], label=c.label, **c.style.line())
     corner_breaks(ax, controls[0].result.path)
     ax.set_xlim(0.0, controls[0].result.path.length)
-    ax.set_xlabel("arclength s along the path (m), first cycle")
     ax.grid(True, alpha=0.3)
-    return fig, ax
 
 
 def _region_text(region: tuple[float, float]) -> str:
@@ -193,41 +199,38 @@ def _fig5(controls: Sequence[Control], region: Region) -> Figure:
 
 
 def _fig6(controls: Sequence[Control], region: Region) -> Figure:
-    from matplotlib.patches import Patch
-
-    fig, ax = _first_cycle_plot(controls, lambda r: r.joint_speed)
+    if region is None:
+        fig, ax = _first_cycle_plot(controls, lambda r: r.joint_speed)
+        strips = None
+    else:
+        fig = new_figure(8.0, 5.4)
+        ax, strips = fig.subplots(2, 1, sharex=True, height_ratios=[5, 1 + 0.35 * len(controls)])
+        _first_cycle_lines(ax, controls, lambda r: r.joint_speed)
+        _region_strips(strips, controls, region)
     ax.set_ylim(0.0, None)
-    handles, _ = ax.get_legend_handles_labels()
-    if region is not None:
-        for index, c in enumerate(controls):
-            inside = (c.result.q[:, 2] >= region[0]) & (c.result.q[:, 2] <= region[1])
-            mask = c.result.first_cycle
-            bottom = 0.015 + 0.03 * index
-            ax.fill_between(
-                c.result.s_in_cycle[mask],
-                bottom,
-                bottom + 0.022,
-                where=inside[mask],
-                color=c.style.color,
-                alpha=0.6,
-                linewidth=0,
-                transform=ax.get_xaxis_transform(),
-            )
-        handles.append(
-            Patch(
-                color="0.5",
-                alpha=0.6,
-                label=(
-                    "strips at the bottom: where each control's θ₃ lies in the design region "
-                    f"[{format_angle(region[0])}, {format_angle(region[1])}]"
-                ),
-            )
-        )
     unit = mixed_unit([f"{u}/s" for u in joint_units(controls[0].result)])
     ax.set_ylabel(f"joint speed ‖q̇‖ ({unit})")
     ax.set_title("Fig. 6: joint-velocity norm along the path")
-    ax.legend(handles=handles, fontsize="small", loc="upper left")
+    ax.legend(fontsize="small", loc="upper left")
     return fig
+
+
+def _region_strips(ax: Axes, controls: Sequence[Control], region: tuple[float, float]) -> None:
+    """One row per control: a bar where its ``θ₃`` lies in the design region."""
+    for row, c in enumerate(controls):
+        mask = c.result.first_cycle
+        s, theta = c.result.s_in_cycle[mask], c.result.q[mask, 2]
+        inside = (theta >= region[0]) & (theta <= region[1])
+        ax.fill_between(s, row - 0.35, row + 0.35, where=inside, color=c.style.color,
+                        alpha=0.7, linewidth=0)  # fmt: skip
+    ax.set_yticks(range(len(controls)), labels=[c.label for c in controls], fontsize="small")
+    ax.set_ylim(len(controls) - 0.5, -0.5)
+    ax.set_xlim(0.0, controls[0].result.path.length)
+    ax.set_xlabel("arclength s along the path (m), first cycle")
+    ax.set_title(f"where θ₃ lies in the {_region_text(region)}", fontsize="small")
+    ax.grid(True, axis="x", alpha=0.3)
+    for x in controls[0].result.path.breakpoints:
+        ax.axvline(float(x), color="0.6", linewidth=0.8, linestyle=(0, (3.0, 3.0)), zorder=0)
 
 
 def _fig7(controls: Sequence[Control], region: Region) -> Figure:

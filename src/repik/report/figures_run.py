@@ -4,20 +4,24 @@
 ``{key: (label, SimulationResult)}`` of simulations of the same arm and writes, as PNG
 and SVG:
 
-- ``joints_along_path``: every joint against the cumulative arclength over all cycles,
-  one panel per joint, the cycle boundaries marked;
+- ``joints_along_path``: every joint and its velocity against the cumulative arclength
+  over all cycles, with the position and speed limits shaded
+  (:mod:`repik.report.figures_joints`);
 - ``drift_per_cycle``: ``‖q_end(k) − q₀‖`` per cycle ``k`` (log scale), and beside it
   each joint's ``|q_end,i − q₀,i|`` after the last cycle, one bar per control (which
   joints drift);
 - ``tracking_error``: ``‖f(q) − x_d‖`` along the path (log scale);
-- ``task_space_path``: the desired path and the end-effector traces in two
-  task-position coordinates: a planar path's own two, or for a 3-D path the two in
-  which it spreads most (the coordinate it varies least along is dropped, so a
-  horizontal circle is drawn in x–y and a vertical one in x–z or y–z);
+- ``task_space_path``: the desired path and the end-effector traces, a planar path in
+  its own two coordinates and a 3-D path face-on, in its best-fit plane
+  (:mod:`repik.report.face_on`: a tilted circle is drawn round);
 - ``limits_margin``, where the arm has position limits: each control's smallest
   distance to a position limit, ``minᵢ min(qᵢ − lowerᵢ, upperᵢ − qᵢ)``, over each
   cycle (the one a control stopped in included), against the cycle, with the joint
   nearest its limit named in the last cycle; negative beyond a limit;
+- ``margins_along_path``: ``σ_min(J)``, the rank margin and the algorithmic margin
+  along the path (:mod:`repik.report.figures_margins`);
+- ``arm_snapshots``, for spatial arms: the arm at a few points of the first cycle with
+  the path, face-on and edge-on (:mod:`repik.report.figures_snapshots`);
 - ``measures_per_cycle``, where a control completed a cycle: effort, excess effort
   against the desired inverse and cycle change per cycle
   (:mod:`repik.report.figures_measures`);
@@ -30,7 +34,6 @@ drawn at ``1e-16`` on the log axes, and the figures say so.
 
 from __future__ import annotations
 
-import math
 import pathlib
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, NamedTuple
@@ -56,9 +59,12 @@ from repik.report._style import (
     plot_drift,
     pretty,
     save,
-    unit_label,
 )
+from repik.report.face_on import PlaneView, face_on, face_on_title
+from repik.report.figures_joints import cycle_marks, joints_figure
+from repik.report.figures_margins import margins_figure
 from repik.report.figures_measures import measures_figure
+from repik.report.figures_snapshots import arm_snapshots_figure, has_arm_skeleton
 from repik.report.figures_tool_path import has_tool_frames, tool_path_figure
 from repik.simulation.paths import IntArray, Path
 from repik.simulation.simulate import SimulationResult
@@ -66,8 +72,6 @@ from repik.simulation.simulate import SimulationResult
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
-
-MAX_CYCLE_LABELS = 12
 
 
 def run_figures(
@@ -96,6 +100,9 @@ def run_figures(
     measures = measures_figure(entries, desired)
     if measures is not None:
         files += save(measures, out, "measures_per_cycle")
+    files += save(margins_figure(entries), out, "margins_along_path")
+    if has_arm_skeleton(entries):
+        files += save(arm_snapshots_figure(entries, names.tasks), out, "arm_snapshots")
     if has_tool_frames(entries):
         files += save(tool_path_figure(entries, names.tasks), out, "tool_path_3d")
     return files
@@ -126,42 +133,6 @@ def _check_names(
 def _task_units(result: SimulationResult) -> tuple[str, ...]:
     arm = result.inverse.manipulator
     return tuple("m" if i < arm.position_dim else "rad" for i in range(arm.m))
-
-
-def _cycle_marks(ax: Axes, result: SimulationResult, labels: bool) -> None:
-    """Lines at the cycle boundaries; on the top panel, cycle numbers above the axes."""
-    length, cycles = result.path.length, int(result.cycle_index[-1]) + 1  # a cut-short one too
-    for k in range(1, cycles):
-        ax.axvline(k * length, color="0.6", linewidth=0.8, linestyle=(0, (3.0, 3.0)), zorder=0)
-    if labels:
-        step = math.ceil(cycles / MAX_CYCLE_LABELS)
-        shown = list(range(0, cycles, step))
-        top = ax.secondary_xaxis("top")
-        top.set_xticks([(k + 0.5) * length for k in shown], labels=[str(k + 1) for k in shown])
-        top.tick_params(length=0, pad=2)
-        top.set_xlabel("cycle")
-
-
-def _joints(controls: Sequence[Control], names: _Names) -> Figure:
-    first = controls[0].result
-    n = len(names.joints)
-    fig = new_figure(9.0, min(1.9 * n + 1.6, 16.0))
-    axes = [fig.add_subplot(n, 1, 1)]
-    axes += [fig.add_subplot(n, 1, i + 1, sharex=axes[0]) for i in range(1, n)]
-    for i, (ax, name, unit) in enumerate(zip(axes, names.joints, joint_units(first), strict=True)):
-        for c in controls:
-            ax.plot(c.result.s, c.result.q[:, i], label=c.label, **c.style.line())
-        _cycle_marks(ax, first, labels=i == 0)
-        ax.set_ylabel(unit_label(name, unit))
-        ax.grid(True, alpha=0.3)
-        if i < n - 1:
-            ax.tick_params(labelbottom=False)
-    axes[-1].set_xlabel("cumulative arclength s (m)")
-    axes[0].set_xlim(0.0, max(float(c.result.s[-1]) for c in controls))
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(handles), 3))
-    fig.suptitle("Joint coordinates along the path")
-    return fig
 
 
 def _drift(controls: Sequence[Control], names: _Names) -> Figure:
@@ -241,7 +212,7 @@ def _tracking(controls: Sequence[Control], names: _Names) -> Figure:
         clipped |= low
         ax.plot(c.result.s, error, label=c.label, **c.style.line())
     ax.set_yscale("log")
-    _cycle_marks(ax, controls[0].result, labels=True)
+    cycle_marks(ax, controls[0].result, labels=True)
     ax.set_xlim(0.0, max(float(c.result.s[-1]) for c in controls))
     unit = mixed_unit(_task_units(controls[0].result))
     ax.set_ylabel(f"‖f(q) − x_d‖ ({unit})")
@@ -254,41 +225,34 @@ def _tracking(controls: Sequence[Control], names: _Names) -> Figure:
 
 def _task_path(controls: Sequence[Control], names: _Names) -> Figure:
     first = controls[0].result
-    a, b = _plane(first.path)
+    path = first.path
+    view = face_on(path.position(np.linspace(0.0, path.length, 400)), names.tasks[: path.dim])
     fig = new_figure(6.6, 5.8)
     ax = fig.add_subplot()
-    draw_path(ax, _Projection(first.path, (a, b)), label="desired path", color="0.8", linewidth=7)
+    draw_path(ax, _Projection(path, view), label="desired path", color="0.8", linewidth=7)
     for c in controls:
         for k, part in enumerate(by_cycle(c.result)):
-            x = c.result.x[part]
+            xy = view.project(c.result.x[part, : path.dim])
             label = None if k else f"{c.label} (all cycles)"
-            ax.plot(x[:, a], x[:, b], label=label, **c.style.line())
-    x0, y0 = first.x_desired[0, [a, b]]
+            ax.plot(xy[:, 0], xy[:, 1], label=label, **c.style.line())
+    x0, y0 = view.project(first.x_desired[0, : path.dim])
     ax.scatter(x0, y0, marker="*", s=110, color="black", zorder=5, label="start")
     ax.set_aspect("equal", adjustable="datalim")
     ax.margins(0.1)
-    ax.set_xlabel(unit_label(names.tasks[a], "m"))
-    ax.set_ylabel(unit_label(names.tasks[b], "m"))
-    dropped = [names.tasks[i] for i in range(first.path.dim) if i not in (a, b)]
-    projection = f" (3-D path seen along {', '.join(dropped)})" if dropped else ""
-    ax.set_title(f"Path in task space{projection}")
+    ax.set_xlabel(view.labels[0])
+    ax.set_ylabel(view.labels[1])
+    ax.set_title("Path in task space" + face_on_title(view, names.tasks), fontsize="medium")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small", loc="best", framealpha=0.9)
     return fig
 
 
-def _plane(path: Path) -> tuple[int, int]:
-    """The two coordinates in which ``path`` spreads most, in their order."""
-    points = path.position(np.linspace(0.0, path.length, 400))
-    keep = sorted(np.argsort(np.ptp(points, axis=0))[::-1][:2].tolist())
-    return keep[0], keep[1]
-
-
 class _Projection(Path):
-    """``path`` in two of its coordinates, for :func:`draw_path` (which draws the first two)."""
+    """``path`` seen in a :class:`PlaneView`, for :func:`draw_path` (which draws the
+    first two coordinates)."""
 
-    def __init__(self, path: Path, axes: tuple[int, int]) -> None:
-        self.path, self.axes = path, list(axes)
+    def __init__(self, path: Path, view: PlaneView) -> None:
+        self.path, self.view = path, view
         self.breakpoints, self.corner_labels = path.breakpoints, path.corner_labels
 
     @property
@@ -296,14 +260,14 @@ class _Projection(Path):
         return 2
 
     def _position(self, piece: IntArray, s: FloatArray) -> FloatArray:
-        return self.path.position(s, piece)[..., self.axes]
+        return self.view.project(self.path.position(s, piece))
 
     def _tangent(self, piece: IntArray, s: FloatArray) -> FloatArray:
-        return self.path.tangent(s, piece)[..., self.axes]
+        return self.view.project(self.path.tangent(s, piece))
 
 
 FIGURES: dict[str, Callable[[Sequence[Control], _Names], Figure]] = {
-    "joints_along_path": _joints,
+    "joints_along_path": lambda controls, names: joints_figure(controls, names.joints),
     "drift_per_cycle": _drift,
     "tracking_error": _tracking,
     "task_space_path": _task_path,
