@@ -219,3 +219,35 @@ def test_the_integration_error_is_estimated_and_a_drift_below_it_is_flagged() ->
     )
     truth = np.linalg.norm(control.end_of_cycle[:, 0] - reference.end_of_cycle[:, 0], axis=-1)
     np.testing.assert_allclose(estimate / truth, 240 / 255, rtol=0.05)
+
+
+def test_the_drift_map_panels_share_one_colour_scale_with_a_unit(projected) -> None:  # type: ignore[no-untyped-def]
+    from repik.report.figures_drift import map_figure
+
+    fig = map_figure(projected, (0, 1))
+    panels = [ax for ax in fig.axes if ax.get_title()]  # one per control; the colourbar has none
+    assert len(panels) == len(projected.controls)
+    coloured = [c for ax in panels for c in ax.collections if c.get_array() is not None]
+    norms = {(c.norm.vmin, c.norm.vmax) for c in coloured}
+    assert len(coloured) == len(panels) and len(norms) == 1
+    low, high = norms.pop()
+    drifts = np.concatenate([c.drift[c.completed, 0] for c in projected.controls])
+    assert low <= max(drifts.min(), 1e-16) and high >= drifts.max()  # every drift on the scale
+    (bar,) = [ax for ax in fig.axes if ax not in panels]
+    assert "q_end(1) − q₀" in bar.get_ylabel() and "(rad)" in bar.get_ylabel()
+
+
+def test_the_drift_per_cycle_shows_every_cycle(projected) -> None:  # type: ignore[no-untyped-def]
+    from repik.report.figures_drift import per_cycle_figure
+
+    (ax,) = per_cycle_figure(projected).axes
+    assert "(rad)" in ax.get_ylabel()
+    for control in projected.controls:
+        name = control.name + " ("
+        (line,) = [line for line in ax.get_lines() if str(line.get_label()).startswith(name)]
+        assert list(line.get_xdata()) == [1, 2, 3]  # every cycle of the map
+        # independent: the median over the starts of ‖q_end(k) − q₀‖, cycle by cycle
+        done = control.completed
+        ends, starts = control.end_of_cycle[done], projected.starts[done]  # (N, 3, n), (N, n)
+        drift = np.linalg.norm(ends - starts[:, None], axis=-1)
+        np.testing.assert_allclose(line.get_ydata(), np.maximum(np.median(drift, 0), 1e-16))

@@ -62,16 +62,17 @@ def design_figures(
     out = output_dir(out_dir)
     files: list[pathlib.Path] = []
     if run.sweep:
-        files += save(_cost_vs_size(run), out, "design_cost_vs_size")
+        files += save(cost_vs_size_figure(run), out, "design_cost_vs_size")
     if run.spec.manipulator.n == 3:
         surface = _stable_surface(run)
         if surface is not None:
             files += save(surface, out, "design_stable_surface")
-        files += save(_margin_map(run), out, "design_margin_map")
+        files += save(margin_map_figure(run), out, "design_margin_map")
     return files
 
 
-def _cost_vs_size(run: DesignRun) -> Figure:
+def cost_vs_size_figure(run: DesignRun) -> Figure:
+    """``design_cost_vs_size`` (module docstring)."""
     fig = new_figure(6.4, 4.2)
     ax = fig.add_subplot()
     points = [p for p in run.sweep if p.cost is not None]
@@ -148,7 +149,8 @@ def _stable_surface(run: DesignRun) -> Figure | None:
     return fig
 
 
-def _margin_map(run: DesignRun) -> Figure:
+def margin_map_figure(run: DesignRun) -> Figure:
+    """``design_margin_map`` (module docstring)."""
     result, spec = run.result, run.spec
     region, inverse = spec.region, result.inverse
     free = region.free

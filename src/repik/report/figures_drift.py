@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import pathlib
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -62,8 +62,8 @@ def drift_figures(
     pair = check_joints(joints, result.experiment.manipulator.n)
     out = output_dir(out_dir)
     files = save(_histogram(result), out, "drift_histogram")
-    files += save(_map(result, pair), out, "drift_map")
-    return files + save(_per_cycle(result), out, "drift_per_cycle")
+    files += save(map_figure(result, pair), out, "drift_map")
+    return files + save(per_cycle_figure(result), out, "drift_per_cycle")
 
 
 def check_joints(joints: Sequence[int], n: int) -> tuple[int, int]:
@@ -124,7 +124,8 @@ def _histogram(result: DriftMap) -> Figure:
     return fig
 
 
-def _map(result: DriftMap, pair: tuple[int, int]) -> Figure:
+def map_figure(result: DriftMap, pair: tuple[int, int]) -> Figure:
+    """``drift_map`` (module docstring) over the joints ``pair``."""
     from matplotlib.colors import LogNorm
 
     i, j = pair
@@ -190,7 +191,8 @@ def _map(result: DriftMap, pair: tuple[int, int]) -> Figure:
     return fig
 
 
-def _per_cycle(result: DriftMap) -> Figure:
+def per_cycle_figure(result: DriftMap) -> Figure:
+    """``drift_per_cycle`` (module docstring)."""
     from matplotlib.lines import Line2D
     from matplotlib.ticker import MaxNLocator
 
@@ -205,7 +207,7 @@ def _per_cycle(result: DriftMap) -> Figure:
         median, low = floored(np.median(drift, axis=0))
         q95, high = floored(np.quantile(drift, 0.95, axis=0))
         clipped |= low or high
-        line = {"color": style.color, "linestyle": style.linestyle}
+        line: dict[str, Any] = {"color": style.color, "linestyle": style.linestyle}
         ax.fill_between(cycles, median, q95, color=style.color, alpha=0.15, linewidth=0)
         ax.plot(cycles, q95, linewidth=0.9, **line)
         (median_line,) = ax.plot(cycles, median, marker="o", linewidth=1.8, **line)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -31,7 +31,7 @@ if TYPE_CHECKING:
 
 MAX_CYCLE_LABELS = 12
 NEAR = 1.0
-BAND = {"color": "0.55", "alpha": 0.35, "linewidth": 0, "zorder": 0}
+BAND: dict[str, Any] = {"color": "0.55", "alpha": 0.35, "linewidth": 0, "zorder": 0}
 LIMIT_GID = "limit band"
 
 

@@ -90,7 +90,7 @@ def run_figures(
     wrong length, or an ``out_dir`` that is not a directory.
     """
     entries = check_controls(controls)
-    names = _Names(*_check_names(entries[0].result, joint_names, task_names))
+    names = RunNames(*_check_names(entries[0].result, joint_names, task_names))
     out = output_dir(out_dir)
     files: list[pathlib.Path] = []
     for name, draw in FIGURES.items():
@@ -108,7 +108,9 @@ def run_figures(
     return files
 
 
-class _Names(NamedTuple):
+class RunNames(NamedTuple):
+    """The joint (``n``) and task (``m``) names that label the axes."""
+
     joints: tuple[str, ...]
     tasks: tuple[str, ...]
 
@@ -135,7 +137,7 @@ def _task_units(result: SimulationResult) -> tuple[str, ...]:
     return tuple("m" if i < arm.position_dim else "rad" for i in range(arm.m))
 
 
-def _drift(controls: Sequence[Control], names: _Names) -> Figure:
+def _drift(controls: Sequence[Control], names: RunNames) -> Figure:
     fig = new_figure(12.0, 4.6)
     ax, bars = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     clipped = plot_drift(ax, controls)
@@ -145,7 +147,7 @@ def _drift(controls: Sequence[Control], names: _Names) -> Figure:
     return fig
 
 
-def _joint_drift(ax: Axes, controls: Sequence[Control], names: _Names) -> None:
+def _joint_drift(ax: Axes, controls: Sequence[Control], names: RunNames) -> None:
     """Grouped bars: ``|q_end,i − q₀,i|`` after the last cycle, per joint and control."""
     n, k = len(names.joints), len(controls)
     width = 0.8 / k
@@ -182,7 +184,7 @@ def cycle_margins(result: SimulationResult) -> tuple[FloatArray, NDArray[np.intp
     return smallest, joint
 
 
-def _limits_margin(controls: Sequence[Control], names: _Names) -> Figure:
+def _limits_margin(controls: Sequence[Control], names: RunNames) -> Figure:
     fig = new_figure(7.5, 4.6)
     ax = fig.add_subplot(1, 1, 1)
     for c in controls:
@@ -203,7 +205,7 @@ def _limits_margin(controls: Sequence[Control], names: _Names) -> Figure:
     return fig
 
 
-def _tracking(controls: Sequence[Control], names: _Names) -> Figure:
+def _tracking(controls: Sequence[Control], names: RunNames) -> Figure:
     fig = new_figure(9.0, 4.4)
     ax = fig.add_subplot()
     clipped = False
@@ -223,7 +225,7 @@ def _tracking(controls: Sequence[Control], names: _Names) -> Figure:
     return fig
 
 
-def _task_path(controls: Sequence[Control], names: _Names) -> Figure:
+def _task_path(controls: Sequence[Control], names: RunNames) -> Figure:
     first = controls[0].result
     path = first.path
     view = face_on(path.position(np.linspace(0.0, path.length, 400)), names.tasks[: path.dim])
@@ -266,7 +268,7 @@ class _Projection(Path):
         return self.view.project(self.path.tangent(s, piece))
 
 
-FIGURES: dict[str, Callable[[Sequence[Control], _Names], Figure]] = {
+FIGURES: dict[str, Callable[[Sequence[Control], RunNames], Figure]] = {
     "joints_along_path": lambda controls, names: joints_figure(controls, names.joints),
     "drift_per_cycle": _drift,
     "tracking_error": _tracking,
