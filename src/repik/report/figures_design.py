@@ -1,14 +1,16 @@
 """Figures of a design (``repik design``), as PNG and SVG.
 
-- ``design_cost_vs_size``: the optimal cost over nested prefixes of the basis (each
-  family in turn, polynomial and trigonometric families one degree at a time), with
-  the baselines (best constant gradient, locked joints) as horizontal lines;
+- ``design_cost_vs_size``: the optimal cost (in its unit, :func:`cost_unit`) over
+  nested prefixes of the basis (each family in turn, polynomial and trigonometric
+  families one degree at a time), with the baselines (best constant gradient, locked
+  joints) as horizontal lines;
 - for 3-joint arms, ``design_stable_surface``: the stable surface ``h̃(q) = h̃(q₀)``
   through the file's ``[figures] through`` configuration, in the region, with the
   verification trajectory when there is one;
 - for 3-joint arms, ``design_margin_map``: the certified quantity, the algorithmic
   margin ``|n_J·v|/‖v‖``, over the region's last two free joints (the others at the
-  ``through`` configuration), with the point where the certificate found it smallest;
+  ``through`` configuration), with the point where the certificate found it smallest
+  as a star, the axes padded so that it is never on their edge;
   for one free joint, the margin along it.
 
 A task-aware design draws the figures of :mod:`repik.report.figures_task` instead.

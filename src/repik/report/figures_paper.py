@@ -12,7 +12,9 @@
   (:mod:`repik.report._joint_space_3d`);
 - ``fig4_orthogonal_views``: the projections on ``(d₁, d₂)``, ``(d₁, θ₃)``, ``(d₂, θ₃)``;
 - ``fig5_theta3`` and ``fig6_joint_speed``: ``θ₃`` and ``‖q̇‖`` along the first cycle,
-  against arclength, with the corners marked and the design region ``θ₃ ∈ [a, b]``;
+  against arclength, with the corners marked; Fig. 5 shades the design region
+  ``θ₃ ∈ [a, b]``, Fig. 6 has a strip below, one named row per control, marking where
+  its ``θ₃`` lies in it;
 - ``fig7_drift_per_cycle``: ``‖q_end(k) − q₀‖`` per cycle ``k`` (log scale).
 """
 
