@@ -75,8 +75,10 @@ def joints_figure(controls: Sequence[Control], joint_names: Sequence[str]) -> Fi
     for ax in grid[-1]:
         ax.set_xlabel("cumulative arclength s (m)")
     grid[0, 0].set_xlim(0.0, max(float(c.result.s[-1]) for c in controls))
-    grid[0, 0].set_title("joint position (limits shaded)", fontsize="medium")
-    grid[0, 1].set_title("joint velocity (speed limits shaded)", fontsize="medium")
+    left = "limits shaded" if limits.has_position else "the arm has no position limits"
+    right = "speed limits shaded" if limits.velocity is not None else "the arm has no speed limits"
+    grid[0, 0].set_title(f"joint position ({left})", fontsize="medium")
+    grid[0, 1].set_title(f"joint velocity ({right})", fontsize="medium")
     handles, labels = grid[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=min(len(handles), 3))
     fig.suptitle("Joint coordinates and velocities along the path")

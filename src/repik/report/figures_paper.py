@@ -229,7 +229,10 @@ def _region_strips(ax: Axes, controls: Sequence[Control], region: tuple[float, f
     ax.set_ylim(len(controls) - 0.5, -0.5)
     ax.set_xlim(0.0, controls[0].result.path.length)
     ax.set_xlabel("arclength s along the path (m), first cycle")
-    ax.set_title(f"where θ₃ lies in the {_region_text(region)}", fontsize="small")
+    bounds = f"[{format_angle(region[0])}, {format_angle(region[1])}]"
+    ax.set_title(
+        f"bars: where each control's θ₃ lies in the design region {bounds}", fontsize="small"
+    )
     ax.grid(True, axis="x", alpha=0.3)
     for x in controls[0].result.path.breakpoints:
         ax.axvline(float(x), color="0.6", linewidth=0.8, linestyle=(0, (3.0, 3.0)), zorder=0)
