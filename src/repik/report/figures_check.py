@@ -50,7 +50,7 @@ if TYPE_CHECKING:
 BINS_PER_DECADE = 4
 TOL_LINE: dict[str, Any] = {"color": "#D55E00", "linestyle": "--", "linewidth": 1.2}
 REPEATABLE_LINE: dict[str, Any] = {"color": "#009E73", "linestyle": ":", "linewidth": 1.4}
-RESIDUAL_LABEL = "Lie bracket residual (uncancelled share)"
+RESIDUAL_LABEL = "Lie bracket residual (uncancelled share, unitless)"
 
 
 def check_figures(report: CheckReport, out_dir: str | pathlib.Path) -> list[pathlib.Path]:

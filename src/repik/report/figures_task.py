@@ -74,7 +74,7 @@ def _joints(
     last.plot(simulation.t, distance, color=RUN, linewidth=1.0)
     last.axhline(1.0, color="0.3", linestyle=":", linewidth=1)
     last.set_ylim(0, max(1.1, 1.05 * float(distance.max())))
-    last.set_ylabel("tube distance\n(1 = its wall)", fontsize=7)
+    last.set_ylabel("tube distance\n(unitless, 1 = wall)", fontsize=7)
     last.set_xlabel("time t over one cycle (s)")
     last.tick_params(labelsize=7)
     axes[0].legend(
