@@ -357,3 +357,30 @@ def test_unsupported_designs_say_so_plainly() -> None:
 def test_old_design_files_read_as_sampled_not_proven() -> None:
     old = {"margin": 0.98, "margins": {"epsilon": 0.05, "certified": 0.98}}
     assert margin_status(old) == "margin 0.98: sampled, not proven"
+
+
+def test_the_split_reach_names_a_joint_that_moves_only_v() -> None:
+    """The Panda's null space does not depend on q₁ (J is a rotation of the rest about
+    the base axis), so on a box wide in q₁ and narrow elsewhere only ``v = B(q)a``
+    moves with q₁: the reach must still name q₁, at least ``Σ_i |∂v_i/∂q₁| δ₁ / ‖v‖``
+    (central differences of the basis gradients, written here), and pick it to split."""
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+    arm, region = panda(), Box(q0 - 0.3, q0 + 0.3)
+    basis = build_basis(
+        [{"kind": "linear"}, {"kind": "polynomial", "degree": 3}],
+        arm.n,
+        region=region,
+        manipulator=arm,
+    )
+    a = np.random.default_rng(3).normal(size=basis.size)
+    half = np.full(7, 1e-4)
+    half[0] = 0.05
+    lower, upper = (q0 - half)[None], (q0 + half)[None]
+    _, reach = MarginEnclosure.build(arm, basis, a, region).lower_bounds(lower, upper)
+    h = 1e-6
+    step = np.zeros(7)
+    step[0] = h
+    dv = (basis.gradients(q0 + step) - basis.gradients(q0 - step)) @ a / (2 * h)
+    moves = np.sum(np.abs(dv)) * half[0] / np.linalg.norm(basis.gradients(q0) @ a)
+    assert reach[0, 0] >= 0.99 * moves > 0
+    assert int(np.argmax(reach[0])) == 0

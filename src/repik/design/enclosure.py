@@ -94,11 +94,11 @@ class MarginEnclosure:
         (:class:`~repik.design.enclosure_null.NullVector`: what makes the null vector's
         remainder), plus ``Σ_i |∂v_i/∂ε_k| / ‖v₀‖`` (what makes the remainders of ``v``
         and ``‖v‖``: a joint that ``J`` does not depend on, such as the first of a
-        spatial arm, moves ``v`` only), plus ``|∂m/∂ε_k|`` where the bound is finite. Where ``m``'s remainder is
-        unbounded (``‖v‖`` not bounded away from 0: ``∇h`` too loose, perhaps in a joint
-        that ``J`` does not depend on, which the system's reach never names), each joint
-        also gets the row's largest reach times its width relative to the region's (1 for
-        the relatively widest joint), so such a joint is split in its turn."""
+        spatial arm, moves ``v`` only), plus ``|∂m/∂ε_k|`` where the bound is finite.
+        Where ``m``'s remainder is unbounded (``‖v‖`` not bounded away from 0: ``∇h`` too
+        loose), each joint also gets the row's largest reach times its width relative to
+        the region's (1 for the relatively widest joint), so such a joint is split in its
+        turn."""
         free = self.region.free
         form, system = self._over(lower, upper, free)
         bound = form.lower()

@@ -137,7 +137,9 @@ def certify_on_tube(
     say: Callable[[str], None],
 ) -> TubeCertificate:
     """Observed margin on the nodes and ``sample (S, n)`` (its margins ``values (S,)``);
-    proofs on the tube's cover (``r = 1``), sharing ``seconds``."""
+    proofs on the tube's cover (``r = 1``), sharing ``seconds``: each box gets an equal
+    share of what is left, so the time an easy box does not use goes to the boxes
+    after it."""
     nodes = principal_margin(span, A, span.nodes)
     every = np.concatenate([nodes, values])
     points = np.concatenate([span.nodes, sample])
@@ -145,21 +147,15 @@ def certify_on_tube(
     proofs: list[MarginProof] = []
     if span.r == 1:
         boxes = tube.cover()
+        left = seconds
         for k, box in enumerate(boxes, 1):
-            say(f"proving the margin on box {k} of {len(boxes)} covering the tube")
-            proofs.append(
-                read_for_tube(
-                    tube,
-                    prove_margin(
-                        span.manipulator,
-                        span.basis,
-                        A[:, 0],
-                        box,
-                        epsilon,
-                        seconds=seconds / len(boxes),
-                    ),
-                )
+            share = left / (len(boxes) - k + 1)  # with what the boxes before left unused
+            say(f"proving the margin on box {k} of {len(boxes)} covering the tube ({share:.0f} s)")
+            proof = prove_margin(
+                span.manipulator, span.basis, A[:, 0], box, epsilon, seconds=share
             )
+            left = max(left - proof.seconds, 0.0)
+            proofs.append(read_for_tube(tube, proof))
     return TubeCertificate(
         epsilon, float(every[worst]), points[worst], int(sample.shape[0]), tuple(proofs)
     )
