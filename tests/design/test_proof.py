@@ -384,3 +384,22 @@ def test_the_split_reach_names_a_joint_that_moves_only_v() -> None:
     moves = np.sum(np.abs(dv)) * half[0] / np.linalg.norm(basis.gradients(q0) @ a)
     assert reach[0, 0] >= 0.99 * moves > 0
     assert int(np.argmax(reach[0])) == 0
+
+
+@pytest.mark.parametrize(("lo", "hi"), [(0.5, 10.0), (1e-3, 2e-3), (-8.0, -0.25), (3.0, 3.0)])
+def test_reciprocal_and_sqrt_are_their_chebyshev_lines(lo: float, hi: float) -> None:
+    """On a range ``[a, b]`` away from 0 the enclosure holds ``1/x`` (and ``√x`` for
+    ``a > 0``) at dense points and is as tight as the best line can be: its remainder
+    is the half-range of ``f(x) − αx`` for the secant slope ``α``, worked out by hand:
+    ``(1/√|a| − 1/√|b|)²/2`` for ``1/x`` and ``(√b − √a)²/(8(√a + √b))`` for ``√x``."""
+    (x,) = variables(np.array([[lo]]), np.array([[hi]]), (0,))
+    t = np.linspace(lo, hi, 100001)
+    ra, rb = np.sqrt(abs(lo)), np.sqrt(abs(hi))
+    cases = [(x.reciprocal(), 1.0 / t, (1 / ra - 1 / rb) ** 2 / 2)]
+    if lo > 0:
+        cases.append((x.sqrt(), np.sqrt(t), (rb - ra) ** 2 / (8 * (ra + rb))))
+    for form, exact, best in cases:
+        eps = (t - x.x0[0]) / max(float(x.g[0, 0]), 1e-300)
+        linear = form.x0[0] + form.g[0, 0] * eps
+        assert np.all(np.abs(exact - linear) <= form.r[0])
+        assert form.r[0] <= best * (1 + 1e-9) + 1e-13 * np.abs(exact).max()

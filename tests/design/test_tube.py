@@ -62,3 +62,25 @@ def test_first_exit_names_the_row_and_the_joint() -> None:
 def test_bad_tubes_are_refused(lines: list[np.ndarray], radius: float, message: str) -> None:
     with pytest.raises(InputError, match=message):
         Tube.around(lines, radius)
+
+
+def test_boxes_said_to_miss_the_tube_hold_no_point_of_it() -> None:
+    """``meets`` is sound (a box it calls outside holds no point within distance 1 on a
+    dense grid of the box, by the exact distance held to brute force above) and not
+    vacuous (it calls outside
+    most boxes whose centre is farther than 2 + the box's half-width in tube units)."""
+    tube = Tube.around([LINE], RADIUS)
+    centre = LINE.mean(axis=0) + RNG.uniform(-0.7, 0.7, (300, 3))
+    half = RADIUS * RNG.uniform(0.05, 1.5, (300, 1))
+    lower, upper = centre - half, centre + half
+    meets = tube.meets(lower, upper)
+    axes = np.linspace(-1.0, 1.0, 9)
+    grid = np.stack(np.meshgrid(axes, axes, axes), -1).reshape(-1, 3)
+    for k in np.flatnonzero(~meets):
+        points = centre[k] + grid * half[k]
+        assert tube.distance(points).min() > 1.0
+    distance = tube.distance(centre)
+    far = distance > 2 + np.max(half / RADIUS, axis=1)
+    assert far.sum() > 50 and np.mean(~meets[far]) > 0.9
+    near = distance <= 1.0  # a box whose centre is in the tube
+    assert near.sum() >= 5 and np.all(meets[near])

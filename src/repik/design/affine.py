@@ -108,20 +108,66 @@ class AffineForm:
         return self.taylor(np.sin, np.cos, 1.0, TRIG_SLACK)
 
     def reciprocal(self) -> AffineForm:
-        """``1/x``: ``|f''| = 2/|x|³ ≤ 2/(|x₀| − R)³``; unbounded when the range reaches 0."""
-        gap = (np.abs(self.x0) - self.radius) * (1 - 4 * EPS)
+        """``1/x`` by its Chebyshev (min-range) line on the range ``[a, b]``: the secant
+        slope ``α = −1/(ab)``, tangent at ``u = ±√(ab)``; unbounded when the range
+        reaches 0."""
+        a, b = self._range()
+        same = (a > 0) | (b < 0)
         with np.errstate(divide="ignore", invalid="ignore"):
-            bound = np.where(gap > 0, 2.0 / np.where(gap > 0, gap, 1.0) ** 3, np.inf)
-        return self.taylor(lambda x: 1.0 / x, lambda x: -1.0 / (x * x), bound, 0.0)
+            a, b = np.where(same, a, 1.0), np.where(same, b, 1.0)
+            alpha = -1.0 / (a * b)
+            u = np.sign(a) * np.sqrt(a * b)
+        form = self.chebyshev(lambda x: 1.0 / x, a, b, alpha, u)
+        return AffineForm(form.x0, form.g, np.where(same, form.r, np.inf))
 
     def sqrt(self) -> AffineForm:
-        """``√x``: ``|f''| = x^{−3/2}/4 ≤ (x₀ − R)^{−3/2}/4``; unbounded if the range reaches 0."""
-        gap = (self.x0 - self.radius) * (1 - 4 * EPS)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            bound = np.where(gap > 0, 0.25 / np.where(gap > 0, gap, 1.0) ** 1.5, np.inf)
-        x0 = np.maximum(self.x0, TINY)
-        form = AffineForm(x0, self.g, self.r)
-        return form.taylor(np.sqrt, lambda x: 0.5 / np.sqrt(x), bound, 0.0)
+        """``√x`` by its Chebyshev (min-range) line on the range ``[a, b]``: the secant
+        slope ``α = 1/(√a + √b)``, tangent at ``u = ((√a + √b)/2)²``; unbounded when the
+        range reaches 0."""
+        a, b = self._range()
+        positive = a > 0
+        a, b = np.where(positive, a, 1.0), np.where(positive, b, 1.0)
+        alpha = 1.0 / (np.sqrt(a) + np.sqrt(b))
+        u = ((np.sqrt(a) + np.sqrt(b)) / 2) ** 2
+        form = self.chebyshev(np.sqrt, a, b, alpha, u)
+        return AffineForm(form.x0, form.g, np.where(positive, form.r, np.inf))
+
+    def _range(self) -> tuple[FloatArray, FloatArray]:
+        """``[a, b] ⊇ [x₀ − R, x₀ + R]``, rounded outwards."""
+        R = up(self.radius)
+        low = np.nextafter(self.x0 - R, -np.inf)
+        high = np.nextafter(self.x0 + R, np.inf)
+        return np.asarray(low * (1 + 4 * EPS * np.sign(-low))), np.asarray(
+            high * (1 + 4 * EPS * np.sign(high))
+        )
+
+    def chebyshev(
+        self,
+        f: Callable[[FloatArray], FloatArray],
+        a: FloatArray,
+        b: FloatArray,
+        alpha: FloatArray,
+        u: FloatArray,
+    ) -> AffineForm:
+        """``f`` of the form for ``f`` convex or concave on its range ``[a, b]``: the
+        line ``αx + ζ ± δ``, where the error ``e(x) = f(x) − αx`` has its extremes on
+        ``[a, b]`` at ``a``, ``b`` and the stationary point ``u`` (``f'(u) = α``; left out
+        when it is not in ``[a, b]``), ``ζ`` the middle of their range and ``δ`` its
+        half-width, plus rounding: any ``α`` gives an enclosure, the secant the
+        tightest."""
+        inside = (u >= a) & (u <= b)
+        ends = np.stack([f(a) - alpha * a, f(b) - alpha * b])
+        middle = np.where(inside, f(u) - alpha * u, ends[0])
+        top = np.maximum(ends.max(axis=0), middle)
+        bottom = np.minimum(ends.min(axis=0), middle)
+        zeta, delta = (top + bottom) / 2, (top - bottom) / 2
+        spread = _abs_sum(self.g)
+        scale = np.abs(f(a)) + np.abs(f(b)) + np.abs(alpha) * (np.abs(a) + np.abs(b))
+        rounding = 8 * EPS * (scale + np.abs(alpha * self.x0) + np.abs(alpha) * spread)
+        with np.errstate(invalid="ignore"):
+            r = np.abs(alpha) * self.r + delta + rounding
+        r = np.where(np.isfinite(r), r, np.inf)
+        return AffineForm(alpha * self.x0 + zeta, alpha[..., None] * self.g, up(r))
 
     def __truediv__(self, other: AffineForm) -> AffineForm:
         return self * other.reciprocal()

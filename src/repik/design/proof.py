@@ -13,6 +13,9 @@ too low. The goal is
 certainly below ``ε`` refutes ``ε`` (the configuration is named); a proof that has not
 closed within ``PROOF_SECONDS`` or ``PROOF_BOXES`` says "not proven", with the
 smallest box left open. The proven bound is the smallest bound of the accepted boxes.
+With ``within``, the search drops the boxes it says hold no configuration that
+matters (the parts of a tube's cover box outside the tube, :meth:`~repik.design.tube.
+Tube.meets`): the proof is then of the region ∩ those configurations.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from repik._validation import FloatArray
 from repik.design.bases import GradientBasis
@@ -77,16 +81,18 @@ def prove_margin(
     seconds: float = PROOF_SECONDS,
     max_boxes: int = PROOF_BOXES,
     progress: Callable[[str], None] | None = None,
+    within: Callable[[FloatArray, FloatArray], NDArray[np.bool_]] | None = None,
 ) -> MarginProof:
     """Prove ``|n_J·v|/‖v‖ ≥ ε`` on ``region`` for ``v = B(q) a``; see the module
-    docstring. ``progress`` hears the boxes closed and open every few seconds."""
+    docstring. ``progress`` hears the boxes closed and open every few seconds;
+    ``within(lower, upper) (B,)`` is ``False`` for boxes ``(B, n)`` that need no proof."""
     began = time.perf_counter()
     said = began
     reason = unsupported(manipulator, basis)
     if reason is not None:
         return MarginProof(UNSUPPORTED, epsilon, None, 0, 0.0, "none", reason)
     enclosure = MarginEnclosure.build(manipulator, basis, a, region)
-    search = _Search(enclosure, region, epsilon)
+    search = _Search(enclosure, region, epsilon, within)
     while search.pending and search.boxes < max_boxes:
         now = time.perf_counter()
         if now - began > seconds:
@@ -133,8 +139,15 @@ def prove_margin(
 class _Search:
     """The stack of open boxes and what has been accepted."""
 
-    def __init__(self, enclosure: MarginEnclosure, region: Box, epsilon: float) -> None:
+    def __init__(
+        self,
+        enclosure: MarginEnclosure,
+        region: Box,
+        epsilon: float,
+        within: Callable[[FloatArray, FloatArray], NDArray[np.bool_]] | None = None,
+    ) -> None:
         self.enclosure = enclosure
+        self.within = within
         self.epsilon = epsilon
         self.free = list(region.free)
         self.pending: list[tuple[FloatArray, FloatArray]] = [
@@ -165,6 +178,11 @@ class _Search:
     def step(self) -> tuple[FloatArray, float] | None:
         """Bound one batch; the refuting configuration and its margin, if one is found."""
         lo, hi = self._take()
+        if self.within is not None:
+            keep = self.within(lo, hi)
+            lo, hi = lo[keep], hi[keep]
+            if lo.shape[0] == 0:
+                return None
         self.boxes += lo.shape[0]
         bound, reach = self.enclosure.lower_bounds(lo, hi)
         low = bound < self.goal

@@ -8,7 +8,13 @@ polylines; "leaving the tube" is a distance above 1.
 
 A proof over a box covers every configuration in it, so :meth:`Tube.cover` returns
 boxes whose union contains the tube: consecutive stretches of a line, each boxed with
-its bounding box widened by ``ρ``.
+its bounding box widened by ``ρ``. :meth:`Tube.meets` tells the boxes of a proof's
+search that may hold a point of the tube from those certainly outside it, which need
+no proof: on a segment ``c(s) = a + s d``, ``s ∈ [0, 1]``, the scaled distance to a box,
+``g(s) = max_j dist(c_j(s), [l_j, u_j])/ρ_j``, is convex with Lipschitz constant
+``L = max_j |d_j|/ρ_j``, so ``K`` midpoints ``s_k = (k + ½)/K`` give
+``min g ≥ min_k g(s_k) − L/(2K)``; a box is outside when that bound exceeds 1 for every
+segment.
 
 :meth:`Tube.quadrature` integrates over the tube by its parametrisation ``q = c(s) + u``,
 ``s`` uniform in the arclength of the lines and ``u`` uniform in the box ``[−ρ, ρ]``: the
@@ -21,7 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from repik._validation import FloatArray, as_float_array, count
 from repik.errors import InputError
@@ -29,6 +35,7 @@ from repik.limits import MAX_POINTS
 from repik.region import Box, Quadrature
 
 COVER_WIDTH = 2.0  # a cover box's stretch of centre line spans at most this many ρ per joint
+MEET_SLACK = 0.05  # Tube.meets: the midpoint rule's L/(2K) stays below this (tube units)
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,6 +132,27 @@ class Tube:
         nodes = (centres[:, None, :] + offsets[None, :, :]).reshape(-1, self.n)
         size = nodes.shape[0]
         return Quadrature(nodes, np.full(size, 1.0 / size), "tube", int(offsets.shape[0]), seed)
+
+    def meets(self, lower: FloatArray, upper: FloatArray) -> NDArray[np.bool_]:
+        """For boxes ``lower, upper (B, n)``: ``False`` where the box certainly holds no
+        point of the tube (module docstring), ``True`` where it may: ``(B,)``."""
+        lo, hi = lower / self.radius, upper / self.radius
+        a = np.concatenate(self.lines) / self.radius
+        b = np.concatenate([np.roll(line, -1, axis=0) for line in self.lines]) / self.radius
+        near = np.all(
+            (np.minimum(a, b) <= hi.max(axis=0) + 1) & (np.maximum(a, b) >= lo.min(axis=0) - 1),
+            axis=1,
+        )
+        a, d = a[near], (b - a)[near]
+        if a.shape[0] == 0:
+            return np.zeros(lo.shape[0], dtype=bool)
+        lipschitz = np.max(np.abs(d), axis=1)  # (S,)
+        K = max(1, int(np.ceil(float(lipschitz.max()) / (2 * MEET_SLACK))))
+        s = (np.arange(K) + 0.5) / K
+        c = a[:, None, :] + s[None, :, None] * d[:, None, :]  # (S, K, n)
+        gap = np.maximum(lo[:, None, None, :] - c, c - hi[:, None, None, :])
+        g = np.max(np.maximum(gap, 0.0), axis=-1).min(axis=-1)  # (B, S)
+        return np.asarray(np.any(g - lipschitz / (2 * K) <= 1 + 1e-9, axis=1))
 
     def cover(self) -> tuple[Box, ...]:
         """Boxes whose union contains the tube (module docstring)."""

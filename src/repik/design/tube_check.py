@@ -152,7 +152,13 @@ def certify_on_tube(
             share = left / (len(boxes) - k + 1)  # with what the boxes before left unused
             say(f"proving the margin on box {k} of {len(boxes)} covering the tube ({share:.0f} s)")
             proof = prove_margin(
-                span.manipulator, span.basis, A[:, 0], box, epsilon, seconds=share
+                span.manipulator,
+                span.basis,
+                A[:, 0],
+                box,
+                epsilon,
+                seconds=share,
+                within=tube.meets,
             )
             left = max(left - proof.seconds, 0.0)
             proofs.append(read_for_tube(tube, proof))
