@@ -89,7 +89,8 @@ def solve_slsqp(
     cons: SpanConstraints, sign: int, x0: FloatArray, watch: Watch | None = None
 ) -> Run:
     """SLSQP from ``x0`` on the branch ``sign``, margins imposed by cutting planes; each
-    cost evaluated is counted by ``watch``."""
+    cost evaluated and each iteration (at ``A = embed(x)``, ``(N, 1)``) is counted by
+    ``watch``."""
     span = cons.span
     free = cons.free
     c0 = span.cost(cons.embed(x0))
@@ -108,7 +109,11 @@ def solve_slsqp(
     values = cons.margin_values(cons.embed(x0), sign)
     active = np.sort(np.argsort(values)[:MAX_ACTIVE_NODES])
     for _ in range(MAX_ROUNDS):
-        options = {"constraints": cons.slsqp(sign, active), "options": SLSQP_OPTIONS}
+        options = {
+            "constraints": cons.slsqp(sign, active),
+            "options": SLSQP_OPTIONS,
+            "callback": watch.callback(scale, lambda x: cons.embed(x)[:, None]),
+        }
         result = minimize(objective, x0, jac=True, method="SLSQP", **options)
         for _ in range(LINESEARCH_RESTARTS):
             if result.status != SLSQP_LINESEARCH:

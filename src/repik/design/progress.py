@@ -1,10 +1,14 @@
-"""Progress of an optimisation: cost evaluations counted and reported, rate-limited.
+"""Progress of an optimisation: iterations and cost evaluations counted, reported
+rate-limited.
 
-The design optimisers call :meth:`Watch.seen` with every cost they evaluate;
-:class:`Watch` passes a line to its ``say`` callback (the CLI's progress on stderr) at
-most once every ``every`` seconds, naming the stage (``label``, e.g. the start being
-optimised), the evaluations so far and the latest finite cost. Watching never changes
-what is evaluated, so the optimisers' results do not depend on it.
+The design optimisers call :meth:`Watch.seen` with every cost they evaluate, and
+:meth:`Watch.iterated` (through the SciPy callback of :meth:`Watch.callback`) with the
+cost ``C(A)`` at each accepted iterate ``A (N, r)``. :class:`Watch` passes a line to its
+``say`` callback (the CLI's progress on stderr) at most once every ``every`` seconds,
+naming the stage (``label``, e.g. the start being optimised), the iteration and the
+cost at it (or, before the first iteration, the evaluations so far and the latest
+finite cost), and hands every iterate to ``on_iteration(k, C, A)`` if given. Watching
+never changes what is evaluated, so the optimisers' results do not depend on it.
 """
 
 from __future__ import annotations
@@ -13,13 +17,17 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
+
+from repik._validation import FloatArray
 
 EVERY_S = 2.0
 
 
 @dataclass
 class Watch:
-    """The running count of one optimisation's cost evaluations; see the module."""
+    """The running count of one optimisation's iterations and cost evaluations; see the
+    module."""
 
     say: Callable[[str], None]
     label: str = "optimising"
@@ -28,10 +36,14 @@ class Watch:
     latest: float = math.nan
     clock: Callable[[], float] = time.perf_counter
     last_said: float = field(default=-math.inf)
+    on_iteration: Callable[[int, float, FloatArray], None] | None = None
+    iterations: int = 0
+    iterate_cost: float = math.nan
 
     def stage(self, label: str) -> None:
-        """Start a new stage: say ``label`` now and count its evaluations from zero."""
+        """Start a new stage: say ``label`` now and count from zero."""
         self.label, self.evaluations, self.latest = label, 0, math.nan
+        self.iterations, self.iterate_cost = 0, math.nan
         self.say(label)
         self.last_said = self.clock()
 
@@ -40,9 +52,41 @@ class Watch:
         self.evaluations += 1
         if math.isfinite(cost):
             self.latest = cost
+        self._report()
+
+    def iterated(self, cost: float, A: FloatArray) -> None:
+        """Count one iteration, at coefficients ``A (N, r)`` of cost ``C(A)``; hand it
+        to ``on_iteration`` and report if ``every`` seconds have passed."""
+        self.iterations += 1
+        self.iterate_cost = cost
+        if self.on_iteration is not None:
+            self.on_iteration(self.iterations, cost, A)
+        self._report()
+
+    def callback(
+        self, scale: float, coefficients: Callable[[FloatArray], FloatArray]
+    ) -> Callable[[Any], None]:
+        """A SciPy ``minimize`` callback for an objective ``C/scale`` of the variables
+        ``x``: each iterate is :meth:`iterated` at ``coefficients(x)``, cost
+        ``fun · scale``."""
+
+        def intermediate(intermediate_result: Any) -> None:
+            x = intermediate_result.x
+            self.iterated(float(intermediate_result.fun) * scale, coefficients(x))
+
+        return intermediate
+
+    def _report(self) -> None:
         now = self.clock()
-        if now - self.last_said >= self.every:
-            self.last_said = now
+        if now - self.last_said < self.every:
+            return
+        self.last_said = now
+        if self.iterations:
+            self.say(
+                f"{self.label}: iteration {self.iterations}, cost {self.iterate_cost:.6g} "
+                f"({self.evaluations} cost evaluations)"
+            )
+        else:
             self.say(
                 f"{self.label}: {self.evaluations} cost evaluations, latest cost {self.latest:.6g}"
             )

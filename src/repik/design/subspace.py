@@ -148,17 +148,23 @@ def solve_subspace(
 def minimise_unconstrained(span: GradientSpan, A0: FloatArray, watch: Watch | None = None) -> Any:
     """BFGS on ``C(A)`` alone: the gauge ``A → AR`` needs no constraint for a quasi-Newton
     method (the gradient is orthogonal to the orbit)."""
-    objective = scaled_objective(span, A0, watch)
-    return minimize(objective, A0.ravel(), jac=True, method="BFGS", options=BFGS_OPTIONS)
+    watch = watch or silent()
+    objective, scale = scaled_objective(span, A0, watch)
+    N, r = A0.shape
+    hook = watch.callback(scale, lambda x: x.reshape(N, r))
+    return minimize(
+        objective, A0.ravel(), jac=True, method="BFGS", options=BFGS_OPTIONS, callback=hook
+    )
 
 
 def scaled_objective(
     span: GradientSpan, A0: FloatArray, watch: Watch | None = None
-) -> Callable[[FloatArray], tuple[float, FloatArray]]:
+) -> tuple[Callable[[FloatArray], tuple[float, FloatArray]], float]:
     """``C(A)/C(A0)`` and its gradient on the flattened ``A`` (the ``r > 1`` form of the
     cost, :meth:`~repik.design.span.GradientSpan.subspace_cost`, for every ``r``);
     ``1e30`` where ``C`` is undefined (a node where ``VᵀN_J`` is singular), which line
-    searches back off from. Each cost evaluated is counted by ``watch``."""
+    searches back off from; and the divisor ``C(A0)`` (1 where it is not positive and
+    finite). Each cost evaluated is counted by ``watch``."""
     N, r = A0.shape
     c0 = span.subspace_cost(A0)
     scale = c0 if np.isfinite(c0) and c0 > 0 else 1.0
@@ -175,14 +181,15 @@ def scaled_objective(
             return 1e30, np.zeros_like(x)
         return value / scale, grad.ravel() / scale
 
-    return objective
+    return objective, scale
 
 
 def _solve(
     span: GradientSpan, A0: FloatArray, sign: int, eps: float, watch: Watch
 ) -> tuple[float, FloatArray, int, Any] | None:
     N, r = span.size, span.r
-    objective = scaled_objective(span, A0, watch)
+    objective, scale = scaled_objective(span, A0, watch)
+    hook = watch.callback(scale, lambda x: x.reshape(N, r))
     upper = np.triu_indices(r)
 
     def orthonormal(x: FloatArray) -> FloatArray:
@@ -223,6 +230,7 @@ def _solve(
             method="SLSQP",
             constraints=constraints,
             options=SLSQP_OPTIONS,
+            callback=hook,
         )
         A = result.x.reshape(N, r)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -257,7 +265,7 @@ def _penalty(
     over every constraint point, ``μ = 10², 10⁴, …, 10¹⁰``, with ``ε̃`` slightly above ε so
     the penalised optimum is feasible; ``None`` if it is not in the end."""
     N, r = A0.shape
-    cost = scaled_objective(span, A0, watch)
+    cost, _ = scaled_objective(span, A0, watch)  # penalised: iterations not reported
     target = eps * (1 + PENALTY_MARGIN) + PENALTY_MARGIN
     x = A0.ravel()
     result = None
