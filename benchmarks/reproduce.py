@@ -21,15 +21,22 @@ import numpy as np
 from benchmarks._common import machine
 
 
-def run_once(out: Path) -> dict[str, float]:
-    """One reproduction with figures; the seconds per stage."""
+def run_once(out: Path, label: str = "") -> dict[str, float]:
+    """One reproduction with figures, each stage said on stderr after ``label``; the
+    seconds per stage."""
     began = time.perf_counter()
+
+    def say(message: str) -> None:
+        print(f"  … {label}{time.perf_counter() - began:6.1f} s  {message}", file=sys.stderr)
+
+    say("importing repik")
     from repik.paper import reproduce_paper
     from repik.report.figures_paper import paper_figures
 
     imported = time.perf_counter()
-    repro = reproduce_paper()
+    repro = reproduce_paper(progress=say)
     computed = time.perf_counter()
+    say("drawing figures")
     controls = {k: (run.label, run.simulation) for k, run in repro.controls.items()}
     paper_figures(controls, out, region=repro.region)
     done = time.perf_counter()
@@ -49,8 +56,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     runs = []
     with tempfile.TemporaryDirectory() as folder:
         for i in range(args.repeats + 1):
-            runs.append(run_once(Path(folder) / f"run{i}"))
             kind = "cold" if i == 0 else "warm"
+            runs.append(run_once(Path(folder) / f"run{i}", f"run {i + 1} ({kind}) "))
             print(
                 f"  … run {i + 1} of {args.repeats + 1} ({kind}): {runs[-1]['total']:.2f} s",
                 file=sys.stderr,

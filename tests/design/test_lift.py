@@ -80,3 +80,24 @@ def test_an_inexact_desired_inverse_is_refused() -> None:
     path = circle()
     with pytest.raises(InputError, match="not an exact inverse"):
         optimal_lift(DampedPseudoinverse(ARM, 0.1), path, Q0, path.length)
+
+
+def test_the_lift_says_each_solve_and_its_excess_per_iteration(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import repik.design.progress
+
+    monkeypatch.setattr(repik.design.progress, "EVERY_S", 0.0)  # say every iteration
+    path = circle()
+    speed = path.length  # T = 1 s
+    said: list[str] = []
+    lift = optimal_lift(Pseudoinverse(ARM), path, Q0, speed, harmonics=2, progress=said.append)
+    assert said[0] == "the optimal closed lift with 1 harmonic(s)"
+    assert "the optimal closed lift with 2 harmonic(s)" in said
+    reported = [line for line in said if line.startswith("the optimal closed lift with 2 ")]
+    last = float(reported[-1].split("cost ")[1].split(" ")[0])
+    # ∫₀ᵀ ‖u(t)‖² dt of the final coefficients by a dense trapezoid rule, T = 1 s.
+    t = np.linspace(0.0, 1.0, 20001)
+    u = fourier(t, 1.0, 2) @ lift.coefficients
+    excess = float(np.trapezoid(np.sum(u**2, axis=1), t))
+    assert last == pytest.approx(excess, rel=1e-4)  # said to 6 digits, at the last iterate

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import multiprocessing
 import threading
 import time
@@ -561,3 +562,16 @@ def test_unrolled_ldlt_and_solve_against_numpy() -> None:
     ref = np.linalg.solve(A[:-1], X[:-1][..., None])[..., 0]
     np.testing.assert_allclose(z[:-1], ref, rtol=1e-9)
     assert np.isnan(D[-1, 0]) and np.isnan(LB[2 * LANES - 1]) and np.isnan(z[-1]).all()
+
+
+def test_the_first_compiled_inverse_of_a_process_announces_the_wait_once(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    module = importlib.import_module("repik.fast.compiled")
+    monkeypatch.setattr(module, "_loaded", [False])  # as in a fresh process
+    said: list[str] = []
+    arm = PlanarChain("RRR", [1.0, 0.8, 0.6])
+    assert compiled(Pseudoinverse(arm), progress=said.append) is not None
+    assert said == [module.LOADING] and "once" in said[0]
+    assert compiled(Pseudoinverse(arm), progress=said.append) is not None
+    assert said == [module.LOADING]  # loaded: no second announcement

@@ -155,7 +155,13 @@ def design_inverse(
     say(f"building the problem: {functions.size} basis functions, {quad.size} nodes ({quad.rule})")
     extra = constraint_sample(region)
     began = time.perf_counter()
-    for _ in range(1 + RECUT_ROUNDS):
+    for round_ in range(1 + RECUT_ROUNDS):
+        if round_:
+            say(
+                f"the margin falls below ε between the constraint points: optimising again "
+                f"with it imposed at {RECUT_POINTS} more points (round {round_ + 1} of "
+                f"at most {1 + RECUT_ROUNDS})"
+            )
         span = GradientSpan.build(
             manipulator,
             functions,
@@ -163,10 +169,11 @@ def design_inverse(
             desired,
             quadrature=quad,
             extra_constraint_points=extra,
+            progress=say,
         )
         A, report = optimise_span(span, epsilon * (1 + PROOF_ROOM), starts, Watch(say))
         inverse = span.inverse(A)
-        say("certifying the margin")
+        say("certifying the margin: its least value over samples, vertices and faces")
         certificate = certify_margin(span, A, report.sign, epsilon, safety_region, inverse)
         if certificate.meets_epsilon:
             break
@@ -180,7 +187,6 @@ def design_inverse(
     coarse = _coarse_cost(span, A, seed)
     verification = None
     if verify is not None:
-        say("verifying: baselines, Lie bracket, drift")
         verification = verify_design(inverse, span, verify, say, optimise_span)
     return DesignResult(
         inverse=inverse,

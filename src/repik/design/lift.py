@@ -27,6 +27,7 @@ found for the task. Its joint path ``c(t)`` is what a task-aware design makes it
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
 from repik._validation import FloatArray, as_vector, count, positive
+from repik.design.progress import Watch, silent
 from repik.errors import DesignError, InputError
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.nullspace import null_space_basis
@@ -154,13 +156,16 @@ def optimal_lift(
     speed: float,
     *,
     harmonics: int = 3,
+    progress: Callable[[str], None] | None = None,
 ) -> Lift:
     """The closed lift of least excess effort over ``desired`` (module docstring).
 
     ``desired`` must be an exact inverse of an arm with ``r ≥ 1`` redundant degrees;
     ``f(q0)`` must be the path's start. Raises :class:`~repik.errors.DesignError` when
-    no closing ``u`` is found.
+    no closing ``u`` is found. ``progress`` hears each SLSQP solve and, every few
+    seconds, its iteration and excess ``cᵀQc``.
     """
+    watch = silent() if progress is None else Watch(progress)
     if not desired.exact or desired.affine:
         raise InputError(
             f"the desired inverse {desired.name!r} is not an exact inverse without a bias"
@@ -174,7 +179,8 @@ def optimal_lift(
     for h in (H - 1, H) if H > 1 else (H,):
         grown = np.zeros((2 * h + 1, r))
         grown[: c.shape[0]] = c
-        c = _solve(cycle, grown)
+        watch.stage(f"the optimal closed lift with {h} harmonic(s)")
+        c = _solve(cycle, grown, watch)
         if h < H:
             fewer = _excess(cycle, c)
     return _sample(cycle, c, fewer)
@@ -187,9 +193,9 @@ def _excess(cycle: _Cycle, c: FloatArray) -> float:
     return float(np.sum(q[:, None] * c**2))
 
 
-def _solve(cycle: _Cycle, c0: FloatArray) -> FloatArray:
+def _solve(cycle: _Cycle, c0: FloatArray, watch: Watch) -> FloatArray:
     """The least ``cᵀQc`` with the cycle closed, from ``c0``: SLSQP, forward-difference
-    closure Jacobian."""
+    closure Jacobian; each iteration is counted by ``watch``."""
     shape = c0.shape
     weights = np.full(shape[0], cycle.period / 2)
     weights[0] = cycle.period
@@ -221,6 +227,7 @@ def _solve(cycle: _Cycle, c0: FloatArray) -> FloatArray:
             }
         ],
         options={"ftol": ftol, "maxiter": 50},
+        callback=watch.callback(1.0, lambda x: x.reshape(shape)),
     )
     c = np.asarray(result.x).reshape(shape)
     residual = float(np.max(np.abs(cycle.closures(c[None]))))

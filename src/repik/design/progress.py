@@ -31,7 +31,7 @@ class Watch:
 
     say: Callable[[str], None]
     label: str = "optimising"
-    every: float = EVERY_S
+    every: float = field(default_factory=lambda: EVERY_S)  # read when the watch is made
     evaluations: int = 0
     latest: float = math.nan
     clock: Callable[[], float] = time.perf_counter
@@ -95,3 +95,8 @@ class Watch:
 def silent() -> Watch:
     """A watch that reports nothing."""
     return Watch(lambda message: None)
+
+
+def prefixed(say: Callable[[str], None], prefix: str) -> Callable[[str], None]:
+    """``say`` with ``prefix`` before every line (a stage within a larger one)."""
+    return lambda message: say(prefix + message)

@@ -25,7 +25,7 @@ norm bounds, algorithmic-singularity margin).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -106,6 +106,7 @@ class GradientSpan:
         check: bool = True,
         extra_constraint_points: FloatArray | None = None,
         targets: FloatArray | None = None,
+        progress: Callable[[str], None] | None = None,
     ) -> GradientSpan:
         """Validate the inputs and precompute the node arrays (see the class docstring).
 
@@ -117,7 +118,9 @@ class GradientSpan:
         ``targets (P, n, m)``: the joint velocities ``T_p`` whose change by ``G_r`` the cost
         measures, ``C = Σ_p w_p ‖(G_r J − I) T_p‖²_F`` (``K_p = T_pᵀB_p``); the default
         ``T_p = G_d(q_p)`` is eq. (16), since ``(G_r J − I) G_d = G_r − G_d``.
+        ``progress`` hears each of the longer steps as it starts.
         """
+        say = progress or (lambda message: None)
         _check_setting(manipulator, region, desired, quadrature_points)
         functions = as_basis(basis, manipulator.n)
         G_d = Pseudoinverse(manipulator) if desired is None else desired
@@ -130,6 +133,7 @@ class GradientSpan:
         if np.any(kin < G_d.singularity_tol):
             where = np.array2string(nodes[int(np.argmin(kin))], precision=4)
             raise DesignError(f"region: J is singular at the quadrature node q = {where}")
+        say(f"evaluating {functions.size} basis gradients at {nodes.shape[0]} nodes")
         with np.errstate(all="ignore"):
             B = functions.gradients(nodes)
         _check_finite(B, nodes, functions.labels)
@@ -155,6 +159,10 @@ class GradientSpan:
             C_B = np.concatenate([B, E_B])
             C_Nb = np.concatenate([Nb, E_Nb])
         if check:
+            say(
+                f"checking the span: the {functions.size} gradients independent, none in "
+                "the row space of J"
+            )
             check_span(B, Nb, functions.labels, between=between)
         return cls(manipulator, functions, G_d, region, quadrature, B, K, Nb, points, C_B, C_Nb)
 

@@ -43,7 +43,7 @@ from repik.design.certificate import CERTIFY_POINTS, CONSTRAINT_POINTS, principa
 from repik.design.designed import DesignedInverse
 from repik.design.engine import PROOF_ROOM, OptimiserReport, optimise_span
 from repik.design.lift import Lift, optimal_lift
-from repik.design.progress import Watch
+from repik.design.progress import Watch, prefixed
 from repik.design.proof import NOT_PROVEN, PROOF_SECONDS, REFUTED, MarginProof, prove_margin
 from repik.design.span import GradientSpan
 from repik.design.tube import Tube, tube_radius
@@ -160,7 +160,10 @@ def design_for_task(
     lifts = []
     for task in tasks:
         say(f"{task.name}: the optimal closed lift (the least excess found that closes)")
-        lifts.append(optimal_lift(G_d, task.path, task.q0, task.speed, harmonics=harmonics))
+        heard = prefixed(say, f"{task.name}: ")
+        lifts.append(
+            optimal_lift(G_d, task.path, task.q0, task.speed, harmonics=harmonics, progress=heard)
+        )
     tube = Tube.around([lift.q for lift in lifts], radius)
     box = tube.bounding_box()
     functions = (

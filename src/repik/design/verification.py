@@ -97,7 +97,10 @@ def verify_design(
     ``optimise(span, epsilon, starts) → (A, report)`` finds the best constant gradient.
     """
     region = span.region
+    if options.baselines:
+        say("verifying: the baselines (the best constant gradient, and locked joints)")
     baselines = baseline_costs(span, optimise) if options.baselines else {}
+    say(f"verifying: the Lie bracket residual at {options.lbc_samples} points")
     report = check_lie_bracket(inverse, region, samples=options.lbc_samples, seed=1)
     base = Verification(
         baselines, report.max_residual, report.worst_point, int(report.points.shape[0])

@@ -29,6 +29,7 @@ import numpy as np
 from repik._validation import FloatArray
 from repik.design.bases import build_basis
 from repik.design.engine import DesignResult, design_inverse
+from repik.design.progress import prefixed
 from repik.design.proof import PROOF_SECONDS
 from repik.design.verification import VerifyOptions
 from repik.errors import DesignError, InputError
@@ -341,6 +342,7 @@ def _sweep(
                 starts=spec.starts,
                 verify=None,
                 force_large=force_large,
+                progress=prefixed(say, f"sweep {label}: "),
             )
             points.append(SweepPoint(label, basis.size, result.cost))
         except (DesignError, InputError) as exc:

@@ -19,6 +19,7 @@ the batched methods and a :class:`~repik.errors.SingularityError` in :meth:`velo
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -35,7 +36,7 @@ from repik.fast._pack import Field, pack
 from repik.fast._single import size as single_size
 from repik.fast._single import velocity as single_velocity
 from repik.fast._tables import product_field
-from repik.fast.model import chain_model
+from repik.fast.model import ChainModel, chain_model
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.damped import DampedPseudoinverse
@@ -43,13 +44,35 @@ from repik.inverses.posture import PostureInverse
 from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
 
 F64 = np.dtype(np.float64)
+LOADING = (
+    "loading the compiled kernels: once per process, a few seconds; the first use after "
+    "installing or upgrading repik compiles them into the cache instead (about a minute, once)"
+)
+_loaded = [False]  # whether this process has built a CompiledInverse (its kernels loaded)
 
 
-def compiled(inverse: GeneralizedInverse) -> CompiledInverse | None:
-    """The compiled form of ``inverse``, or ``None`` when its kind or its arm's is unsupported."""
+def compiled(
+    inverse: GeneralizedInverse, *, progress: Callable[[str], None] | None = None
+) -> CompiledInverse | None:
+    """The compiled form of ``inverse``, or ``None`` when its kind or its arm's is unsupported.
+
+    The first call in a process loads numba's cached kernels, and the first after
+    installing or upgrading repik compiles them into that cache first: that call waits,
+    later ones do not. ``progress`` (a callable taking one line) hears :data:`LOADING`
+    before that first wait, and nothing on later calls.
+    """
     model = chain_model(inverse.manipulator)
     if model is None:
         return None
+    if progress is not None and not _loaded[0]:
+        progress(LOADING)
+    made = _compiled(inverse, model)
+    _loaded[0] = _loaded[0] or made is not None
+    return made
+
+
+def _compiled(inverse: GeneralizedInverse, model: ChainModel) -> CompiledInverse | None:
+    """:func:`compiled` once the arm's ``model`` is known."""
     tol = float(inverse.singularity_tol)
     field = getattr(inverse, "gradient_field", None)
     if field is not None:
