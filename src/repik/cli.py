@@ -129,7 +129,11 @@ def _add_schema(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -
             "repik schema run > my.toml gives an experiment to edit."
         ),
     )
-    sub.add_argument("kind", choices=KINDS, help="the command whose input file is shown")
+    sub.add_argument(  # checked by schema_text: an unknown kind is one line, exit 2
+        "kind",
+        metavar="{" + ",".join(KINDS) + "}",
+        help="the command whose input file is shown",
+    )
     sub.set_defaults(handler=_schema)
 
 

@@ -3,13 +3,16 @@ depend on being watched."""
 
 from __future__ import annotations
 
+import re
+import time
+
 import numpy as np
 import pytest
 
 from repik.design.bases import build_basis
 from repik.design.engine import design_inverse
 from repik.design.optimise import solve_slsqp, starting_points
-from repik.design.progress import Watch
+from repik.design.progress import Watch, heartbeat
 from repik.design.span import GradientSpan, SpanConstraints
 from repik.design.subspace import minimise_unconstrained
 from repik.manipulators import PlanarChain
@@ -109,3 +112,17 @@ def test_slsqp_iterations_are_said_with_the_cost_at_their_coefficients() -> None
         assert A.shape == (span.size, 1)
         assert cost == pytest.approx(_cost_by_hand(span, A), rel=1e-9)
     assert heard[-1][1] == pytest.approx(run.cost, rel=1e-6)
+
+
+def test_a_heartbeat_beats_while_the_block_runs_and_stops_with_it() -> None:
+    said: list[str] = []
+    with heartbeat(said.append, "still compiling", every=0.02):
+        time.sleep(0.15)
+    beats = len(said)
+    assert beats >= 2 and all(re.fullmatch(r"still compiling \(\d+ s\)", line) for line in said)
+    time.sleep(0.08)
+    assert len(said) == beats  # stopped with the block
+    with pytest.raises(ZeroDivisionError), heartbeat(said.append, "failing", every=0.02):
+        _ = 1 / 0
+    time.sleep(0.08)
+    assert not any(line.startswith("failing") for line in said)

@@ -4,20 +4,22 @@ its parser accepts, and each command's ``--help`` shows a minimal file that pars
 from __future__ import annotations
 
 import re
+import textwrap
 import tomllib
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import pytest
 
 import repik.design.bases
 from repik.cli import main
-from repik.experiment import parse_experiment
-from repik.experiment.check import CHECK_KEYS, parse_check
+from repik.experiment import load_experiment, parse_experiment
+from repik.experiment.check import CHECK_KEYS, load_check, parse_check
 from repik.experiment.check import SECTIONS as CHECK_SECTIONS
 from repik.experiment.design_file import SECTIONS as DESIGN_SECTIONS
-from repik.experiment.design_file import parse_design_spec
+from repik.experiment.design_file import load_design_spec, parse_design_spec
 from repik.experiment.design_task_file import OBJECTIVE_KEYS, TASK_SECTIONS
 from repik.experiment.fields import Table
 from repik.experiment.inverse_keys import PARAMETERS
@@ -111,3 +113,33 @@ def test_help_shows_a_minimal_file_that_parses(
 def test_repik_schema_prints_it(kind: str, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["schema", kind]) == 0
     assert capsys.readouterr().out == schema_text(kind)
+
+
+LOADERS: dict[str, Callable[[Path], Any]] = {
+    "run": load_experiment,
+    "drift": load_experiment,
+    "design": load_design_spec,
+    "check": load_check,
+}
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_file_in_help_loads_through_the_commands_loader(
+    kind: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit):
+        main([kind, "--help"])
+    shown = capsys.readouterr().out.split(f"repik schema {kind}):\n", 1)[1]
+    example = tmp_path / f"{kind}.toml"
+    example.write_text(textwrap.dedent(shown), encoding="utf-8")  # as copied from a terminal
+    assert tomllib.loads(example.read_text(encoding="utf-8"))  # a file, not an empty one
+    LOADERS[kind](example)
+
+
+def test_an_unknown_schema_is_one_line_naming_the_choices(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["schema", "runn"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and len(captured.err.strip().splitlines()) == 1
+    assert "'runn'" in captured.err and all(kind in captured.err for kind in KINDS)

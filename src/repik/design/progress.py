@@ -9,19 +9,26 @@ naming the stage (``label``, e.g. the start being optimised), the iteration and 
 cost at it (or, before the first iteration, the evaluations so far and the latest
 finite cost), and hands every iterate to ``on_iteration(k, C, A)`` if given. Watching
 never changes what is evaluated, so the optimisers' results do not depend on it.
+
+:func:`heartbeat` covers a call that cannot report itself (the first compile of the
+kernels, one long batch): a thread says the label and the seconds elapsed every
+``every`` seconds until the call returns.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
 from repik._validation import FloatArray
 
 EVERY_S = 2.0
+HEARTBEAT_S = 10.0
 
 
 @dataclass
@@ -100,3 +107,26 @@ def silent() -> Watch:
 def prefixed(say: Callable[[str], None], prefix: str) -> Callable[[str], None]:
     """``say`` with ``prefix`` before every line (a stage within a larger one)."""
     return lambda message: say(prefix + message)
+
+
+@contextmanager
+def heartbeat(
+    say: Callable[[str], None], label: str, every: float | None = None
+) -> Iterator[None]:
+    """Say ``"label (t s)"`` every ``every`` seconds (default :data:`HEARTBEAT_S`) from a
+    daemon thread while the block runs; nothing once it has returned or raised."""
+    period = HEARTBEAT_S if every is None else every
+    stop = threading.Event()
+    began = time.perf_counter()
+
+    def beat() -> None:
+        while not stop.wait(period):
+            say(f"{label} ({time.perf_counter() - began:.0f} s)")
+
+    thread = threading.Thread(target=beat, name="repik-heartbeat", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()
