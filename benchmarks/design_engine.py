@@ -22,10 +22,11 @@ import numpy as np
 
 from benchmarks._common import START, machine, summary, timed
 from repik.design import GradientSpan, VerifyOptions, build_basis, design_inverse
+from repik.design.progress import Heartbeat
 from repik.manipulators import panda
 from repik.region import Box
 
-PERIODIC = ("cost evaluations", "boxes examined")  # within-stage progress lines
+PERIODIC = ("cost evaluations", "boxes examined", "still: ")  # within-stage progress lines
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -54,17 +55,18 @@ def main(argv: Sequence[str] | None = None) -> None:
             stages[message] = now  # a stage starts; periodic lines report within one
             last[0] = now
 
-    result = design_inverse(
-        arm,
-        basis,
-        region,
-        epsilon=0.05,
-        rule="sobol",
-        points=args.points,
-        starts=1,
-        verify=VerifyOptions(start=START, radius=0.1, cycles=5),
-        progress=progress,
-    )
+    with Heartbeat(progress) as say:
+        result = design_inverse(
+            arm,
+            basis,
+            region,
+            epsilon=0.05,
+            rule="sobol",
+            points=args.points,
+            starts=1,
+            verify=VerifyOptions(start=START, radius=0.1, cycles=5),
+            progress=say,
+        )
     total = time.perf_counter() - began
     marks = [*stages.items(), ("done", began + total)]
     for (name, t0), (_, t1) in itertools.pairwise(marks):

@@ -30,15 +30,17 @@ def run_once(out: Path, label: str = "") -> dict[str, float]:
         print(f"  … {label}{time.perf_counter() - began:6.1f} s  {message}", file=sys.stderr)
 
     say("importing repik")
+    from repik.design.progress import Heartbeat
     from repik.paper import reproduce_paper
     from repik.report.figures_paper import paper_figures
 
     imported = time.perf_counter()
-    repro = reproduce_paper(progress=say)
-    computed = time.perf_counter()
-    say("drawing figures")
-    controls = {k: (run.label, run.simulation) for k, run in repro.controls.items()}
-    paper_figures(controls, out, region=repro.region)
+    with Heartbeat(say) as heard:  # a silent stage is said again every 10 s
+        repro = reproduce_paper(progress=heard)
+        computed = time.perf_counter()
+        heard("drawing figures")
+        controls = {k: (run.label, run.simulation) for k, run in repro.controls.items()}
+        paper_figures(controls, out, region=repro.region)
     done = time.perf_counter()
     return {
         "imports": imported - began,

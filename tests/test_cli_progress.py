@@ -3,6 +3,7 @@ under ``--quiet``."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -72,15 +73,18 @@ def test_design_says_each_stage_and_iteration_on_stderr_and_quiet_says_nothing(
     assert capsys.readouterr() == ("", "")
 
 
-def test_run_says_the_start_and_each_control_and_quiet_says_nothing(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+def test_run_says_the_start_and_each_control_through_silence_and_quiet_says_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     source = tmp_path / "circle.toml"
     source.write_text(MINIMAL["run"], encoding="utf-8")
+    monkeypatch.setattr(repik.design.progress, "HEARTBEAT_S", 0.01)  # silence: 10 ms
     assert main(["run", str(source), "--out", str(tmp_path / "loud"), "--no-figures"]) == 0
     said = _progress(capsys.readouterr().err)
     assert said[0].startswith("f(q0) = [") and "closed" in said[0]
-    assert any(line.startswith("pinv: simulating ") for line in said), said
+    simulating = next(line for line in said if line.startswith("pinv: simulating "))
+    # The simulation says nothing while it integrates: the heartbeat repeats its line.
+    assert any(re.fullmatch(rf"still: {re.escape(simulating)} \(\d+ s\)", x) for x in said)
     quiet = ["run", str(source), "--out", str(tmp_path / "quiet"), "--no-figures", "--quiet"]
     assert main(quiet) == 0
     assert capsys.readouterr() == ("", "")

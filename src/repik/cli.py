@@ -7,11 +7,12 @@ on standard error and exit status 2, with no traceback and no files written.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import io
 import sys
 import traceback
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +42,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     handler: Callable[[argparse.Namespace], int] = args.handler
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _progress(args):
             if not args.debug:
                 warnings.simplefilter("ignore")
             return handler(args)
@@ -345,10 +346,29 @@ def _box(half_widths: list[float]) -> float | list[float]:
     return half_widths[0] if len(half_widths) == 1 else half_widths
 
 
+@contextlib.contextmanager
+def _progress(args: argparse.Namespace) -> Iterator[None]:
+    """The command's progress while it runs: ``  … line`` on stderr, repeated with the
+    seconds since when a wait goes silent (a :class:`~repik.design.progress.Heartbeat`);
+    nothing under ``--quiet`` or ``--json``, or for a command without those options."""
+    if getattr(args, "quiet", True) or getattr(args, "json", False):
+        args.progress = _silent
+        yield
+        return
+    from repik.design.progress import Heartbeat
+
+    with Heartbeat(lambda line: print(f"  … {line}", file=sys.stderr, flush=True)) as say:
+        args.progress = say
+        yield
+
+
+def _silent(message: str) -> None:
+    """Progress under ``--quiet``: nothing."""
+
+
 def _reporter(args: argparse.Namespace) -> Callable[[str], None]:
-    if args.quiet or args.json:
-        return lambda message: None
-    return lambda message: print(f"  … {message}", file=sys.stderr, flush=True)
+    progress: Callable[[str], None] = getattr(args, "progress", _silent)
+    return progress
 
 
 def _reproduce(args: argparse.Namespace) -> int:

@@ -12,7 +12,7 @@ import pytest
 from repik.design.bases import build_basis
 from repik.design.engine import design_inverse
 from repik.design.optimise import solve_slsqp, starting_points
-from repik.design.progress import Watch, heartbeat
+from repik.design.progress import Heartbeat, Watch
 from repik.design.span import GradientSpan, SpanConstraints
 from repik.design.subspace import minimise_unconstrained
 from repik.manipulators import PlanarChain
@@ -114,15 +114,27 @@ def test_slsqp_iterations_are_said_with_the_cost_at_their_coefficients() -> None
     assert heard[-1][1] == pytest.approx(run.cost, rel=1e-6)
 
 
-def test_a_heartbeat_beats_while_the_block_runs_and_stops_with_it() -> None:
+def _wait_for(said: list[str], count: int, seconds: float = 5.0) -> None:
+    """Sleep until ``said`` holds ``count`` lines (a loaded machine may be slow to
+    schedule the thread), at most ``seconds``."""
+    deadline = time.perf_counter() + seconds
+    while len(said) < count and time.perf_counter() < deadline:
+        time.sleep(0.01)
+
+
+def test_a_heartbeat_repeats_the_last_line_through_silence_and_stops_with_the_block() -> None:
     said: list[str] = []
-    with heartbeat(said.append, "still compiling", every=0.02):
+    with Heartbeat(said.append, every=0.05) as say:
         time.sleep(0.15)
-    beats = len(said)
-    assert beats >= 2 and all(re.fullmatch(r"still compiling \(\d+ s\)", line) for line in said)
-    time.sleep(0.08)
-    assert len(said) == beats  # stopped with the block
-    with pytest.raises(ZeroDivisionError), heartbeat(said.append, "failing", every=0.02):
-        _ = 1 / 0
-    time.sleep(0.08)
-    assert not any(line.startswith("failing") for line in said)
+        assert said == []  # nothing said yet: nothing to repeat
+        say("compiling")
+        _wait_for(said, 3)
+        say("integrating")
+        _wait_for(said, 5)
+    assert said[0] == "compiling" and "integrating" in said
+    beats = said[1 : said.index("integrating")]
+    assert beats and all(re.fullmatch(r"still: compiling \(\d+ s\)", line) for line in beats)
+    assert re.fullmatch(r"still: integrating \(\d+ s\)", said[-1]), said
+    ended = len(said)
+    time.sleep(0.2)
+    assert len(said) == ended  # stopped with the block

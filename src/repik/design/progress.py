@@ -10,9 +10,9 @@ cost at it (or, before the first iteration, the evaluations so far and the lates
 finite cost), and hands every iterate to ``on_iteration(k, C, A)`` if given. Watching
 never changes what is evaluated, so the optimisers' results do not depend on it.
 
-:func:`heartbeat` covers a call that cannot report itself (the first compile of the
-kernels, one long batch): a thread says the label and the seconds elapsed every
-``every`` seconds until the call returns.
+:class:`Heartbeat` covers a call that cannot report itself (the first compile of the
+kernels, one long batch, a figure): while nothing is said for ``HEARTBEAT_S`` seconds,
+a thread repeats the last line with the seconds since.
 """
 
 from __future__ import annotations
@@ -20,8 +20,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -109,24 +108,41 @@ def prefixed(say: Callable[[str], None], prefix: str) -> Callable[[str], None]:
     return lambda message: say(prefix + message)
 
 
-@contextmanager
-def heartbeat(
-    say: Callable[[str], None], label: str, every: float | None = None
-) -> Iterator[None]:
-    """Say ``"label (t s)"`` every ``every`` seconds (default :data:`HEARTBEAT_S`) from a
-    daemon thread while the block runs; nothing once it has returned or raised."""
-    period = HEARTBEAT_S if every is None else every
-    stop = threading.Event()
-    began = time.perf_counter()
+class Heartbeat:
+    """``say`` that speaks up through silence: called with a line, it says it; while
+    entered (``with Heartbeat(say) as progress: …``), a daemon thread says ``"still:
+    <the last line> (t s)"`` whenever nothing has been said for ``every`` seconds
+    (default :data:`HEARTBEAT_S`), ``t`` counted from that line. It covers a call that
+    cannot report itself (the kernels' first compile, one long batch, a figure); nothing
+    is said once the block has ended."""
 
-    def beat() -> None:
-        while not stop.wait(period):
-            say(f"{label} ({time.perf_counter() - began:.0f} s)")
+    def __init__(self, say: Callable[[str], None], every: float | None = None) -> None:
+        self.say, self.every = say, HEARTBEAT_S if every is None else every
+        self.last: str | None = None
+        self.last_at = self.beat_at = time.perf_counter()
+        self.stop = threading.Event()
+        self.lock = threading.Lock()
+        self.thread = threading.Thread(target=self._beat, name="repik-heartbeat", daemon=True)
 
-    thread = threading.Thread(target=beat, name="repik-heartbeat", daemon=True)
-    thread.start()
-    try:
-        yield
-    finally:
-        stop.set()
-        thread.join()
+    def __call__(self, message: str) -> None:
+        with self.lock:
+            self.last, self.last_at = message, time.perf_counter()
+            self.beat_at = self.last_at
+            self.say(message)
+
+    def __enter__(self) -> Heartbeat:
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop.set()
+        self.thread.join()
+
+    def _beat(self) -> None:
+        while not self.stop.wait(min(self.every, 1.0) / 4):
+            with self.lock:
+                now = time.perf_counter()
+                if self.last is None or now - self.beat_at < self.every or self.stop.is_set():
+                    continue
+                self.beat_at = now
+                self.say(f"still: {self.last} ({now - self.last_at:.0f} s)")

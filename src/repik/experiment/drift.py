@@ -52,7 +52,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from repik._validation import FloatArray, as_batch, freeze_arrays
 from repik._version import __version__
-from repik.design.progress import heartbeat
 from repik.errors import InputError, UnknownNameError
 from repik.experiment.controls import ControlSpec
 from repik.experiment.fields import plain
@@ -394,22 +393,21 @@ def _run(
     has_limits = experiment.manipulator.limits.has_position
     measured = {key: np.full((N, K), np.nan) for key in (*RESULT_KEYS, "max_joint_speed")}
     chunk = trajectory_rows(max(1, chunk), K, steps, n)
+    say(f"{control.name}: integrating {len(rows)} start(s), {K} cycle(s) of {method}")
     for begin in range(0, len(rows), chunk):
         part = rows[begin : begin + chunk]
-        busy = f"{control.name}: still on starts {begin + 1}…{begin + len(part)} of {len(rows)}"
-        with heartbeat(say, busy):  # the first batch also waits for the kernels' compile
-            batch: BatchResult = integrate_batch(
-                control.inverse,
-                experiment.path,
-                q[part],
-                cycles=K,
-                speed=experiment.speed,
-                steps_per_cycle=steps,
-                method=method,
-                backend=backend,
-                relative=mode == "relative",
-                record_steps=True,
-            )
+        batch: BatchResult = integrate_batch(
+            control.inverse,
+            experiment.path,
+            q[part],
+            cycles=K,
+            speed=experiment.speed,
+            steps_per_cycle=steps,
+            method=method,
+            backend=backend,
+            relative=mode == "relative",
+            record_steps=True,
+        )
         measures = batch_measures(batch, experiment.desired, track_stride=TRACK_STRIDE)
         for key, values in measured.items():
             values[part] = getattr(measures, key)
