@@ -1,5 +1,5 @@
-"""Progress of an optimisation: iterations and cost evaluations counted, reported
-rate-limited.
+"""Progress lines: an optimisation's iterations and costs, rate-limited, and a
+heartbeat through waits that cannot report themselves.
 
 The design optimisers call :meth:`Watch.seen` with every cost they evaluate, and
 :meth:`Watch.iterated` (through the SciPy callback of :meth:`Watch.callback`) with the
