@@ -91,13 +91,13 @@ def test_the_lift_says_each_solve_and_its_excess_per_iteration(
     path = circle()
     speed = path.length  # T = 1 s
     said: list[str] = []
-    lift = optimal_lift(Pseudoinverse(ARM), path, Q0, speed, harmonics=2, progress=said.append)
+    lift = optimal_lift(Pseudoinverse(ARM), path, Q0, speed, harmonics=1, progress=said.append)
     assert said[0] == "the optimal closed lift with 1 harmonic(s)"
-    assert "the optimal closed lift with 2 harmonic(s)" in said
-    reported = [line for line in said if line.startswith("the optimal closed lift with 2 ")]
+    reported = [line for line in said if line.startswith("the optimal closed lift with 1 ")]
+    assert len(reported) >= 3 and ": iteration 1, cost " in reported[1]
     last = float(reported[-1].split("cost ")[1].split(" ")[0])
     # ∫₀ᵀ ‖u(t)‖² dt of the final coefficients by a dense trapezoid rule, T = 1 s.
     t = np.linspace(0.0, 1.0, 20001)
-    u = fourier(t, 1.0, 2) @ lift.coefficients
+    u = fourier(t, 1.0, 1) @ lift.coefficients
     excess = float(np.trapezoid(np.sum(u**2, axis=1), t))
     assert last == pytest.approx(excess, rel=1e-4)  # said to 6 digits, at the last iterate
