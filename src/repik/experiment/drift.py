@@ -393,6 +393,7 @@ def _run(
     has_limits = experiment.manipulator.limits.has_position
     measured = {key: np.full((N, K), np.nan) for key in (*RESULT_KEYS, "max_joint_speed")}
     chunk = trajectory_rows(max(1, chunk), K, steps, n)
+    say(f"{control.name}: integrating {len(rows)} start(s), {K} cycle(s) of {method}")
     for begin in range(0, len(rows), chunk):
         part = rows[begin : begin + chunk]
         batch: BatchResult = integrate_batch(
