@@ -9,18 +9,32 @@ use; the README lists them.
 from __future__ import annotations
 
 import os
+from typing import Any
 
+from repik._validation import positive
 from repik.errors import InputError
 
 MAX_JOINTS = 64  # joints of a chain (a robot file's chain is checked before it is built)
 MAX_CYCLES = 10_000  # cycles of a path (run, drift, design verification, check)
 MAX_STEPS_PER_CYCLE = 1_000_000  # fixed-step integrator steps per cycle
+MAX_SAMPLES_PER_SEGMENT = 1_000_000  # samples per path piece of an adaptive run
 MAX_STARTS = 10_000_000  # starts of a drift map
 MAX_DRIFT_WORK = 10**9  # starts × cycles × steps of one control of a drift map
 MAX_POINTS = 2**22  # quadrature nodes, Sobol points, Lie bracket samples in all
+MAX_GAUSS_POINTS = 1024  # Gauss–Legendre nodes per joint (the rule costs O(p³) to build)
 MAX_OPTIMISER_STARTS = 1_000
 SPEED_RANGE = (1e-6, 1e3)  # m/s along a path
 RADIUS_MAX = 100.0  # m: a check or verification circle
+
+
+def path_speed(value: Any, name: str = "speed") -> float:
+    """``value`` as a speed along a path (m/s) within :data:`SPEED_RANGE`: beyond it the
+    steps or the tolerances lose their meaning (a speed of 1e300 looks singular)."""
+    number = positive(value, name)
+    low, high = SPEED_RANGE
+    if not low <= number <= high:
+        raise InputError(f"{name} must be in [{low:g}, {high:g}] m/s, got {number:g}")
+    return number
 
 
 def free_memory() -> int | None:

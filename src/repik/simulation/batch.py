@@ -50,7 +50,14 @@ from repik.errors import (
     UnknownNameError,
 )
 from repik.inverses.base import GeneralizedInverse
-from repik.limits import MAX_CYCLES, MAX_STEPS_PER_CYCLE
+from repik.limits import (
+    MAX_CYCLES,
+    MAX_STARTS,
+    MAX_STEPS_PER_CYCLE,
+    path_speed,
+    require_memory,
+)
+from repik.simulation.budget import batch_bytes
 from repik.simulation.checks import check_pair, margins
 from repik.simulation.explicit_rk import explicit_rk_numpy, regular
 from repik.simulation.paths import IntArray, Path
@@ -179,6 +186,7 @@ def integrate_batch(
     start_tol: float = 1e-9,
     record_steps: bool = False,
     track_tol: float = TRACK_TOL,
+    force_large: bool = False,
 ) -> BatchResult:
     """Drive ``inverse`` from every start of ``q0s: (B, n)`` around ``path``; see the module.
 
@@ -192,13 +200,26 @@ def integrate_batch(
     they jumped a singularity between two margin checks, or are far too coarse). An
     inexact inverse (``exact = False``, damped least squares) lags the path by design
     and has no singularity to jump, so it is never flagged for that.
+
+    ``B`` ≤ :data:`~repik.limits.MAX_STARTS`, ``cycles`` ≤ :data:`~repik.limits.MAX_CYCLES`,
+    ``steps_per_cycle`` ≤ :data:`~repik.limits.MAX_STEPS_PER_CYCLE`; a batch whose arrays
+    (:func:`~repik.simulation.budget.batch_bytes`, ``q_steps`` above all) would not fit
+    in the free memory is refused before it starts unless ``force_large``.
     """
     arm = check_pair(inverse, path)
     tableau = _tableau(method)
     q0 = _starts(q0s, arm.n)
-    speed = positive(speed, "speed")
+    speed = path_speed(speed)
     n_cycles = count(cycles, "cycles", 1, MAX_CYCLES)
     grid = step_grid(path, steps_per_cycle)
+    per = len(grid.s)
+    need = batch_bytes(len(q0), n_cycles, per, arm.n, arm.m, tableau.stages, bool(record_steps))
+    require_memory(
+        need,
+        f"integrate_batch: {len(q0)} start(s) × {n_cycles} cycle(s) × {per} steps_per_cycle"
+        + (" with record_steps" if record_steps else ""),
+        force=force_large,
+    )
     if not relative:
         _check_starts(inverse, path, q0, positive(start_tol, "start_tol"))
     limits = arm.limits
@@ -206,7 +227,6 @@ def integrate_batch(
     crossed = np.full(len(q0), -1, dtype=np.int64)
     name, kernel = _kernel(inverse, backend, bounds, crossed)
     xdot, h = _task_velocities(inverse, path, grid, tableau, speed, n_cycles)
-    per = len(grid.s)
     ends = np.arange(1, n_cycles + 1) * per - 1  # the last step of each cycle
     save = np.arange(len(h)) if record_steps else ends
     states, stop = kernel(q0, xdot, h, tableau.a, tableau.b, save.astype(np.int64))
@@ -289,9 +309,12 @@ def _tableau(method: str) -> Tableau:
 
 
 def _starts(q0s: ArrayLike, n: int) -> FloatArray:
+    wrong = f"q0s must have shape (B, {n}) with 1 ≤ B ≤ {MAX_STARTS}, got"
+    if isinstance(q0s, np.ndarray) and q0s.ndim == 2 and q0s.shape[0] > MAX_STARTS:
+        raise InputError(f"{wrong} {q0s.shape}")  # before its values are read
     q0 = as_batch(q0s, "q0s", (n,))
-    if q0.ndim != 2 or q0.shape[0] < 1:
-        raise InputError(f"q0s must have shape (B, {n}) with B ≥ 1, got {q0.shape}")
+    if q0.ndim != 2 or not 1 <= q0.shape[0] <= MAX_STARTS:
+        raise InputError(f"{wrong} {q0.shape}")
     return np.ascontiguousarray(q0, dtype=np.float64)
 
 

@@ -21,9 +21,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from repik._validation import FloatArray, as_vector, count, positive
+from repik.errors import UnknownNameError
 from repik.inverses.base import GeneralizedInverse
-from repik.limits import MAX_CYCLES
+from repik.limits import MAX_CYCLES, path_speed, require_memory
 from repik.simulation.batch import integrate_batch, step_grid
+from repik.simulation.budget import fixed_bytes
 from repik.simulation.checks import Setup, check_pair, check_start
 from repik.simulation.paths import Path
 from repik.simulation.result import Piece, SimulationResult, assemble
@@ -43,6 +45,7 @@ def simulate_fixed(
     backend: str = "auto",
     start_tol: float = 1e-9,
     stop_at_limit: bool = True,
+    force_large: bool = False,
 ) -> SimulationResult:
     """Drive ``inverse`` from ``q0: (n,)`` around ``path`` at fixed steps.
 
@@ -52,15 +55,23 @@ def simulate_fixed(
     of :func:`~repik.simulation.batch.integrate_batch`. ``rtol`` and ``atol`` of the
     result are NaN (no tolerance applies); ``nfev`` counts the stage evaluations.
     With ``stop_at_limit`` the run ends at the first step beyond a position limit.
+    A run whose recorded steps (:func:`~repik.simulation.budget.fixed_bytes`) would not
+    fit in the free memory is refused before it starts unless ``force_large``.
     """
     arm = check_pair(inverse, path)
     q_start = as_vector(q0, "q0", arm.n)
     n_cycles = count(cycles, "cycles", 1, MAX_CYCLES)
     grid = step_grid(path, steps_per_cycle)
+    if method not in TABLEAUS:
+        raise UnknownNameError("fixed-step method", method, TABLEAUS)
+    per = len(grid.s)
+    need = fixed_bytes(n_cycles, per, path.n_pieces, arm.n, arm.m, arm.r, TABLEAUS[method].stages)
+    what = f"simulate_fixed: {n_cycles} cycle(s) × {per} steps_per_cycle"
+    require_memory(need, what, force=force_large)
     setup = Setup(
         inverse,
         path,
-        positive(speed, "speed"),
+        path_speed(speed),
         method,
         float("nan"),
         float("nan"),
@@ -79,6 +90,7 @@ def simulate_fixed(
         backend=backend,
         start_tol=start_tol,
         record_steps=True,
+        force_large=force_large,
     )
     error = batch.errors[0]
     if error is not None:

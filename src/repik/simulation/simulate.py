@@ -45,14 +45,17 @@ from scipy.integrate import solve_ivp
 from repik._validation import FloatArray, as_vector, count, non_negative, positive
 from repik.errors import UnknownNameError
 from repik.inverses.base import GeneralizedInverse
-from repik.limits import MAX_CYCLES
+from repik.limits import MAX_CYCLES, MAX_SAMPLES_PER_SEGMENT, path_speed, require_memory
+from repik.simulation.budget import adaptive_bytes
 from repik.simulation.checks import Setup, check_pair, check_start, stop_error
 from repik.simulation.feedback import closed_loop_velocity
 from repik.simulation.paths import Path
 from repik.simulation.result import Piece, SimulationResult, assemble
 from repik.simulation.watch import LimitWatch
 
-__all__ = ["METHODS", "SimulationResult", "simulate"]
+__all__ = ["METHODS", "SAMPLES_PER_SEGMENT", "SimulationResult", "simulate"]
+
+SAMPLES_PER_SEGMENT = 200  # the default samples per path piece, both ends included
 
 METHODS = ("BDF", "DOP853", "LSODA", "RK23", "RK45", "Radau")
 
@@ -82,15 +85,20 @@ def simulate(
     method: str = "DOP853",
     rtol: float = 1e-12,
     atol: float = 1e-12,
-    samples_per_segment: int = 200,
+    samples_per_segment: int = SAMPLES_PER_SEGMENT,
     start_tol: float = 1e-9,
     feedback: float = 0.0,
     stop_at_limit: bool = True,
+    force_large: bool = False,
 ) -> SimulationResult:
     """Drive ``inverse`` from ``q0: (n,)`` around ``path`` ``cycles`` times; see the module.
 
     With ``stop_at_limit`` the run ends at the first position-limit crossing of the
     arm's joints (``arm.limits``); without, it runs on and only records it.
+    ``cycles`` ≤ :data:`~repik.limits.MAX_CYCLES` and ``samples_per_segment`` ≤
+    :data:`~repik.limits.MAX_SAMPLES_PER_SEGMENT`; a run whose samples
+    (:func:`~repik.simulation.budget.adaptive_bytes`) would not fit in the free memory
+    is refused before it starts unless ``force_large``.
 
     ``f(q0)``'s position part must be ``path.start`` within ``start_tol`` (m) (and the
     whole task the path's start pose, for a path with ``task_names``), else a
@@ -106,15 +114,22 @@ def simulate(
     setup = Setup(
         inverse,
         path,
-        positive(speed, "speed"),
+        path_speed(speed),
         method,
         positive(rtol, "rtol"),
         positive(atol, "atol"),
-        count(samples_per_segment, "samples_per_segment", 2),
+        count(samples_per_segment, "samples_per_segment", 2, MAX_SAMPLES_PER_SEGMENT),
         hold=arm._fk(q_start)[arm.position_dim :],
         feedback=non_negative(feedback, "feedback"),
     )
     n_cycles = count(cycles, "cycles", 1, MAX_CYCLES)
+    need = adaptive_bytes(n_cycles, path.n_pieces, setup.samples, arm.n, arm.m, arm.r)
+    require_memory(
+        need,
+        f"simulate: {n_cycles} cycle(s) × {path.n_pieces} piece(s) × {setup.samples} "
+        "samples_per_segment",
+        force=force_large,
+    )
     check_start(setup, q_start, positive(start_tol, "start_tol"))
     pieces: list[Piece] = []
     q, nfev = q_start, 0
