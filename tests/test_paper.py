@@ -107,7 +107,8 @@ def test_infinite_k_star_is_null_in_json() -> None:
     [
         ({"region": (0.3, 0.1)}, InputError, "0 < b − a < 2π"),
         ({"region": (0.0, 7.0)}, InputError, "0 < b − a < 2π"),
-        ({"cycles": 0}, InputError, "cycles must be a positive integer"),
+        ({"cycles": 0}, InputError, "cycles must be an integer in 1…10000, got 0"),
+        ({"cycles": 10**9}, InputError, "cycles must be an integer in 1…10000, got 1000000000"),
         ({"r_max": 1.0}, InputError, r"r_max must lie in \(0, 1\)"),
         ({"r_max": 0.0}, InputError, r"r_max must lie in \(0, 1\)"),
         ({"orientation": "up"}, UnknownNameError, "valid choices: ccw, cw"),

@@ -5,7 +5,9 @@ optimal repeatable inverse by method 1 (eqs. (20)–(28)) and the approximate op
 the direct method (eqs. (29)–(34)) for ``θ₃ ∈ [a, b]``, then simulates the
 pseudoinverse and both repeatable controls on the 3 m square from ``θ = 0`` at unit
 end-effector speed (Section IV), and scores each control by the integral of eq. (25),
-``∫_a^b ‖G − J⁺‖²_F dθ₃``.
+``∫_a^b ‖G − J⁺‖²_F dθ₃``. ``cycles`` is at most :data:`~repik.limits.MAX_CYCLES`,
+and the three simulations' samples must fit in the free memory (checked before the
+designs) unless ``force_large``.
 """
 
 from __future__ import annotations
@@ -16,15 +18,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from repik._validation import count
 from repik.design.direct import PaperDirectResult, paper_direct_design, region_cost
 from repik.design.method1 import PAPER_REGION, Method1Result, design_method1
 from repik.errors import InputError
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.pseudoinverse import Pseudoinverse
+from repik.limits import MAX_CYCLES, require_memory
 from repik.manipulators.planar import ppr_arm
 from repik.region import Box
+from repik.simulation.budget import adaptive_bytes
 from repik.simulation.paths import paper_square
-from repik.simulation.simulate import SimulationResult, simulate
+from repik.simulation.simulate import SAMPLES_PER_SEGMENT, SimulationResult, simulate
 
 COST_POINTS = 64  # Gauss–Legendre nodes in θ₃: the integrands are smooth, error ~1e-16
 LABELS = {
@@ -66,11 +71,14 @@ def reproduce_paper(
     orientation: str = "ccw",
     r_max: float = 0.9,
     progress: Callable[[str], None] | None = None,
+    force_large: bool = False,
 ) -> PaperReproduction:
     """Designs and simulations of the paper's Sections III–IV (see the module docstring)."""
     a, b = _check(region, cycles, r_max)
     say = progress or (lambda message: None)
     path = paper_square(orientation)  # validates the orientation name
+    need = len(LABELS) * adaptive_bytes(cycles, path.n_pieces, SAMPLES_PER_SEGMENT, 3, 2, 1)
+    require_memory(need, f"{len(LABELS)} simulations of {cycles} cycle(s)", force=force_large)
     timings: dict[str, float] = {}
     clock = time.perf_counter()
 
@@ -92,7 +100,7 @@ def reproduce_paper(
     controls: dict[str, ControlRun] = {}
     for key, inverse in inverses.items():
         say(f"simulating {LABELS[key].lower()} for {cycles} cycle(s)")
-        sim = simulate(inverse, path, np.zeros(3), cycles=cycles, speed=1.0)
+        sim = simulate(inverse, path, np.zeros(3), cycles=cycles, speed=1.0, force_large=True)
         cost = region_cost(inverse, pinv, box, COST_POINTS)
         controls[key] = ControlRun(key, LABELS[key], inverse, sim, cost)
         timings[f"simulate {key}"], clock = _lap(clock)
@@ -108,8 +116,7 @@ def _check(region: tuple[float, float], cycles: int, r_max: float) -> tuple[floa
         raise InputError(f"region must be two numbers a < b, got {region!r}") from None
     if not (np.isfinite(a) and np.isfinite(b) and 0 < b - a < 2 * np.pi):
         raise InputError(f"region [a, b] must satisfy 0 < b − a < 2π, got [{a}, {b}]")
-    if not isinstance(cycles, int) or isinstance(cycles, bool) or cycles < 1:
-        raise InputError(f"cycles must be a positive integer, got {cycles!r}")
+    count(cycles, "cycles", 1, MAX_CYCLES)
     if not isinstance(r_max, int | float) or not 0.0 < r_max < 1.0:
         raise InputError(
             f"r_max must lie in (0, 1) to avoid algorithmic singularities, got {r_max!r}"

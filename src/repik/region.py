@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 
 from repik._validation import FloatArray, as_vector, count
 from repik.errors import InputError, UnknownNameError
-from repik.limits import MAX_POINTS
+from repik.limits import MAX_GAUSS_POINTS, MAX_POINTS
 
 RULES = ("gauss-legendre", "sobol")
 # Free joints up to which rule = "auto" uses the tensor Gauss–Legendre product.
@@ -127,9 +127,10 @@ class Box:
     def gauss_legendre(self, points_per_joint: int) -> tuple[FloatArray, FloatArray]:
         """Nodes ``(k, n)`` and weights ``(k,)`` of tensor Gauss–Legendre over the free joints.
 
-        Exact for polynomials of degree ``2·points_per_joint − 1`` in each free joint.
+        Exact for polynomials of degree ``2·points_per_joint − 1`` in each free joint;
+        ``points_per_joint`` ≤ :data:`~repik.limits.MAX_GAUSS_POINTS`.
         """
-        points_per_joint = count(points_per_joint, "points_per_joint")
+        points_per_joint = count(points_per_joint, "points_per_joint", 1, MAX_GAUSS_POINTS)
         self.check_tensor(points_per_joint)
         x, w = np.polynomial.legendre.leggauss(points_per_joint)
         axes, weights = [], []
@@ -152,9 +153,9 @@ class Box:
         like ``O(P⁻¹ (log P)^d)`` for smooth integrands, against ``O(P^{-1/2})`` for
         random points.
         """
+        points = count(points, "points", maximum=MAX_POINTS)  # before SciPy's import
         from scipy.stats import qmc
 
-        points = count(points, "points", maximum=MAX_POINTS)
         free = list(self.free)
         exponent = max(int(np.ceil(np.log2(points))), 0)
         size = 2**exponent

@@ -25,7 +25,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from repik._validation import FloatArray
+from repik._validation import FloatArray, count
 from repik.design.bases import GradientBasis
 from repik.design.optimise import best_run, solve_slsqp, starting_points
 from repik.design.span import (
@@ -38,6 +38,7 @@ from repik.design.span import (
 from repik.errors import DesignError, InputError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
+from repik.limits import MAX_OPTIMISER_STARTS
 from repik.manipulators.base import Manipulator
 from repik.manipulators.planar import ppr_arm
 from repik.region import Box
@@ -139,10 +140,9 @@ def design_direct(
             f"the direct method needs r = 1 (one redundant degree), {manipulator.name} has "
             f"r = {manipulator.r}; repik.design_inverse handles any r"
         )
+    starts = count(starts, "starts", 1, MAX_OPTIMISER_STARTS)  # before any work
     span = GradientSpan.build(manipulator, basis, region, desired, quadrature_points)
     cons = SpanConstraints.build(span, fixed, norm_bounds, margin)
-    if not isinstance(starts, int) or starts < 1:
-        raise InputError(f"starts must be a positive integer, got {starts!r}")
     runs = [solve_slsqp(cons, sign, x0) for x0, sign in starting_points(cons, starts)]
     best = best_run(runs, cons)
     margins = best.sign * span.margins_at(best.a, dense := _dense_sample(region))

@@ -34,6 +34,7 @@ from repik.errors import DesignError, InputError, SymbolicError
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.family import NullSpaceInverse, symbolic_unit_null_vector, w_of
 from repik.inverses.pseudoinverse import Pseudoinverse
+from repik.limits import MAX_GAUSS_POINTS
 from repik.manipulators.planar import ppr_arm
 from repik.region import Box
 from repik.repeatability.symbolic import curl_condition
@@ -41,7 +42,7 @@ from repik.scalar import ScalarFunction
 
 PAPER_REGION = (-math.pi / 12, math.pi / 12)
 QUADRATURE_POINTS = 64  # first Gauss–Legendre node count in θ₃ for a desired inverse
-MAX_QUADRATURE_POINTS = 4096
+MAX_QUADRATURE_POINTS = MAX_GAUSS_POINTS
 ANGLE_TOL = 1e-12  # |φ − π/2| below this is k = ±∞; |b − a − π| below this is non-unique
 NONUNIQUE_RTOL = 1e-9  # relative eigenvalue gap of M below which φ* is not unique
 _SQRT2 = sp.sqrt(2)
@@ -247,7 +248,8 @@ def _numeric_optimum(desired: GeneralizedInverse, a: float, b: float) -> tuple[O
     """The smallest eigenpair of ``M`` (module docstring) by Gauss–Legendre in ``θ₃``.
 
     The node count doubles from :data:`QUADRATURE_POINTS` until ``M`` changes by less
-    than ``1e-12`` relative (at most 4096 nodes; beyond that a :class:`DesignError`).
+    than ``1e-12`` relative (at most :data:`~repik.limits.MAX_GAUSS_POINTS` nodes; beyond
+    that a :class:`DesignError`).
     """
     points, previous = QUADRATURE_POINTS, None
     while True:

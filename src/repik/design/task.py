@@ -42,7 +42,7 @@ from repik.design.bases import GradientBasis, build_basis
 from repik.design.certificate import CERTIFY_POINTS, CONSTRAINT_POINTS, principal_margin
 from repik.design.designed import DesignedInverse
 from repik.design.engine import PROOF_ROOM, OptimiserReport, optimise_span
-from repik.design.lift import Lift, optimal_lift
+from repik.design.lift import MAX_HARMONICS, Lift, optimal_lift
 from repik.design.progress import Watch
 from repik.design.proof import NOT_PROVEN, PROOF_SECONDS, REFUTED, MarginProof, prove_margin
 from repik.design.span import GradientSpan
@@ -51,6 +51,7 @@ from repik.errors import InputError, RepikError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.pseudoinverse import Pseudoinverse
+from repik.limits import MAX_CYCLES, MAX_OPTIMISER_STARTS
 from repik.manipulators.base import Manipulator
 from repik.region import Quadrature
 from repik.simulation.fixed import simulate_fixed
@@ -152,11 +153,13 @@ def design_for_task(
     bounding box) or a :class:`GradientBasis`; ``radius``: the tube's (rad, one or one per
     joint); ``cycles``: of each verification run; ``proof_seconds``: the whole proof's
     budget, shared by the cover's boxes."""
+    starts = count(starts, "starts", 1, MAX_OPTIMISER_STARTS)  # the sizes before any work
+    cycles = count(cycles, "cycles", 1, MAX_CYCLES)
+    count(harmonics, "harmonics", 1, MAX_HARMONICS)
     say = progress or (lambda message: None)
     G_d = Pseudoinverse(manipulator) if desired is None else desired
     _check(manipulator, tasks, epsilon, regularisation)
     tube_radius(radius, manipulator.n)
-    starts = count(starts, "starts")
     lifts = []
     for task in tasks:
         say(f"{task.name}: the optimal closed lift (the least excess found that closes)")

@@ -20,12 +20,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike
 
-from repik._validation import FloatArray, as_vector
+from repik._validation import FloatArray, as_vector, count
 from repik.design.bases import build_basis
 from repik.design.certificate import dense_sample
 from repik.design.span import GradientSpan
 from repik.errors import DesignError, RepikError, SingularityError
 from repik.inverses.augmented import AugmentedInverse
+from repik.limits import MAX_CYCLES, MAX_POINTS
 from repik.manipulators.base import Manipulator
 from repik.repeatability.lie_bracket import check_lie_bracket
 from repik.simulation.paths import Circle, Path
@@ -44,7 +45,8 @@ class VerifyOptions:
     inverse in the region) and ``cycles`` of the circle, in the plane of the first two
     position coordinates (normal ``+z`` for 3-D positions); ``lbc_samples`` random
     points of the region for the Lie bracket test; ``baselines`` and ``simulate``
-    switch those parts.
+    switch those parts. ``cycles`` ≤ :data:`~repik.limits.MAX_CYCLES` and ``lbc_samples``
+    ≤ :data:`~repik.limits.MAX_POINTS`, checked when the options are made.
     """
 
     start: FloatArray | None = None
@@ -53,6 +55,10 @@ class VerifyOptions:
     lbc_samples: int = 128
     baselines: bool = True
     simulate: bool = True
+
+    def __post_init__(self) -> None:
+        count(self.cycles, "VerifyOptions.cycles", 1, MAX_CYCLES)
+        count(self.lbc_samples, "VerifyOptions.lbc_samples", 1, MAX_POINTS)
 
 
 @dataclass(frozen=True)

@@ -50,7 +50,13 @@ from repik.experiment.design_task_file import (
 from repik.experiment.fields import Table, nesting_guarded, plain, read_toml
 from repik.experiment.robots import read_robot
 from repik.inverses.base import GeneralizedInverse
-from repik.limits import MAX_CYCLES, MAX_OPTIMISER_STARTS, MAX_POINTS, RADIUS_MAX
+from repik.limits import (
+    MAX_CYCLES,
+    MAX_GAUSS_POINTS,
+    MAX_OPTIMISER_STARTS,
+    MAX_POINTS,
+    RADIUS_MAX,
+)
 from repik.manipulators.base import Manipulator
 from repik.region import RULES, Box
 
@@ -164,6 +170,10 @@ def parse_design_spec(
     rule = quad.choice("rule", ("auto", *RULES), "auto")
     points = quad.integer("points", minimum=1, maximum=MAX_POINTS) if "points" in quad else None
     if points is not None and region.rule_for(rule) == "gauss-legendre":
+        if points > MAX_GAUSS_POINTS:
+            raise quad.error(
+                "points", f"at most {MAX_GAUSS_POINTS} Gauss–Legendre nodes per joint"
+            )
         with quad.building("points"):
             region.check_tensor(points)  # refused by counting, before any node is built
     seed = quad.integer("seed", 0)

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
-from repik._validation import FloatArray
+from repik._validation import FloatArray, count
 from repik.errors import InputError
 from repik.experiment.controls import ControlSpec, read_compare, read_controls
 from repik.experiment.fields import Table, nesting_guarded, plain, read_toml
@@ -25,6 +25,7 @@ from repik.experiment.sections import (
     read_start,
 )
 from repik.inverses.base import GeneralizedInverse
+from repik.limits import MAX_CYCLES
 from repik.manipulators.base import Manipulator
 from repik.simulation.paths import Path
 
@@ -62,8 +63,7 @@ class Experiment:
 
     def with_cycles(self, cycles: int) -> Experiment:
         """The same experiment over ``cycles`` cycles, ``raw["path"]["cycles"]`` to match."""
-        if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 1:
-            raise InputError(f"cycles must be an integer ≥ 1, got {cycles!r}")
+        cycles = count(cycles, "cycles", 1, MAX_CYCLES)
         raw = plain(self.raw)
         raw["path"]["cycles"] = cycles
         return replace(self, raw=raw, cycles=cycles)

@@ -154,7 +154,7 @@ def check_symbolic(
         raise UnknownNameError("symbolic test", test, _TESTS)
     if not isinstance(inverse, GeneralizedInverse):
         raise InputError(f"inverse must be a GeneralizedInverse, got {type(inverse).__name__}")
-    samples = count(samples, "samples")
+    samples = count(samples, "samples", maximum=MAX_POINTS)
     seed = count(seed, "seed", 0)
     tol = positive(tol, "tol")
     n = inverse.n
