@@ -126,7 +126,7 @@ def test_the_cap_and_the_variable_that_raises_it(
     monkeypatch.setenv(CAP_VARIABLE, "5")
     assert len(read_input(path, "TOML")) == INPUT_CAPS["TOML"] * MIB + 1
     monkeypatch.setenv(CAP_VARIABLE, "lots")
-    with pytest.raises(InputError, match="REPIK_MAX_INPUT_MIB='lots'"):
+    with pytest.raises(InputError, match="REPIK_MAX_INPUT_MIB='lots': must be a whole number"):
         read_input(path, "TOML")
 
 

@@ -17,7 +17,7 @@ from typing import Any
 
 from repik._version import __version__
 from repik.errors import InputError, RepikError
-from repik.files import write_file
+from repik.files import CAP_VARIABLE, INPUT_CAPS, MAX_CAP_MIB, cap_mib, raised_caps, write_file
 from repik.limits import MAX_CYCLES, MAX_DRIFT_WORK, MAX_STARTS, require_memory
 
 EXIT_USAGE = 2
@@ -41,7 +41,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     handler: Callable[[argparse.Namespace], int] = args.handler
     try:
-        with warnings.catch_warnings():
+        raised = (
+            None if args.max_input_mib is None else cap_mib(args.max_input_mib, "--max-input-mib")
+        )
+        with warnings.catch_warnings(), raised_caps(raised):
             if not args.debug:
                 warnings.simplefilter("ignore")
             return handler(args)
@@ -85,6 +88,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--debug",
         action="store_true",
         help="show library warnings, and the traceback of an internal error",
+    )
+    caps = ", ".join(f"{mib} MiB of {kind}" for kind, mib in INPUT_CAPS.items())
+    parser.add_argument(
+        "--max-input-mib",
+        metavar="N",
+        help=f"raise the cap on every input file to N MiB (1…{MAX_CAP_MIB}) for this run, as "
+        f"{CAP_VARIABLE}=N does; the caps are {caps}",
     )
     commands = parser.add_subparsers(title="commands", required=True, metavar="COMMAND")
     _add_reproduce(commands)
@@ -199,6 +209,7 @@ def _add_reproduce(commands: argparse._SubParsersAction[argparse.ArgumentParser]
         help="direct-method bound √(α²+β²) ≤ R, below 1 (default: 0.9)",
     )
     _common(sub, "repik-paper")
+    _force_large(sub, "simulate even where the samples' estimated memory exceeds the free memory")
     sub.set_defaults(handler=_reproduce)
 
 
@@ -219,8 +230,23 @@ def _add_file_command(
     )
     sub.add_argument(dest, metavar=metavar, help=what)
     _common(sub, None, command=name, results="design.json" if name == "design" else "results.json")
+    _force_large(sub, FORCE_HELP[name])
     sub.set_defaults(handler=handler)
     return sub
+
+
+FORCE_HELP = {
+    "run": "simulate even where the recorded trajectories' estimated memory exceeds the "
+    "free memory",
+    "design": "design even where the span's estimated memory exceeds the free memory",
+    "check": "check even where the residuals' and the circle's estimated memory exceeds "
+    "the free memory",
+}
+
+
+def _force_large(sub: argparse.ArgumentParser, help: str) -> None:
+    """``--force-large``: run a job whose memory estimate exceeds the free memory."""
+    sub.add_argument("--force-large", action="store_true", help=help)
 
 
 def _default_out(args: argparse.Namespace, file: str, suffix: str) -> str:
@@ -313,10 +339,10 @@ def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     sub.add_argument(
         "--control", action="append", metavar="NAME", help="only this control (repeatable)"
     )
-    sub.add_argument(
-        "--force-large",
-        action="store_true",
-        help=f"run a job of more than {MAX_DRIFT_WORK:.0e} integrator steps per control",
+    _force_large(
+        sub,
+        f"run a job of more than {MAX_DRIFT_WORK:.0e} integrator steps per control, or "
+        "whose estimated memory exceeds the free memory",
     )
     sub.add_argument(
         "--joints",
@@ -363,6 +389,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         orientation=args.orientation,
         r_max=args.r_max,
         progress=_reporter(args),
+        force_large=args.force_large,
     )
 
     def figures(out: Path) -> list[Path]:
@@ -381,7 +408,7 @@ def _run(args: argparse.Namespace) -> int:
 
     experiment = load_experiment(args.experiment)
     out_dir = _default_out(args, args.experiment, OUT_SUFFIXES["run"])
-    result = run_experiment(experiment, progress=_reporter(args))
+    result = run_experiment(experiment, progress=_reporter(args), force_large=args.force_large)
 
     def figures(out: Path) -> list[Path]:
         from repik.report.figures_run import run_figures
@@ -451,6 +478,7 @@ def _drift(args: argparse.Namespace) -> int:
         half_width=HALF_WIDTH if args.box is None else _box(args.box),
         controls=args.control,
         progress=_reporter(args),
+        force_large=args.force_large,
     )
     data = result.results_dict()
 
@@ -484,10 +512,6 @@ def _add_design(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -
             "files) and figures."
         ),
         handler=_design,
-    ).add_argument(
-        "--force-large",
-        action="store_true",
-        help="design even where the span's estimated memory exceeds the free memory",
     )
 
 
@@ -532,7 +556,12 @@ def _check(args: argparse.Namespace) -> int:
 
     spec = load_check(args.check)
     out_dir = _default_out(args, args.check, OUT_SUFFIXES["check"])
-    report = run_check(spec, progress=_reporter(args), residual_map=not args.no_figures)
+    report = run_check(
+        spec,
+        progress=_reporter(args),
+        residual_map=not args.no_figures,
+        force_large=args.force_large,
+    )
 
     def figures(out: Path) -> list[Path]:
         from repik.report.figures_check import check_figures

@@ -19,6 +19,9 @@ Sections: ``[robot]`` exactly as in experiment files; ``[region]`` ``lower``/``u
    reported as its message instead of a drift;
 3. for 3-joint arms, the residual over a grid of the region's last two free joints
    (the others at ``start``), the :class:`ResidualMap` its figure draws.
+
+:func:`check_bytes` estimates the memory of all three before any is computed, and
+:func:`run_check` refuses a check beyond the free memory unless ``force_large``.
 """
 
 from __future__ import annotations
@@ -45,7 +48,7 @@ from repik.experiment.inverse_keys import AFFINE, AFFINE_REFUSAL, PARAMETERS, in
 from repik.experiment.robots import read_robot
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.registry import make_inverse
-from repik.limits import MAX_CYCLES, RADIUS_MAX
+from repik.limits import MAX_CYCLES, RADIUS_MAX, require_memory
 from repik.manipulators.base import Manipulator
 from repik.region import Box
 from repik.repeatability.lie_bracket import (
@@ -55,8 +58,9 @@ from repik.repeatability.lie_bracket import (
     thresholds_for,
     verdict_word,
 )
+from repik.simulation.budget import FLOAT, adaptive_bytes
 from repik.simulation.paths import Circle
-from repik.simulation.simulate import SimulationResult, simulate
+from repik.simulation.simulate import SAMPLES_PER_SEGMENT, SimulationResult, simulate
 
 SECTIONS = ("robot", "region", "inverse", "check")
 CHECK_KEYS = ("samples", "seed", "start", "radius", "cycles")
@@ -317,15 +321,40 @@ def _inverse(
         return name, make_inverse(kind, arm, **parameters)
 
 
+def check_bytes(spec: CheckSpec, residual_map: bool = True) -> int:
+    """Peak bytes of :func:`run_check`: the Sobol points (``2^⌈log₂ samples⌉ · n``), the
+    margins, masks and residuals of every point and of the map's, one chunk's derivative
+    arrays (``4 · CHUNK · n² m``) and the circle's samples
+    (:func:`~repik.simulation.budget.adaptive_bytes`, one piece per cycle)."""
+    arm = spec.manipulator
+    n, m, pairs = arm.n, arm.m, arm.m * (arm.m - 1) // 2
+    points = spec.samples + (MAP_GRID**2 if _has_map(spec, residual_map) else 0)
+    sobol = (1 << (spec.samples - 1).bit_length()) * (n + 1)
+    brackets = sobol + points * (2 * n + 3 + 2 * pairs) + 4 * CHUNK * n * n * m
+    return FLOAT * brackets + adaptive_bytes(spec.cycles, 1, SAMPLES_PER_SEGMENT, n, m, arm.r)
+
+
+def _has_map(spec: CheckSpec, residual_map: bool) -> bool:
+    return residual_map and spec.manipulator.n == 3 and bool(spec.region.free)
+
+
 def run_check(
     spec: CheckSpec,
     progress: Callable[[str], None] | None = None,
     *,
     residual_map: bool = True,
+    force_large: bool = False,
 ) -> CheckReport:
     """The Lie bracket statistics and the drift of the module docstring, and (for a
-    3-joint arm with a free joint, unless ``residual_map`` is false) item 3's map."""
+    3-joint arm with a free joint, unless ``residual_map`` is false) item 3's map;
+    refused before any of them where :func:`check_bytes` exceeds the free memory,
+    unless ``force_large``."""
     say = progress or (lambda message: None)
+    require_memory(
+        check_bytes(spec, residual_map),
+        f"the check at {spec.samples} points and {spec.cycles} cycle(s)",
+        force=force_large,
+    )
     timings: dict[str, float] = {}
     began = time.perf_counter()
     say(f"Lie bracket residuals at {spec.samples} points of the region")
@@ -334,10 +363,10 @@ def run_check(
     timings["lie_bracket"] = time.perf_counter() - began
     began = time.perf_counter()
     say(f"simulating {spec.cycles} cycle(s) of a {spec.radius:g} m circle")
-    drift = drift_check(spec.inverse, spec.start, spec.radius, spec.cycles)
+    drift = drift_check(spec.inverse, spec.start, spec.radius, spec.cycles, force_large)
     timings["drift"] = time.perf_counter() - began
     grid = None
-    if residual_map and spec.manipulator.n == 3 and spec.region.free:
+    if _has_map(spec, residual_map):
         began = time.perf_counter()
         say(f"Lie bracket residuals on a {MAP_GRID}-point grid over the last free joints")
         grid = residual_grid(spec.inverse, spec.region, spec.start)
@@ -407,14 +436,26 @@ def check_brackets(inverse: GeneralizedInverse, points: FloatArray) -> BracketCh
 
 
 def drift_check(
-    inverse: GeneralizedInverse, start: FloatArray, radius: float, cycles: int
+    inverse: GeneralizedInverse,
+    start: FloatArray,
+    radius: float,
+    cycles: int,
+    force_large: bool = False,
 ) -> DriftCheck:
     """``cycles`` of the circle of ``radius`` through ``f(start)``; a singularity is kept
-    as its message."""
+    as its message (``force_large`` goes to :func:`~repik.simulation.simulate.simulate`)."""
     path = verification_circle(inverse.manipulator, start, radius)
     try:
         sim = simulate(
-            inverse, path, start, cycles=cycles, speed=SPEED, method=METHOD, rtol=RTOL, atol=ATOL
+            inverse,
+            path,
+            start,
+            cycles=cycles,
+            speed=SPEED,
+            method=METHOD,
+            rtol=RTOL,
+            atol=ATOL,
+            force_large=force_large,
         )
     except SingularityError as exc:
         return DriftCheck(path, None, str(exc))

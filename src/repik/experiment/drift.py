@@ -214,10 +214,12 @@ def drift_map(
     backend: str = "auto",
     chunk: int = CHUNK,
     progress: Callable[[str], None] | None = None,
+    force_large: bool = False,
 ) -> DriftMap:
     """Drift of every control (or the named ``controls``) of ``experiment`` from many
     starts: ``starts: (N, n)`` if given, else ``count`` drawn in ``q0 ± half_width``
-    with ``seed``; see the module docstring. The cycles are the experiment's."""
+    with ``seed``; see the module docstring. The cycles are the experiment's;
+    ``force_large`` goes to :func:`~repik.simulation.batch.integrate_batch`."""
     say = progress or (lambda message: None)
     if mode not in MODES:
         raise UnknownNameError("drift-map mode", mode, MODES)
@@ -253,7 +255,8 @@ def drift_map(
             )
     runs, used = [], "numpy"
     for control in chosen:
-        run, used = _run(experiment, control, q, valid, mode, (method, steps, backend), chunk, say)
+        integrator = (method, steps, backend)
+        run, used = _run(experiment, control, q, valid, mode, integrator, chunk, say, force_large)
         runs.append(run)
     return DriftMap(
         experiment,
@@ -381,6 +384,7 @@ def _run(
     integrator: tuple[str, int, str],
     chunk: int,
     say: Callable[[str], None],
+    force: bool,
 ) -> tuple[ControlDrift, str]:
     """Every valid start of one control, ``chunk`` at a time, progress after each."""
     method, steps, backend = integrator
@@ -406,6 +410,7 @@ def _run(
             backend=backend,
             relative=mode == "relative",
             record_steps=True,
+            force_large=force,
         )
         measures = batch_measures(batch, experiment.desired, track_stride=TRACK_STRIDE)
         for key, values in measured.items():
@@ -430,7 +435,7 @@ def _run(
     drift = np.linalg.norm(end - q[:, None], axis=-1)
     ends = np.concatenate([q[:, None], end], axis=1)
     measured["cycle_change"] = np.linalg.norm(np.diff(ends, axis=1), axis=-1)
-    error = _integration_error(experiment, control, q, end, mode, integrator)
+    error = _integration_error(experiment, control, q, end, mode, integrator, force)
     result = ControlDrift(
         control.name,
         end,
@@ -457,6 +462,7 @@ def _integration_error(
     end: FloatArray,
     mode: str,
     integrator: tuple[str, int, str],
+    force: bool,
 ) -> FloatArray:
     """Step doubling on up to :data:`ERROR_STARTS` completed starts (evenly spaced):
     ``‖q_end(k; h) − q_end(k; h/2)‖`` per checked start and cycle, ``(S, cycles)``. For a
@@ -476,6 +482,7 @@ def _integration_error(
         method=method,
         backend=backend,
         relative=mode == "relative",
+        force_large=force,
     )
     return np.asarray(np.linalg.norm(fine.end_of_cycle - end[rows], axis=-1))
 

@@ -12,6 +12,9 @@ control (the posture task), whose repeatability the brackets of ``G`` do not tel
 Every simulation is also measured cycle by cycle
 (:func:`repik.simulation.measures.cycle_measures`: effort, excess effort against the
 ``[compare] desired`` inverse or the pseudoinverse, cycle change, tracking error).
+Every result is kept until the end, so :func:`run_bytes` sums the controls' estimates
+(:mod:`repik.simulation.budget`), and a run beyond the free memory is refused before
+the first control unless ``force_large``.
 """
 
 from __future__ import annotations
@@ -25,11 +28,14 @@ from repik.errors import InputError, RepikError, SingularityError
 from repik.experiment.controls import ControlSpec
 from repik.experiment.fields import plain
 from repik.experiment.spec import Experiment
+from repik.limits import require_memory
 from repik.region import Box
 from repik.repeatability.lie_bracket import check_lie_bracket
+from repik.simulation.budget import adaptive_bytes, fixed_bytes
 from repik.simulation.fixed import simulate_fixed
 from repik.simulation.measures import RESULT_KEYS, CycleMeasures, cycle_measures
-from repik.simulation.simulate import SimulationResult, simulate
+from repik.simulation.simulate import SAMPLES_PER_SEGMENT, SimulationResult, simulate
+from repik.simulation.tableaus import TABLEAUS
 from repik.simulation.watch import LimitReport
 
 LBC_HALF_WIDTH = 0.1
@@ -126,30 +132,57 @@ def lbc_region(experiment: Experiment) -> Box:
     return Box(experiment.q0 - LBC_HALF_WIDTH, experiment.q0 + LBC_HALF_WIDTH)
 
 
+def run_bytes(experiment: Experiment) -> int:
+    """Peak bytes of the simulations of :func:`run_experiment`: every control's samples
+    (:func:`~repik.simulation.budget.adaptive_bytes` or
+    :func:`~repik.simulation.budget.fixed_bytes`), all kept at once."""
+    arm, pieces, cycles = experiment.manipulator, experiment.path.n_pieces, experiment.cycles
+    settings = experiment.integrator
+    if settings.fixed_step:
+        stages = TABLEAUS[settings.method].stages
+        one = fixed_bytes(cycles, settings.steps_per_cycle, pieces, arm.n, arm.m, arm.r, stages)
+    else:
+        one = adaptive_bytes(cycles, pieces, SAMPLES_PER_SEGMENT, arm.n, arm.m, arm.r)
+    return one * len(experiment.controls)
+
+
 def run_experiment(
-    experiment: Experiment, *, progress: Callable[[str], None] | None = None
+    experiment: Experiment,
+    *,
+    progress: Callable[[str], None] | None = None,
+    force_large: bool = False,
 ) -> ExperimentResult:
     """Simulate and test every control of ``experiment``; ``progress`` receives status lines.
+    A run whose :func:`run_bytes` exceeds the free memory is refused before the first
+    control (an :class:`~repik.errors.InputError`) unless ``force_large``.
 
     A control that meets a singularity does not stop the others: its
     :class:`ControlResult` records the error (the control's name in front) and where it
     stopped, and :attr:`ExperimentResult.failures` lists it.
     """
     say = progress or _silent
+    require_memory(
+        run_bytes(experiment),
+        f"{len(experiment.controls)} control(s) × {experiment.cycles} cycle(s) of "
+        f"{experiment.path.n_pieces} piece(s)",
+        force=force_large,
+    )
     for note in experiment.notes:
         say(f"note: {note}")
     tip = ", ".join(f"{x:.6g}" for x in experiment.manipulator.fk(experiment.q0))
     say(f"f(q0) = [{tip}]; the path is {experiment.path.length:.6g} m long, closed")
-    results = tuple(_run_control(experiment, control, say) for control in experiment.controls)
+    results = tuple(
+        _run_control(experiment, control, say, force_large) for control in experiment.controls
+    )
     return ExperimentResult(experiment, results)
 
 
 def _run_control(
-    experiment: Experiment, control: ControlSpec, say: Callable[[str], None]
+    experiment: Experiment, control: ControlSpec, say: Callable[[str], None], force_large: bool
 ) -> ControlResult:
     say(f"{control.name}: simulating {experiment.cycles} cycle(s) of {experiment.path!r}")
     try:
-        simulation = _simulate(experiment, control)
+        simulation = _simulate(experiment, control, force_large)
     except RepikError as exc:  # a singularity on the way, or an inverse undefined there
         message = f"control {control.name!r}: {exc}"
         say(f"{control.name}: FAILED: {exc}")
@@ -208,7 +241,7 @@ def _left_region(control: ControlSpec, simulation: SimulationResult) -> float | 
     return None if leaving is None else float(simulation.s[leaving[0]])
 
 
-def _simulate(experiment: Experiment, control: ControlSpec) -> SimulationResult:
+def _simulate(experiment: Experiment, control: ControlSpec, force: bool) -> SimulationResult:
     """The control's simulation by the experiment's adaptive or fixed-step integrator."""
     settings = experiment.integrator
     if settings.fixed_step:
@@ -221,6 +254,7 @@ def _simulate(experiment: Experiment, control: ControlSpec) -> SimulationResult:
             method=settings.method,
             steps_per_cycle=settings.steps_per_cycle,
             stop_at_limit=experiment.stop_at_limit,
+            force_large=force,
         )
     return simulate(
         control.inverse,
@@ -233,6 +267,7 @@ def _simulate(experiment: Experiment, control: ControlSpec) -> SimulationResult:
         atol=settings.atol,
         feedback=control.feedback,
         stop_at_limit=experiment.stop_at_limit,
+        force_large=force,
     )
 
 
