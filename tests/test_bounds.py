@@ -283,3 +283,104 @@ def test_max_input_mib_is_in_the_help(capsys: pytest.CaptureFixture[str]) -> Non
     text = " ".join(capsys.readouterr().out.split())
     assert "--max-input-mib N" in text and "REPIK_MAX_INPUT_MIB=N" in text
     assert "4 MiB of TOML" in text and "256 MiB of starts" in text
+
+
+# --- the sizes of the hostile-input report, through files --------------------------------
+
+
+def replaced(tmp_path: Path, example: str, old: str, new: str) -> str:
+    text = (EXAMPLES / example).read_text(encoding="utf-8")
+    assert old in text
+    path = tmp_path / f"big-{example}"
+    path.write_text(text.replace(old, new, 1), encoding="utf-8")
+    return str(path)
+
+
+@pytest.mark.parametrize(
+    ("command", "example", "old", "new", "pattern"),
+    [
+        (  # 10⁶ + … functions: counted, never listed
+            "design",
+            "ppr_design.toml",
+            "degree = 7",
+            "degree = 1000000",
+            r"basis\[2\]\.degree: degree 1000000 in 1 joint\(s\) gives 999999 functions, more "
+            r"than the 5000 a basis may have",
+        ),
+        (
+            "design",
+            "ppr_design.toml",
+            'kind = "linear"                  # constant gradients e_1 … e_n',
+            'kind = "trigonometric"\njoints = ["q3"]\norder = 100000000',
+            r"basis\[1\]\.order: .* gives \d+ functions, more than the 5000 a basis may have",
+        ),
+        (
+            "design",
+            "ppr_design.toml",
+            "points = 24",
+            "points = 100000",
+            r"\[quadrature\]\.points: at most 1024 Gauss–Legendre nodes per joint",
+        ),
+        (
+            "run",
+            "three_link_circle.toml",
+            'joints = "RRR"',
+            'joints = "' + "R" * 300_000 + '"',
+            r"\[robot\]\.joints: at most 64 joints, got 300000",
+        ),
+        (
+            "check",
+            "ppr_check.toml",
+            "radius = 0.05",
+            "radius = 1e6",
+            r"\[check\]\.radius: .*100",
+        ),
+    ],
+)
+def test_the_reported_sizes_are_one_line_at_once(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    command: str,
+    example: str,
+    old: str,
+    new: str,
+    pattern: str,
+) -> None:
+    out = tmp_path / "out"
+    file = replaced(tmp_path, example, old, new)
+    began = time.perf_counter()
+    one_line_exit_2(capsys, [command, file, "--out", str(out)], pattern)
+    assert time.perf_counter() - began < 2.0 and not out.exists()
+
+
+def test_a_urdf_of_many_links_is_read_in_linear_time() -> None:
+    """20 000 links beside a 3-joint chain: pairwise name checks would take minutes."""
+    from repik.manipulators.urdf import load_urdf
+
+    def joint(name: str, parent: str, child: str) -> str:
+        return (
+            f'<joint name="{name}" type="revolute"><parent link="{parent}"/>'
+            f'<child link="{child}"/><origin xyz="0 0 1" rpy="0 0 0"/><axis xyz="0 0 1"/>'
+            '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+        )
+
+    links = "".join(f'<link name="l{i}"/>' for i in range(20_000))
+    chain = joint("j1", "l0", "l1") + joint("j2", "l1", "l2") + joint("j3", "l2", "l3")
+    began = time.perf_counter()
+    text = f'<robot name="wide">{links}{chain}</robot>'
+    arm = load_urdf(text, base="l0", tip="l3", task=["x", "y"])
+    assert arm.n == 3 and time.perf_counter() - began < 5.0
+
+
+def test_memory_error_is_one_line(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import repik.experiment
+
+    def exhausted(*args: object) -> None:
+        raise MemoryError
+
+    monkeypatch.setattr(repik.experiment, "load_experiment", exhausted)
+    one_line_exit_2(
+        capsys, ["inspect", str(EXAMPLES / "ppr_square.toml")], "out of memory: the job is too"
+    )
