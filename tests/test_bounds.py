@@ -5,6 +5,7 @@ checked before any work: a huge value ends in one line within a fraction of a se
 from __future__ import annotations
 
 import re
+import sys
 import time
 from collections.abc import Callable
 from functools import cache
@@ -384,3 +385,27 @@ def test_memory_error_is_one_line(
     one_line_exit_2(
         capsys, ["inspect", str(EXAMPLES / "ppr_square.toml")], "out of memory: the job is too"
     )
+
+
+def test_library_warnings_stay_off_stderr_unless_debug(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import warnings
+
+    import repik.experiment
+
+    def noisy(*args: object) -> None:
+        warnings.warn("overflow encountered in exp", RuntimeWarning, stacklevel=1)
+        raise InputError("bad.toml: [path].speed: must be in [1e-06, 1000]")
+
+    def show(message: object, category: type, *args: object, **kwargs: object) -> None:
+        print(f"{category.__name__}: {message}", file=sys.stderr)  # as Python would
+
+    monkeypatch.setattr(repik.experiment, "load_experiment", noisy)
+    monkeypatch.setattr(warnings, "showwarning", show)
+    argv = ["inspect", str(EXAMPLES / "ppr_square.toml")]
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")  # what a user's Python does (pytest records them)
+        one_line_exit_2(capsys, argv, r"^repik: error: bad\.toml: \[path\]\.speed")
+        assert main(["--debug", *argv]) == 2
+    assert "RuntimeWarning: overflow encountered in exp" in capsys.readouterr().err
