@@ -283,72 +283,67 @@ def test_max_input_mib_is_in_the_help(capsys: pytest.CaptureFixture[str]) -> Non
         main(["--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "--max-input-mib N" in text and "REPIK_MAX_INPUT_MIB=N" in text
-    assert "4 MiB of TOML" in text and "256 MiB of starts" in text
+    assert "TOML files 4 MiB" in text and "starts files 256 MiB" in text
 
 
 # --- the sizes of the hostile-input report, through files --------------------------------
 
 
-def replaced(tmp_path: Path, example: str, old: str, new: str) -> str:
+def replaced(tmp_path: Path, example: str, edits: list[tuple[str, str]]) -> str:
     text = (EXAMPLES / example).read_text(encoding="utf-8")
-    assert old in text
+    for old, new in edits:
+        assert old in text
+        text = text.replace(old, new, 1)
     path = tmp_path / f"big-{example}"
-    path.write_text(text.replace(old, new, 1), encoding="utf-8")
+    path.write_text(text, encoding="utf-8")
     return str(path)
 
 
-@pytest.mark.parametrize(
-    ("command", "example", "old", "new", "pattern"),
-    [
-        (  # 10⁶ + … functions: counted, never listed
-            "design",
-            "ppr_design.toml",
-            "degree = 7",
-            "degree = 1000000",
-            r"basis\[2\]\.degree: degree 1000000 in 1 joint\(s\) gives 999999 functions, more "
-            r"than the 5000 a basis may have",
-        ),
-        (
-            "design",
-            "ppr_design.toml",
-            'kind = "linear"                  # constant gradients e_1 … e_n',
-            'kind = "trigonometric"\njoints = ["q3"]\norder = 100000000',
-            r"basis\[1\]\.order: .* gives \d+ functions, more than the 5000 a basis may have",
-        ),
-        (
-            "design",
-            "ppr_design.toml",
-            "points = 24",
-            "points = 100000",
-            r"\[quadrature\]\.points: at most 1024 Gauss–Legendre nodes per joint",
-        ),
-        (
-            "run",
-            "three_link_circle.toml",
-            'joints = "RRR"',
-            'joints = "' + "R" * 300_000 + '"',
-            r"\[robot\]\.joints: at most 64 joints, got 300000",
-        ),
-        (
-            "check",
-            "ppr_check.toml",
-            "radius = 0.05",
-            "radius = 1e6",
-            r"\[check\]\.radius: .*100",
-        ),
-    ],
-)
+SIZES = {  # the hostile-input report's sizes, each in a copy of an example
+    "degree": (
+        "design",
+        "ppr_design.toml",
+        [("degree = 7", "degree = 1000000")],  # 10⁶ functions: counted, never listed
+        r"basis\[2\]\.degree: degree 1000000 in 1 joint\(s\) gives 999999 functions, more "
+        r"than the 5000 a basis may have",
+    ),
+    "order": (
+        "design",
+        "ppr_design.toml",
+        [('kind = "linear" ', 'kind = "trigonometric"\njoints = ["q3"]\norder = 100000000\n#')],
+        r"basis\[1\]\.order: .* gives \d+ functions, more than the 5000 a basis may have",
+    ),
+    "Gauss-Legendre points": (  # one free joint (θ₃): the node count alone would pass
+        "design",
+        "ppr_design.toml",
+        [
+            ("upper = [1.0, 1.0,", "upper = [0.0, 0.0,"),
+            ("points = 24", "points = 100000"),
+        ],
+        r"\[quadrature\]\.points: at most 1024 Gauss–Legendre nodes per joint",
+    ),
+    "joints": (
+        "run",
+        "three_link_circle.toml",
+        [('joints = "RRR"', 'joints = "' + "R" * 300_000 + '"')],
+        r"\[robot\]\.joints: at most 64 joints, got 300000",
+    ),
+    "check radius": (
+        "check",
+        "ppr_check.toml",
+        [("radius = 0.05", "radius = 1e6")],
+        r"\[check\]\.radius: .*100",
+    ),
+}
+
+
+@pytest.mark.parametrize("size", list(SIZES))
 def test_the_reported_sizes_are_one_line_at_once(
-    tmp_path: Path,
-    capsys: pytest.CaptureFixture[str],
-    command: str,
-    example: str,
-    old: str,
-    new: str,
-    pattern: str,
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], size: str
 ) -> None:
+    command, example, edits, pattern = SIZES[size]
     out = tmp_path / "out"
-    file = replaced(tmp_path, example, old, new)
+    file = replaced(tmp_path, example, edits)
     began = time.perf_counter()
     one_line_exit_2(capsys, [command, file, "--out", str(out)], pattern)
     assert time.perf_counter() - began < 2.0 and not out.exists()

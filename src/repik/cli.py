@@ -89,7 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="show library warnings, and the traceback of an internal error",
     )
-    caps = ", ".join(f"{mib} MiB of {kind}" for kind, mib in INPUT_CAPS.items())
+    caps = ", ".join(f"{kind} files {mib} MiB" for kind, mib in INPUT_CAPS.items())
     parser.add_argument(
         "--max-input-mib",
         metavar="N",

@@ -170,12 +170,12 @@ def parse_design_spec(
     rule = quad.choice("rule", ("auto", *RULES), "auto")
     points = quad.integer("points", minimum=1, maximum=MAX_POINTS) if "points" in quad else None
     if points is not None and region.rule_for(rule) == "gauss-legendre":
+        with quad.building("points"):
+            region.check_tensor(points)  # refused by counting, before any node is built
         if points > MAX_GAUSS_POINTS:
             raise quad.error(
                 "points", f"at most {MAX_GAUSS_POINTS} Gauss–Legendre nodes per joint"
             )
-        with quad.building("points"):
-            region.check_tensor(points)  # refused by counting, before any node is built
     seed = quad.integer("seed", 0)
     opt = optional(root, "optimiser")
     opt.only(("starts",))
