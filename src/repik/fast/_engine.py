@@ -1,7 +1,8 @@
 """One evaluation of ``q̇ = G(q) ẋ`` on a chunk of ``LANES`` configurations, and its status.
 
 :func:`evaluate` runs the fused pipeline (kinematics, Jacobian, LDLᵀ of ``J B``,
-gradient field and projected correction for augmented inverses) and decides, per lane,
+gradient field, or the extended Jacobian's row of :mod:`._extended`, and projected
+correction for augmented inverses) and decides, per lane,
 whether ``G`` exists, with repik's criterion ``margin(q) ≥ singularity_tol``:
 
 1. cheap lower bounds on the squared margins come out of the factorisations
@@ -30,8 +31,9 @@ import numpy as np
 
 from repik.fast._exact import margin as jacobi_margin
 from repik.fast._exact import solve as jacobi_solve
+from repik.fast._extended import run_tape, stationarity_gradient
 from repik.fast._kinematics import angles, forward, jacobian
-from repik.fast._lanes import JIT, Array, Ints, L, at
+from repik.fast._lanes import JIT, LANES, Array, Ints, L, at
 from repik.fast._linalg import (
     GRAM_JOINTS,
     apply_augmented,
@@ -51,7 +53,7 @@ UNSURE = 3.0  # status of a lane the screen leaves to the exact margin
 Params = namedtuple(
     "Params",
     "n m r mode nft ntab nent tol lam_w prismatic rows lmax kmax toff mptr mslot optr oidx "
-    "geo winv v0 coef center scale linvt damping2 gain rest",
+    "geo winv v0 coef center scale linvt damping2 gain rest nreg tape tout tconst",
 )
 Workspace = namedtuple(
     "Workspace", "Y SC AO T JF B A D LI LB X Z W1 QD V PV G DG LG WA WB FT ST AL"
@@ -99,6 +101,10 @@ def unpack(F: Array, I: Ints) -> Params:
         scalars[2],
         scalars[3],
         floats(8),
+        I[7],
+        ints(9),
+        ints(10),
+        floats(9),
     )
 
 
@@ -190,6 +196,8 @@ def evaluate(P: Params, ws: Workspace, given: bool) -> None:
     factor_pinv(
         ws.JF, P.rows, P.n, P.winv, weighted, P.lam_w, P.damping2, ws.B, ws.A, ws.D, ws.LI, ws.LB
     )
+    if P.mode == 3:
+        _extended_field(P, ws)
     if P.mode == 2:
         gradient_field(
             ws.Y,
@@ -212,6 +220,7 @@ def evaluate(P: Params, ws: Workspace, given: bool) -> None:
             ws.FT,
             ws.V,
         )
+    if P.mode >= 2:
         factor_augmented(
             ws.JF, P.rows, P.n, P.r, ws.LI, ws.D, ws.V, ws.PV, ws.G, ws.DG, ws.LG, ws.WA, ws.LB
         )
@@ -247,7 +256,7 @@ def apply(P: Params, ws: Workspace, bias: bool) -> None:
                 ws.X[o + lane] -= P.gain * ws.Z[o + lane]
     solve_spd(ws.LI, ws.D, P.m, ws.X, ws.Z, ws.W1)
     times_B(ws.JF, P.rows, P.n, ws.B, P.mode == 1, ws.Z, ws.QD)
-    if P.mode == 2:
+    if P.mode >= 2:
         apply_augmented(P.n, P.r, ws.V, ws.PV, ws.LG, ws.DG, ws.QD, ws.WB)
     probe = ws.W1[: at(1)]  # Σ_j 0·q̇_j: NaN exactly where a component is not finite
     for lane in range(L):
@@ -271,6 +280,23 @@ def apply(P: Params, ws: Workspace, bias: bool) -> None:
             o, rest = at(j), P.gain * P.rest[j]
             for lane in range(L):
                 ws.QD[o + lane] += rest - P.gain * ws.Y[o + lane]
+
+
+@numba.njit(**JIT)
+def _extended_field(P: Params, ws: Workspace) -> None:
+    """``ws.V = ∇h`` of the extended Jacobian (:mod:`._extended`) in every lane: the tape
+    over the lanes in ``ws.FT``, then the row lane by lane."""
+    for j in range(P.n):
+        o = at(j)
+        for lane in range(L):
+            ws.FT[o + lane] = ws.Y[o + lane]
+    K, C = P.tape.shape[0] // 3, P.tconst.shape[0]
+    run_tape(P.tape, 0, K, P.tconst, 0, C, ws.FT, 0, LANES, LANES, P.n)
+    for lane in range(LANES):
+        stationarity_gradient(
+            ws.JF, lane, ws.LI, lane, ws.D, lane, ws.FT, lane, LANES, P.rows, 0, P.prismatic, 0,
+            P.tout, 0, P.n, P.m, P.nreg, ws.V, lane,
+        )  # fmt: skip
 
 
 @numba.njit(**JIT)

@@ -4,11 +4,14 @@ Two flat arrays keep the compiled entry points' argument lists short (numba's di
 cost grows with every argument). :func:`pack` writes the sections below;
 :func:`repik.fast._engine.unpack` reads them back as views.
 
-Integer header ``I[0:8]``: ``n, m, r, mode`` (0 pseudoinverse, 1 weighted, 2 augmented;
+Integer header ``I[0:8]``: ``n, m, r, mode`` (0 pseudoinverse, 1 weighted, 2 augmented,
+3 the extended Jacobian: augmented, ``∇h`` from :mod:`repik.fast._extended` and the
+expression tape of ``∇φ, ∇²φ`` in the sections ``tape`` (``K × 3``), ``tout``, ``tconst``;
 with ``scalars = [tol, λ_min(W), λ², k]`` a damping ``λ² > 0`` makes mode 0 damped least
 squares and a gain ``k > 0`` makes mode 0 or 1 the posture task about ``rest``),
-``nft`` (value slots: factor tables and monomials), ``ntab`` (factor-table slots), ``E``
-(gradient-field entries; :mod:`repik.fast._tables`), 0.
+``nft`` (value slots: factor tables and monomials, or the tape's registers and its
+scratch), ``ntab`` (factor-table slots), ``E`` (gradient-field entries;
+:mod:`repik.fast._tables`), ``nreg`` (the tape's registers, else 0).
 ``I[8 + 2k], I[9 + 2k]`` bound int section ``k`` of :data:`INT_SECTIONS` in ``I``;
 ``I[32 + 2k], I[33 + 2k]`` bound float section ``k`` of :data:`FLOAT_SECTIONS` in ``F``.
 """
@@ -20,11 +23,19 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from repik._validation import FloatArray
+from repik.fast._extended import scratch
+from repik.fast._tape import Tape
 from repik.fast.model import ChainModel, IntArray
 
-INT_SECTIONS = ("prismatic", "rows", "lmax", "kmax", "toff", "mptr", "mslot", "optr", "oidx")
-FLOAT_SECTIONS = ("geo", "winv", "scalars", "v0", "coef", "center", "scale", "linvt", "rest")
-MODES = {"pseudoinverse": 0, "weighted": 1, "augmented": 2}
+INT_SECTIONS = (
+    *("prismatic", "rows", "lmax", "kmax", "toff", "mptr", "mslot", "optr", "oidx"),
+    *("tape", "tout"),
+)
+FLOAT_SECTIONS = (
+    *("geo", "winv", "scalars", "v0", "coef", "center", "scale", "linvt", "rest"),
+    "tconst",
+)
+MODES = {"pseudoinverse": 0, "weighted": 1, "augmented": 2, "extended": 3}
 HEADER = 56
 
 
@@ -52,11 +63,13 @@ def pack(
     damping: float = 0.0,
     gain: float = 0.0,
     rest: FloatArray | None = None,
+    tape: Tape | None = None,
 ) -> tuple[FloatArray, IntArray]:
     """``(F, I)`` for the chain ``model`` and one inverse (see the module docstring):
     ``damping`` ``λ`` of damped least squares (mode ``"pseudoinverse"``), ``gain`` ``k``
     and ``rest`` ``q_rest (n,)`` of the posture task (mode ``"pseudoinverse"`` or
-    ``"weighted"``); zero for neither."""
+    ``"weighted"``); zero for neither; ``tape`` the objective's ``∇φ, ∇²φ`` (mode
+    ``"extended"``, with ``gradients`` a zero ``Field`` of one column)."""
     n, m = model.n, model.m
     r = 0 if gradients is None else gradients.v0.shape[1]
     W = np.eye(n) if W is None else W
@@ -75,6 +88,8 @@ def pack(
         "mslot": g.tables.get("mslot", np.zeros(0, dtype=np.int64)),
         "optr": g.tables.get("optr", np.zeros(r * n + 1, dtype=np.int64)),
         "oidx": g.tables.get("oidx", np.zeros(0, dtype=np.int64)),
+        "tape": np.zeros(0, dtype=np.int64) if tape is None else tape.code,
+        "tout": np.zeros(0, dtype=np.int64) if tape is None else tape.outputs,
     }
     floats: dict[str, FloatArray] = {
         "geo": model.geo,
@@ -86,8 +101,13 @@ def pack(
         "scale": g.scale if g.scale is not None else np.ones(n),
         "linvt": np.asarray(np.linalg.inv(L).T, dtype=np.float64),
         "rest": np.zeros(n) if rest is None else rest,
+        "tconst": np.zeros(0) if tape is None else tape.constants,
     }
-    header = [n, m, r, MODES[mode], g.ntab + g.nmon, g.ntab, E, 0]
+    nft, nreg = g.ntab + g.nmon, 0
+    if tape is not None:
+        nreg = tape.registers
+        nft = nreg + scratch(n, model.m)
+    header = [n, m, r, MODES[mode], nft, g.ntab, E, nreg]
     I = np.zeros(HEADER, dtype=np.int64)
     I[:8] = header
     int_parts: list[IntArray] = []

@@ -3,7 +3,8 @@
 The same arithmetic as the lane kernels (:mod:`._kinematics`, :mod:`._linalg`,
 :mod:`._terms`) on a single configuration, without the ``LANES``-wide chunk: forward
 kinematics and Jacobian, LDLᵀ of ``A = J B`` with ``U⁻¹``, and for gradients the
-projected correction ``q̇ = q₀ + P V̂ c``, ``(V̂ᵀ P V̂) c = −V̂ᵀ q₀``; damped least squares
+projected correction ``q̇ = q₀ + P V̂ c``, ``(V̂ᵀ P V̂) c = −V̂ᵀ q₀`` (``V`` from the
+gradient field, or the extended Jacobian's row of :mod:`._extended`); damped least squares
 adds ``λ²`` to the diagonal of ``A``, and the posture task solves with
 ``ẋ − k J (q_rest − q)`` and adds ``k (q_rest − q)``. It decides only the
 clearly regular configurations (the cheap bounds of :mod:`._engine` pass and ``q̇`` is
@@ -27,6 +28,7 @@ import numba
 import numpy as np
 
 from repik.fast._engine import CANDIDATE, EPS, SLACK
+from repik.fast._extended import run_tape, stationarity_gradient
 from repik.fast._lanes import Array, Ints, JitOptions
 from repik.fast._sincos import sincos
 
@@ -39,8 +41,8 @@ JIT: JitOptions = {
 }
 
 # sections of :func:`repik.fast._pack.pack`: INT_SECTIONS and FLOAT_SECTIONS, in order
-PRISMATIC, ROWS, LMAX, KMAX, TOFF, MPTR, MSLOT, OPTR, OIDX = range(9)
-GEO, WINV, SCALARS, V0, COEF, CENTER, SCALE, LINVT, REST = range(9)
+PRISMATIC, ROWS, LMAX, KMAX, TOFF, MPTR, MSLOT, OPTR, OIDX, TAPE, TOUT = range(11)
+GEO, WINV, SCALARS, V0, COEF, CENTER, SCALE, LINVT, REST, TCONST = range(10)
 
 
 @numba.njit(cache=True, inline="always")
@@ -201,7 +203,7 @@ def _velocity(q: Array, x: Array, out: Array, F: Array, I: Ints, buf: Array) -> 
             buf[U(oS + j)] = w_
         for j in range(n):
             out[U(j)] = buf[U(oS + j)]
-    if mode == 2 and not _augment(q, F, I, buf, oD + 3 * m, oL, out, kin2, floor):
+    if mode >= 2 and not _augment(q, F, I, buf, oD + 3 * m, oL, out, kin2, floor):
         return 1
     if gain > 0.0:  # + k (q_rest − q)
         rest = _floats(I, REST)
@@ -293,7 +295,10 @@ def _augment(
     oX = oFT + nft
     k = m + r  # x, y, W: m slots each, or r for the solve with Γ
     ox, oy, oW = oX, oX + k, oX + 2 * k
-    _field(q, F, I, buf, oV, oFT)
+    if I[3] == 3:  # the extended Jacobian's row (:mod:`._extended`)
+        _extended_field(q, F, I, buf, oV, oFT, oL)
+    else:
+        _field(q, F, I, buf, oV, oFT)
     for c in range(r):
         v, p = oV + c * n, oP + c * n
         nrm = 0.0
@@ -334,6 +339,24 @@ def _augment(
         for c in range(r):
             out[U(j)] += buf[U(oP + c * n + j)] * buf[U(oy + c)]
     return True
+
+
+@numba.njit(**JIT)
+def _extended_field(q: Array, F: Array, I: Ints, buf: Array, oV: int, oFT: int, oL: int) -> None:
+    """``∇h`` of the extended Jacobian at one configuration into ``buf[oV …]``: the tape's
+    registers and scratch at ``buf[oFT …]``, ``U⁻¹`` of ``J Jᵀ`` at ``buf[oL …]``, ``1/d``
+    after it."""
+    n, m, nreg = I[0], I[1], I[7]
+    for j in range(n):
+        buf[U(oFT + j)] = q[U(j)]
+    tape, tconst = _ints(I, TAPE), _floats(I, TCONST)
+    K, C = (I[U(9 + 2 * TAPE)] - tape) // 3, I[U(33 + 2 * TCONST)] - tconst
+    run_tape(I, tape, K, F, tconst, C, buf, oFT, 1, 1, n)
+    rows, prismatic, tout = _ints(I, ROWS), _ints(I, PRISMATIC), _ints(I, TOUT)
+    stationarity_gradient(
+        buf, 0, buf, oL, buf, oL + m * m, buf, oFT, 1, I, rows, I, prismatic, I, tout, n, m,
+        nreg, buf, oV,
+    )  # fmt: skip
 
 
 @numba.njit(**JIT)

@@ -5,11 +5,14 @@ Supported: :class:`~repik.inverses.Pseudoinverse`, :class:`~repik.inverses.Weigh
 :class:`~repik.inverses.PostureInverse` (``q̇ = G_d (ẋ − k J e) + k e``,
 ``e = q_rest − q``, on the factorisation of ``G_d``; :meth:`CompiledInverse.matrix` gives
 ``G_d`` alone, the velocity methods add the bias) and
-:class:`~repik.inverses.AugmentedInverse` with constant gradients, and any inverse
+:class:`~repik.inverses.AugmentedInverse` with constant gradients,
+:class:`~repik.inverses.ExtendedJacobianInverse` for ``r = 1`` (``∇h`` of
+:mod:`repik.fast._extended`, ``∇φ`` and ``∇²φ`` from the objective's expression tape),
+and any inverse
 with a ``gradient_field = (terms: ProductTerms, coefficients (T, r))`` attribute
 (designed inverses, ``V(q) = terms.gradients(q) @ coefficients``), on spatial
 (:class:`~repik.manipulators.SerialChain`) and planar chains. Everything else gives
-``None``, and the caller keeps the NumPy path.
+``None``, and the caller keeps the NumPy path; :func:`unsupported` says why in one line.
 
 Singular configurations (``inverse.margin(q) < inverse.singularity_tol`` or a non-finite
 value; see :mod:`repik.fast._engine` for how the kernels decide it) give NaN rows in
@@ -35,10 +38,12 @@ from repik.fast._pack import Field, pack
 from repik.fast._single import size as single_size
 from repik.fast._single import velocity as single_velocity
 from repik.fast._tables import product_field
-from repik.fast.model import chain_model
+from repik.fast._tape import Tape, expression_tape
+from repik.fast.model import ChainModel, chain_model
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.damped import DampedPseudoinverse
+from repik.inverses.extended import ExtendedJacobianInverse
 from repik.inverses.posture import PostureInverse
 from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
 
@@ -57,6 +62,8 @@ def compiled(inverse: GeneralizedInverse) -> CompiledInverse | None:
         gradients = product_field(terms, np.asarray(coefficients, dtype=np.float64))
         return CompiledInverse(inverse, *pack(model, "augmented", tol, gradients=gradients))
     kind = type(inverse)
+    if isinstance(inverse, ExtendedJacobianInverse) and kind is ExtendedJacobianInverse:
+        return _extended(inverse, model, tol)
     if kind is Pseudoinverse:
         return CompiledInverse(inverse, *pack(model, "pseudoinverse", tol))
     if isinstance(inverse, DampedPseudoinverse) and kind is DampedPseudoinverse:
@@ -79,6 +86,43 @@ def compiled(inverse: GeneralizedInverse) -> CompiledInverse | None:
         V0 = np.stack([f.gradient(zero) for f in inverse.functions], axis=-1)
         return CompiledInverse(inverse, *pack(model, "augmented", tol, gradients=Field(V0)))
     return None
+
+
+def unsupported(inverse: GeneralizedInverse) -> str | None:
+    """Why :func:`compiled` gives ``None`` for ``inverse``, in one line; else ``None``."""
+    arm = inverse.manipulator.name
+    if chain_model(inverse.manipulator) is None:
+        return f"repik.fast compiles spatial and planar chains only, not {arm}"
+    if isinstance(inverse, ExtendedJacobianInverse):
+        if inverse.manipulator.r != 1:
+            return (
+                f"repik.fast compiles the extended Jacobian for r = 1 only "
+                f"({arm} has r = {inverse.manipulator.r})"
+            )
+        if _objective_tape(inverse) is None:
+            phi = inverse.objective
+            return f"repik.fast cannot compile the objective {phi}: an unsupported function"
+    if compiled(inverse) is None:
+        return f"repik.fast does not support {inverse!r}"
+    return None
+
+
+def _objective_tape(inverse: ExtendedJacobianInverse) -> Tape | None:
+    phi = inverse.objective
+    return expression_tape([*phi.gradient_expr, *phi.hessian_expr], inverse.n)
+
+
+def _extended(
+    inverse: ExtendedJacobianInverse, model: ChainModel, tol: float
+) -> CompiledInverse | None:
+    """The extended Jacobian (``r = 1``): mode ``"extended"`` with the tape of ``∇φ, ∇²φ``."""
+    if inverse.manipulator.r != 1:
+        return None
+    tape = _objective_tape(inverse)
+    if tape is None:
+        return None
+    field = Field(np.zeros((inverse.n, 1)))
+    return CompiledInverse(inverse, *pack(model, "extended", tol, gradients=field, tape=tape))
 
 
 class CompiledInverse:

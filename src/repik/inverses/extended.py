@@ -45,9 +45,11 @@ function ``h_j(q1, …, qn)`` and whose value, gradient and Hessian are the numb
 above. So the start check of experiments, ``h`` along simulated paths
 (``SimulationResult.h_variation``) and the level-set figures work as for any
 augmented inverse; symbolic forms (``symbolic()``, the exact bracket check) do not
-exist. The compiled kernels of :mod:`repik.fast` do not support this inverse:
-``repik.fast.compiled`` gives ``None`` and runs, drift maps included, take the NumPy
-path.
+exist. :mod:`repik.fast` compiles this inverse for ``r = 1`` (``∇h`` by the formula
+above, evaluated in :mod:`repik.fast._extended`, with ``(∂_k J) n_J`` summed from the
+twist columns in ``O(n)``); for ``r > 1``, or an objective with a function the
+compiled expression tape lacks, ``repik.fast.compiled`` gives ``None`` and runs, drift
+maps included, take the NumPy path.
 """
 
 from __future__ import annotations

@@ -343,9 +343,11 @@ def _kernel(
 
             return "compiled", compiled_kernel
         if backend == "compiled":
+            from repik.fast.compiled import unsupported  # loads numba, as _compiled did
+
             raise InputError(
-                f"backend 'compiled': no compiled kernel for {inverse!r} (repik.fast does "
-                "not support this inverse); use backend 'auto' or 'numpy'"
+                f"backend 'compiled': no compiled kernel for {inverse!r} "
+                f"({unsupported(inverse)}); use backend 'auto' or 'numpy'"
             )
 
     def numpy_kernel(*args: Any) -> tuple[FloatArray, NDArray[np.int64]]:
