@@ -27,10 +27,11 @@ uniform in start ± :attr:`Settings.box` rad, clipped to the joint limits, proje
 the start pose, as ``repik drift`` draws them; rk8 at :attr:`Settings.map_steps` a
 cycle, with drift_map's step-doubling estimate on 32 starts): median and 95th
 percentile of the drift, the cycle change and the excess at cycle K, and how many
-starts cross a position limit within the K cycles. The extended
-Jacobian runs in NumPy only: the start and :attr:`Settings.ext_starts` of the same starts
-in one batch at :attr:`Settings.ext_steps` (its "from the start" row is that batch's
-first row, without a step-doubling estimate).
+starts cross a position limit within the K cycles. The extended Jacobian is compiled
+(``repik.fast``, r = 1) and runs like the others; where ``repik.fast`` gives no
+compiled form it runs in NumPy: the start and :attr:`Settings.ext_starts` of the same
+starts in one batch at :attr:`Settings.ext_steps` (its "from the start" row is that
+batch's first row, without a step-doubling estimate).
 
 Posture gains make the ODE stiff: a control with gain ``k`` takes at least ``k·T``
 steps a cycle from the start (``k h ≤ 1``) and ``k·T / 3`` in the maps (``k h ≤ 3``,
@@ -297,7 +298,8 @@ def numpy_pair(
     starts: np.ndarray,
     settings: Settings,
 ) -> Row:
-    """The extended Jacobian: the start and ``ext_starts`` starts in one NumPy batch."""
+    """The extended Jacobian without a compiled form: the start and ``ext_starts``
+    starts in one NumPy batch."""
     q = np.vstack([experiment.q0, starts[: settings.ext_starts]])
     batch = integrate_batch(
         inverse,
@@ -380,6 +382,8 @@ def run_task(
     task: str, names: Sequence[str], settings: Settings, say: Callable[[str], None]
 ) -> tuple[list[Row], list[str]]:
     """Every chosen control on one task; the rows and notes (the floor, failures)."""
+    from repik.fast import compiled  # here, not at the top: importing repik.fast loads numba
+
     file = TASKS[task]
     experiment = load_experiment(file).with_cycles(settings.cycles)
     period = experiment.path.length / experiment.speed
@@ -397,7 +401,7 @@ def run_task(
         if "floor" in info:
             notes.append(design_note(info))
         try:
-            if name == "extended":
+            if name == "extended" and compiled(inverse) is None:
                 say(f"{task}/{name}: NumPy, the start and {settings.ext_starts} starts")
                 rows.append(numpy_pair(task, inverse, experiment, starts, settings))
             else:

@@ -1,5 +1,5 @@
 """``inverse = "extended_jacobian"`` in experiment files: ``repik run`` and ``repik drift``
-(the NumPy path, since the compiled engine does not support it), the ``reference`` of
+(compiled by ``repik.fast`` for r = 1, the NumPy path for r > 1), the ``reference`` of
 ``r > 1`` arms defaulting to the start, and bad input ending with exit 2 and one line."""
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ def test_r_above_one_takes_the_start_as_reference_unless_given() -> None:
     np.testing.assert_array_equal(inverse.reference, [0.3, 0.9, 0.7, -0.4])
 
 
-def test_drift_runs_it_on_the_numpy_path(tmp_path: Path) -> None:
+def test_drift_runs_it(tmp_path: Path) -> None:
     file = tmp_path / "planar.toml"
     file.write_text(PLANAR + '\n[integrator]\nmethod = "rk4"\nsteps_per_cycle = 100\n')
     out = tmp_path / "drift"

@@ -135,7 +135,7 @@ def test_algorithmic_singularity_where_n_J_dot_grad_h_vanishes() -> None:
 def test_registry_symbolic_forms_and_the_compiled_engine() -> None:
     inverse = make_inverse("extended_jacobian", panda(), objective="q1*q2")
     assert isinstance(inverse, ExtendedJacobianInverse) and "φ = q1*q2" in repr(inverse)
-    assert compiled(inverse) is None  # the NumPy path runs instead
+    assert compiled(inverse) is not None  # r = 1: tests/fast/test_compiled_extended.py
     (h,) = inverse.stable_surface_functions()
     assert h.expr == sp.Function("h1")(*panda().symbols) and not h.is_linear
     with pytest.raises(SymbolicError):
