@@ -284,8 +284,9 @@ def apply(P: Params, ws: Workspace, bias: bool) -> None:
 
 @numba.njit(**JIT)
 def _extended_field(P: Params, ws: Workspace) -> None:
-    """``ws.V = ∇h`` of the extended Jacobian (:mod:`._extended`) in every lane: the tape
-    over the lanes in ``ws.FT``, then the row lane by lane."""
+    """``ws.V = ∇h`` of the extended Jacobian (:mod:`._extended`) in the live lanes (0 in
+    the dead ones, which are never solved): the tape over the lanes in ``ws.FT``, then the
+    row lane by lane (scalar code: a batch of one start costs one lane, not ``LANES``)."""
     for j in range(P.n):
         o = at(j)
         for lane in range(L):
@@ -293,6 +294,10 @@ def _extended_field(P: Params, ws: Workspace) -> None:
     K, C = P.tape.shape[0] // 3, P.tconst.shape[0]
     run_tape(P.tape, 0, K, P.tconst, 0, C, ws.FT, 0, LANES, LANES, P.n)
     for lane in range(LANES):
+        if ws.AL[lane] == 0.0:
+            for j in range(P.n):
+                ws.V[at(j) + lane] = 0.0
+            continue
         stationarity_gradient(
             ws.JF, lane, ws.LI, lane, ws.D, lane, ws.FT, lane, LANES, P.rows, 0, P.prismatic, 0,
             P.tout, 0, P.n, P.m, P.nreg, ws.V, lane,
