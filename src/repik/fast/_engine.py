@@ -293,6 +293,7 @@ def _extended_field(P: Params, ws: Workspace) -> None:
             ws.FT[o + lane] = ws.Y[o + lane]
     K, C = P.tape.shape[0] // 3, P.tconst.shape[0]
     run_tape(P.tape, 0, K, P.tconst, 0, C, ws.FT, 0, LANES, LANES, P.n)
+    W = np.empty(ws.FT.shape[0] // LANES - P.nreg)  # the row's scratch, one lane at a time
     for lane in range(LANES):
         if ws.AL[lane] == 0.0:
             for j in range(P.n):
@@ -300,7 +301,7 @@ def _extended_field(P: Params, ws: Workspace) -> None:
             continue
         stationarity_gradient(
             ws.JF, lane, ws.LI, lane, ws.D, lane, ws.FT, lane, LANES, P.rows, 0, P.prismatic, 0,
-            P.tout, 0, P.n, P.m, P.nreg, ws.V, lane,
+            P.tout, 0, P.n, P.m, W, 0, ws.V, lane,
         )  # fmt: skip
 
 

@@ -67,7 +67,7 @@ JIT: JitOptions = {
 
 
 def scratch(n: int, m: int) -> int:
-    """Slots :func:`stationarity_gradient` uses after the tape's registers."""
+    """Slots of scratch :func:`stationarity_gradient` uses."""
     return n * m + n + 3 * m + 6
 
 
@@ -149,13 +149,14 @@ def _unary(op: int, x: float) -> float:
 def stationarity_gradient(
     JF: Array, jo: int, LI: Array, lo: int, D: Array, do: int, R: Array, ro: int, s: int,
     rows: Ints, rw: int, prismatic: Ints, pw: int, tout: Ints, tw: int, n: int, m: int,
-    nreg: int, V: Array, vo: int,
+    W: Array, wo: int, V: Array, vo: int,
 ) -> None:  # fmt: skip
     """``V[vo + s k] = ∂h/∂q_k`` (module docstring) from ``J`` (``JF[jo + s (6j + i)]``),
     the LDLᵀ factors of ``J Jᵀ`` (``U⁻¹`` at ``LI[lo + s (i m + k)]``, ``1/d`` at
     ``D[do + s k]``) and the tape's registers ``R[ro + s ·]`` (``∇φ`` and row-major ``∇²φ``
-    at ``tout[tw …]``); scratch: :func:`scratch` slots of ``R`` after ``nreg``."""
-    oM = nreg  # Jᵀ, column-major (n × m), then the Householder vectors
+    at ``tout[tw …]``); scratch: :func:`scratch` consecutive slots ``W[wo …]`` (stride 1
+    even for the lanes: the Householder sweeps stay in one cache-resident block)."""
+    oM = 0  # Jᵀ, column-major (n × m), then the Householder vectors
     oB = oM + n * m  # m: 2/‖v_c‖²
     oZ = oB + m  # n: n_J
     oX = oZ + n  # m: J ∇φ, then m: the half-solve
@@ -163,71 +164,71 @@ def stationarity_gradient(
     for c in range(m):
         rc = rows[U(rw + c)]
         for i in range(n):
-            R[U(ro + s * (oM + c * n + i))] = JF[U(jo + s * (6 * i + rc))]
+            W[U(wo + (oM + c * n + i))] = JF[U(jo + s * (6 * i + rc))]
     for c in range(m):  # Householder QR of Jᵀ
         col = oM + c * n
         nrm = 0.0
         for i in range(c, n):
-            x = R[U(ro + s * (col + i))]
+            x = W[U(wo + (col + i))]
             nrm += x * x
-        x0 = R[U(ro + s * (col + c))]
+        x0 = W[U(wo + (col + c))]
         alpha = -np.sqrt(nrm) if x0 >= 0.0 else np.sqrt(nrm)
-        R[U(ro + s * (col + c))] = x0 - alpha
+        W[U(wo + (col + c))] = x0 - alpha
         vv = 0.0
         for i in range(c, n):
-            x = R[U(ro + s * (col + i))]
+            x = W[U(wo + (col + i))]
             vv += x * x
         beta = 2.0 / vv if vv > 0.0 else 0.0
-        R[U(ro + s * (oB + c))] = beta
+        W[U(wo + (oB + c))] = beta
         for d in range(c + 1, m):
             other = oM + d * n
             t = 0.0
             for i in range(c, n):
-                t += R[U(ro + s * (col + i))] * R[U(ro + s * (other + i))]
+                t += W[U(wo + (col + i))] * W[U(wo + (other + i))]
             t *= beta
             for i in range(c, n):
-                R[U(ro + s * (other + i))] -= t * R[U(ro + s * (col + i))]
+                W[U(wo + (other + i))] -= t * W[U(wo + (col + i))]
     for i in range(n):  # n_J = Q e_n = H_0 … H_{m−1} e_n
-        R[U(ro + s * (oZ + i))] = 1.0 if i == n - 1 else 0.0
+        W[U(wo + (oZ + i))] = 1.0 if i == n - 1 else 0.0
     for c in range(m - 1, -1, -1):
         col = oM + c * n
         t = 0.0
         for i in range(c, n):
-            t += R[U(ro + s * (col + i))] * R[U(ro + s * (oZ + i))]
-        t *= R[U(ro + s * (oB + c))]
+            t += W[U(wo + (col + i))] * W[U(wo + (oZ + i))]
+        t *= W[U(wo + (oB + c))]
         for i in range(c, n):
-            R[U(ro + s * (oZ + i))] -= t * R[U(ro + s * (col + i))]
+            W[U(wo + (oZ + i))] -= t * W[U(wo + (col + i))]
     nrm = 0.0
     for i in range(n):
-        x = R[U(ro + s * (oZ + i))]
+        x = W[U(wo + (oZ + i))]
         nrm += x * x
     inv = 1.0 / np.sqrt(nrm)
     for i in range(n):
-        R[U(ro + s * (oZ + i))] *= inv
+        W[U(wo + (oZ + i))] *= inv
     for i in range(m):  # y = (J Jᵀ)⁻¹ J ∇φ
         rc = rows[U(rw + i)]
         acc = 0.0
         for j in range(n):
             acc += JF[U(jo + s * (6 * j + rc))] * R[U(ro + s * tout[U(tw + j)])]
-        R[U(ro + s * (oX + i))] = acc
+        W[U(wo + (oX + i))] = acc
     for i in range(m):
         acc = 0.0
         for k in range(i + 1):
-            acc += LI[U(lo + s * (i * m + k))] * R[U(ro + s * (oX + k))]
-        R[U(ro + s * (oX + m + i))] = acc * D[U(do + s * i)]
+            acc += LI[U(lo + s * (i * m + k))] * W[U(wo + (oX + k))]
+        W[U(wo + (oX + m + i))] = acc * D[U(do + s * i)]
     for e in range(6):
-        R[U(ro + s * (oY6 + e))] = 0.0
+        W[U(wo + (oY6 + e))] = 0.0
     for k in range(m):
         acc = 0.0
         for i in range(k, m):
-            acc += LI[U(lo + s * (i * m + k))] * R[U(ro + s * (oX + m + i))]
-        R[U(ro + s * (oY6 + rows[U(rw + k)]))] = acc
-    y0, y1, y2 = R[U(ro + s * oY6)], R[U(ro + s * (oY6 + 1))], R[U(ro + s * (oY6 + 2))]
-    y3, y4, y5 = R[U(ro + s * (oY6 + 3))], R[U(ro + s * (oY6 + 4))], R[U(ro + s * (oY6 + 5))]
+            acc += LI[U(lo + s * (i * m + k))] * W[U(wo + (oX + m + i))]
+        W[U(wo + (oY6 + rows[U(rw + k)]))] = acc
+    y0, y1, y2 = W[U(wo + oY6)], W[U(wo + (oY6 + 1))], W[U(wo + (oY6 + 2))]
+    y3, y4, y5 = W[U(wo + (oY6 + 3))], W[U(wo + (oY6 + 4))], W[U(wo + (oY6 + 5))]
     for k in range(n):  # ∇²φ n_J
         acc = 0.0
         for a in range(n):
-            acc += R[U(ro + s * (oZ + a))] * R[U(ro + s * tout[U(tw + n + a * n + k)])]
+            acc += W[U(wo + (oZ + a))] * R[U(ro + s * tout[U(tw + n + a * n + k)])]
         V[U(vo + s * k)] = acc
     sv0 = sv1 = sv2 = sw0 = sw1 = sw2 = 0.0  # S_v(k), S_w(k): columns after k
     for k in range(n - 1, -1, -1):
@@ -239,7 +240,7 @@ def stationarity_gradient(
             t += y3 * (a1 * sw2 - a2 * sw1) + y4 * (a2 * sw0 - a0 * sw2)
             t += y5 * (a0 * sw1 - a1 * sw0)
             V[U(vo + s * k)] -= t
-        nk = R[U(ro + s * (oZ + k))]
+        nk = W[U(wo + (oZ + k))]
         sv0 += nk * JF[U(c6)]
         sv1 += nk * JF[U(c6 + s)]
         sv2 += nk * JF[U(c6 + s * 2)]
@@ -249,7 +250,7 @@ def stationarity_gradient(
     r0 = r1 = r2 = 0.0  # R(k): ω columns up to and including k
     for k in range(n):
         c6 = jo + s * 6 * k
-        nk = R[U(ro + s * (oZ + k))]
+        nk = W[U(wo + (oZ + k))]
         r0 += nk * JF[U(c6 + s * 3)]
         r1 += nk * JF[U(c6 + s * 4)]
         r2 += nk * JF[U(c6 + s * 5)]

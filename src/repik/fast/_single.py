@@ -355,7 +355,7 @@ def _extended_field(q: Array, F: Array, I: Ints, buf: Array, oV: int, oFT: int, 
     rows, prismatic, tout = _ints(I, ROWS), _ints(I, PRISMATIC), _ints(I, TOUT)
     stationarity_gradient(
         buf, 0, buf, oL, buf, oL + m * m, buf, oFT, 1, I, rows, I, prismatic, I, tout, n, m,
-        nreg, buf, oV,
+        buf, oFT + nreg, buf, oV,
     )  # fmt: skip
 
 
