@@ -366,12 +366,11 @@ def _kernel(
 
             return "compiled", compiled_kernel
         if backend == "compiled":
-            from repik.fast.model import unsupported  # here: importing repik.fast loads numba
+            from repik.fast.compiled import unsupported  # loads numba, as _compiled did
 
-            why = unsupported(inverse.manipulator) or "repik.fast does not support this inverse"
             raise InputError(
-                f"backend 'compiled': no compiled kernel for {inverse!r} ({why}); use "
-                "backend 'auto' or 'numpy'"
+                f"backend 'compiled': no compiled kernel for {inverse!r} "
+                f"({unsupported(inverse)}); use backend 'auto' or 'numpy'"
             )
 
     def numpy_kernel(*args: Any) -> tuple[FloatArray, NDArray[np.int64]]:
