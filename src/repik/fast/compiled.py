@@ -140,7 +140,7 @@ class CompiledInverse:
         :class:`~repik.errors.InputError`."""
         Q = self._batch(q, "q", self.n)
         out = np.empty((Q.shape[0], self.n, self.m))
-        batch_matrices(Q, out, self._F, self._I)
+        batch_matrices(_input(Q), out, self._F, self._I)
         return out.reshape((*np.shape(q)[:-1], self.n, self.m))
 
     def velocities(self, q: ArrayLike, xdot: ArrayLike) -> FloatArray:
@@ -154,7 +154,7 @@ class CompiledInverse:
         if X.shape != (Q.shape[0], self.m):
             raise InputError(f"xdot must have shape ({self.m},) or ({Q.shape[0]}, {self.m})")
         out = np.empty((Q.shape[0], self.n))
-        batch_velocities(Q, np.ascontiguousarray(X), out, self._F, self._I)
+        batch_velocities(_input(Q), _input(X), out, self._F, self._I)
         return out
 
     def explicit_rk(
@@ -210,8 +210,9 @@ class CompiledInverse:
             crossed = np.full(Q0.shape[0], -1, dtype=np.int64)
         elif crossed.shape != (Q0.shape[0],) or crossed.dtype != np.int64:
             raise InputError(f"crossed must be an int64 array of shape ({Q0.shape[0]},)")
+        inputs = [_input(v) for v in (Q0, XD, H, A, B_, K)]
         batch_explicit_rk(
-            Q0, XD, H, A, B_, K, states, singular, self._F, self._I, lower, upper, crossed
+            *inputs, states, singular, self._F, self._I, _input(lower), _input(upper), crossed
         )
         return states, singular
 
@@ -226,6 +227,15 @@ class CompiledInverse:
 
     def __repr__(self) -> str:
         return f"<CompiledInverse of {self.inverse!r}>"
+
+
+def _input(array: NDArray[Any]) -> NDArray[Any]:
+    """A read-only C-contiguous view of a kernel's input (the kernels only read it): numba
+    types a read-only array apart from a writeable one, so inputs of both kinds (a frozen
+    result's starts, a caller's own array) would otherwise compile each kernel twice."""
+    view = np.ascontiguousarray(array).view()
+    view.flags.writeable = False
+    return view
 
 
 def _real(value: Any, name: str) -> FloatArray:
