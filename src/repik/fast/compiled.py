@@ -210,9 +210,9 @@ class CompiledInverse:
             crossed = np.full(Q0.shape[0], -1, dtype=np.int64)
         elif crossed.shape != (Q0.shape[0],) or crossed.dtype != np.int64:
             raise InputError(f"crossed must be an int64 array of shape ({Q0.shape[0]},)")
-        inputs = [_input(v) for v in (Q0, XD, H, A, B_, K)]
+        Q0, XD, H, A, B_, K, lower, upper = map(_input, (Q0, XD, H, A, B_, K, lower, upper))
         batch_explicit_rk(
-            *inputs, states, singular, self._F, self._I, _input(lower), _input(upper), crossed
+            Q0, XD, H, A, B_, K, states, singular, self._F, self._I, lower, upper, crossed
         )
         return states, singular
 
