@@ -232,13 +232,26 @@ def test_box_with_one_number_as_the_readme_writes_it(tmp_path: Path) -> None:
     assert np.all(np.abs(starts - q0) <= 0.05)
 
 
+@pytest.fixture(scope="module")
+def one_cycle_square(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """ppr_square.toml over one cycle: what is written, not how long it runs, is tested."""
+    text = (ROOT / "examples" / "ppr_square.toml").read_text(encoding="utf-8")
+    assert "cycles = 5" in text
+    file = tmp_path_factory.mktemp("square") / "ppr_square.toml"
+    file.write_text(text.replace("cycles = 5", "cycles = 1"), encoding="utf-8")
+    return file
+
+
 @pytest.mark.parametrize("failure", [KeyboardInterrupt, OSError, ZeroDivisionError])
 def test_a_command_that_fails_while_writing_leaves_the_old_output(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, failure: type[BaseException]
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    failure: type[BaseException],
+    one_cycle_square: Path,
 ) -> None:
     import repik.report.figures_run
 
-    example = str(ROOT / "examples" / "ppr_square.toml")
+    example = str(one_cycle_square)
     out = tmp_path / "out"
     assert main(["run", example, "--out", str(out), "--quiet", "--no-figures"]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}

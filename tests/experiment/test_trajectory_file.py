@@ -19,6 +19,9 @@ CSV = ROOT / "examples" / "panda_figure8_recorded.csv"
 FIGURE8 = ROOT / "examples" / "panda_figure8.toml"
 
 
+HOLD_Q3 = '[[control]]\nname = "hold-q3"\ninverse = "augmented"\nh = "q3"\n'
+
+
 def case(tmp_path: Path, rows: list[str] | None = None, suffix: str = ".csv") -> Path:
     """The recorded example over one cycle, its CSV replaced by ``rows`` (with header)."""
     lines = CSV.read_text().splitlines()
@@ -37,7 +40,10 @@ def case(tmp_path: Path, rows: list[str] | None = None, suffix: str = ".csv") ->
 def test_a_file_sampled_from_the_expression_path_gives_its_drift(tmp_path: Path) -> None:
     sampled = run_experiment(load_experiment(case(tmp_path)))
     exact_file = tmp_path / "exact.toml"
-    exact_file.write_text(FIGURE8.read_text().replace("cycles = 5", "cycles = 1"))
+    # Only the controls compared below: the feedback controls are independent simulations.
+    figure8 = FIGURE8.read_text()
+    figure8 = figure8[: figure8.index('[[control]]\nname = "pinv-feedback"')] + HOLD_Q3
+    exact_file.write_text(figure8.replace("cycles = 5", "cycles = 1"))
     exact = run_experiment(load_experiment(exact_file))
     assert isinstance(sampled.experiment.path, WaypointPath)
     for name in ("pinv", "hold-q3"):
