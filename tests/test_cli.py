@@ -282,3 +282,16 @@ def test_help_names_the_file_each_command_prints_and_the_default_folder(
         text = " ".join(capsys.readouterr().out.split())
         assert f"print {printed} to standard output" in text
         assert f"default: the file's name with {suffix} for its extension" in text
+
+
+def test_python_dash_m_repik_is_the_repik_command() -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "repik", "schema", "nope"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr.strip().splitlines() == [
+        "repik: error: unknown schema 'nope'; valid choices: check, design, drift, run"
+    ]

@@ -1,0 +1,5 @@
+"""``python -m repik``: the ``repik`` command."""
+
+from repik.cli import main
+
+raise SystemExit(main())
