@@ -403,3 +403,34 @@ def test_reciprocal_and_sqrt_are_their_chebyshev_lines(lo: float, hi: float) -> 
         linear = form.x0[0] + form.g[0, 0] * eps
         assert np.all(np.abs(exact - linear) <= form.r[0])
         assert form.r[0] <= best * (1 + 1e-9) + 1e-13 * np.abs(exact).max()
+
+
+def test_the_ranges_quotient_is_a_lower_bound_of_the_margin() -> None:
+    """By hand on known ranges (``|n·v| ≥ 0.5``, ``‖n‖² ≤ 1.2``, ``‖v‖² ≤ 4``: 0.5/√4.8;
+    a ``n·v`` whose range holds 0 gives 0), and below the margin at dense points of
+    Panda boxes, whose margin is computed here from SVD null vectors."""
+    from repik.design.enclosure import ranges_quotient
+
+    (x,) = variables(np.array([[-1.0]]), np.array([[1.0]]), (0,))
+    dot, n2, v2 = x * 0.5 + 1.0, x * 0.1 + 1.1, x + 3.0
+    assert ranges_quotient(dot, n2, v2)[0] == pytest.approx(0.5 / np.sqrt(4.8), rel=1e-14)
+    assert ranges_quotient(dot, n2, v2)[0] <= 0.5 / np.sqrt(4.8)
+    assert ranges_quotient(x * 2.0 + 1.0, n2, v2)[0] == 0.0
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+    arm, region = panda(), Box(q0 - 0.3, q0 + 0.3)
+    fam = [{"kind": "linear"}, {"kind": "polynomial", "degree": 3}]
+    basis = build_basis(fam, arm.n, region=region, manipulator=arm)
+    a = np.random.default_rng(5).normal(size=basis.size)
+    enclosure = MarginEnclosure.build(arm, basis, a, region)
+    rng = np.random.default_rng(6)
+    centre = region.sample(16, seed=7)
+    half = 0.02 * (region.upper - region.lower)
+    bound, _ = enclosure.lower_bounds(centre - half, centre + half)
+    for k in range(16):
+        q = centre[k] + half * rng.uniform(-1, 1, (200, 7))
+        _, _, vt = np.linalg.svd(arm.jacobian(q))
+        n = vt[:, -1, :]  # the null vector of each J (6 × 7)
+        v = basis.gradients(q) @ a
+        margin = np.abs(np.sum(n * v, axis=-1)) / np.linalg.norm(v, axis=-1)
+        assert bound[k] <= margin.min()
+    assert np.median(bound) > 0  # not vacuous

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from repik._validation import FloatArray
-from repik.design.affine import TINY, AffineForm, total, variables
+from repik.design.affine import EPS, TINY, AffineForm, total, up, variables
 from repik.design.bases import GradientBasis
 from repik.design.enclosure_basis import gradient_forms
 from repik.design.enclosure_kinematics import null_space_rows, supports
@@ -72,21 +72,23 @@ class MarginEnclosure:
 
     def _over(
         self, lower: FloatArray, upper: FloatArray, free: tuple[int, ...]
-    ) -> tuple[AffineForm, FloatArray]:
+    ) -> tuple[AffineForm, FloatArray, FloatArray]:
         with np.errstate(invalid="ignore"):  # ∞·0 in unbounded remainders: NaN, read as ∞
             return self._margin(lower, upper, free)
 
     def _margin(
         self, lower: FloatArray, upper: FloatArray, free: tuple[int, ...]
-    ) -> tuple[AffineForm, FloatArray]:
+    ) -> tuple[AffineForm, FloatArray, FloatArray]:
+        """``m`` as a form, the split reach, and the ranges' quotient bound."""
         q = variables(lower, upper, free)
         n = null_vector(null_space_rows(self.manipulator, q))
         v = gradient_forms(self.terms, self.a, lower, upper, free)
         dot = n.dot(v)
-        norms = (n.norm2() * total([y.square() for y in v])).sqrt()
+        n2, v2 = n.norm2(), total([y.square() for y in v])
         size = np.sqrt(sum(y.x0**2 for y in v))
         moves_v = sum(np.abs(y.g) for y in v) / np.maximum(size, TINY)[:, None]
-        return (dot * np.where(dot.x0 < 0, -1.0, 1.0)) / norms, n.reach + moves_v
+        form = (dot * np.where(dot.x0 < 0, -1.0, 1.0)) / (n2 * v2).sqrt()
+        return form, n.reach + moves_v, ranges_quotient(dot, n2, v2)
 
     def lower_bounds(self, lower: FloatArray, upper: FloatArray) -> tuple[FloatArray, FloatArray]:
         """For boxes ``(B, n)``: a lower bound of ``m`` on each ``(B,)`` and the reach of
@@ -100,9 +102,9 @@ class MarginEnclosure:
         the region's (1 for the relatively widest joint), so such a joint is split in its
         turn."""
         free = self.region.free
-        form, system = self._over(lower, upper, free)
-        bound = form.lower()
-        own = np.where(np.isfinite(bound)[:, None], np.abs(form.g), 0.0)
+        form, system, ratio = self._over(lower, upper, free)
+        own = np.where(np.isfinite(form.lower())[:, None], np.abs(form.g), 0.0)
+        bound = np.maximum(form.lower(), ratio)
         loose = ~np.isfinite(np.asarray(form.r))
         if np.any(loose):
             span = (self.region.upper - self.region.lower)[list(free)]
@@ -116,3 +118,15 @@ class MarginEnclosure:
         """Enclosures ``[lo, hi]`` of ``m`` at the configurations ``q (B, n)``."""
         form = self.over(q, q, ())
         return form.lower(), form.upper()
+
+
+def ranges_quotient(dot: AffineForm, n2: AffineForm, v2: AffineForm) -> FloatArray:
+    """``min |n·v| / √(max ‖n‖² · max ‖v‖²)`` over each box, rounded down: a second lower
+    bound of ``m``, from the ranges alone. It keeps no correlation between ``n·v`` and
+    ``‖v‖``, but takes no reciprocal or root of a form, whose remainders grow with the
+    square of a range (``‖v‖²`` can vary tenfold over a box where ``m`` hardly moves)."""
+    low = np.maximum(np.maximum(dot.lower(), -dot.upper()), 0.0)
+    top = up(n2.upper() * v2.upper())
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = low / up(np.sqrt(top)) * (1 - 4 * EPS)
+    return np.asarray(np.where(np.isfinite(ratio), ratio, 0.0))
