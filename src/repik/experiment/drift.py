@@ -30,7 +30,8 @@ quantiles over the starts that cross and how many do.
 Every start is also measured cycle by cycle from its recorded step boundaries
 (:func:`~repik.simulation.measures.batch_measures`, with the experiment's ``[compare]
 desired`` inverse): ``effort``, ``excess_effort``, ``cycle_change`` and
-``max_tracking_error`` (the last at every :data:`TRACK_STRIDE`-th step and at the
+``max_tracking_error`` (the last at every
+:data:`~repik.experiment.drift_chunk.TRACK_STRIDE`-th step and at the
 piece ends), arrays ``(N, cycles)`` in ``drift.npz`` and quantiles per cycle over the
 completed starts in the summary. The chunks are cut to hold at most
 :data:`TRAJECTORY_BYTES` of recorded states.
@@ -54,12 +55,22 @@ from repik._validation import FloatArray, as_batch, freeze_arrays
 from repik._version import __version__
 from repik.errors import InputError, UnknownNameError
 from repik.experiment.controls import ControlSpec
+from repik.experiment.drift_chunk import (
+    MEASURE_KEYS,
+    SINGULAR_KINDS,
+    ChunkJob,
+    Dispatch,
+    MemorySink,
+    Sink,
+    blocks,
+    run_in_process,
+)
 from repik.experiment.fields import plain
 from repik.experiment.robots import joint_limits
 from repik.experiment.spec import Experiment
 from repik.files import FileReadError, read_input
-from repik.simulation.batch import BatchResult, integrate_batch
-from repik.simulation.measures import RESULT_KEYS, CycleMeasures, batch_measures
+from repik.simulation.batch import integrate_batch
+from repik.simulation.measures import RESULT_KEYS, CycleMeasures
 from repik.simulation.starts import project_starts, sample_box
 from repik.simulation.tableaus import FIXED_METHODS
 
@@ -69,7 +80,6 @@ DEFAULT_METHOD, DEFAULT_STEPS = "rk4", 1000
 CHUNK = 256
 QUANTILES = (5, 25, 50, 75, 95)
 WORST = 5
-TRACK_STRIDE = 10  # steps between the samples of the tracking error (and piece ends)
 TRAJECTORY_BYTES = 2**27  # recorded states per chunk, at most (one start at least)
 
 
@@ -117,6 +127,8 @@ class DriftMap:
     backend: str
     controls: tuple[ControlDrift, ...]
     seconds: float
+    store: str | None = None  # the drift.zarr store of the arrays, None when in memory
+    # (then every control's end_of_cycle is (0, cycles, n): the store holds them)
 
     def __post_init__(self) -> None:
         freeze_arrays(self)
@@ -129,7 +141,10 @@ class DriftMap:
         raise UnknownNameError("control", name, [c.name for c in self.controls])
 
     def arrays(self) -> dict[str, NDArray[Any]]:
-        """The contents of ``drift.npz`` (the control axis first where there is one)."""
+        """The contents of ``drift.npz`` (the control axis first where there is one); a
+        map written to a store (:attr:`store`) has them there, not here."""
+        if self.store is not None:
+            raise InputError(f"this drift map's arrays are in the store {self.store}")
         return {
             "controls": np.array([c.name for c in self.controls]),
             "samples": np.asarray(self.samples),
@@ -215,11 +230,20 @@ def drift_map(
     chunk: int = CHUNK,
     progress: Callable[[str], None] | None = None,
     force_large: bool = False,
+    dispatch: Dispatch | None = None,
+    sink: Sink | None = None,
 ) -> DriftMap:
     """Drift of every control (or the named ``controls``) of ``experiment`` from many
     starts: ``starts: (N, n)`` if given, else ``count`` drawn in ``q0 ± half_width``
     with ``seed``; see the module docstring. The cycles are the experiment's;
-    ``force_large`` goes to :func:`~repik.simulation.batch.integrate_batch`."""
+    ``force_large`` goes to :func:`~repik.simulation.batch.integrate_batch`.
+
+    The starts are cut into blocks of ``chunk`` (fewer where the recorded states would
+    not fit :data:`TRAJECTORY_BYTES`), one task each, run by ``dispatch`` (here, one
+    after the other, by default; :func:`repik.experiment.drift_dask.cluster_dispatch` on
+    a Dask cluster) and written into ``sink`` (in memory by default; a
+    :class:`repik.experiment.drift_store.StoreSink` writes a ``drift.zarr`` store). The
+    map is the same to the bit whatever ``chunk``, ``dispatch`` and ``sink``."""
     say = progress or (lambda message: None)
     if mode not in MODES:
         raise UnknownNameError("drift-map mode", mode, MODES)
@@ -253,10 +277,16 @@ def drift_map(
                 f"note: {control.name}: feedback = {control.feedback:g} 1/s is left out here; "
                 "the fixed-step batches run the open-loop ẋ = ẋ_d"
             )
+    size = trajectory_rows(max(1, chunk), experiment.cycles, steps, arm.n)
+    spans = blocks(len(q), size)
+    if sink is None:
+        sink = MemorySink(len(chosen), len(q), experiment.cycles, arm.n)
     runs, used = [], "numpy"
-    for control in chosen:
-        integrator = (method, steps, backend)
-        run, used = _run(experiment, control, q, valid, mode, integrator, chunk, say, force_large)
+    for index, control in enumerate(chosen):
+        job = ChunkJob(control.name, mode, method, steps, backend, force_large)
+        run, used = _run(
+            experiment, index, q, valid, job, spans, dispatch or run_in_process, sink, say
+        )
         runs.append(run)
     return DriftMap(
         experiment,
@@ -273,6 +303,7 @@ def drift_map(
         used,
         tuple(runs),
         time.perf_counter() - clock,
+        sink.location,
     )
 
 
@@ -377,80 +408,52 @@ def _method(experiment: Experiment) -> tuple[str, int]:
 
 def _run(
     experiment: Experiment,
-    control: ControlSpec,
+    index: int,
     q: FloatArray,
     valid: NDArray[np.bool_],
-    mode: str,
-    integrator: tuple[str, int, str],
-    chunk: int,
+    job: ChunkJob,
+    spans: Sequence[tuple[int, int]],
+    dispatch: Dispatch,
+    sink: Sink,
     say: Callable[[str], None],
-    force: bool,
 ) -> tuple[ControlDrift, str]:
-    """Every valid start of one control, ``chunk`` at a time, progress after each."""
-    method, steps, backend = integrator
-    N, K, n = len(q), experiment.cycles, experiment.manipulator.n
-    end = np.full((N, K, n), np.nan)
-    singular, s_stop = np.zeros(N, dtype=bool), np.full(N, np.nan)
-    rows, first, used, clock = np.flatnonzero(valid), None, "numpy", time.perf_counter()
-    kinds: list[str | None] = [None] * N
-    to_limit = np.full(N, np.nan)
-    has_limits = experiment.manipulator.limits.has_position
-    measured = {key: np.full((N, K), np.nan) for key in (*RESULT_KEYS, "max_joint_speed")}
-    chunk = trajectory_rows(max(1, chunk), K, steps, n)
-    say(f"{control.name}: integrating {len(rows)} start(s), {K} cycle(s) of {method}")
-    for begin in range(0, len(rows), chunk):
-        part = rows[begin : begin + chunk]
-        batch: BatchResult = integrate_batch(
-            control.inverse,
-            experiment.path,
-            q[part],
-            cycles=K,
-            speed=experiment.speed,
-            steps_per_cycle=steps,
-            method=method,
-            backend=backend,
-            relative=mode == "relative",
-            record_steps=True,
-            force_large=force,
-        )
-        measures = batch_measures(batch, experiment.desired, track_stride=TRACK_STRIDE)
-        for key, values in measured.items():
-            values[part] = getattr(measures, key)
-        end[part], singular[part], s_stop[part], used = (
-            batch.end_of_cycle,
-            batch.singular,
-            batch.s_stop,
-            batch.backend,
-        )
-        first = first or next((str(e) for e in batch.errors if e is not None), None)
-        cycle = batch.limit_cycle
-        if cycle is not None:
-            to_limit[part] = np.where(cycle > 0, cycle, np.nan)
-        for row, kind in zip(part, batch.kinds, strict=True):
-            kinds[row] = kind
-        done = begin + len(part)
+    """Every valid start of one control (the ``index``-th of the ``sink``), one block of
+    ``spans`` per task of ``dispatch``, progress as each block completes."""
+    control = experiment.control(job.control)
+    K = experiment.cycles
+    firsts: dict[int, str | None] = {}
+    used, done, total, clock = "numpy", 0, int(valid.sum()), time.perf_counter()
+    say(f"{control.name}: integrating {total} start(s), {K} cycle(s) of {job.method}")
+    for number, (begin, chunk) in enumerate(dispatch(experiment, job, q, valid, spans), 1):
+        sink.write(index, begin, chunk)
+        firsts[begin] = chunk.first_error
+        used, done = chunk.backend if chunk.integrated else used, done + chunk.integrated
         say(
-            f"{control.name}: {done}/{len(rows)} start(s), {K} cycle(s) of {method} at "
-            f"{steps} steps ({time.perf_counter() - clock:.1f} s)"
+            f"{control.name}: {done}/{total} start(s), chunk {number}/{len(spans)}, {K} "
+            f"cycle(s) of {job.method} at {job.steps} steps ({time.perf_counter() - clock:.1f} s)"
         )
-    drift = np.linalg.norm(end - q[:, None], axis=-1)
-    ends = np.concatenate([q[:, None], end], axis=1)
-    measured["cycle_change"] = np.linalg.norm(np.diff(ends, axis=1), axis=-1)
-    error = _integration_error(experiment, control, q, end, mode, integrator, force)
+    first = next((firsts[b] for b in sorted(firsts) if firsts[b] is not None), None)
+    drift = sink.read(index, "drift")
+    error = _integration_error(
+        experiment, control, q, drift, lambda rows: sink.ends(index, rows), job
+    )
+    codes = sink.read(index, "kind")
     result = ControlDrift(
         control.name,
-        end,
+        sink.end_of_cycle(index),
         drift,
-        singular,
-        s_stop,
+        sink.read(index, "singular"),
+        sink.read(index, "s_stop"),
         first,
-        tuple(kinds),
+        tuple(None if k == 0 else SINGULAR_KINDS[k - 1] for k in codes.tolist()),
         error,
-        to_limit if has_limits else None,
+        sink.read(index, "cycles_to_limit")
+        if experiment.manipulator.limits.has_position
+        else None,
         CycleMeasures(
             "pseudoinverse" if experiment.desired is None else experiment.desired.name,
             drift=drift,
-            **measured,
+            **{key: sink.read(index, key) for key in MEASURE_KEYS},
         ),
     )
     return result, used
@@ -460,16 +463,15 @@ def _integration_error(
     experiment: Experiment,
     control: ControlSpec,
     q: FloatArray,
-    end: FloatArray,
-    mode: str,
-    integrator: tuple[str, int, str],
-    force: bool,
+    drift: FloatArray,
+    ends: Callable[[NDArray[np.intp]], FloatArray],
+    job: ChunkJob,
 ) -> FloatArray:
     """Step doubling on up to :data:`ERROR_STARTS` completed starts (evenly spaced):
     ``‖q_end(k; h) − q_end(k; h/2)‖`` per checked start and cycle, ``(S, cycles)``. For a
-    method of order ``p`` that is ``(1 − 2⁻ᵖ)`` times the error of the run itself."""
-    method, steps, backend = integrator
-    done = np.flatnonzero(np.all(np.isfinite(end), axis=(1, 2)))
+    method of order ``p`` that is ``(1 − 2⁻ᵖ)`` times the error of the run itself;
+    ``ends(rows)`` gives the run's ends of cycle of those starts, ``(S, cycles, n)``."""
+    done = np.flatnonzero(np.all(np.isfinite(drift), axis=1))
     if done.size == 0:
         return np.zeros((0, experiment.cycles))
     rows = done[np.linspace(0, done.size - 1, min(ERROR_STARTS, done.size)).astype(int)]
@@ -479,18 +481,17 @@ def _integration_error(
         q[rows],
         cycles=experiment.cycles,
         speed=experiment.speed,
-        steps_per_cycle=2 * steps,
-        method=method,
-        backend=backend,
-        relative=mode == "relative",
-        force_large=force,
+        steps_per_cycle=2 * job.steps,
+        method=job.method,
+        backend=job.backend,
+        relative=job.mode == "relative",
+        force_large=job.force_large,
     )
-    return np.asarray(np.linalg.norm(fine.end_of_cycle - end[rows], axis=-1))
+    return np.asarray(np.linalg.norm(fine.end_of_cycle - ends(rows), axis=-1))
 
 
 ERROR_STARTS = 32  # completed starts rerun at half the step for the error estimate
 BELOW_ERROR = 3.0  # a drift within this many times the error estimate is not resolved
-SINGULAR_KINDS = ("kinematic", "algorithmic", "lost")  # as in BatchResult.kinds
 
 
 def _summary(control: ControlDrift, starts: FloatArray) -> dict[str, Any]:
