@@ -164,7 +164,7 @@ class Sink(Protocol):
 class MemorySink:
     """The :class:`Sink` of an in-memory map: NumPy arrays ``(controls, N, …)``."""
 
-    location = None
+    location: str | None = None
 
     def __init__(self, controls: int, count: int, cycles: int, n: int) -> None:
         self.arrays = {
@@ -179,13 +179,13 @@ class MemorySink:
             self.arrays[key][index, begin : begin + len(values)] = values
 
     def read(self, index: int, key: str) -> NDArray[Any]:
-        return self.arrays[key][index]
+        return np.asarray(self.arrays[key][index])
 
     def ends(self, index: int, rows: NDArray[np.intp]) -> FloatArray:
-        return self.arrays["end_of_cycle"][index, rows]
+        return np.asarray(self.arrays["end_of_cycle"][index, rows])
 
     def end_of_cycle(self, index: int) -> FloatArray:
-        return self.arrays["end_of_cycle"][index]
+        return np.asarray(self.arrays["end_of_cycle"][index])
 
 
 def row_shapes(cycles: int, n: int) -> dict[str, tuple[int, ...]]:
