@@ -153,8 +153,10 @@ def batch_measures(
         Q, X = q[live].reshape(-1, arm.n), np.tile(xdot, (live.size, 1))
         qdot = _velocities(batch.inverse, fast[0], Q, X).reshape(live.size, N, arm.n)
         wanted = _velocities(G_d, fast[1], Q, X).reshape(live.size, N, arm.n)
-        out["E"][live, k] = np.sum(qdot**2, axis=-1) @ w
-        out["X"][live, k] = np.sum((qdot - wanted) ** 2, axis=-1) @ w
+        # Row by row, not ``@ w``: BLAS blocks a matrix product by the batch size, and
+        # a start's numbers must not depend on the batch around it.
+        out["E"][live, k] = np.sum(np.sum(qdot**2, axis=-1) * w, axis=-1)
+        out["X"][live, k] = np.sum(np.sum((qdot - wanted) ** 2, axis=-1) * w, axis=-1)
         out["speed"][live, k] = np.linalg.norm(qdot, axis=-1).max(axis=-1)
         error = arm._task_error(q[live][:, tracked], x_d[live])
         out["track"][live, k] = error.max(axis=-1)
