@@ -357,8 +357,44 @@ def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         metavar=("I", "J"),
         help="the two joints (1…n) of the drift map figure (default: 1 2)",
     )
+    _add_cluster(sub)
     _common(sub, None, command="drift")
     sub.set_defaults(handler=_drift)
+
+
+def _add_cluster(sub: argparse.ArgumentParser) -> None:
+    """``repik drift``'s ``--workers``, ``--scheduler``, ``--chunk`` and ``--zarr``."""
+    from repik.experiment.drift import CHUNK
+    from repik.experiment.drift_dask import CONNECT_TIMEOUT
+    from repik.report.drift_store import STORE_STARTS
+
+    sub.add_argument(
+        "--workers",
+        type=int,
+        metavar="W",
+        help="run the blocks of starts on a local Dask cluster of W single-threaded worker "
+        "processes (default: in this process)",
+    )
+    sub.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run them on the Dask cluster whose scheduler is at ADDRESS (tcp://host:8786); "
+        f"refused if it does not answer within {CONNECT_TIMEOUT:g} s",
+    )
+    sub.add_argument(
+        "--chunk",
+        type=int,
+        default=CHUNK,
+        metavar="C",
+        help=f"starts per block, one task each (default: {CHUNK}); the results do not "
+        "depend on it",
+    )
+    sub.add_argument(
+        "--zarr",
+        action="store_true",
+        help=f"write drift.zarr (a Zarr store, block by block) instead of drift.npz; the "
+        f"default above {STORE_STARTS} starts",
+    )
 
 
 def _bounded(option: str, value: int | None, maximum: int, minimum: int = 1) -> None:
@@ -465,11 +501,16 @@ def _drift(args: argparse.Namespace) -> int:
 
     from repik.experiment import load_experiment
     from repik.experiment.drift import HALF_WIDTH, drift_map, load_starts, trajectory_bytes
+    from repik.experiment.drift_dask import check_cluster_options
+    from repik.report.drift_store import STORE_NAME, STORE_STARTS, StoreSink
+    from repik.report.output import staged_output
     from repik.report.table import drift_table
 
     _bounded("--cycles", args.cycles, MAX_CYCLES)
     _bounded("--starts", args.starts, MAX_STARTS)
     _bounded("--seed", args.seed, 2**63 - 1, minimum=0)
+    _bounded("--chunk", args.chunk, MAX_STARTS)
+    check_cluster_options(args.workers, args.scheduler)
     experiment = load_experiment(args.experiment)
     if args.cycles is not None:
         experiment = experiment.with_cycles(args.cycles)
@@ -493,32 +534,66 @@ def _drift(args: argparse.Namespace) -> int:
     need += trajectory_bytes(experiment, count)
     require_memory(need, f"the results of {count} starts", force=args.force_large)
     out_dir = _default_out(args, args.experiment, OUT_SUFFIXES["drift"])
-    result = drift_map(
-        experiment,
-        starts,
-        count=args.starts or 1,
-        seed=args.seed,
-        mode=args.mode,
-        half_width=HALF_WIDTH if args.box is None else _box(args.box),
-        controls=args.control,
-        progress=_reporter(args),
-        force_large=args.force_large,
-    )
-    data = result.results_dict()
+    store = args.zarr or count > STORE_STARTS
+    with contextlib.ExitStack() as stack:
+        dispatch = _dispatch(args, stack)
+        stage = stack.enter_context(staged_output(out_dir, force=args.force)) if store else None
+        names = args.control or [c.name for c in experiment.controls]
+        sink = None
+        if stage is not None:
+            sink = StoreSink(stage / STORE_NAME, names, count, experiment.cycles, n, args.chunk)
+        result = drift_map(
+            experiment,
+            starts,
+            count=args.starts or 1,
+            seed=args.seed,
+            mode=args.mode,
+            half_width=HALF_WIDTH if args.box is None else _box(args.box),
+            controls=args.control,
+            progress=_reporter(args),
+            force_large=args.force_large,
+            chunk=args.chunk,
+            dispatch=dispatch,
+            sink=sink,
+        )
+        data = result.results_dict()
 
-    def files(out: Path) -> list[Path]:
-        buffer = io.BytesIO()
-        np.savez_compressed(buffer, allow_pickle=False, **result.arrays())
-        written = [write_file(out / "drift.npz", buffer.getvalue())]
-        if not args.no_figures:
-            from repik.report.figures_drift import drift_figures
+        def files(out: Path) -> list[Path]:
+            if isinstance(sink, StoreSink):
+                sink.finish(result)
+                written = [out / STORE_NAME]
+            else:
+                buffer = io.BytesIO()
+                np.savez_compressed(buffer, allow_pickle=False, **result.arrays())
+                written = [write_file(out / "drift.npz", buffer.getvalue())]
+            if not args.no_figures:
+                from repik.report.figures_drift import drift_figures
 
-            _reporter(args)("drawing figures")
-            written += drift_figures(result, out, joints=[j - 1 for j in args.joints])
-        return written
+                _reporter(args)("drawing figures")
+                written += drift_figures(result, out, joints=[j - 1 for j in args.joints])
+            return written
 
-    _write(args, out_dir, data, files, drift_table(result), always=True)
+        if stage is None:
+            _write(args, out_dir, data, files, drift_table(result), always=True)
+            return 0
+        written = _write_into(args, stage, data, files, always=True)
+    _report(args, out_dir, data, drift_table(result), written)
     return 0
+
+
+def _dispatch(args: argparse.Namespace, stack: contextlib.ExitStack) -> Any:
+    """The cluster's dispatch of drift-map blocks (``--workers``, ``--scheduler``), open
+    until ``stack`` closes, or ``None`` for in process."""
+    if args.workers is None and args.scheduler is None:
+        return None
+    from repik.experiment.drift_dask import cluster, cluster_dispatch
+
+    say = _reporter(args)
+    if args.scheduler is None:
+        say(f"starting a local Dask cluster of {args.workers} worker process(es)")
+    else:
+        say(f"connecting to the Dask scheduler at {args.scheduler}")
+    return cluster_dispatch(stack.enter_context(cluster(args.workers, args.scheduler)))
 
 
 def _add_design(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -610,14 +685,42 @@ def _write(
     ``--no-figures``, or ``always``) into ``out_dir`` all at once (staged: nothing is
     written there if one of them fails), then print what was asked."""
     from repik.report.output import staged_output
-    from repik.report.results import dumps
 
     with staged_output(out_dir, force=args.force) as stage:
-        written = [write_file(stage / name, dumps(data))]
-        if always or not args.no_figures:
-            if not always:
-                _reporter(args)("drawing figures")
-            written += figures(stage)
+        written = _write_into(args, stage, data, figures, name, always=always)
+    _report(args, out_dir, data, table, written)
+
+
+def _write_into(
+    args: argparse.Namespace,
+    stage: Path,
+    data: dict[str, Any],
+    figures: Callable[[Path], list[Path]],
+    name: str = "results.json",
+    *,
+    always: bool = False,
+) -> list[Path]:
+    """Write ``data`` and the files of ``figures`` into the staging folder ``stage``."""
+    from repik.report.results import dumps
+
+    written = [write_file(stage / name, dumps(data))]
+    if always or not args.no_figures:
+        if not always:
+            _reporter(args)("drawing figures")
+        written += figures(stage)
+    return written
+
+
+def _report(
+    args: argparse.Namespace,
+    out_dir: str | Path,
+    data: dict[str, Any],
+    table: str,
+    written: list[Path],
+) -> None:
+    """Print ``data`` (``--json``), or the table and what was written (unless ``--quiet``)."""
+    from repik.report.results import dumps
+
     if args.json:
         sys.stdout.write(dumps(data))
     elif not args.quiet:

@@ -242,7 +242,7 @@ def drift_map(
     not fit :data:`TRAJECTORY_BYTES`), one task each, run by ``dispatch`` (here, one
     after the other, by default; :func:`repik.experiment.drift_dask.cluster_dispatch` on
     a Dask cluster) and written into ``sink`` (in memory by default; a
-    :class:`repik.experiment.drift_store.StoreSink` writes a ``drift.zarr`` store). The
+    :class:`repik.report.drift_store.StoreSink` writes a ``drift.zarr`` store). The
     map is the same to the bit whatever ``chunk``, ``dispatch`` and ``sink``."""
     say = progress or (lambda message: None)
     if mode not in MODES:

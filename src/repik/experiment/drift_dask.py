@@ -40,7 +40,7 @@ from repik.experiment.drift_chunk import ChunkJob, Dispatch, DriftChunk, drift_c
 from repik.experiment.fields import plain
 from repik.experiment.spec import Experiment, parse_experiment
 
-CONNECT_TIMEOUT = 10.0  # s: an existing scheduler that does not answer by then is refused
+CONNECT_TIMEOUT = 5.0  # s: an existing scheduler that does not answer by then is refused
 MAX_WORKERS_PER_CPU = 4  # --workers at most this many times the CPUs of this machine
 WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 
@@ -64,9 +64,12 @@ def check_cluster_options(workers: int | None, scheduler: str | None) -> None:
 
 
 @contextlib.contextmanager
-def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
+def cluster(
+    workers: int | None = None, scheduler: str | None = None, *, timeout: float | None = None
+) -> Iterator[Any]:
     """A ``distributed.Client`` on a new ``LocalCluster`` of ``workers`` processes, or on
-    ``scheduler``; closed (the local cluster stopped) when the block ends."""
+    ``scheduler`` (which must answer within ``timeout`` seconds, by default
+    :data:`CONNECT_TIMEOUT`); closed (the local cluster stopped) when the block ends."""
     check_cluster_options(workers, scheduler)
     from distributed import Client, LocalCluster
 
@@ -82,13 +85,14 @@ def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterato
         with local, Client(local, set_as_default=False) as client:
             yield client
         return
+    wait = CONNECT_TIMEOUT if timeout is None else timeout
     try:
-        client = Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)
+        client = Client(scheduler, timeout=wait, set_as_default=False)
     except (OSError, TimeoutError, ValueError, TypeError) as exc:
         reason = " ".join(str(exc).split()) or type(exc).__name__
         raise InputError(
             f"--scheduler {scheduler}: no Dask scheduler answered within "
-            f"{CONNECT_TIMEOUT:g} s ({reason[:200]})"
+            f"{wait:g} s ({reason[:200]})"
         ) from None
     with client:
         yield client

@@ -49,7 +49,8 @@ def staged_output(path: str | Path, *, force: bool = False) -> Iterator[Path]:
     the same file system as ``path`` (inside it when it exists, else beside where it
     will be, links resolved), so the final moves are renames. When the block ends
     normally, every staged name is checked against ``path`` first: a folder of that name
-    there, or (in a folder repik did not create, written into with ``force``) a file of
+    there (but a folder item of a previous run, a ``drift.zarr`` store, which the new
+    one replaces), or (in a folder repik did not create, written into with ``force``) a file of
     that name, refuses the whole output with one line and nothing moved, so a user's
     file is never replaced. Then ``path`` is created, marked as repik's if it is (a
     user's folder written into with ``force`` stays the user's), and each file renamed
@@ -69,23 +70,28 @@ def staged_output(path: str | Path, *, force: bool = False) -> Iterator[Path]:
     try:
         yield stage
         names = sorted(item.name for item in stage.iterdir())
-        _check_names(target, real, names, ours)
+        folders = {name for name in names if (stage / name).is_dir()}
+        _check_names(target, real, names, ours, folders)
         real.mkdir(parents=True, exist_ok=True)
         if ours:
             write_file(real / MARKER, MARKER_TEXT)
         for name in names:
-            os.replace(stage / name, real / name)
+            _move(stage, real, name)
     except OSError as exc:
         raise InputError(f"--out {target}: cannot write there ({exc.strerror})") from None
     finally:
         shutil.rmtree(stage, ignore_errors=True)
 
 
-def _check_names(target: Path, real: Path, names: list[str], ours: bool) -> None:
+def _check_names(
+    target: Path, real: Path, names: list[str], ours: bool, folders: set[str]
+) -> None:
     """Refuse before moving anything if a staged name would replace a folder, or a file
     in a folder that is not repik's."""
     for name in names:
         there = real / name
+        if name in folders and _replaceable_folder(there, ours):
+            continue
         if there.is_dir() and not there.is_symlink():
             raise InputError(f"--out {target}: {name} there is a folder; nothing was written")
         if not ours and (there.exists() or there.is_symlink()):
@@ -93,6 +99,22 @@ def _check_names(target: Path, real: Path, names: list[str], ours: bool) -> None
                 f"--out {target}: {name} already exists in this folder, which repik did not "
                 "create; nothing was written (move it, or choose another folder)"
             )
+
+
+def _replaceable_folder(there: Path, ours: bool) -> bool:
+    """A folder that repik wrote as one output item (a ``drift.zarr`` store, carrying
+    :data:`MARKER`) in a folder of repik's: a new one of that name may replace it."""
+    return ours and there.is_dir() and not there.is_symlink() and (there / MARKER).is_file()
+
+
+def _move(stage: Path, real: Path, name: str) -> None:
+    """Rename ``stage / name`` onto ``real / name``; a folder item replaces the previous
+    one (see :func:`_replaceable_folder`) by moving that into the staging folder first,
+    to be removed with it."""
+    there = real / name
+    if (stage / name).is_dir() and there.is_dir() and not there.is_symlink():
+        os.replace(there, stage / f".previous-{name}")
+    os.replace(stage / name, there)
 
 
 def _existing_ancestor(folder: Path) -> Path:
