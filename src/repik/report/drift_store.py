@@ -7,9 +7,9 @@ cycle ``(C, N, K, n)``, the largest arrays, are never all in memory. The summary
 computed from the store, reading one control's ``(N, K)`` and ``(N,)`` arrays back at a
 time. The store holds the arrays of ``drift.npz`` under the same names and shapes
 (control axis first, Zarr chunks of ``(1, chunk, …)`` starts), the control names in
-its attribute ``controls`` (``drift.npz`` has them as the array ``controls``), and
-``kind``, each start's singularity kind (0 none, else 1 + its index in
-:data:`~repik.experiment.drift_chunk.SINGULAR_KINDS`).
+its attribute ``controls`` (``drift.npz`` has them as the array ``controls``), and two
+more: ``max_joint_speed`` per cycle, and ``kind``, each start's singularity kind (0
+none, else 1 + its index in :data:`~repik.experiment.drift_chunk.SINGULAR_KINDS`).
 
 The store is a folder; it is written inside the command's staging folder (see
 :func:`repik.report.output.staged_output`) and moved into place with the other files,
@@ -20,6 +20,7 @@ carrying the marker of repik's output so that a later run may replace it.
 from __future__ import annotations
 
 import pathlib
+import warnings
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -102,6 +103,8 @@ def read_store(path: str | pathlib.Path) -> dict[str, NDArray[Any]]:
     import zarr
 
     group = zarr.open_group(str(path), mode="r")
-    arrays = {key: np.asarray(array[...]) for key, array in group.arrays()}
+    with warnings.catch_warnings():  # the marker file is not a Zarr node, as intended
+        warnings.simplefilter("ignore")
+        arrays = {key: np.asarray(array[...]) for key, array in group.arrays()}
     arrays["controls"] = np.array(group.attrs["controls"])
     return arrays
