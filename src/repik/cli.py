@@ -1,4 +1,5 @@
-"""The ``repik`` command line: ``reproduce``, ``run``, ``drift``, ``design`` and ``check``.
+"""The ``repik`` command line: ``reproduce``, ``run``, ``drift``, ``design``, ``check``,
+``export`` (and ``inspect``, ``schema``).
 
 Every user error (a :class:`~repik.errors.RepikError`) ends the program with one line
 on standard error and exit status 2, with no traceback and no files written.
@@ -105,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_check(commands)
     _add_inspect(commands)
     _add_schema(commands)
+    _add_export(commands)
     return parser
 
 
@@ -126,6 +128,46 @@ def _example(command: str) -> str:
         f"a minimal input file (every key, with defaults and units: repik schema {command}):"
         f"\n\n{MINIMAL[command]}"
     )
+
+
+def _add_export(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    sub = commands.add_parser(
+        "export",
+        help="export a control as dependency-free C99 (P.h and P.c) for a controller loop",
+        description=(
+            "Write DIR/P.h and DIR/P.c: the control's q̇ = G(q) ẋ, forward kinematics, "
+            "Jacobian and margin as C99 on libm alone (no allocation, no mutable globals). "
+            "FILE is an experiment file (choose its control with --control) or a design.json."
+        ),
+    )
+    sub.add_argument("file", metavar="FILE", help="experiment file (.toml) or design.json")
+    sub.add_argument("--control", metavar="NAME", help="the experiment's control to export")
+    sub.add_argument("--prefix", metavar="P", required=True, help="C name prefix: P_velocity, …")
+    sub.add_argument("--out", metavar="DIR", required=True, help="output folder")
+    sub.add_argument(
+        "--force",
+        action="store_true",
+        help="write into a non-empty folder that repik did not create (never replaces a "
+        "file there)",
+    )
+    sub.add_argument("--quiet", action="store_true", help="no summary line")
+    sub.set_defaults(handler=_export)
+
+
+def _export(args: argparse.Namespace) -> int:
+    from repik.export import export_c
+    from repik.export.command import load_control
+    from repik.report.output import check_output_dir, staged_output
+
+    check_output_dir(args.out, force=args.force)
+    inverse, origin = load_control(args.file, args.control)
+    exported = export_c(inverse, args.prefix, origin)
+    with staged_output(args.out, force=args.force) as stage:
+        write_file(stage / f"{exported.prefix}.h", exported.header)
+        write_file(stage / f"{exported.prefix}.c", exported.source)
+    if not args.quiet:
+        print(f"wrote {Path(args.out) / exported.prefix}.h and .c")
+    return 0
 
 
 def _add_schema(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

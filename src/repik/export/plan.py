@@ -1,0 +1,120 @@
+"""Which C a control becomes: the numbers of one inverse, as :mod:`repik.fast` compiles it.
+
+:func:`plan` reads an inverse the way :func:`repik.fast.compiled.compiled` does and
+keeps what the generated code needs: the chain model, ``W⁻¹`` and ``λ_min(W)`` of a
+weighted inverse, the damping ``λ``, the posture gain ``k`` and ``q_rest``, and for an
+augmented or designed inverse the gradient field ``V(q)`` as the value tables of
+:func:`repik.fast._tables.product_field` (a constant ``V₀`` for linear ``h``).
+:func:`refusal` says in one line why an inverse has no plan.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from repik._validation import FloatArray
+from repik.design.designed import DesignedInverse
+from repik.design.tube import Tube
+from repik.fast.model import ChainModel, chain_model
+from repik.fast.model import unsupported as model_unsupported
+from repik.fast.tables import Field, product_field
+from repik.inverses.augmented import AugmentedInverse
+from repik.inverses.base import GeneralizedInverse
+from repik.inverses.damped import DampedPseudoinverse
+from repik.inverses.posture import PostureInverse
+from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
+from repik.region import Box
+
+KINDS = ("pseudoinverse", "weighted", "damped", "posture", "augmented", "design")
+
+
+@dataclass(frozen=True)
+class Plan:
+    """``kind`` one of :data:`KINDS`; ``winv (n, n)`` or ``None`` (``W = I``); ``lam_w``
+    ``λ_min(W)``; ``damping`` ``λ``; ``gain`` ``k`` (1/s) and ``rest (n,)``; ``field`` the
+    gradient field (augmented and designed inverses); ``region`` a design's box."""
+
+    kind: str
+    model: ChainModel
+    tol: float
+    winv: FloatArray | None = None
+    lam_w: float = 1.0
+    damping: float = 0.0
+    gain: float = 0.0
+    rest: FloatArray | None = None
+    field: Field | None = None
+    region: Box | None = None
+
+    @property
+    def r(self) -> int:
+        return 0 if self.field is None else int(self.field.v0.shape[1])
+
+
+def refusal(inverse: GeneralizedInverse) -> str | None:
+    """Why :func:`plan` refuses ``inverse`` (one line), or ``None``."""
+    try:
+        plan(inverse)
+    except _Refused as exc:
+        return str(exc)
+    return None
+
+
+class _Refused(Exception):
+    pass
+
+
+def plan(inverse: GeneralizedInverse) -> Plan:
+    """The :class:`Plan` of ``inverse``; raises ``_Refused`` (see :func:`refusal`)."""
+    model = chain_model(inverse.manipulator)
+    if model is None:
+        reason = model_unsupported(inverse.manipulator) or "no compiled model"
+        raise _Refused(f"C export needs the compiled chain model: {reason}")
+    tol = float(inverse.singularity_tol)
+    kind = type(inverse)
+    if isinstance(inverse, DesignedInverse) and kind is DesignedInverse:
+        return _design(inverse, model, tol)
+    if kind is Pseudoinverse:
+        return Plan("pseudoinverse", model, tol)
+    if isinstance(inverse, WeightedPseudoinverse) and kind is WeightedPseudoinverse:
+        return Plan("weighted", model, tol, *_weights(inverse.W))
+    if isinstance(inverse, DampedPseudoinverse) and kind is DampedPseudoinverse:
+        return Plan("damped", model, tol, damping=float(inverse.damping))
+    if isinstance(inverse, PostureInverse) and kind is PostureInverse:
+        winv, lam_w = (None, 1.0) if inverse.weights is None else _weights(inverse.weights)
+        rest = np.asarray(inverse.rest, dtype=np.float64)
+        return Plan("posture", model, tol, winv, lam_w, gain=float(inverse.gain), rest=rest)
+    if isinstance(inverse, AugmentedInverse) and kind is AugmentedInverse:
+        if not all(f.is_linear for f in inverse.functions):
+            raise _Refused(
+                "C export of an augmented inverse with nonlinear h is not supported yet "
+                "(only constant gradients, e.g. h = q1 + q2 + q3)"
+            )
+        zero = np.zeros(inverse.n)
+        V0 = np.stack([f.gradient(zero) for f in inverse.functions], axis=-1)
+        return Plan("augmented", model, tol, field=Field(np.asarray(V0, dtype=np.float64)))
+    raise _Refused(
+        f"C export does not support the {getattr(inverse, 'name', kind.__name__)} inverse "
+        f"(supported: {', '.join(KINDS)})"
+    )
+
+
+def _weights(W: FloatArray) -> tuple[FloatArray, float]:
+    W = np.asarray(W, dtype=np.float64)
+    return np.asarray(np.linalg.inv(W), dtype=np.float64), float(np.linalg.eigvalsh(W)[0])
+
+
+def _design(inverse: DesignedInverse, model: ChainModel, tol: float) -> Plan:
+    if inverse.gradient_field is None:
+        raise _Refused(
+            "C export of a design needs a basis of product terms only "
+            "(polynomial and trigonometric families), not expressions"
+        )
+    if isinstance(inverse.region, Tube):
+        raise _Refused(
+            "C export of a design on a tube region is not supported yet (box regions only)"
+        )
+    terms, coefficients = inverse.gradient_field
+    field = product_field(terms, np.asarray(coefficients, dtype=np.float64))
+    return Plan("design", model, tol, field=field, region=inverse.region)
