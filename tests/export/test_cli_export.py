@@ -1,0 +1,85 @@
+"""``repik export``: the files it writes, the README's C example, and its refusals."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from c_build import FLAGS, compiler
+
+from repik.cli import main
+from repik.experiment import load_experiment
+
+ROOT = Path(__file__).parents[2]
+CIRCLE = ROOT / "examples" / "three_link_circle.toml"
+EXTENDED = ROOT / "examples" / "panda_extended.toml"
+
+
+def readme_c() -> str:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text.split("## Into your controller: C export\n", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"```c\n(.*?)```", section, flags=re.S)
+    assert len(blocks) == 1
+    return blocks[0]
+
+
+def test_the_readme_example_compiles_and_prints_the_python_velocity(tmp_path: Path) -> None:
+    out = tmp_path / "arm"
+    assert (
+        main(["export", str(CIRCLE), "--control", "pinv", "--prefix", "arm", "--out", str(out)])
+        == 0
+    )
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [
+        "arm.c",
+        "arm.h",
+    ]
+    (tmp_path / "main.c").write_text(readme_c(), encoding="utf-8")
+    build = [compiler(), *FLAGS, "main.c", "arm/arm.c", "-Iarm", "-o", "main", "-lm"]
+    done = subprocess.run(build, cwd=tmp_path, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    printed = subprocess.run(["./main"], cwd=tmp_path, capture_output=True, text=True, check=True)
+    values = np.array([float(v) for v in printed.stdout.split()])
+    inverse = load_experiment(CIRCLE).control("pinv").inverse
+    q = np.array([0.2, 1.0, 0.8])
+    np.testing.assert_allclose(values[:3], inverse.apply(q, [0.1, 0.0]), rtol=1e-12)
+    np.testing.assert_allclose(values[3], inverse.margin(q), rtol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        ([str(CIRCLE), "--control", "nope"], "valid choices: pinv, wpinv, keep-orientation"),
+        ([str(CIRCLE)], "choose one with --control (pinv, wpinv, keep-orientation)"),
+        ([str(EXTENDED), "--control", "centering"], "C export does not support"),
+        ([str(CIRCLE), "--control", "pinv", "--prefix", "9x"], "C identifier"),
+    ],
+)
+def test_bad_input_is_one_line_and_writes_nothing(
+    args: list[str], needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+    prefix = [] if "--prefix" in args else ["--prefix", "arm"]
+    assert main(["export", *args, *prefix, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err
+    assert not out.exists()
+
+
+def test_a_users_files_are_never_replaced(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "arm.h").write_text("my header", encoding="utf-8")
+    args = ["export", str(CIRCLE), "--control", "pinv", "--prefix", "arm", "--out", str(out)]
+    assert main(args) == 2
+    assert "--force" in capsys.readouterr().err
+    assert main([*args, "--force"]) == 2  # --force writes beside, never over, a user's file
+    assert (out / "arm.h").read_text(encoding="utf-8") == "my header"
+    assert not (out / "arm.c").exists()
+    again = tmp_path / "ours"
+    assert main([*args[:-1], str(again)]) == 0
+    assert main([*args[:-1], str(again)]) == 0  # repik's own folder: written again
