@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from c_build import FLAGS, compiler
 
+from c_build import FLAGS, compiler
 from repik.cli import main
 from repik.experiment import load_experiment
 

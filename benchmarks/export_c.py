@@ -1,0 +1,110 @@
+"""The exported C's ``P_velocity`` per call against ``repik.fast``'s compiled step, one run.
+
+Exports the Panda pseudoinverse and the designed inverse of :mod:`benchmarks.drift_map`
+(119 product terms, r = 1) with :func:`repik.export.export_c`, compiles each with the
+flags of the tests (``cc -std=c99 -O2``) together with a C timing loop
+(``clock_gettime`` around ``calls`` calls cycling over 64 configurations near the
+start), and times ``compiled(inverse).velocity(q, ẋ)`` (the Python call of the Numba
+kernel) in the same process. Prints the median and range over the repeats and the ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks._common import START, machine, summary, timed
+from benchmarks.drift_map import designed_inverse
+from repik.export import export_c
+from repik.fast import compiled
+from repik.inverses import Pseudoinverse
+from repik.manipulators import panda
+
+LOOP = """\
+#define _POSIX_C_SOURCE 199309L
+#include <time.h>
+#include "{P}.h"
+
+/* ns per call of {P}_velocity over `calls` calls cycling through the K rows of Q. */
+double loop(const double *Q, int K, const double *x, long calls, double *sink)
+{{
+    struct timespec a, b;
+    double qdot[{P}_N], acc = 0.0;
+    long i;
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    for (i = 0; i < calls; ++i) {{
+        acc += {P}_velocity(Q + (i % K) * {P}_N, x, qdot) + qdot[0];
+    }}
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    *sink = acc;
+    return ((b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec)) / (double)calls;
+}}
+"""
+
+
+def c_loop(inverse: object, prefix: str, folder: Path) -> ctypes.CDLL:
+    exported = export_c(inverse, prefix)  # type: ignore[arg-type]
+    (folder / f"{prefix}.h").write_text(exported.header, encoding="utf-8")
+    (folder / f"{prefix}.c").write_text(exported.source, encoding="utf-8")
+    (folder / f"{prefix}_loop.c").write_text(LOOP.format(P=prefix), encoding="utf-8")
+    flags = ["-std=c99", "-O2", "-shared", "-fPIC"]
+    files = [f"{prefix}.c", f"{prefix}_loop.c"]
+    subprocess.run(["cc", *flags, *files, "-o", f"lib{prefix}.so", "-lm"], cwd=folder, check=True)
+    lib = ctypes.CDLL(str(folder / f"lib{prefix}.so"))
+    lib.loop.restype = ctypes.c_double
+    return lib
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--calls", type=int, default=200_000, help="C calls per repeat")
+    parser.add_argument("--python-calls", type=int, default=20_000)
+    parser.add_argument("--repeats", type=int, default=7)
+    args = parser.parse_args(argv)
+    print(machine())
+    Q = START + 0.1 * np.random.default_rng(0).uniform(-1, 1, (64, 7))
+    x = np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
+    sink = ctypes.c_double()
+    print("P_velocity per call, Panda flange, pose task (C loop vs repik.fast's Python call)")
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, inverse in (
+            ("pseudoinverse", Pseudoinverse(panda())),
+            ("designed inverse (119 terms)", designed_inverse()),
+        ):
+            folder = Path(tmp) / label.split()[0]
+            folder.mkdir()
+            lib = c_loop(inverse, "bench", folder)
+            c_ns = np.array(
+                [
+                    lib.loop(
+                        ctypes.c_void_p(Q.ctypes.data),
+                        ctypes.c_int(64),
+                        ctypes.c_void_p(x.ctypes.data),
+                        ctypes.c_long(args.calls),
+                        ctypes.byref(sink),
+                    )
+                    for _ in range(args.repeats)
+                ]
+            )
+            fast = compiled(inverse)  # type: ignore[arg-type]
+            assert fast is not None
+            rows = [Q[k % 64] for k in range(args.python_calls)]
+
+            def calls(fast=fast, rows=rows) -> None:  # type: ignore[no-untyped-def]
+                for q in rows:
+                    fast.velocity(q, x)
+
+            py_ns = timed(calls, args.repeats) / args.python_calls * 1e9
+            print(f"  {label}:")
+            print(f"    exported C, C loop:            {summary(c_ns, 1.0, 'ns')}")
+            print(f"    repik.fast compiled velocity:  {summary(py_ns, 1.0, 'ns')}")
+            print(f"    ratio: C is {np.median(py_ns) / np.median(c_ns):.1f}× faster per call")
+
+
+if __name__ == "__main__":
+    main()
