@@ -1,5 +1,7 @@
-"""The README's names against the code: every ``repik.…`` name it mentions resolves, and
-every keyword it passes in an inline call is a parameter of the function it names.
+"""The README's names against the code: every ``repik.…`` name it mentions resolves,
+every keyword it passes in an inline call is a parameter of the function it names, and
+its experiment and design files are valid (the experiment being the example file whose
+numbers it quotes).
 
 (The README's Python blocks are executed, with their printed numbers checked, in
 ``tests/test_api.py``.)
@@ -10,10 +12,14 @@ from __future__ import annotations
 import importlib
 import inspect
 import re
+import tomllib
 from pathlib import Path
 from typing import Any
 
 import repik
+from repik.experiment.design_file import DesignSpec, parse_design_spec
+from repik.experiment.design_store import LoadedDesign
+from repik.experiment.spec import parse_experiment
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
 PROSE = re.sub(r"```.*?```", "", README, flags=re.S)  # inline code only, no blocks
@@ -78,8 +84,6 @@ def test_every_keyword_the_readme_passes_is_a_parameter() -> None:
 
 def test_the_readme_api_names_it_describes_in_words() -> None:
     """Attributes and fields the README names without a ``repik.`` prefix."""
-    from repik.experiment.design_store import LoadedDesign
-
     assert "inverse" in LoadedDesign.__dataclass_fields__  # "a `LoadedDesign` whose `.inverse`"
     for attribute in ("position_limits", "velocity_limits", "with_limits", "jacobian"):
         assert hasattr(repik.Manipulator, attribute), attribute
@@ -90,3 +94,24 @@ def test_the_readme_api_names_it_describes_in_words() -> None:
         "max_velocity_ratio",
     }  # the README's `"limits"` JSON example, key for key
     assert "InputError" in dir(repik.errors)
+
+
+TOML_BLOCKS = re.findall(r"```toml\n(.*?)```", README, flags=re.S)
+
+
+def test_the_readme_experiment_file_is_the_example_it_reports_on() -> None:
+    """The README's first TOML block is ``examples/three_link_circle.toml`` key for key
+    (the drifts it quotes are that file's), and it is a valid experiment."""
+    shown = tomllib.loads(TOML_BLOCKS[0])
+    example = Path(__file__).resolve().parents[1] / "examples" / "three_link_circle.toml"
+    assert shown == tomllib.loads(example.read_text(encoding="utf-8"))
+    assert [c.name for c in parse_experiment(shown, "README.md").controls] == [
+        "pinv",
+        "wpinv",
+        "keep-orientation",
+    ]
+
+
+def test_the_readme_design_file_is_valid() -> None:
+    (block,) = [b for b in TOML_BLOCKS if "[margin]" in b and "[[basis]]" in b]
+    assert isinstance(parse_design_spec(tomllib.loads(block), "README.md"), DesignSpec)
