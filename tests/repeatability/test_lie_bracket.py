@@ -107,7 +107,7 @@ def test_residual_is_invariant_under_weight_scaling(c: float) -> None:
 @pytest.mark.parametrize("joint", [1, 2])
 def test_anisotropic_weights_cannot_hide_the_drift(weight: float, joint: int) -> None:
     """The README's 3R arm: ``W = diag(1, 1e-12, 1)`` drifts 0.05 rad a cycle and
-    ``diag(1, 1, 1e8)`` 6e-10; an earlier residual called both repeatable."""
+    ``diag(1, 1, 1e8)`` 9e-10; an earlier residual called both repeatable."""
     weights = np.ones(3)
     weights[joint] = weight
     report = check_lie_bracket(WeightedPseudoinverse(three_link(), weights), README_BOX)
