@@ -542,7 +542,13 @@ def _drift(args: argparse.Namespace) -> int:
     import numpy as np
 
     from repik.experiment import load_experiment
-    from repik.experiment.drift import HALF_WIDTH, drift_map, load_starts, trajectory_bytes
+    from repik.experiment.drift import (
+        HALF_WIDTH,
+        drift_map,
+        load_starts,
+        selected_controls,
+        trajectory_bytes,
+    )
     from repik.experiment.drift_dask import check_cluster_options
     from repik.report.drift_store import STORE_NAME, STORE_STARTS, StoreSink
     from repik.report.output import staged_output
@@ -570,7 +576,8 @@ def _drift(args: argparse.Namespace) -> int:
             f"{experiment.integrator.steps_per_cycle} steps = {work:.2g} steps per control, "
             f"more than {MAX_DRIFT_WORK:.0e}; pass --force-large to run it anyway"
         )
-    controls = len(args.control or experiment.controls)
+    chosen = [c.name for c in selected_controls(experiment, args.control)]
+    controls = len(chosen)
     per_start = (experiment.cycles + 3) * n + MEASURES_PER_CYCLE * experiment.cycles
     need = DRIFT_BYTES_PER_VALUE * count * per_start * controls
     need += trajectory_bytes(experiment, count)
@@ -580,7 +587,7 @@ def _drift(args: argparse.Namespace) -> int:
     with contextlib.ExitStack() as stack:
         dispatch = _dispatch(args, stack)
         stage = stack.enter_context(staged_output(out_dir, force=args.force)) if store else None
-        names = args.control or [c.name for c in experiment.controls]
+        names = chosen  # the order drift_map fills the store's rows in
         sink = None
         if stage is not None:
             sink = StoreSink(stage / STORE_NAME, names, count, experiment.cycles, n, args.chunk)

@@ -140,3 +140,36 @@ def test_an_unreachable_scheduler_is_refused_after_the_timeout(
     err = capsys.readouterr().err.strip()
     assert "--scheduler tcp://127.0.0.1:9" in err and "0.5 s" in err and "\n" not in err
     assert not out.exists()
+
+
+def test_a_store_labels_its_rows_as_the_map_runs_them(tmp_path: Path) -> None:
+    """Controls named out of the file's order, one twice: the store's labels and rows are
+    drift.npz's (the map runs each control once, in the file's order)."""
+    base = ["drift", str(EXAMPLE), "--starts", "5", "--cycles", "1", "--no-figures", "--quiet"]
+    chosen = ["--control", "keep-orientation", "--control", "pinv", "--control", "pinv"]
+    assert main([*base, *chosen, "--out", str(tmp_path / "npz")]) == 0
+    assert main([*base, *chosen, "--zarr", "--out", str(tmp_path / "zarr")]) == 0
+    with np.load(tmp_path / "npz" / "drift.npz") as npz:
+        expected = dict(npz)
+    assert list(expected["controls"]) == ["pinv", "keep-orientation"]
+    stored = read_store(tmp_path / "zarr" / STORE_NAME)
+    for extra in ("kind", "max_joint_speed"):
+        stored.pop(extra)
+    same(expected, stored)
+
+
+def test_a_scheduler_without_workers_is_refused_after_the_timeout(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from distributed import LocalCluster
+
+    monkeypatch.setattr(drift_dask, "CONNECT_TIMEOUT", 0.5)
+    out = tmp_path / "out"
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as empty:
+        args = ["drift", str(EXAMPLE), "--starts", "3", "--quiet", "--out", str(out)]
+        clock = time.perf_counter()
+        assert main([*args, "--scheduler", empty.scheduler_address]) == 2
+        assert time.perf_counter() - clock < 10.0
+    err = capsys.readouterr().err.strip()
+    assert "has no worker within 0.5 s" in err and "\n" not in err
+    assert not out.exists()

@@ -211,3 +211,14 @@ def test_a_mimic_whose_leader_is_off_the_chain_is_refused_or_held_by_a_lock() ->
     q = samples(held)
     q_all = np.insert(q, 4, 2.0 * q[:, 3] + 0.01, axis=1)  # m2 = 2 j4 + 0.01 after j4
     np.testing.assert_allclose(held.pose(q), locked.pose(q_all), rtol=0, atol=1e-15)
+
+
+def test_the_skeleton_draws_the_mimic_joints_too() -> None:
+    chain = load_urdf(arm_urdf(), tip="l9")
+    free = load_urdf(arm_urdf(mimics=False), tip="l9")
+    q = samples(chain)
+    j1, j2, j3, j4, j5, j6, j7 = q.T
+    q_all = np.stack([j1, j2, -0.5 * j1 + 0.3, j3, j4, 2.0 * j4 + 0.01, j5, j6, j7], axis=-1)
+    drawn = chain.skeleton(q)
+    assert drawn.shape == (*q.shape[:-1], 9 + 2, 3)
+    np.testing.assert_allclose(drawn, free.skeleton(q_all), rtol=0, atol=1e-15)

@@ -13,8 +13,8 @@ search that may hold a point of the tube from those certainly outside it, which 
 no proof: on a segment ``c(s) = a + s d``, ``s ∈ [0, 1]``, the scaled distance to a box,
 ``g(s) = max_j dist(c_j(s), [l_j, u_j])/ρ_j``, is convex with Lipschitz constant
 ``L = max_j |d_j|/ρ_j``, so ``K`` midpoints ``s_k = (k + ½)/K`` give
-``min g ≥ min_k g(s_k) − L/(2K)``; a box is outside when that bound exceeds 1 for every
-segment.
+``min g ≥ min_k g(s_k) − L/(2K)`` (``K`` per segment, so that ``L/(2K) ≤ MEET_SLACK``);
+a box is outside when that bound exceeds 1, plus a rounding slack, for every segment.
 
 :meth:`Tube.quadrature` integrates over the tube by its parametrisation ``q = c(s) + u``,
 ``s`` uniform in the arclength of the lines and ``u`` uniform in the box ``[−ρ, ρ]``: the
@@ -36,6 +36,8 @@ from repik.region import Box, Quadrature
 
 COVER_WIDTH = 2.0  # a cover box's stretch of centre line spans at most this many ρ per joint
 MEET_SLACK = 0.05  # Tube.meets: the midpoint rule's L/(2K) stays below this (tube units)
+MEET_BLOCK = 1 << 22  # Tube.meets: values of one (boxes × midpoints × joints) block
+EPS = float(np.finfo(np.float64).eps)
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,15 +146,26 @@ class Tube:
             axis=1,
         )
         a, d = a[near], (b - a)[near]
+        meets = np.zeros(lo.shape[0], dtype=bool)
         if a.shape[0] == 0:
-            return np.zeros(lo.shape[0], dtype=bool)
+            return meets
+        # each segment in K_s pieces of Lipschitz constant ≤ 2·MEET_SLACK, one midpoint each
         lipschitz = np.max(np.abs(d), axis=1)  # (S,)
-        K = max(1, int(np.ceil(float(lipschitz.max()) / (2 * MEET_SLACK))))
-        s = (np.arange(K) + 0.5) / K
-        c = a[:, None, :] + s[None, :, None] * d[:, None, :]  # (S, K, n)
-        gap = np.maximum(lo[:, None, None, :] - c, c - hi[:, None, None, :])
-        g = np.max(np.maximum(gap, 0.0), axis=-1).min(axis=-1)  # (B, S)
-        return np.asarray(np.any(g - lipschitz / (2 * K) <= 1 + 1e-9, axis=1))
+        pieces = np.maximum(1, np.ceil(lipschitz / (2 * MEET_SLACK))).astype(np.int64)
+        segment = np.repeat(np.arange(a.shape[0]), pieces)
+        k = np.arange(segment.size) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+        s_mid = (k + 0.5) / pieces[segment]
+        mid = a[segment] + s_mid[:, None] * d[segment]  # (P, n)
+        half = lipschitz[segment] / (2 * pieces[segment])  # (P,)
+        scale = max(float(np.max(np.abs(lo))), float(np.max(np.abs(hi))), 1.0)
+        slack = 1e-9 + 64 * EPS * scale  # rounding of the scaled coordinates
+        step = max(1, MEET_BLOCK // max(1, lo.shape[0] * lo.shape[1]))
+        for first in range(0, mid.shape[0], step):
+            c = mid[first : first + step]
+            gap = np.maximum(lo[:, None, :] - c, c - hi[:, None, :])  # (B, p, n)
+            g = np.max(np.maximum(gap, 0.0), axis=-1) - half[first : first + step]
+            meets |= np.any(g <= 1 + slack, axis=1)
+        return meets
 
     def cover(self) -> tuple[Box, ...]:
         """Boxes whose union contains the tube (module docstring)."""

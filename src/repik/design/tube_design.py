@@ -41,7 +41,7 @@ from repik.errors import InputError
 from repik.inverses.augmented import AugmentedInverse
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.pseudoinverse import Pseudoinverse
-from repik.limits import MAX_OPTIMISER_STARTS, require_memory
+from repik.limits import MAX_CYCLES, MAX_OPTIMISER_STARTS, require_memory
 from repik.manipulators.base import Manipulator
 from repik.region import Quadrature
 
@@ -97,7 +97,7 @@ def design_on_tube(
     if not (isinstance(epsilon, int | float) and 0.0 <= epsilon < 1.0):
         raise InputError(f"epsilon must be in [0, 1), got {epsilon!r}")
     starts = count(starts, "starts", maximum=MAX_OPTIMISER_STARTS)
-    cycles = count(cycles, "cycles")
+    cycles = count(cycles, "cycles", 1, MAX_CYCLES)
     G_d = Pseudoinverse(manipulator) if desired is None else desired
     functions = (
         basis

@@ -247,7 +247,7 @@ def drift_map(
     say = progress or (lambda message: None)
     if mode not in MODES:
         raise UnknownNameError("drift-map mode", mode, MODES)
-    chosen = _controls(experiment, controls)
+    chosen = selected_controls(experiment, controls)
     arm = experiment.manipulator
     width: FloatArray | None = None
     if starts is None:
@@ -370,7 +370,9 @@ def _checked_npy(raw: bytes, path: pathlib.Path) -> io.BytesIO:
     return stream
 
 
-def _controls(experiment: Experiment, names: Sequence[str] | None) -> list[ControlSpec]:
+def selected_controls(experiment: Experiment, names: Sequence[str] | None) -> list[ControlSpec]:
+    """The controls a drift map runs, in the experiment's order, each once: all of them,
+    or those ``names`` (each must be known)."""
     if names is None:
         return list(experiment.controls)
     known = [c.name for c in experiment.controls]

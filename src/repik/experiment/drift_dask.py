@@ -95,6 +95,12 @@ def cluster(
             f"{wait:g} s ({reason[:200]})"
         ) from None
     with client:
+        try:  # a scheduler with no workers would take the blocks and never run them
+            client.wait_for_workers(1, timeout=wait)
+        except (OSError, TimeoutError) as exc:
+            raise InputError(
+                f"--scheduler {scheduler}: the scheduler has no worker within {wait:g} s"
+            ) from exc
         yield client
 
 

@@ -113,7 +113,6 @@ def velocity_source(plan: Plan, P: str) -> str:
     b.put("}")
     if plan.region is not None:
         box = plan.region
-        widen = 1e-9 * max(1.0, 0.0)
         tests = []
         for j in range(n):
             width = float(box.upper[j] - box.lower[j])

@@ -115,9 +115,10 @@ class SerialChain(Manipulator):
 
     def skeleton(self, q: ArrayLike) -> FloatArray:
         """The arm as a polyline, for drawing: the base origin, the joint origins ``o_1 … o_n``
-        and the tip position, in world coordinates: ``(..., n) → (..., n + 2, 3)`` (m)."""
+        and the tip position, in world coordinates: ``(..., n) → (..., N + 2, 3)`` (m), ``N``
+        the moving joints (the mimic joints of a coupling included)."""
         q = self.check_q(q)
-        _, origins, tip = self._frames(q)
+        _, origins, tip = self._frames(self._all(q))
         base = np.broadcast_to(self.base[:3, 3], (*q.shape[:-1], 1, 3))
         return np.concatenate([base, origins, tip[..., None, :3, 3]], axis=-2)
 
