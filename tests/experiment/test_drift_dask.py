@@ -165,7 +165,7 @@ def test_a_scheduler_without_workers_is_refused_after_the_timeout(
 
     monkeypatch.setattr(drift_dask, "CONNECT_TIMEOUT", 0.5)
     out = tmp_path / "out"
-    with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as empty:
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=":0") as empty:
         args = ["drift", str(EXAMPLE), "--starts", "3", "--quiet", "--out", str(out)]
         clock = time.perf_counter()
         assert main([*args, "--scheduler", empty.scheduler_address]) == 2
