@@ -36,6 +36,7 @@ from typing import Any
 
 from repik.design.engine import OptimiserReport
 from repik.design.proof import MarginProof
+from repik.design.tube import Tube
 from repik.design.tube_check import TaskCheck, TubeCertificate
 from repik.experiment.design_file import DesignRun
 from repik.experiment.design_store import (
@@ -129,6 +130,15 @@ def box_document(run: DesignRun) -> dict[str, Any]:
     return seal(document)
 
 
+def tube_region(tube: Tube) -> dict[str, Any]:
+    """A tube as ``design.json``'s ``region``: ``kind``, ``radius`` and its ``lines``."""
+    return {
+        "kind": "tube",
+        "radius": as_list(tube.radius),
+        "lines": [as_list(line) for line in tube.lines],
+    }
+
+
 def task_document(run: TaskDesignRun) -> dict[str, Any]:
     """The sealed ``design.json`` of a task-aware design (module docstring)."""
     spec, result = run.spec, run.result
@@ -136,11 +146,7 @@ def task_document(run: TaskDesignRun) -> dict[str, Any]:
     drift = [max(values) for values in zip(*(c.drift for c in result.checks), strict=True)]
     document: dict[str, Any] = {
         "robot": robot_table(spec.raw["robot"], spec.folder),
-        "region": {
-            "kind": "tube",
-            "radius": as_list(result.tube.radius),
-            "lines": [as_list(line) for line in result.tube.lines],
-        },
+        "region": tube_region(result.tube),
         "objective": {
             "kind": "task",
             "harmonics": spec.harmonics,
@@ -190,9 +196,7 @@ def tube_document(run: TubeDesignRun) -> dict[str, Any]:
     document: dict[str, Any] = {
         "robot": robot_table(spec.raw["robot"], spec.folder),
         "region": {
-            "kind": "tube",
-            "radius": as_list(result.tube.radius),
-            "lines": [as_list(line) for line in result.tube.lines],
+            **tube_region(result.tube),
             "centre_line": {
                 "experiment": str(spec.experiment.resolve()),
                 "control": spec.control,
