@@ -150,23 +150,33 @@ def _add_export(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -
         help="write into a non-empty folder that repik did not create (never replaces a "
         "file there)",
     )
+    sub.add_argument(
+        "--task",
+        action="store_true",
+        help="also write DIR/P_task.h: the experiment's start, circle path, speed and "
+        "cycles as C macros",
+    )
     sub.add_argument("--quiet", action="store_true", help="no summary line")
     sub.set_defaults(handler=_export)
 
 
 def _export(args: argparse.Namespace) -> int:
     from repik.export import export_c
-    from repik.export.command import load_control
+    from repik.export.command import load_control, load_task
     from repik.report.output import check_output_dir, staged_output
 
     check_output_dir(args.out, force=args.force)
     inverse, origin = load_control(args.file, args.control)
     exported = export_c(inverse, args.prefix, origin)
+    task = load_task(args.file, exported.prefix) if args.task else None
     with staged_output(args.out, force=args.force) as stage:
         write_file(stage / f"{exported.prefix}.h", exported.header)
         write_file(stage / f"{exported.prefix}.c", exported.source)
+        if task is not None:
+            write_file(stage / f"{exported.prefix}_task.h", task)
     if not args.quiet:
-        print(f"wrote {Path(args.out) / exported.prefix}.h and .c")
+        also = f" and {exported.prefix}_task.h" if task is not None else ""
+        print(f"wrote {Path(args.out) / exported.prefix}.h, .c{also}")
     return 0
 
 

@@ -3,7 +3,8 @@
 :func:`load_control` reads ``FILE`` as ``repik run`` or ``repik check`` would (a
 ``design.json`` when it ends in ``.json``, else a TOML experiment) and returns the
 inverse with its :class:`~repik.export.header.Provenance`. A design file's certified
-margin and checksum go into the header.
+margin and checksum go into the header. :func:`load_task` gives the text of
+``P_task.h`` (``--task``, :mod:`repik.export.task`) of an experiment file.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from repik.errors import InputError
 from repik.experiment import load_experiment
 from repik.experiment.design_store import load_design
 from repik.export.header import Provenance
+from repik.export.task import task_header
 from repik.inverses.base import GeneralizedInverse
 
 
@@ -41,3 +43,15 @@ def load_control(
             raise InputError(f"{source} has several controls: choose one with --control ({names})")
         control = experiment.controls[0].name
     return experiment.control(control).inverse, Provenance(source, control)
+
+
+def load_task(file: str | os.PathLike[str], prefix: str) -> str:
+    """The text of ``{prefix}_task.h`` for the experiment ``file`` (not a design file,
+    which holds no task)."""
+    source = os.fspath(file)
+    if source.endswith(".json"):
+        raise InputError(
+            f"--task: {source} is a design file, which holds no task; export the task "
+            "from the experiment file"
+        )
+    return task_header(load_experiment(source), prefix)

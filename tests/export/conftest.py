@@ -1,0 +1,61 @@
+"""Fixtures the export tests share: a small Panda design written by ``repik design``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from repik.cli import main
+
+# The box of examples/panda_design.toml with a 10-function basis and a short proof:
+# `repik design` writes its design.json in about 3 s.
+SMALL_DESIGN = """\
+[robot]
+kind = "panda"
+task = "pose"
+
+[region]
+lower = [-0.3, -0.6, -0.3, -2.5, -0.3, 1.7, 0.485]
+upper = [ 0.3,  0.0,  0.3, -1.9,  0.3, 2.3, 1.085]
+
+[[basis]]
+kind = "linear"
+[[basis]]
+kind = "polynomial"
+joints = ["q1", "q3"]
+degree = 2
+
+[margin]
+epsilon = 0.05
+proof_seconds = 2.0
+
+[quadrature]
+rule = "sobol"
+points = 512
+
+[optimiser]
+starts = 1
+
+[verify]
+start = [0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785]
+radius = 0.1
+cycles = 1
+lbc_samples = 16
+baselines = false
+simulate = false
+
+[figures]
+sweep = false
+"""
+
+
+@pytest.fixture(scope="session")
+def small_design(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The ``design.json`` of :data:`SMALL_DESIGN`, written once per test session."""
+    folder = tmp_path_factory.mktemp("small-design")
+    (folder / "small.toml").write_text(SMALL_DESIGN, encoding="utf-8")
+    out = folder / "out"
+    args = ["design", str(folder / "small.toml"), "--out", str(out), "--no-figures", "--quiet"]
+    assert main(args) == 0
+    return out / "design.json"
