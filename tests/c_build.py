@@ -66,6 +66,13 @@ def compiler() -> str:
     return found
 
 
+def cplusplus() -> str:
+    """The system C++ compiler (``g++``); the tests fail (never skip) without one."""
+    found = shutil.which("g++")
+    assert found, "no C++ compiler (g++) on PATH: .ci/run installs one"
+    return found
+
+
 def write(exported: ExportedC, folder: Path) -> None:
     (folder / f"{exported.prefix}.h").write_text(exported.header, encoding="utf-8")
     (folder / f"{exported.prefix}.c").write_text(exported.source, encoding="utf-8")
