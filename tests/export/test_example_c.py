@@ -116,3 +116,13 @@ def test_the_printed_drift_is_pythons_rk4_drift(printed: str, small_design: Path
     # the circle leaves the box the design is certified on: status 3, qdot still written
     outside = r"^designed: [1-9]\d* of 20000 calls outside its certified box"
     assert re.search(outside, printed, flags=re.M)
+
+
+def test_the_readmes_printed_pseudoinverse_drift_is_pythons() -> None:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = text.split("```\nPanda circle, RK4, 1000 steps per cycle", 1)[1].split("```", 1)[0]
+    rows = re.findall(r"^\s*(\d+)\s+(\S+)\s+(\S+)$", block, flags=re.M)
+    assert len(rows) == 5
+    pinv, _ = rk4(load_experiment(CIRCLE).control("pinv").inverse, 5)
+    np.testing.assert_allclose([float(r[1]) for r in rows], pinv, rtol=0, atol=1e-10)
+    assert max(float(r[2]) for r in rows) < 1e-10  # the design closes
