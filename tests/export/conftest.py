@@ -8,8 +8,9 @@ import pytest
 
 from repik.cli import main
 
-# The box of examples/panda_design.toml with a 10-function basis and a short proof:
-# `repik design` writes its design.json in about 3 s.
+# The box of examples/panda_design.toml with a 10-function basis: `repik design` writes
+# its design.json in about 3 s. The margin proof takes about 1 s; 60 s is its budget
+# only, so that a loaded machine still proves it.
 SMALL_DESIGN = """\
 [robot]
 kind = "panda"
@@ -28,7 +29,7 @@ degree = 2
 
 [margin]
 epsilon = 0.05
-proof_seconds = 2.0
+proof_seconds = 60.0
 
 [quadrature]
 rule = "sobol"

@@ -21,6 +21,7 @@ def test_the_exported_design_is_the_loaded_design(small_design: Path, tmp_path: 
     assert main(["export", str(small_design), "--prefix", "dj", "--out", str(out)]) == 0
     header = (out / "dj.h").read_text(encoding="utf-8")
     document = json.loads(small_design.read_text(encoding="utf-8"))
+    assert document["margin"] is not None, "the small design's margin was not proven"
     assert f"design sha256: {document['sha256']}" in header
     assert f"Certified margin on it: {document['margin']:.6g}" in header
     exported = ExportedC("dj", header, (out / "dj.c").read_text(encoding="utf-8"))
