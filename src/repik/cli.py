@@ -104,6 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_drift(commands)
     _add_design(commands)
     _add_check(commands)
+    _add_report(commands)
     _add_inspect(commands)
     _add_schema(commands)
     _add_export(commands)
@@ -221,6 +222,12 @@ def _common(
     sub.add_argument("--quiet", action="store_true", help="no progress or table output")
     sub.add_argument("--json", action="store_true", help=f"print {results} to standard output")
     sub.add_argument("--no-figures", action="store_true", help="skip the figures")
+    if command is not None:
+        sub.add_argument(
+            "--report",
+            action="store_true",
+            help="also write report.html: one self-contained interactive page (no network)",
+        )
 
 
 def _add_reproduce(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -322,6 +329,39 @@ def _add_run(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
         ),
         handler=_run,
     )
+
+
+def _add_report(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    sub = commands.add_parser(
+        "report",
+        help="write DIR/report.html, the interactive report of a run, drift or check folder",
+        description=(
+            "Run the input file that DIR/results.json holds again (a drift map from the "
+            "starts of DIR/drift.npz) and write DIR/report.html: one self-contained page "
+            "with every plot and script inlined, which opens from disk with no network."
+        ),
+    )
+    sub.add_argument("folder", metavar="DIR", help="an output folder of repik run/drift/check")
+    sub.add_argument(
+        "--inputs",
+        metavar="FOLDER",
+        help="where the files the input names (a URDF) are (default: the working directory)",
+    )
+    sub.add_argument("--quiet", action="store_true", help="no progress or summary line")
+    sub.set_defaults(handler=_report_folder)
+
+
+def _report_folder(args: argparse.Namespace) -> int:
+    from repik.report.html_folder import folder_report
+    from repik.report.html_report import REPORT_NAME
+    from repik.report.output import staged_output
+
+    page = folder_report(args.folder, args.inputs, _reporter(args))
+    with staged_output(args.folder) as stage:
+        write_file(stage / REPORT_NAME, page)
+    if not args.quiet:
+        print(f"wrote {Path(args.folder) / REPORT_NAME}")
+    return 0
 
 
 def _add_inspect(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -527,7 +567,12 @@ def _run(args: argparse.Namespace) -> int:
             desired=experiment.desired,
         )
 
-    _write(args, out_dir, result.results_dict(), figures, run_table(result))
+    def report() -> str:
+        from repik.report.html_report import run_report
+
+        return run_report(result)
+
+    _write(args, out_dir, result.results_dict(), figures, run_table(result), report=report)
     if result.failures:
         names = ", ".join(repr(f.name) for f in result.failures)
         _fail(
@@ -615,6 +660,10 @@ def _drift(args: argparse.Namespace) -> int:
                 buffer = io.BytesIO()
                 np.savez_compressed(buffer, allow_pickle=False, **result.arrays())
                 written = [write_file(out / "drift.npz", buffer.getvalue())]
+            if args.report:
+                from repik.report.html_report import REPORT_NAME, drift_report
+
+                written.append(write_file(out / REPORT_NAME, drift_report(result)))
             if not args.no_figures:
                 from repik.report.figures_drift import drift_figures
 
@@ -677,7 +726,20 @@ def _design(args: argparse.Namespace) -> int:
 
         return design_figures(run, out)
 
-    _write(args, out_dir, design_document(run), figures, design_table(run), "design.json")
+    def report() -> str:
+        from repik.report.html_report import design_report
+
+        return design_report(run)
+
+    _write(
+        args,
+        out_dir,
+        design_document(run),
+        figures,
+        design_table(run),
+        "design.json",
+        report=report,
+    )
     return 0
 
 
@@ -716,7 +778,12 @@ def _check(args: argparse.Namespace) -> int:
 
         return check_figures(report, out)
 
-    _write(args, out_dir, report.results_dict(), figures, check_table(report))
+    def page() -> str:
+        from repik.report.html_report import check_report
+
+        return check_report(report)
+
+    _write(args, out_dir, report.results_dict(), figures, check_table(report), report=page)
     return 0
 
 
@@ -729,14 +796,20 @@ def _write(
     name: str = "results.json",
     *,
     always: bool = False,
+    report: Callable[[], str] | None = None,
 ) -> None:
     """Write ``data`` as ``name`` and the files of ``figures`` (called unless
-    ``--no-figures``, or ``always``) into ``out_dir`` all at once (staged: nothing is
-    written there if one of them fails), then print what was asked."""
+    ``--no-figures``, or ``always``), and under ``--report`` the page of ``report`` as
+    ``report.html``, into ``out_dir`` all at once (staged: nothing is written there if
+    one of them fails), then print what was asked."""
+    from repik.report.html_report import REPORT_NAME
     from repik.report.output import staged_output
 
     with staged_output(out_dir, force=args.force) as stage:
         written = _write_into(args, stage, data, figures, name, always=always)
+        if report is not None and getattr(args, "report", False):
+            _reporter(args)("writing the interactive report")
+            written.append(write_file(stage / REPORT_NAME, report()))
     _report(args, out_dir, data, table, written)
 
 

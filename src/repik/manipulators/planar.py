@@ -18,6 +18,7 @@ from typing import Literal, cast
 
 import numpy as np
 import sympy as sp
+from numpy.typing import ArrayLike
 
 from repik._symbolic import nice_constant
 from repik._validation import FloatArray, as_vector
@@ -89,6 +90,19 @@ class PlanarChain(Manipulator):
         turn = np.cumprod(self._offset_turns * np.exp(1j * joint_angle), axis=-1)
         e = np.stack([turn.real, turn.imag], axis=-1)
         return phi, seg, e
+
+    def skeleton(self, q: ArrayLike) -> FloatArray:
+        """The arm as a polyline in the plane ``z = 0``, for drawing: the base (the
+        origin), the joint origins ``o_1 … o_n`` (``o_1`` at the base, ``o_(i+1) = o_i +
+        s_i e_i``) and the tip ``p``: ``(..., n) → (..., n + 2, 3)`` (m), the layout of
+        :meth:`repik.manipulators.spatial.SerialChain.skeleton`."""
+        q = self.check_q(q)
+        _, seg, e = self._geometry(q)
+        steps = seg[..., None] * e  # (..., n, 2)
+        ends = np.cumsum(steps, axis=-2)
+        zero = np.zeros((*q.shape[:-1], 2, 2))
+        points = np.concatenate([zero, ends], axis=-2)  # base, o_1 = base, o_2 … o_n, tip
+        return np.concatenate([points, np.zeros((*points.shape[:-1], 1))], axis=-1)
 
     def _fk(self, q: FloatArray) -> FloatArray:
         phi, seg, e = self._geometry(q)

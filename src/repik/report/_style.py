@@ -80,7 +80,7 @@ def check_controls(controls: Mapping[str, tuple[str, SimulationResult]]) -> list
     """The controls in order with their styles; :class:`InputError` on malformed input."""
     if not isinstance(controls, Mapping) or not controls:
         raise InputError("controls must be a non-empty mapping {key: (label, SimulationResult)}")
-    extra = iter(EXTRA_STYLES * (1 + len(controls) // len(EXTRA_STYLES)))
+    styles = dict(zip(controls, control_styles(list(controls)), strict=True))
     out = []
     for key, entry in controls.items():
         if not (isinstance(entry, tuple) and len(entry) == 2):
@@ -92,12 +92,18 @@ def check_controls(controls: Mapping[str, tuple[str, SimulationResult]]) -> list
             raise InputError(
                 f"controls[{key!r}][1] must be a SimulationResult, got {type(result).__name__}"
             )
-        style = PAPER_STYLES.get(key) or next(extra)
-        out.append(Control(key, label, result, style))
+        out.append(Control(key, label, result, styles[key]))
     n = {c.result.inverse.n for c in out}
     if len(n) != 1:
         raise InputError(f"controls must all drive the same arm; got joint counts {sorted(n)}")
     return out
+
+
+def control_styles(keys: Sequence[str]) -> list[Style]:
+    """The style of each control key, in order: the paper's keys their fixed ones, the
+    others :data:`EXTRA_STYLES` in turn (the one rule of every figure and report page)."""
+    extra = iter(EXTRA_STYLES * (1 + len(keys) // len(EXTRA_STYLES)))
+    return [PAPER_STYLES.get(key) or next(extra) for key in keys]
 
 
 def output_dir(out_dir: str | pathlib.Path) -> pathlib.Path:

@@ -1,0 +1,99 @@
+"""``repik report DIR``: the interactive report of a finished output folder.
+
+The folder's ``results.json`` says which command wrote it and holds the input file as
+read; :func:`folder_report` runs that file again (the runs are deterministic: the
+simulations have no randomness, the check's points and the drift map's starts are
+seeded or stored) and returns the page of :mod:`repik.report.html_report`. A drift map
+is run again from the starts stored in ``drift.npz``. Files that the input names (a
+URDF) are found relative to ``inputs`` (the working directory by default), as the
+original run found them relative to its TOML file's folder. A design folder holds
+``design.json``, which is not the design file as read: its report is written by
+``repik design FILE --report``.
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from repik.errors import InputError
+
+RESULTS = "results.json"
+
+
+def folder_report(
+    folder: str | pathlib.Path,
+    inputs: str | pathlib.Path | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> str:
+    """The text of ``report.html`` for the output ``folder`` (see the module)."""
+    out = pathlib.Path(folder)
+    results = out / RESULTS
+    if not results.is_file():
+        if (out / "design.json").is_file():
+            raise InputError(
+                f"{out}: a design folder; its report is written by repik design FILE --report"
+            )
+        raise InputError(f"{out}: no {RESULTS} there (not a repik run, drift or check folder)")
+    try:
+        data = json.loads(results.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"{results}: cannot be read as JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{results}: not a repik results file (a JSON object)")
+    source = str(results)
+    if "check" in data:
+        return _check(data["check"], source, inputs, progress)
+    if "drift_map" in data and "experiment" in data:
+        return _drift(data, out, source, inputs, progress)
+    if "experiment" in data and "controls" in data:
+        return _run(data["experiment"], source, inputs, progress)
+    raise InputError(
+        f"{results}: no 'experiment' or 'check' key: not written by run, drift, check"
+    )
+
+
+def _run(raw: Any, source: str, inputs: Any, progress: Any) -> str:
+    from repik.experiment import parse_experiment, run_experiment
+    from repik.report.html_report import run_report
+
+    experiment = parse_experiment(raw, source, folder=inputs)
+    return run_report(run_experiment(experiment, progress=progress))
+
+
+def _check(raw: Any, source: str, inputs: Any, progress: Any) -> str:
+    from repik.experiment.check import parse_check, run_check
+    from repik.report.html_report import check_report
+
+    return check_report(run_check(parse_check(raw, source, folder=inputs), progress=progress))
+
+
+def _drift(
+    data: dict[str, Any], out: pathlib.Path, source: str, inputs: Any, progress: Any
+) -> str:
+    from repik.experiment import parse_experiment
+    from repik.experiment.drift import drift_map
+    from repik.report.html_report import drift_report
+
+    arrays = out / "drift.npz"
+    if not arrays.is_file():
+        raise InputError(f"{out}: no drift.npz there (a drift.zarr map is not re-run)")
+    try:
+        with np.load(arrays, allow_pickle=False) as npz:
+            samples, names = np.asarray(npz["samples"]), [str(c) for c in npz["controls"]]
+    except (OSError, KeyError, ValueError) as exc:
+        raise InputError(f"{arrays}: cannot read its samples and controls ({exc})") from None
+    settings = data["drift_map"]
+    experiment = parse_experiment(data["experiment"], source, folder=inputs)
+    result = drift_map(
+        experiment,
+        samples,
+        mode=str(settings.get("mode", "project")),
+        controls=names,
+        progress=progress,
+    )
+    return drift_report(result)
