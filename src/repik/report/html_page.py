@@ -52,7 +52,7 @@ def page_html(
         f"<h1>{html.escape(title)}</h1>",
         f'<pre id="headline">{html.escape(table)}</pre>',
         f"<details><summary>the file as read: {html.escape(source)}</summary>",
-        f'<pre id="file-as-read">{html.escape(json.dumps(file_as_read, indent=2))}</pre>',
+        f'<pre id="file-as-read">{html.escape(json.dumps(file_as_read, indent=2), quote=False)}</pre>',
         "</details>",
     ]
     for name, fig in plots:

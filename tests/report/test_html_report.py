@@ -1,0 +1,97 @@
+"""The report's builders without a browser: the figure data against values computed
+here, the page self-contained (no script fetched from the network) and small, the
+colours the figures' own, and ``repik report DIR`` refusing what it cannot rebuild."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from repik.cli import main
+from repik.experiment import parse_experiment, run_experiment
+from repik.report._style import EXTRA_STYLES, PAPER_STYLES
+from repik.report.html_arm import arm_animation, frame_times
+from repik.report.html_plots import line_styles
+from repik.report.html_report import run_report
+from repik.report.html_run import run_plots
+
+EXPERIMENT = {
+    "robot": {"kind": "planar", "joints": "RRR", "lengths": [1.0, 1.0, 1.0]},
+    "start": {"q": [0.2, 1.0, 0.8]},
+    "path": {"kind": "circle", "center": [0.6, 1.7], "speed": 2.0, "cycles": 2},
+    "integrator": {"method": "DOP853", "rtol": 1e-8, "atol": 1e-8},
+    "control": [
+        {"name": "pinv", "inverse": "pseudoinverse"},
+        {"name": "hold", "inverse": "augmented", "h": "q1 + q2 + q3"},
+    ],
+}
+
+
+@pytest.fixture(scope="module")
+def result():  # type: ignore[no-untyped-def]
+    return run_experiment(parse_experiment(EXPERIMENT))
+
+
+def test_the_page_is_self_contained_and_small(result) -> None:  # type: ignore[no-untyped-def]
+    page = run_report(result)
+    assert not re.search(r"<script[^>]+src=", page), "no script is fetched"
+    assert not re.search(r"<link[^>]+href=[\"']https?://", page)
+    assert len(page.encode()) < 10 * 2**20
+    assert "plotly" in page[:10_000].lower() and 'id="headline"' in page
+    assert "the file as read" in page and '"lengths"' in page
+
+
+def test_the_animation_draws_recorded_samples_at_their_joints(result) -> None:  # type: ignore[no-untyped-def]
+    fig = arm_animation(result.simulations, "t")
+    times = frame_times(result.simulations)
+    assert len(fig.frames) == len(times) == 36 * 2 + 1
+    np.testing.assert_allclose(
+        times[[0, -1]], [0.0, max(s.t[-1] for s in result.simulations.values())]
+    )
+    for frame in fig.frames[:: len(fig.frames) // 5]:
+        for trace in frame.data:
+            if not trace.name.endswith(": arm"):
+                continue
+            sim = result.simulations[trace.name.removesuffix(": arm")]
+            q = np.asarray(trace.customdata)[0]
+            assert np.any(np.all(sim.q == q, axis=1))
+            heading = np.cumsum(q)  # the planar chain's frames, written out
+            joints = np.cumsum(np.c_[np.cos(heading), np.sin(heading)], axis=0)
+            expected = np.vstack([[0, 0], [0, 0], joints])
+            drawn = np.c_[trace.x, trace.y]
+            np.testing.assert_allclose(drawn, expected, rtol=0, atol=1e-12)
+            np.testing.assert_array_equal(trace.z, 0.0)
+
+
+def test_the_drift_plot_is_the_drift_per_cycle(result) -> None:  # type: ignore[no-untyped-def]
+    plots = dict(run_plots(result))
+    assert list(plots)[:4] == ["arm", "joints", "drift", "tracking"]
+    for trace in plots["drift"].data:
+        sim = result.simulations[trace.name]
+        ends = sim.end_of_cycle
+        expected = np.maximum(np.linalg.norm(ends - sim.q0, axis=1), 1e-16)
+        np.testing.assert_allclose(np.asarray(trace.y, float), expected, rtol=1e-12)
+    assert plots["drift"].layout.yaxis.type == "log"
+
+
+def test_controls_keep_the_figures_colours() -> None:
+    styles = line_styles(["pseudoinverse", "mine", "direct", "other"])
+    assert styles["pseudoinverse"]["color"] == PAPER_STYLES["pseudoinverse"].color
+    assert styles["direct"]["color"] == PAPER_STYLES["direct"].color
+    assert [styles["mine"]["color"], styles["other"]["color"]] == [
+        EXTRA_STYLES[0].color,
+        EXTRA_STYLES[1].color,
+    ]
+
+
+def test_report_refuses_a_folder_without_results(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "no results.json" in err and err.count("\n") == 1
+    assert not (tmp_path / "report.html").exists()
+    (tmp_path / "design.json").write_text("{}")
+    assert main(["report", str(tmp_path)]) == 2
+    assert "repik design FILE --report" in capsys.readouterr().err
