@@ -42,6 +42,7 @@ def page_html(
     from plotly.offline import get_plotlyjs
 
     config = {"responsive": True, "displaylogo": False}
+    shown = html.escape(json.dumps(file_as_read, indent=2), quote=False)
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
@@ -52,7 +53,7 @@ def page_html(
         f"<h1>{html.escape(title)}</h1>",
         f'<pre id="headline">{html.escape(table)}</pre>',
         f"<details><summary>the file as read: {html.escape(source)}</summary>",
-        f'<pre id="file-as-read">{html.escape(json.dumps(file_as_read, indent=2), quote=False)}</pre>',
+        f'<pre id="file-as-read">{shown}</pre>',
         "</details>",
     ]
     for name, fig in plots:
