@@ -1,5 +1,5 @@
 """The ``repik`` command line: ``reproduce``, ``run``, ``drift``, ``design``, ``check``,
-``export`` (and ``inspect``, ``schema``).
+``sweep``, ``export`` (and ``inspect``, ``schema``).
 
 Every user error (a :class:`~repik.errors.RepikError`) ends the program with one line
 on standard error and exit status 2, with no traceback and no files written.
@@ -26,7 +26,13 @@ EXIT_USAGE = 2
 EXIT_INTERNAL = 1
 DRIFT_BYTES_PER_VALUE = 8 * 4  # float64 ends, drifts, the npz copy and its compression
 MEASURES_PER_CYCLE = 5  # a drift map's effort, excess, cycle change, tracking, joint speed
-OUT_SUFFIXES = {"run": "-results", "drift": "-drift", "design": "-design", "check": "-check"}
+OUT_SUFFIXES = {
+    "run": "-results",
+    "drift": "-drift",
+    "design": "-design",
+    "check": "-check",
+    "sweep": "-out",
+}
 EXIT_FAILED = 3  # some controls failed; the others' results were written
 MESSAGE_CHARS = 400  # a longer error line is cut (a huge user value would flood the terminal)
 
@@ -104,6 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_drift(commands)
     _add_design(commands)
     _add_check(commands)
+    _add_sweep(commands)
     _add_inspect(commands)
     _add_schema(commands)
     _add_export(commands)
@@ -404,18 +411,16 @@ def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     sub.set_defaults(handler=_drift)
 
 
-def _add_cluster(sub: argparse.ArgumentParser) -> None:
-    """``repik drift``'s ``--workers``, ``--scheduler``, ``--chunk`` and ``--zarr``."""
-    from repik.experiment.drift import CHUNK
+def _add_workers(sub: argparse.ArgumentParser, what: str, default: str) -> None:
+    """``--workers`` and ``--scheduler``: where the tasks (``what``) run."""
     from repik.experiment.drift_dask import CONNECT_TIMEOUT
-    from repik.report.drift_store import STORE_STARTS
 
     sub.add_argument(
         "--workers",
         type=int,
         metavar="W",
-        help="run the blocks of starts on a local Dask cluster of W single-threaded worker "
-        "processes (default: in this process)",
+        help=f"run {what} on a local Dask cluster of W single-threaded worker processes "
+        f"(default: {default})",
     )
     sub.add_argument(
         "--scheduler",
@@ -423,6 +428,14 @@ def _add_cluster(sub: argparse.ArgumentParser) -> None:
         help="run them on the Dask cluster whose scheduler is at ADDRESS (tcp://host:8786); "
         f"refused if it does not answer within {CONNECT_TIMEOUT:g} s",
     )
+
+
+def _add_cluster(sub: argparse.ArgumentParser) -> None:
+    """``repik drift``'s ``--workers``, ``--scheduler``, ``--chunk`` and ``--zarr``."""
+    from repik.experiment.drift import CHUNK
+    from repik.report.drift_store import STORE_STARTS
+
+    _add_workers(sub, "the blocks of starts", "in this process")
     sub.add_argument(
         "--chunk",
         type=int,
@@ -635,14 +648,24 @@ def _dispatch(args: argparse.Namespace, stack: contextlib.ExitStack) -> Any:
     until ``stack`` closes, or ``None`` for in process."""
     if args.workers is None and args.scheduler is None:
         return None
-    from repik.experiment.drift_dask import cluster, cluster_dispatch
+    from repik.experiment.drift_dask import cluster_dispatch
+
+    return cluster_dispatch(_client(args, args.workers, stack))
+
+
+def _client(args: argparse.Namespace, workers: int | None, stack: contextlib.ExitStack) -> Any:
+    """A Dask client on ``--scheduler``, or on a local cluster of ``workers`` processes,
+    open until ``stack`` closes."""
+    from repik.experiment.drift_dask import cluster
 
     say = _reporter(args)
     if args.scheduler is None:
-        say(f"starting a local Dask cluster of {args.workers} worker process(es)")
+        say(f"starting a local Dask cluster of {workers} worker process(es)")
     else:
         say(f"connecting to the Dask scheduler at {args.scheduler}")
-    return cluster_dispatch(stack.enter_context(cluster(args.workers, args.scheduler)))
+    return stack.enter_context(
+        cluster(workers if args.scheduler is None else None, args.scheduler)
+    )
 
 
 def _add_design(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -717,6 +740,83 @@ def _check(args: argparse.Namespace) -> int:
         return check_figures(report, out)
 
     _write(args, out_dir, report.results_dict(), figures, check_table(report))
+    return 0
+
+
+def _add_sweep(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    sub = commands.add_parser(
+        "sweep",
+        help="a design, experiment or check file over a grid of overrides, on Dask",
+        description=(
+            "Run the base file of SWEEP.toml once per point of its [grid] (the product of "
+            "value lists) or [[point]] tables of dotted-key overrides, one Dask task per "
+            "point; each point writes its usual folder under OUT/points/<id>/ and a "
+            "checksum manifest; then write sweep.csv, sweep.json and figures of the "
+            "headline numbers against each swept key. A rerun keeps the complete points."
+        ),
+        epilog=SWEEP_EXAMPLE,
+        formatter_class=_Help,
+    )
+    sub.add_argument("sweep", metavar="SWEEP.toml", help="sweep file")
+    _add_workers(sub, "the points", "one per CPU of this machine")
+    _common(sub, None, command="sweep", results="sweep.json")
+    sub.add_argument(
+        "--no-point-figures", action="store_true", help="skip each point's own figures"
+    )
+    _force_large(sub, "run points whose estimated memory exceeds the free memory")
+    sub.set_defaults(handler=_sweep)
+
+
+SWEEP_EXAMPLE = """a sweep file (keys: dotted paths into the base file; list items count from 1):
+
+base = "ppr_design.toml"           # a design, experiment or check file, relative to this file
+[grid]                             # the product of these lists; or [[point]] tables
+"basis[2].degree" = [3, 5, 7]
+"margin.epsilon" = [0.05, 0.1]
+# "region.half_width" = [0.1, 0.2] # the box [region] as its centre ± this, per joint or all
+"""
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    import os
+
+    from repik.experiment.drift_dask import check_cluster_options
+    from repik.experiment.sweep_file import load_sweep
+    from repik.report.results import dumps
+    from repik.report.sweep import remaining, run_sweep
+    from repik.report.sweep_summary import summary_csv, summary_document
+
+    check_cluster_options(args.workers, args.scheduler)
+    spec = load_sweep(args.sweep)  # the whole sweep is checked before any task runs
+    out_dir = _default_out(args, args.sweep, OUT_SUFFIXES["sweep"])
+    workers = args.workers or min(os.cpu_count() or 1, max(1, len(spec.points)))
+    with contextlib.ExitStack() as stack:
+        client = _client(args, workers, stack) if remaining(spec, out_dir) else None
+        result = run_sweep(
+            spec,
+            out_dir,
+            client=client,
+            figures=not args.no_figures,
+            point_figures=not (args.no_figures or args.no_point_figures),
+            force=args.force,
+            force_large=args.force_large,
+            progress=_reporter(args),
+        )
+    if args.json:
+        sys.stdout.write(dumps(summary_document(spec, result.rows)))
+    elif not args.quiet:
+        sys.stdout.write(summary_csv(spec, result.rows))
+        print(
+            f"wrote {len(result.files)} file(s) and {len(spec.points)} point folder(s) to "
+            f"{Path(out_dir)}/"
+        )
+    if result.failed:
+        _fail(
+            f"{len(result.failed)} of {len(result.rows)} point(s) failed; their errors are in "
+            "sweep.json, the others' results are written",
+            EXIT_FAILED,
+        )
+        return EXIT_FAILED
     return 0
 
 

@@ -19,6 +19,7 @@ MAX_CYCLES = 10_000  # cycles of a path (run, drift, design verification, check)
 MAX_STEPS_PER_CYCLE = 1_000_000  # fixed-step integrator steps per cycle
 MAX_SAMPLES_PER_SEGMENT = 1_000_000  # samples per path piece of an adaptive run
 MAX_STARTS = 10_000_000  # starts of a drift map
+MAX_SWEEP_POINTS = 10_000  # points of a parameter sweep (repik sweep)
 MAX_DRIFT_WORK = 10**9  # starts × cycles × steps of one control of a drift map
 MAX_POINTS = 2**22  # quadrature nodes, Sobol points, Lie bracket samples in all
 MAX_GAUSS_POINTS = 1024  # Gauss–Legendre nodes per joint (the rule costs O(p³) to build)
