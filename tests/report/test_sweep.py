@@ -1,0 +1,98 @@
+"""Sweeps in process: the rows, resuming from checksums, a failed point, the summary."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import pytest
+from sweep_files import write_sweep
+
+from repik.cli import main
+from repik.experiment.sweep_file import load_sweep
+from repik.report.sweep import remaining, run_sweep
+from repik.report.sweep_point import MANIFEST, point_folder
+
+METHOD1_COST = math.pi / 24 - 1 / 8  # the paper's optimum, eq. (28): reached from degree 3
+GRID = '[grid]\n"basis[2].degree" = [3, 4]\n"margin.epsilon" = [0.05, 0.1]\n'
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    folder = tmp_path_factory.mktemp("sweep")
+    sweep = write_sweep(folder, GRID)
+    out = folder / "out"
+    run_sweep(load_sweep(sweep), out, point_figures=False)
+    return sweep, out
+
+
+def test_every_point_has_its_design_and_the_rows_its_numbers(swept: tuple[Path, Path]) -> None:
+    sweep, out = swept
+    summary = json.loads((out / "sweep.json").read_text())
+    assert summary["counts"] == {"done": 4, "kept": 0, "failed": 0}
+    assert summary["headline"] == ["cost", "margin", "lbc_residual", "drift_per_cycle"]
+    for row in summary["points"]:
+        design = json.loads((out / "points" / row["id"] / "design.json").read_text())
+        assert design["basis"][1]["degree"] == row["overrides"]["basis[2].degree"]
+        assert design["margins"]["epsilon"] == row["overrides"]["margin.epsilon"]
+        assert row["cost"] == pytest.approx(METHOD1_COST, rel=1e-6)  # closed form, not the code
+        assert (
+            row["margin"] == design["margins"]["certified"] >= row["overrides"]["margin.epsilon"]
+        )
+        assert row["drift_per_cycle"] == design["drift"][-1] / len(design["drift"])
+    with (out / "sweep.csv").open() as handle:
+        lines = list(csv.DictReader(handle))
+    assert [line["id"] for line in lines] == [row["id"] for row in summary["points"]]
+    assert float(lines[0]["cost"]) == summary["points"][0]["cost"]
+    assert lines[0]["error"] == ""
+    assert {p.name for p in out.glob("sweep_*.png")} == {
+        "sweep_basis_2_degree.png",
+        "sweep_margin_epsilon.png",
+    }
+
+
+def test_a_rerun_keeps_the_complete_points_and_recomputes_a_tampered_one(
+    swept: tuple[Path, Path],
+) -> None:
+    sweep, out = swept
+    spec = load_sweep(sweep)
+    assert remaining(spec, out) == 0
+    tampered = point_folder(out, spec.points[1].id) / "design.json"
+    before = json.loads(tampered.read_text())
+    tampered.write_text(tampered.read_text().replace('"cost": 0.00', '"cost": 0.01', 1))
+    lost = point_folder(out, spec.points[2].id) / MANIFEST
+    lost.unlink()
+    assert remaining(spec, out) == 2
+    result = run_sweep(spec, out, point_figures=False, figures=False)
+    assert [row.status for row in result.rows] == ["kept", "done", "done", "kept"]
+    after = json.loads(tampered.read_text())
+    assert after["cost"] == before["cost"] and lost.is_file()
+    assert remaining(spec, out) == 0
+
+
+def test_a_failed_point_is_a_row_with_its_error_and_the_others_run(tmp_path: Path) -> None:
+    body = '[[point]]\n"margin.epsilon" = 0.999\n[[point]]\n"region.half_width" = 0.2\n'
+    sweep = write_sweep(tmp_path, body)
+    out = tmp_path / "out"
+    spec = load_sweep(sweep)
+    result = run_sweep(spec, out, point_figures=False, figures=False)
+    failed, done = result.rows
+    assert failed.status == "failed" and failed.error and "\n" not in failed.error
+    assert not (point_folder(out, failed.id) / MANIFEST).exists()
+    assert done.status == "done" and done.headline["cost"] is not None
+    row = json.loads((out / "sweep.json").read_text())["points"][0]
+    assert row["error"] == failed.error and row["cost"] is None
+    assert remaining(spec, out) == 1  # a rerun tries the failed point again
+
+
+def test_the_cli_refuses_a_folder_that_is_not_repiks(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    sweep = write_sweep(tmp_path, '[[point]]\n"margin.epsilon" = 0.1\n')
+    out = tmp_path / "out"
+    (out / "mine").mkdir(parents=True)
+    assert main(["sweep", str(sweep), "--out", str(out), "--quiet"]) == 2
+    assert "not empty" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["mine"]
