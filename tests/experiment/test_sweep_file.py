@@ -6,11 +6,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from sweep_files import write_sweep
 
 from repik.cli import main
 from repik.errors import InputError
 from repik.experiment.sweep_file import apply_overrides, load_sweep, point_id
+from sweep_files import write_sweep
 
 LOWER = [0.0, 0.0, -0.2617993877991494]
 UPPER = [1.0, 1.0, 0.2617993877991494]
@@ -32,7 +32,10 @@ def test_a_grid_is_the_product_last_key_fastest(tmp_path: Path) -> None:
 
 
 def test_point_tables_and_ids_that_ignore_key_order(tmp_path: Path) -> None:
-    body = '[[point]]\n"margin.epsilon" = 0.1\n"quadrature.points" = 6\n[[point]]\n"quadrature.points" = 10\n'
+    body = (
+        '[[point]]\n"margin.epsilon" = 0.1\n"quadrature.points" = 6\n'
+        '[[point]]\n"quadrature.points" = 10\n'
+    )
     spec = load_sweep(write_sweep(tmp_path, body))
     assert [p.overrides for p in spec.points] == [
         {"margin.epsilon": 0.1, "quadrature.points": 6},

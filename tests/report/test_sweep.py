@@ -8,12 +8,12 @@ import math
 from pathlib import Path
 
 import pytest
-from sweep_files import write_sweep
 
 from repik.cli import main
 from repik.experiment.sweep_file import load_sweep
 from repik.report.sweep import remaining, run_sweep
 from repik.report.sweep_point import MANIFEST, point_folder
+from sweep_files import write_sweep
 
 METHOD1_COST = math.pi / 24 - 1 / 8  # the paper's optimum, eq. (28): reached from degree 3
 GRID = '[grid]\n"basis[2].degree" = [3, 4]\n"margin.epsilon" = [0.05, 0.1]\n'
@@ -29,7 +29,7 @@ def swept(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 
 
 def test_every_point_has_its_design_and_the_rows_its_numbers(swept: tuple[Path, Path]) -> None:
-    sweep, out = swept
+    _, out = swept
     summary = json.loads((out / "sweep.json").read_text())
     assert summary["counts"] == {"done": 4, "kept": 0, "failed": 0}
     assert summary["headline"] == ["cost", "margin", "lbc_residual", "drift_per_cycle"]

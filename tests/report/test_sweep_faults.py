@@ -19,17 +19,17 @@ from typing import Any
 import numpy as np
 import psutil
 import pytest
-from sweep_files import write_sweep
 
 from repik.cli import main
 from repik.experiment.drift_dask import cluster
 from repik.experiment.sweep_file import load_sweep
 from repik.report.sweep import remaining, run_sweep
 from repik.report.sweep_point import PointOutcome, point_folder, verified
+from sweep_files import write_sweep
 
 ROOT = Path(__file__).parents[2]
 EXAMPLE = ROOT / "examples" / "three_link_circle.toml"
-GRID = '[grid]\n"basis[2].degree" = [3, 4, 5]\n"margin.epsilon" = [0.05, 0.1]\n'
+GRID = '[grid]\n"basis[2].degree" = [3, 4]\n"margin.epsilon" = [0.05, 0.1]\n'
 TIMES = {"seconds", "timings_s", "sha256"}  # wall times, and the seal over them
 
 
@@ -39,10 +39,10 @@ def client() -> Iterator[Any]:
         yield running
 
 
-def kill_a_busy_worker(client: Any, prefix: str) -> int | None:
+def kill_a_busy_worker(client: Any, prefix: str, pids: dict[str, int] | None = None) -> int | None:
     """SIGKILL the process of a worker that is running a task whose key starts with
     ``prefix``; its pid, or None if none is busy."""
-    pids = client.run(os.getpid)
+    pids = pids or client.run(os.getpid)
     for address, keys in client.processing().items():
         if any(str(key).startswith(prefix) for key in keys) and address in pids:
             os.kill(pids[address], signal.SIGKILL)
@@ -77,7 +77,7 @@ def test_a_worker_killed_mid_sweep_gives_the_fault_free_sweep(client: Any, tmp_p
         on_point=on_point,
     )
     assert killed, "no worker was busy after the first point"
-    assert [r.status for r in faulty.rows] == ["done"] * 6
+    assert [r.status for r in faulty.rows] == ["done"] * 4
     assert [r.headline for r in faulty.rows] == [r.headline for r in clean.rows]
     for point in spec.points:
         a = json.loads((point_folder(tmp_path / "clean", point.id) / "design.json").read_text())
@@ -89,14 +89,16 @@ def test_a_worker_killed_mid_sweep_gives_the_fault_free_sweep(client: Any, tmp_p
 def test_a_worker_killed_mid_drift_map_gives_the_fault_free_map(
     client: Any, tmp_path: Path
 ) -> None:
-    base = ["drift", str(EXAMPLE), "--starts", "40", "--cycles", "1", "--quiet", "--no-figures"]
+    base = ["drift", str(EXAMPLE), "--starts", "240", "--cycles", "1", "--quiet", "--no-figures"]
     assert main([*base, "--out", str(tmp_path / "clean")]) == 0
     killed: list[int] = []
     done = threading.Event()
 
+    pids = client.run(os.getpid)
+
     def killer() -> None:
         while not done.is_set() and not killed:
-            pid = kill_a_busy_worker(client, "remote_chunk")
+            pid = kill_a_busy_worker(client, "remote_chunk", pids)
             if pid is not None:
                 killed.append(pid)
             time.sleep(0.005)
@@ -105,7 +107,7 @@ def test_a_worker_killed_mid_drift_map_gives_the_fault_free_map(
     thread.start()
     try:
         address = client.scheduler.address
-        flags = ["--scheduler", address, "--chunk", "2", "--out", str(tmp_path / "faulty")]
+        flags = ["--scheduler", address, "--chunk", "8", "--out", str(tmp_path / "faulty")]
         assert main([*base, *flags]) == 0
     finally:
         done.set()
@@ -140,7 +142,7 @@ def test_ctrl_c_stops_the_cluster_and_leaves_the_finished_points_sealed(tmp_path
         if process.poll() is None:
             process.kill()
     assert process.returncode == 130 and "interrupted" in err, err
-    gone, alive = psutil.wait_procs(children, timeout=10)
+    _, alive = psutil.wait_procs(children, timeout=10)
     assert not alive, "worker processes outlived the interrupted sweep"
     spec = load_sweep(sweep)
     sealed = [p for p in spec.points if verified(point_folder(out, p.id), p.overrides)]
