@@ -779,7 +779,7 @@ def _check(args: argparse.Namespace) -> int:
     report = run_check(
         spec,
         progress=_reporter(args),
-        residual_map=not args.no_figures,
+        residual_map=not args.no_figures or args.report,  # figures or the page draw it
         force_large=args.force_large,
     )
 

@@ -1,8 +1,12 @@
 """The reports in a real browser: headless Chromium loads each ``report.html`` from disk.
 
 One Chromium for the module and each page loaded once, every check run on it (parsing the
-inlined plotly.js is most of a page's cost); tiny inputs. On every page: no console
-errors, every plot drawn, a screenshot that is not blank. The run report of a URDF Panda
+inlined plotly.js is most of a page's cost); tiny inputs, written by the commands. On
+every page: no console errors, every plot drawn, a screenshot that is not blank. The
+drift page's map holds ``drift.npz``'s starts, drifts and ends of cycles, and clicking a
+start draws its stored ``q_end(k)``; the design page's tables and sweep are
+``design.json``'s, its margin map the inverse rebuilt from that file; the check page's
+residuals and drift are ``results.json``'s. The run report of a URDF Panda
 (one short cycle): play advances the animation, pause stops it, the slider seeks, and the
 arm drawn at each frame reached is Pinocchio's joint origins of the ``q`` it carries (a
 recorded sample). The planar arm's frames are checked without a browser
@@ -65,15 +69,16 @@ def driver() -> Any:
         yield session
 
 
-def load(driver: Any, page: Path) -> list[list[Any]]:
+def load(driver: Any, page: Path, empty: tuple[str, ...] = ()) -> list[list[Any]]:
     """Open ``page`` (the console emptied first) and return, per plot, its id and what
-    was drawn: SVG layers, canvases (WebGL), traces; no console error on the way."""
+    was drawn: SVG layers, canvases (WebGL), traces; no console error on the way. Every
+    plot but those named in ``empty`` (axes only until clicked) holds a trace."""
     errors(driver)  # empty the log of an earlier page
     open_page(driver, page)
     assert errors(driver) == []
     drawn: list[list[Any]] = driver.execute_script(DRAWN)
     for gd_id, svgs, canvases, traces in drawn:
-        assert svgs >= 1 and (canvases >= 1 or traces >= 1), gd_id
+        assert svgs >= 1 and (canvases >= 1 or traces >= 1 or gd_id in empty), gd_id
     return drawn
 
 
@@ -166,4 +171,201 @@ def test_the_run_report_loads_plays_seeks(driver: Any, panda_page: Any) -> None:
     target = round(0.8 * (start["frames"] - 1))  # the offset is from the rail's centre
     assert abs(sought["active"] - target) <= max(1, 0.05 * start["frames"])
     assert_arms_match(sought, result)
+    assert_not_blank(driver)
+
+
+# Tiny inputs, written by the commands themselves (their files are what is checked).
+ARM_TOML = """
+[robot]
+kind = "planar"
+joints = "RRR"
+lengths = [1.0, 1.0, 1.0]
+[start]
+q = [0.2, 1.0, 0.8]
+[path]
+kind = "circle"
+center = [0.6, 1.7]
+speed = 2.0
+cycles = 2
+[integrator]
+method = "DOP853"
+rtol = 1e-8
+atol = 1e-8
+[[control]]
+name = "pinv"
+inverse = "pseudoinverse"
+[[control]]
+name = "hold"
+inverse = "augmented"
+h = "q1 + q2 + q3"
+"""
+PPR = """
+[robot]
+kind = "ppr"
+[region]
+lower = [0.0, 0.0, -0.2617993877991494]
+upper = [1.0, 1.0,  0.2617993877991494]
+"""
+DESIGN_TOML = (
+    PPR
+    + """
+[desired]
+inverse = "pseudoinverse"
+[[basis]]
+kind = "linear"
+[[basis]]
+kind = "polynomial"
+joints = ["q3"]
+degree = 3
+[margin]
+epsilon = 0.05
+[quadrature]
+rule = "gauss-legendre"
+points = 8
+[verify]
+start = [0.5, 0.5, 0.0]
+radius = 0.05
+cycles = 2
+"""
+)
+CHECK_TOML = (
+    PPR
+    + """
+[inverse]
+name = "pinv"
+inverse = "pseudoinverse"
+[check]
+samples = 32
+cycles = 2
+"""
+)
+
+
+def command_page(tmp: Path, argv: list[str], text: str) -> Path:
+    """Write ``text`` as the input file, run ``repik ARGV FILE --report`` into ``tmp/out``
+    and return that folder."""
+    from repik.cli import main
+
+    source, out = tmp / "input.toml", tmp / "out"
+    source.write_text(text, encoding="utf-8")
+    flags = ["--report", "--no-figures", "--quiet", "--out", str(out)]
+    code = main([argv[0], str(source), *argv[1:], *flags])
+    assert code == 0
+    return out
+
+
+def plot_data(driver: Any, name: str) -> list[dict[str, Any]]:
+    """The traces Plotly holds for the plot ``plot-<name>`` (``gd.data``), as JSON: typed
+    arrays (and Plotly's base64 ``bdata`` arrays, decoded) as lists."""
+    return driver.execute_script(
+        f"const gd = document.getElementById('plot-{name}');"
+        "return JSON.parse(JSON.stringify(gd.data, (key, value) =>"
+        " ArrayBuffer.isView(value) ? Array.from(value)"
+        " : (value && value._inputArray) ? Array.from(value._inputArray) : value));"
+    )
+
+
+def test_the_drift_report_shows_the_stored_starts(driver: Any, tmp_path: Path) -> None:
+    out = command_page(tmp_path, ["drift", "--starts", "5"], ARM_TOML)
+    drawn = load(driver, out / "report.html", empty=("plot-start",))
+    assert [d[0] for d in drawn] == ["plot-histogram", "plot-map", "plot-start", "plot-per_cycle"]
+    with np.load(out / "drift.npz") as npz:
+        stored = {key: npz[key] for key in ("controls", "starts", "end_of_cycle", "drift")}
+    traces = plot_data(driver, "map")
+    assert [t["name"] for t in traces] == list(stored["controls"])
+    for c, trace in enumerate(traces):
+        np.testing.assert_array_equal(np.c_[trace["x"], trace["y"]], stored["starts"][:, :2])
+        np.testing.assert_allclose(
+            trace["marker"]["color"], np.log10(stored["drift"][c, :, 0]), rtol=1e-12
+        )
+        for k, custom in enumerate(trace["customdata"]):
+            assert custom[0] == k
+            np.testing.assert_array_equal(np.array(custom[1:]).T, stored["end_of_cycle"][c, k])
+    per_cycle = {t["name"]: t["y"] for t in plot_data(driver, "per_cycle")}
+    np.testing.assert_allclose(
+        per_cycle["pinv (50 %)"], np.median(stored["drift"][0], axis=0), rtol=1e-12
+    )
+    # Click the second control's third start: the detail shows its stored q_end(k).
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    driver.execute_script("document.getElementById('plot-map').scrollIntoView()")
+    point = driver.find_elements("css selector", "#plot-map .scatterlayer .trace")[1]
+    marker = point.find_elements("css selector", "path.point")[2]
+    ActionChains(driver).move_to_element(marker).pause(0.3).click().perform()
+    begin = time.perf_counter()
+    while not (detail := plot_data(driver, "start")):
+        assert time.perf_counter() - begin < 10, "clicking a start shows nothing"
+        time.sleep(0.1)
+    assert [t["name"] for t in detail] == ["joint 1", "joint 2", "joint 3"]
+    ends = np.array([t["y"] for t in detail]).T
+    np.testing.assert_array_equal(ends, stored["end_of_cycle"][1, 2])
+    assert [t["x"] for t in detail] == [[1, 2]] * 3
+    assert_not_blank(driver)
+
+
+def test_the_design_report_shows_design_json(driver: Any, tmp_path: Path) -> None:
+    import json
+
+    from repik.experiment.design_store import load_design
+
+    out = command_page(tmp_path, ["design"], DESIGN_TOML)
+    drawn = load(driver, out / "report.html")
+    names = [d[0] for d in drawn]
+    assert names == ["plot-cost", "plot-baselines", "plot-certificate", "plot-margin_map",
+                     "plot-stable_surface"]  # fmt: skip
+    document = json.loads((out / "design.json").read_text(encoding="utf-8"))
+    cost = plot_data(driver, "cost")[0]
+    sweep = [p for p in document["sweep"] if p["cost"] is not None]
+    assert cost["x"] == [p["size"] for p in sweep] and cost["y"] == [p["cost"] for p in sweep]
+    rows = dict(zip(*plot_data(driver, "baselines")[0]["cells"]["values"], strict=True))
+    assert float(rows.pop("the design")) == pytest.approx(document["cost"], rel=1e-5)
+    assert rows.keys() == document["baselines"].keys()
+    for key, value in rows.items():
+        expected = document["baselines"][key]
+        assert (
+            value == "singular"
+            if expected is None
+            else float(value) == pytest.approx(expected, rel=1e-5)
+        )
+    margins = document["margins"]
+    cert = dict(zip(*plot_data(driver, "certificate")[0]["cells"]["values"], strict=True))
+    assert float(cert["required ε"]) == margins["epsilon"]
+    assert float(cert["observed minimum"]) == pytest.approx(margins["observed_min"], rel=1e-5)
+    assert cert["meets ε"] == str(margins["meets_epsilon"])
+    proven = margins["certified"]
+    assert (
+        cert["proven lower bound"] == "none"
+        if proven is None
+        else float(cert["proven lower bound"]) == pytest.approx(proven, rel=1e-5)
+    )
+    # The margin map against the inverse rebuilt from design.json's coefficients.
+    heat = plot_data(driver, "margin_map")[0]
+    loaded = load_design(out / "design.json")
+    a, b, at = np.array(heat["x"]), np.array(heat["y"]), np.array(margins["observed_at"])
+    for i, j in ((0, 0), (7, 31), (59, 12)):
+        q = at.copy()
+        q[1], q[2] = a[i], b[j]
+        expected = loaded.inverse.algorithmic_margin(q[None])[0]
+        assert heat["z"][j][i] == pytest.approx(expected, rel=1e-9, abs=1e-12)
+    assert next(d for d in drawn if d[0] == "plot-stable_surface")[2] >= 1, "WebGL surface"
+    assert_not_blank(driver)
+
+
+def test_the_check_report_shows_results_json(driver: Any, tmp_path: Path) -> None:
+    import json
+
+    out = command_page(tmp_path, ["check"], CHECK_TOML)
+    drawn = load(driver, out / "report.html")
+    assert [d[0] for d in drawn] == ["plot-residuals", "plot-residual_map", "plot-drift"]
+    results = json.loads((out / "results.json").read_text(encoding="utf-8"))
+    bracket = results["lie_bracket"]
+    residuals = 10.0 ** np.array(plot_data(driver, "residuals")[0]["x"])
+    assert len(residuals) == bracket["evaluated"]
+    for key, level in (("median", 0.5), ("q90", 0.9), ("max", 1.0)):
+        assert np.quantile(residuals, level) == pytest.approx(bracket[key], rel=1e-12)
+    for worst in bracket["worst"]:
+        assert np.min(np.abs(residuals / worst["residual"] - 1)) < 1e-12
+    drift = plot_data(driver, "drift")[0]
+    np.testing.assert_allclose(drift["y"], results["drift"]["drift"], rtol=1e-15)
+    assert drift["x"] == [1, 2]
     assert_not_blank(driver)
