@@ -344,14 +344,17 @@ def _add_run(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
 def _add_report(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     sub = commands.add_parser(
         "report",
-        help="write DIR/report.html, the interactive report of a run, drift or check folder",
+        help="write DIR/report.html, the interactive report of a run/drift/design/check folder",
         description=(
-            "Run the input file that DIR/results.json holds again (a drift map from the "
-            "starts of DIR/drift.npz) and write DIR/report.html: one self-contained page "
-            "with every plot and script inlined, which opens from disk with no network."
+            "Run the input file that DIR/results.json (or DIR/design.json) holds again (a "
+            "drift map from the starts of DIR/drift.npz) and write DIR/report.html: one "
+            "self-contained page with every plot and script inlined, which opens from disk "
+            "with no network."
         ),
     )
-    sub.add_argument("folder", metavar="DIR", help="an output folder of repik run/drift/check")
+    sub.add_argument(
+        "folder", metavar="DIR", help="an output folder of repik run/drift/design/check"
+    )
     sub.add_argument(
         "--inputs",
         metavar="FOLDER",

@@ -94,4 +94,52 @@ def test_report_refuses_a_folder_without_results(tmp_path: Path, capsys) -> None
     assert not (tmp_path / "report.html").exists()
     (tmp_path / "design.json").write_text("{}")
     assert main(["report", str(tmp_path)]) == 2
-    assert "repik design FILE --report" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "no 'design' key" in err and "repik design FILE --report" in err
+    assert err.count("\n") == 1 and not (tmp_path / "report.html").exists()
+
+
+DESIGN_TOML = """
+[robot]
+kind = "ppr"
+[region]
+lower = [0.0, 0.0, -0.25]
+upper = [1.0, 1.0,  0.25]
+[[basis]]
+kind = "linear"
+[[basis]]
+kind = "polynomial"
+joints = ["q3"]
+degree = 2
+[quadrature]
+rule = "gauss-legendre"
+points = 6
+[verify]
+start = [0.5, 0.5, 0.0]
+cycles = 2
+"""
+
+
+def test_report_designs_a_design_folder_again(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import json
+    import tomllib
+
+    source, out = tmp_path / "d.toml", tmp_path / "out"
+    source.write_text(DESIGN_TOML, encoding="utf-8")
+    assert main(["design", str(source), "--out", str(out), "--no-figures", "--quiet"]) == 0
+    document = json.loads((out / "design.json").read_text(encoding="utf-8"))
+    assert document["design"] == tomllib.loads(DESIGN_TOML), "the design file as read"
+    assert main(["report", str(out), "--quiet"]) == 0
+    page = (out / "report.html").read_text(encoding="utf-8")
+    for name in ("cost", "baselines", "certificate", "margin_map"):
+        assert f'id="plot-{name}"' in page
+    assert f"{document['cost']:.6g}" in page and '"polynomial"' in page
+    # A design file as read that is no longer valid: one line naming it, nothing written.
+    (out / "report.html").unlink()
+    document["design"]["quadrature"]["rule"] = "simpson"
+    (out / "design.json").write_text(json.dumps(document), encoding="utf-8")
+    capsys.readouterr()
+    assert main(["report", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert str(out / "design.json") in err and "rule" in err and err.count("\n") == 1
+    assert not (out / "report.html").exists()

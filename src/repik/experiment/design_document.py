@@ -2,7 +2,9 @@
 :func:`~repik.experiment.design_store.seal` and read back by
 :func:`~repik.experiment.design_store.load_design`.
 
-Both objectives write the keys :data:`~repik.experiment.design_store.REQUIRED`. A
+Both objectives write the keys :data:`~repik.experiment.design_store.REQUIRED`, and
+``design``: the design file as read (as ``results.json`` holds ``experiment`` or
+``check``), from which ``repik report DIR`` designs again. A
 task-aware design (``objective.kind = "task"``) writes in addition:
 
 - ``region``: ``{"kind": "tube", "radius": (n,), "lines": [(K, n), …]}``, the tube
@@ -49,6 +51,7 @@ from repik.experiment.design_store import (
 )
 from repik.experiment.design_task_file import TaskDesignRun
 from repik.experiment.design_tube_file import TubeDesignRun
+from repik.experiment.fields import plain
 
 
 def design_document(run: DesignRun | TaskDesignRun | TubeDesignRun) -> dict[str, Any]:
@@ -65,6 +68,7 @@ def box_document(run: DesignRun) -> dict[str, Any]:
     spec, result = run.spec, run.result
     margin, verification = result.margin, result.verification
     document: dict[str, Any] = {
+        "design": plain(spec.raw),
         "robot": robot_table(spec.raw["robot"], spec.folder),
         "region": {"lower": as_list(spec.region.lower), "upper": as_list(spec.region.upper)},
         "desired": spec.raw.get("desired", {"inverse": "pseudoinverse"}),
@@ -145,6 +149,7 @@ def task_document(run: TaskDesignRun) -> dict[str, Any]:
     margin = result.margin
     drift = [max(values) for values in zip(*(c.drift for c in result.checks), strict=True)]
     document: dict[str, Any] = {
+        "design": plain(spec.raw),
         "robot": robot_table(spec.raw["robot"], spec.folder),
         "region": tube_region(result.tube),
         "objective": {
@@ -194,6 +199,7 @@ def tube_document(run: TubeDesignRun) -> dict[str, Any]:
     spec, result = run.spec, run.result
     check, task, quad = result.check, spec.task, result.quadrature
     document: dict[str, Any] = {
+        "design": plain(spec.raw),
         "robot": robot_table(spec.raw["robot"], spec.folder),
         "region": {
             **tube_region(result.tube),

@@ -4,11 +4,12 @@ The folder's ``results.json`` says which command wrote it and holds the input fi
 read; :func:`folder_report` runs that file again (the runs are deterministic: the
 simulations have no randomness, the check's points and the drift map's starts are
 seeded or stored) and returns the page of :mod:`repik.report.html_report`. A drift map
-is run again from the starts stored in ``drift.npz``. Files that the input names (a
-URDF) are found relative to ``inputs`` (the working directory by default), as the
-original run found them relative to its TOML file's folder. A design folder holds
-``design.json``, which is not the design file as read: its report is written by
-``repik design FILE --report``.
+is run again from the starts stored in ``drift.npz``. A design folder has no
+``results.json``: its ``design.json`` holds the design file as read (``design``), which
+is designed again (deterministic too: a fixed rule or seeded points). Files that the
+input names (a URDF, a task's experiment file) are found relative to ``inputs`` (the
+working directory by default), as the original run found them relative to its TOML
+file's folder.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import numpy as np
 from repik.errors import InputError
 
 RESULTS = "results.json"
+DESIGN = "design.json"
 
 
 def folder_report(
@@ -34,17 +36,13 @@ def folder_report(
     out = pathlib.Path(folder)
     results = out / RESULTS
     if not results.is_file():
-        if (out / "design.json").is_file():
-            raise InputError(
-                f"{out}: a design folder; its report is written by repik design FILE --report"
-            )
-        raise InputError(f"{out}: no {RESULTS} there (not a repik run, drift or check folder)")
-    try:
-        data = json.loads(results.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"{results}: cannot be read as JSON ({exc})") from None
-    if not isinstance(data, dict):
-        raise InputError(f"{results}: not a repik results file (a JSON object)")
+        if (out / DESIGN).is_file():
+            return _design(_read_json(out / DESIGN), str(out / DESIGN), inputs, progress)
+        raise InputError(
+            f"{out}: no {RESULTS} or {DESIGN} there (not a repik run, drift, design or "
+            "check folder)"
+        )
+    data = _read_json(results)
     source = str(results)
     if "check" in data:
         return _check(data["check"], source, inputs, progress)
@@ -55,6 +53,29 @@ def folder_report(
     raise InputError(
         f"{results}: no 'experiment' or 'check' key: not written by run, drift, check"
     )
+
+
+def _read_json(path: pathlib.Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise InputError(f"{path}: cannot be read as JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: not a repik results file (a JSON object)")
+    return data
+
+
+def _design(data: dict[str, Any], source: str, inputs: Any, progress: Any) -> str:
+    from repik.experiment.design_file import parse_design_spec, run_design
+    from repik.report.html_report import design_report
+
+    raw = data.get("design")
+    if not isinstance(raw, dict):
+        raise InputError(
+            f"{source}: no 'design' key (the design file as read; written by repik design "
+            "since the report); run repik design FILE --report"
+        )
+    return design_report(run_design(parse_design_spec(raw, source, folder=inputs), progress))
 
 
 def _run(raw: Any, source: str, inputs: Any, progress: Any) -> str:
