@@ -28,11 +28,10 @@ import numpy as np
 from repik._validation import FloatArray
 from repik.errors import InputError
 from repik.report._style import (
-    EXTRA_STYLES,
     FLOOR,
-    PAPER_STYLES,
     Style,
     arm_units,
+    control_styles,
     floored,
     mixed_unit,
     new_figure,
@@ -81,8 +80,7 @@ def check_joints(joints: Sequence[int], n: int) -> tuple[int, int]:
 
 
 def _styles(result: DriftMap) -> list[Style]:
-    extra = iter(EXTRA_STYLES * (1 + len(result.controls) // len(EXTRA_STYLES)))
-    return [PAPER_STYLES.get(c.name) or next(extra) for c in result.controls]
+    return control_styles([c.name for c in result.controls])
 
 
 def _first_cycle(result: DriftMap) -> list[FloatArray]:

@@ -18,7 +18,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.ticker import MaxNLocator, ScalarFormatter
 
-from repik.report._style import EXTRA_STYLES, arm_units, new_figure, output_dir, save, unit_label
+from repik.report._style import (
+    arm_units,
+    control_styles,
+    new_figure,
+    output_dir,
+    save,
+    unit_label,
+)
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -90,8 +97,8 @@ def _joints(
 def _excess(run: TaskDesignRun) -> Figure:
     fig = new_figure(6.4, 4.0)
     ax = fig.add_subplot()
-    for k, check in enumerate(run.result.checks):
-        style = EXTRA_STYLES[k % len(EXTRA_STYLES)]
+    checks = run.result.checks
+    for check, style in zip(checks, control_styles([c.name for c in checks]), strict=True):
         cycles = np.arange(1, check.excess.shape[0] + 1)
         above = 100 * (float(check.excess[0]) / check.floor - 1) if check.floor > 0 else 0.0
         ax.plot(
