@@ -143,3 +143,17 @@ def test_report_designs_a_design_folder_again(tmp_path: Path, capsys) -> None:  
     err = capsys.readouterr().err
     assert str(out / "design.json") in err and "rule" in err and err.count("\n") == 1
     assert not (out / "report.html").exists()
+
+
+def test_the_scene_holds_every_frame_at_one_scale(result) -> None:  # type: ignore[no-untyped-def]
+    fig = arm_animation(result.simulations, "t")
+    scene = fig.layout.scene
+    ranges = np.array([scene.xaxis.range, scene.yaxis.range, scene.zaxis.range])  # (3, 2)
+    drawn = [t for frame in fig.frames for t in frame.data] + list(fig.data)
+    points = np.concatenate([np.c_[t.x, t.y, t.z] for t in drawn]).astype(float)
+    points = points[np.all(np.isfinite(points), axis=1)]
+    assert np.all(points >= ranges[:, 0]) and np.all(points <= ranges[:, 1]), "all in view"
+    spans = ranges[:, 1] - ranges[:, 0]
+    aspect = [scene.aspectratio.x, scene.aspectratio.y, scene.aspectratio.z]
+    np.testing.assert_allclose(aspect, spans / spans.max(), rtol=1e-12)  # one metre everywhere
+    assert scene.aspectmode == "manual" and spans.min() >= 0.3 * spans.max() - 1e-12

@@ -32,6 +32,9 @@ if TYPE_CHECKING:
     import plotly.graph_objects as go
 
 FRAMES_PER_CYCLE = 36
+TOOL_FRAME = 0.12  # length of the tool frame's axes, a fraction of the arm's reach
+EYE = (1.2, 1.2, 0.95)  # the camera: a little nearer than Plotly's default, the box in view
+THINNEST = 0.3  # the scene's thinnest axis spans at least this fraction of its widest
 MAX_FRAMES = 240
 FRAME_MS = 80
 TRACES_PER_CONTROL = 3  # arm, tool frame, tool path
@@ -86,6 +89,8 @@ def arm_animation(controls: Mapping[str, SimulationResult], title: str) -> go.Fi
             hoverinfo="skip",
         )
     )
+    drawn = np.concatenate([desired, *(b.reshape(-1, 3) for b in bones.values())])
+    ranges, aspect = scene_box(drawn, TOOL_FRAME * reach)  # the tool frames fit in the pad
     for key in keys:
         for trace in _control_traces(key, controls[key], picks[key], bones[key], 0, styles, reach):
             fig.add_trace(trace)
@@ -104,16 +109,35 @@ def arm_animation(controls: Mapping[str, SimulationResult], title: str) -> go.Fi
     fig.update_layout(
         title=_counter(title, first, 0.0),
         scene={
-            "aspectmode": "data",
-            "xaxis": {"title": {"text": "x (m)"}},
-            "yaxis": {"title": {"text": "y (m)"}},
-            "zaxis": {"title": {"text": "z (m)"}},
+            "aspectmode": "manual",
+            "aspectratio": dict(zip("xyz", aspect, strict=True)),
+            "camera": {"eye": dict(zip("xyz", EYE, strict=True))},
+            **{
+                f"{axis}axis": {"title": {"text": f"{axis} (m)"}, "range": list(span)}
+                for axis, span in zip("xyz", ranges.T, strict=True)
+            },
         },
         margin={"l": 0, "r": 0, "t": 60, "b": 0},
         updatemenus=[_buttons()],
         sliders=[_slider(times)],
     )
     return fig
+
+
+def scene_box(
+    points: NDArray[np.float64], pad: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The scene's fixed ranges ``(2, 3)`` (lower, upper per axis) and aspect ratio
+    ``(3,)``: the bounding box of ``points`` ``(P, 3)`` grown by ``pad`` on every side,
+    each axis widened about its middle to at least :data:`THINNEST` of the widest, and
+    the aspect ratio the spans over the widest (one metre as long on every axis), so the
+    whole arm stays in view from the camera at :data:`EYE` in every frame."""
+    finite = points[np.all(np.isfinite(points), axis=1)]
+    lower, upper = finite.min(axis=0) - pad, finite.max(axis=0) + pad
+    widest = max(float((upper - lower).max()), 1e-9)
+    grow = np.maximum(THINNEST * widest - (upper - lower), 0.0) / 2
+    lower, upper = lower - grow, upper + grow
+    return np.stack([lower, upper]), (upper - lower) / widest
 
 
 def _skeleton(sim: SimulationResult, picks: NDArray[np.intp]) -> NDArray[np.float64]:
@@ -149,7 +173,7 @@ def _control_traces(
         hovertemplate=f"{key}<br>x %{{x:.4f}} m<br>y %{{y:.4f}} m<br>z %{{z:.4f}} m"
         + "<extra></extra>",
     )
-    frame = _tool_frame(sim, q, 0.12 * reach)
+    frame = _tool_frame(sim, q, TOOL_FRAME * reach)
     axes = go.Scatter3d(
         x=frame[:, 0],
         y=frame[:, 1],
