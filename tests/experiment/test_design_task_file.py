@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -124,6 +125,8 @@ def run_with_design(folder: Path, offset: float, capsys: pytest.CaptureFixture[s
 def test_the_design_file_writes_the_task_design(designed: Path) -> None:
     document = json.loads((designed / "design.json").read_text(encoding="utf-8"))
     assert document["objective"]["kind"] == "task"
+    as_read = tomllib.loads((designed.parent / "task.toml").read_text("utf-8"))
+    assert document["design"] == as_read, "the design file as read"
     assert document["region"]["kind"] == "tube" and document["region"]["radius"] == [0.05] * 3
     (task,) = document["objective"]["tasks"]
     (check,) = document["checks"]

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -182,6 +183,7 @@ def test_design_json_records_the_tube_and_loads_back(
     assert region["centre_line"]["experiment"] == str((folder / "arm.toml").resolve())
     assert region["centre_line"]["samples"] == STEPS
     assert document["objective"] == {"kind": "region"}
+    assert document["design"] == tomllib.loads((folder / "tube.toml").read_text("utf-8"))
     assert document["quadrature"]["nodes"] == ALONG * OFFSETS
     (check,) = document["checks"]
     assert check["floor"] is None and len(check["drift"]) == 2
