@@ -18,7 +18,7 @@ from scipy.optimize import minimize
 
 from repik.design.bases import build_basis
 from repik.design.designed import DesignedInverse
-from repik.design.engine import PROOF_ROOM, design_inverse
+from repik.design.engine import PROOF_ROOM, design_inverse, imposed_margin
 from repik.design.span import GradientSpan
 from repik.design.subspace import SubspaceSolution, _margin_values, solve_subspace
 from repik.design.verification import VerifyOptions, verification_circle
@@ -256,3 +256,16 @@ def test_a_design_beyond_free_memory_is_refused_unless_forced(
         design_inverse(ppr_arm(), basis, PPR_REGION, points=64, verify=None)
     forced = design_inverse(ppr_arm(), basis, PPR_REGION, points=64, verify=None, force_large=True)
     assert np.isfinite(forced.cost)
+
+
+def test_the_room_for_the_proof_never_asks_for_a_margin_of_one() -> None:
+    assert imposed_margin(0.05) == pytest.approx(0.05 * 1.01, rel=1e-15)
+    assert imposed_margin(0.0) == 0.0
+    for epsilon in (0.98, 0.99, 0.999, 0.999999):
+        assert epsilon < imposed_margin(epsilon) < 1.0
+    # ε close to 1 cannot be met on the paper's arm: a DesignError saying so, not a
+    # complaint that the margin it imposed itself is out of range
+    arm = ppr_arm()
+    region = Box([-1.0, -1.0, -np.pi / 12], [1.0, 1.0, np.pi / 12])
+    with pytest.raises(DesignError, match="no feasible singularity-free design"):
+        design_inverse(arm, [{"kind": "linear"}], region, epsilon=0.999, points=8, verify=None)

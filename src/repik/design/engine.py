@@ -73,6 +73,13 @@ RECUT_POINTS = 256
 START_SPREAD = 0.05  # relative size of the perturbed starts around the least-squares fit
 
 
+def imposed_margin(epsilon: float) -> float:
+    """The margin the optimiser imposes for a required ``ε``: ``ε(1 + PROOF_ROOM)``, room
+    for the proof of ``ε``, but never more than halfway from ``ε`` to 1 (no inverse has
+    a margin of 1 or more, so near 1 the room shrinks instead)."""
+    return min(epsilon * (1 + PROOF_ROOM), 0.5 * (1.0 + epsilon))
+
+
 @dataclass(frozen=True)
 class OptimiserReport:
     """How SLSQP went: best run's message and iterations, starts tried and converged."""
@@ -171,7 +178,7 @@ def design_inverse(
             extra_constraint_points=extra,
             progress=say,
         )
-        A, report = optimise_span(span, epsilon * (1 + PROOF_ROOM), starts, Watch(say))
+        A, report = optimise_span(span, imposed_margin(epsilon), starts, Watch(say))
         inverse = span.inverse(A)
         say("certifying the margin: its least value over samples, vertices and faces")
         certificate = certify_margin(span, A, report.sign, epsilon, safety_region, inverse)

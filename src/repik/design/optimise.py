@@ -155,6 +155,6 @@ def best_run(runs: list[Run], cons: SpanConstraints) -> Run:
     best_margin = max(float((run.sign * cons.span.margins(run.a)).min()) for run in runs)
     raise DesignError(
         f"no feasible singularity-free design from {len(runs)} starts: best node margin "
-        f"{best_margin:.3g} < {cons.margin:g} (the required margin ε); lower it, loosen the "
-        "norm bounds or change the basis"
+        f"{best_margin:.3g} < {cons.margin:g} (the margin imposed at the nodes); lower ε, "
+        "loosen the norm bounds or change the basis"
     )

@@ -4,10 +4,10 @@
 
 - :func:`optimise_on_tube`: the engine's span (:class:`~repik.design.span.GradientSpan`
   on the given nodes, weights and targets) minimised by
-  :func:`~repik.design.engine.optimise_span` with the margin ``≥ ε(1 + PROOF_ROOM)``
-  imposed at the nodes and at a tube sample; where the margin falls below ``ε`` at an
-  independent tube sample, its worst points join the constraints and the span is
-  optimised again (up to :data:`RECUT_ROUNDS` times).
+  :func:`~repik.design.engine.optimise_span` with the margin
+  :func:`~repik.design.engine.imposed_margin` imposed at the nodes and at a tube
+  sample; where the margin falls below ``ε`` at an independent tube sample, its worst
+  points join the constraints and the span is optimised again (up to :data:`RECUT_ROUNDS` times).
 - :func:`certify_on_tube`: the margin observed on the nodes and that sample, and proven
   box by box on :meth:`~repik.design.tube.Tube.cover` (``r = 1``), each proof read for
   the tube (:func:`read_for_tube`): a :class:`TubeCertificate`.
@@ -27,7 +27,7 @@ import numpy as np
 from repik._validation import FloatArray
 from repik.design.bases import GradientBasis
 from repik.design.certificate import principal_margin
-from repik.design.engine import PROOF_ROOM, OptimiserReport, optimise_span
+from repik.design.engine import OptimiserReport, imposed_margin, optimise_span
 from repik.design.progress import Watch
 from repik.design.proof import NOT_PROVEN, REFUTED, MarginProof, prove_margin
 from repik.design.span import GradientSpan
@@ -118,7 +118,7 @@ def optimise_on_tube(
             targets=targets,
         )
         say(f"optimising {basis.size} coefficients on {quadrature.size} nodes")
-        A, report = optimise_span(span, epsilon * (1 + PROOF_ROOM), starts, Watch(say))
+        A, report = optimise_span(span, imposed_margin(epsilon), starts, Watch(say))
         values = principal_margin(span, A, sample)
         if values.min() >= epsilon:
             break
