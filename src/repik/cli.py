@@ -579,19 +579,9 @@ def _run(args: argparse.Namespace) -> int:
     result = run_experiment(experiment, progress=_reporter(args), force_large=args.force_large)
 
     def figures(out: Path) -> list[Path]:
-        from repik.report.figures_run import run_figures
+        from repik.report.figures_run import experiment_figures
 
-        controls = {c: (c, sim) for c, sim in result.simulations.items()}
-        if not controls:  # every control failed: results.json alone says how
-            return []
-        arm = experiment.manipulator
-        return run_figures(
-            controls,
-            out,
-            joint_names=arm.joint_names,
-            task_names=arm.task_names,
-            desired=experiment.desired,
-        )
+        return experiment_figures(result, out)
 
     def report() -> str:
         from repik.report.html_report import run_report

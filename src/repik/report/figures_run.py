@@ -73,6 +73,27 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+    from repik.experiment.run import ExperimentResult
+
+
+def experiment_figures(
+    result: ExperimentResult, out_dir: str | pathlib.Path
+) -> list[pathlib.Path]:
+    """:func:`run_figures` of every control of an experiment's ``result`` that ran, with
+    its arm's joint and task names and its desired inverse; none when every control
+    failed (``results.json`` alone then says how)."""
+    controls = {name: (name, run) for name, run in result.simulations.items()}
+    if not controls:
+        return []
+    arm = result.experiment.manipulator
+    return run_figures(
+        controls,
+        out_dir,
+        joint_names=arm.joint_names,
+        task_names=arm.task_names,
+        desired=result.experiment.desired,
+    )
+
 
 def run_figures(
     controls: Mapping[str, tuple[str, SimulationResult]],

@@ -125,19 +125,9 @@ def _compute(task: PointTask) -> tuple[str, dict[str, Any], Any]:
     result = run_experiment(experiment, force_large=task.force_large)
 
     def run_figures(out: pathlib.Path) -> list[pathlib.Path]:
-        from repik.report.figures_run import run_figures
+        from repik.report.figures_run import experiment_figures
 
-        controls = {c: (c, sim) for c, sim in result.simulations.items()}
-        if not controls:
-            return []
-        arm = experiment.manipulator
-        return run_figures(
-            controls,
-            out,
-            joint_names=arm.joint_names,
-            task_names=arm.task_names,
-            desired=experiment.desired,
-        )
+        return experiment_figures(result, out)
 
     return "results.json", result.results_dict(), run_figures
 
