@@ -697,6 +697,29 @@ def test_paths_relative_to_the_start_equal_the_absolute_ones() -> None:
     assert circle.radius == pytest.approx(arm_3r.path.radius, rel=1e-15)
 
 
+def test_a_circle_radius_moves_the_centre_along_its_direction_from_the_start() -> None:
+    plain = parse_experiment(tomllib.loads(BASE_3R))
+    p0 = plain.manipulator.fk(plain.q0)
+    towards = (np.array([0.6, 1.7]) - p0) / np.linalg.norm(np.array([0.6, 1.7]) - p0)
+    for radius in (0.05, 0.3, 1.2):
+        circle = parse_experiment(
+            tomllib.loads(_edit(BASE_3R, CENTER, f"{CENTER}\nradius = {radius}"))
+        ).path
+        assert circle.radius == pytest.approx(radius, rel=1e-14)
+        np.testing.assert_allclose(circle.center, p0 + radius * towards, rtol=0, atol=1e-14)
+        assert circle.direction == plain.path.direction
+    # in 3-D the centre stays in the circle's plane: the Panda's circle of 0.1 m at 0.05 m
+    text = (EXAMPLES / "panda_circle.toml").read_text(encoding="utf-8")
+    text = text.replace("normal = [0.0, 0.0, 1.0]", "normal = [0.0, 0.0, 1.0]\nradius = 0.05")
+    small = parse_experiment(tomllib.loads(text)).path
+    start = np.array([0.473724040111762, 0.0, 0.515513206152051])
+    np.testing.assert_allclose(small.center, start - [0.05, 0.0, 0.0], rtol=0, atol=1e-12)
+    assert small.radius == pytest.approx(0.05, rel=1e-12)
+    for bad in ("0.0", "-0.1", '"big"', "1e-12"):
+        with pytest.raises(ExperimentError, match=r"\[path\]\.radius"):
+            parse_experiment(tomllib.loads(_edit(BASE_3R, CENTER, f"{CENTER}\nradius = {bad}")))
+
+
 @pytest.mark.parametrize(
     ("base", "old", "new", "key"),
     [

@@ -9,6 +9,7 @@ import pytest
 
 from repik.cli import main
 from repik.errors import InputError
+from repik.experiment.spec import parse_experiment
 from repik.experiment.sweep_file import apply_overrides, load_sweep, point_id
 from sweep_files import write_sweep
 
@@ -100,4 +101,19 @@ def test_the_base_must_be_a_known_kind(tmp_path: Path) -> None:
     sweep = tmp_path / "s.toml"
     sweep.write_text('base = "base.toml"\n[grid]\n"robot.kind" = ["ppr"]\n')
     with pytest.raises(InputError, match="not a design"):
+        load_sweep(sweep)
+
+
+def test_a_sweep_over_the_circle_radius(tmp_path: Path) -> None:
+    example = Path(__file__).resolve().parents[2] / "examples" / "three_link_circle.toml"
+    (tmp_path / "run.toml").write_text(example.read_text(encoding="utf-8"))
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('base = "run.toml"\n[grid]\n"path.radius" = [0.1, 0.25]\n')
+    spec = load_sweep(sweep)
+    assert spec.kind == "experiment"
+    for point, radius in zip(spec.points, (0.1, 0.25), strict=True):
+        circle = parse_experiment(point.raw).path
+        assert circle.radius == pytest.approx(radius, rel=1e-14)
+    sweep.write_text('base = "run.toml"\n[grid]\n"path.radius" = [0.1, -1.0]\n')
+    with pytest.raises(InputError, match=r"path\.radius.*positive"):
         load_sweep(sweep)

@@ -33,6 +33,7 @@ PATH_KEYS: dict[str, tuple[str, ...]] = {
         "kind",
         "center",
         "center_offset",
+        "radius",
         "normal",
         "in_plane",
         "direction",
@@ -198,6 +199,12 @@ def _circle(table: Table, start: FloatArray, notes: list[str]) -> Circle:
         for key in ("normal", "in_plane"):
             if key in table:
                 raise table.error(key, "is only for 3-D paths; a 2-D circle lies in its plane")
+    if "radius" in table:  # the same centre direction from f(q0), at this distance
+        radius = table.number("radius", positive=True)
+        if radius <= START_TOL:
+            raise table.error("radius", f"must be more than {START_TOL:g} m, got {radius:g}")
+        towards = (center - start) / np.linalg.norm(center - start)
+        center = start + radius * towards
     with table.building("center"):
         return Circle(center, start, direction, normal=normal)
 
