@@ -1,8 +1,11 @@
-"""``repik reproduce`` end to end (issue 6): wall time and its breakdown.
+"""``repik reproduce`` end to end (issues 6 and 19): wall and CPU time, and the breakdown.
 
-Runs the paper's reproduction as the command does (designs, three simulations,
-figures into a temporary folder) ``--repeats`` times in this process and prints the
-median of each stage, with the first (cold) run reported apart: it pays the imports.
+First the whole process as a user meets it (issue 19): ``python -m repik reproduce``
+into a temporary folder, ``--repeats`` times after a warm-up run, with its wall time and
+the CPU time of the process (``resource.getrusage`` of the child), printed next to the
+target (≤ 3 s) and to the in-process time measured below. Then the reproduction
+in this process (designs, three simulations, figures) ``--repeats`` times, the median
+of each stage, the first (cold) run apart: it pays the imports.
 
     python -m benchmarks.reproduce [--repeats R]
 """
@@ -10,6 +13,9 @@ median of each stage, with the first (cold) run reported apart: it pays the impo
 from __future__ import annotations
 
 import argparse
+import os
+import resource
+import subprocess
 import sys
 import tempfile
 import time
@@ -50,11 +56,34 @@ def run_once(out: Path, label: str = "") -> dict[str, float]:
     }
 
 
+TARGET_S = 3.0  # issue 19: the whole process, warm, with the figures
+
+
+def whole_process(out: Path) -> tuple[float, float]:
+    """Wall and CPU seconds (user + system) of one ``python -m repik reproduce --out out``."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    began = time.perf_counter()
+    command = [sys.executable, "-m", "repik", "reproduce", "--out", str(out), "--quiet"]
+    subprocess.run(command, env=env, check=True)
+    wall = time.perf_counter() - began
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args(argv)
     print(machine())
+    with tempfile.TemporaryDirectory() as folder:
+        whole_process(Path(folder) / "warm-up")  # the first run fills the caches
+        timing = [whole_process(Path(folder) / f"w{i}") for i in range(args.repeats)]
+    wall, cpu = (float(np.median(v)) for v in zip(*timing, strict=True))
+    verdict = "met" if wall <= TARGET_S else f"{wall / TARGET_S:.1f}× above"
+    print(f"repik reproduce, whole process, warm, with figures (median of {args.repeats}):")
+    print(f"  wall {wall:5.2f} s  CPU {cpu:5.2f} s; target ≤ {TARGET_S:.0f} s: {verdict}")
     runs = []
     with tempfile.TemporaryDirectory() as folder:
         for i in range(args.repeats + 1):

@@ -304,3 +304,10 @@ def test_desired_without_a_symbolic_form_gives_a_numeric_design():
 def test_cost_rejects_a_k_that_is_not_a_number(k):
     with pytest.raises(InputError, match="k must be"):
         cost(k, 0.0, 1.0)
+
+
+def test_result_derives_the_class_only_when_asked():
+    result = design_method1()
+    assert "derivation" not in vars(result)  # not computed by the design
+    assert result.derivation is derive_class()
+    assert "derivation" in vars(result)  # kept once asked

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -100,7 +100,12 @@ class Method1Result:
     w: sp.Matrix | None
     h: sp.Expr | None
     inverse: NullSpaceInverse
-    derivation: Method1Class
+
+    @cached_property
+    def derivation(self) -> Method1Class:
+        """The SymPy derivation of the class (20) (:func:`derive_class`), derived on
+        first access: the design itself does not need it."""
+        return derive_class()
 
 
 @cache
@@ -193,7 +198,6 @@ def design_method1(
         w,
         h,
         inverse,
-        derive_class(),
     )
 
 
