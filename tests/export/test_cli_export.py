@@ -83,3 +83,19 @@ def test_a_users_files_are_never_replaced(
     again = tmp_path / "ours"
     assert main([*args[:-1], str(again)]) == 0
     assert main([*args[:-1], str(again)]) == 0  # repik's own folder: written again
+
+
+def test_an_experiments_nonlinear_augmented_control_exports_and_compiles(tmp_path: Path) -> None:
+    text = CIRCLE.read_text(encoding="utf-8")
+    text += '\n[[control]]\nname = "bilinear"\ninverse = "augmented"\nh = "q1 + q2*q3"\n'
+    experiment = tmp_path / "circle.toml"
+    experiment.write_text(text, encoding="utf-8")
+    out = tmp_path / "bl"
+    args = ["export", str(experiment), "--control", "bilinear", "--prefix", "bl"]
+    assert main([*args, "--out", str(out)]) == 0
+    source = (out / "bl.c").read_text(encoding="utf-8")
+    assert "V[0] = 1.0;" in source and "V[1] = q[2];" in source and "V[2] = q[1];" in source
+    assert "h = (q1 + q2*q3)" in (out / "bl.h").read_text(encoding="utf-8")
+    build = [compiler(), *FLAGS, "-c", "bl.c", "-o", "bl.o"]
+    done = subprocess.run(build, cwd=out, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr

@@ -179,5 +179,5 @@ def test_refusals_say_why_in_one_line() -> None:
     assert why is not None and "\n" not in why and "supported" in why
     with pytest.raises(InputError, match="C identifier"):
         export_c(Pseudoinverse(PLANAR), "1bad")
-    nonlinear = AugmentedInverse(PLANAR, h="sin(q1) + q3")
-    assert "nonlinear" in (refusal(nonlinear) or "")
+    # nonlinear h is exported (tests/export/test_export_augmented.py)
+    assert refusal(AugmentedInverse(PLANAR, h="sin(q1) + q3")) is None

@@ -125,6 +125,11 @@ def _inverse_lines(inverse: GeneralizedInverse, plan: Plan) -> list[str]:
         lines.append(f"  damping lambda = {plan.damping:.17g}")
     if plan.gain > 0.0 and plan.rest is not None:
         lines.append(f"  posture gain k = {plan.gain:.17g} 1/s, rest q = {plan.rest.tolist()}")
+    if plan.gradients is not None:
+        lines.append(
+            f"  r = {plan.r} gradient(s) grad h, printed from SymPy by its C99 code printer "
+            "(common subexpressions by sympy.cse)"
+        )
     if plan.field is not None:
         terms = plan.field.coef.shape[0]
         lines.append(

@@ -3,9 +3,12 @@
 :func:`plan` reads an inverse the way :func:`repik.fast.compiled.compiled` does and
 keeps what the generated code needs: the chain model, ``W⁻¹`` and ``λ_min(W)`` of a
 weighted inverse, the damping ``λ``, the posture gain ``k`` and ``q_rest``, and for an
-augmented or designed inverse the gradient field ``V(q)`` as the value tables of
-:func:`repik.fast._tables.product_field` (a constant ``V₀`` for linear ``h``).
-:func:`refusal` says in one line why an inverse has no plan.
+augmented or designed inverse the gradient field ``V(q)``: the value tables of
+:func:`repik.fast.tables.product_field` for a design or a constant ``V₀`` for linear
+``h``, and for nonlinear ``h`` the SymPy gradients ``∇h₁ … ∇h_r`` themselves, which
+:func:`repik.export.field.expression_body` prints as C (an augmented inverse whose
+gradients SymPy's C printer cannot print is refused). :func:`refusal` says in one line
+why an inverse has no plan.
 """
 
 from __future__ import annotations
@@ -13,10 +16,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import sympy as sp
 
 from repik._validation import FloatArray
 from repik.design.designed import DesignedInverse
 from repik.design.tube import Tube
+from repik.export.field import Unprintable, expression_body
 from repik.fast.model import ChainModel, chain_model
 from repik.fast.model import unsupported as model_unsupported
 from repik.fast.tables import Field, product_field
@@ -34,7 +39,8 @@ KINDS = ("pseudoinverse", "weighted", "damped", "posture", "augmented", "design"
 class Plan:
     """``kind`` one of :data:`KINDS`; ``winv (n, n)`` or ``None`` (``W = I``); ``lam_w``
     ``λ_min(W)``; ``damping`` ``λ``; ``gain`` ``k`` (1/s) and ``rest (n,)``; ``field`` the
-    gradient field (augmented and designed inverses); ``region`` a design's box."""
+    gradient field of a design or of linear ``h``; ``gradients (n, r)`` the SymPy
+    ``[∇h₁ … ∇h_r]`` of nonlinear ``h`` (in ``q1 … qn``); ``region`` a design's box."""
 
     kind: str
     model: ChainModel
@@ -45,10 +51,13 @@ class Plan:
     gain: float = 0.0
     rest: FloatArray | None = None
     field: Field | None = None
+    gradients: sp.ImmutableMatrix | None = None
     region: Box | None = None
 
     @property
     def r(self) -> int:
+        if self.gradients is not None:
+            return int(self.gradients.shape[1])
         return 0 if self.field is None else int(self.field.v0.shape[1])
 
 
@@ -87,10 +96,7 @@ def plan(inverse: GeneralizedInverse) -> Plan:
         return Plan("posture", model, tol, winv, lam_w, gain=float(inverse.gain), rest=rest)
     if isinstance(inverse, AugmentedInverse) and kind is AugmentedInverse:
         if not all(f.is_linear for f in inverse.functions):
-            raise _Refused(
-                "C export of an augmented inverse with nonlinear h is not supported yet "
-                "(only constant gradients, e.g. h = q1 + q2 + q3)"
-            )
+            return _nonlinear(inverse, model, tol)
         zero = np.zeros(inverse.n)
         V0 = np.stack([f.gradient(zero) for f in inverse.functions], axis=-1)
         return Plan("augmented", model, tol, field=Field(np.asarray(V0, dtype=np.float64)))
@@ -103,6 +109,19 @@ def plan(inverse: GeneralizedInverse) -> Plan:
 def _weights(W: FloatArray) -> tuple[FloatArray, float]:
     W = np.asarray(W, dtype=np.float64)
     return np.asarray(np.linalg.inv(W), dtype=np.float64), float(np.linalg.eigvalsh(W)[0])
+
+
+def _nonlinear(inverse: AugmentedInverse, model: ChainModel, tol: float) -> Plan:
+    V = sp.ImmutableMatrix.hstack(*(f.gradient_expr for f in inverse.functions))
+    try:
+        expression_body(V)
+    except Unprintable as exc:
+        raise _Refused(f"C export of the augmented inverse h = {_hs(inverse)}: {exc}") from None
+    return Plan("augmented", model, tol, gradients=sp.ImmutableMatrix(V))
+
+
+def _hs(inverse: AugmentedInverse) -> str:
+    return ", ".join(str(f) for f in inverse.functions)
 
 
 def _design(inverse: DesignedInverse, model: ChainModel, tol: float) -> Plan:

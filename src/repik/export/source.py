@@ -1,12 +1,13 @@
 """The source ``P.c`` of an export: the static kinematics, field and margin helpers
-(:mod:`repik.export.kinematics`, :mod:`repik.export.field`, :mod:`repik.export.linalg`)
+(:mod:`repik.export.kinematics`, :mod:`repik.export.field`: product tables or SymPy-printed
+gradients, :mod:`repik.export.linalg`)
 and the four public functions (:mod:`repik.export.inverse`), C99 on ``<math.h>`` only.
 """
 
 from __future__ import annotations
 
 from repik.export.cexpr import literal
-from repik.export.field import field_body
+from repik.export.field import expression_body, field_body
 from repik.export.inverse import margin_source, velocity_source
 from repik.export.kinematics import chain_body
 from repik.export.linalg import jacobi_source
@@ -66,11 +67,17 @@ def c_source(plan: Plan, arm: Manipulator, prefix: str) -> str:
         + ("    (void)R;\n" if not spatial_angular else "")
         + "}\n",
     ]
-    if plan.field is not None:
+    if plan.field is not None or plan.gradients is not None:
+        if plan.gradients is not None:
+            body = expression_body(plan.gradients).text()
+        else:
+            assert plan.field is not None
+            body = field_body(plan.field).text()
+        unused = plan.field is not None and plan.field.coef.shape[0] == 0
         parts.append(
             f"static void {P}field(const double q[{P}N], double V[{P}R * {P}N])\n{{\n"
-            + ("    (void)q;\n" if plan.field.coef.shape[0] == 0 else "")
-            + field_body(plan.field).text()
+            + ("    (void)q;\n" if unused else "")
+            + body
             + "}\n"
         )
     parts.append(jacobi_source(P, plan.r, plan.damping))
