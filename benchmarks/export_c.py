@@ -5,7 +5,10 @@ Exports the Panda pseudoinverse and the designed inverse of :mod:`benchmarks.dri
 flags of the tests (``cc -std=c99 -O2``) together with a C timing loop
 (``clock_gettime`` around ``calls`` calls cycling over 64 configurations near the
 start), and times ``compiled(inverse).velocity(q, ẋ)`` (the Python call of the Numba
-kernel) in the same process. Prints the median and range over the repeats and the ratio.
+kernel) in the same process. The augmented inverse with nonlinear ``h`` (:data:`H`,
+``∇h`` printed by SymPy's C printer), which :mod:`repik.fast` does not compile, is
+timed against its NumPy ``inverse.apply(q, ẋ)`` instead. Prints the median and range
+over the repeats and the ratio.
 """
 
 from __future__ import annotations
@@ -22,8 +25,10 @@ from benchmarks._common import START, machine, summary, timed
 from benchmarks.drift_map import designed_inverse
 from repik.export import export_c
 from repik.fast import compiled
-from repik.inverses import Pseudoinverse
+from repik.inverses import AugmentedInverse, Pseudoinverse
 from repik.manipulators import panda
+
+H = "q3 + 0.2*sin(q1)*q5 + 0.1*q2**2 - 0.05*exp(q4)*cos(q6 - pi/4) + sqrt(q7)"
 
 LOOP = """\
 #define _POSIX_C_SOURCE 199309L
@@ -75,6 +80,7 @@ def main(argv: list[str] | None = None) -> None:
         for label, inverse in (
             ("pseudoinverse", Pseudoinverse(panda())),
             ("designed inverse (119 terms)", designed_inverse()),
+            ("augmented, nonlinear h", AugmentedInverse(panda(), h=H)),
         ):
             folder = Path(tmp) / label.split()[0]
             folder.mkdir()
@@ -92,17 +98,19 @@ def main(argv: list[str] | None = None) -> None:
                 ]
             )
             fast = compiled(inverse)  # type: ignore[arg-type]
-            assert fast is not None
-            rows = [Q[k % 64] for k in range(args.python_calls)]
+            count = args.python_calls if fast else args.python_calls // 100  # NumPy: ~3 ms
+            rows = [Q[k % 64] for k in range(count)]
+            step = inverse.apply if fast is None else fast.velocity  # type: ignore[attr-defined]
+            peer = "repik.fast compiled velocity" if fast else "NumPy inverse.apply".ljust(28)
 
-            def calls(fast=fast, rows=rows) -> None:  # type: ignore[no-untyped-def]
+            def calls(step=step, rows=rows) -> None:  # type: ignore[no-untyped-def]
                 for q in rows:
-                    fast.velocity(q, x)
+                    step(q, x)
 
-            py_ns = timed(calls, args.repeats) / args.python_calls * 1e9
+            py_ns = timed(calls, args.repeats) / count * 1e9
             print(f"  {label}:")
             print(f"    exported C, C loop:            {summary(c_ns, 1.0, 'ns')}")
-            print(f"    repik.fast compiled velocity:  {summary(py_ns, 1.0, 'ns')}")
+            print(f"    {peer}:  {summary(py_ns, 1.0, 'ns')}")
             print(f"    ratio: C is {np.median(py_ns) / np.median(c_ns):.1f}× faster per call")
 
 
