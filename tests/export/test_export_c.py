@@ -29,7 +29,7 @@ from repik.region import Box
 
 PANDA = panda()
 PLANAR = PlanarChain("RRR", [1.0, 1.0, 1.0], task="position")
-B = 1000  # random configurations per arm and inverse
+B = 10_000  # random configurations per arm and inverse (the issue asks for 10⁴)
 WELL = 0.1  # margin above which the C agrees with NumPy to 1e-12 relative
 RK4_A = np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1.0, 0]])
 RK4_B = np.array([1, 2, 2, 1]) / 6.0
