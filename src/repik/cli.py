@@ -239,7 +239,7 @@ def _common(
     sub.add_argument("--quiet", action="store_true", help="no progress or table output")
     sub.add_argument("--json", action="store_true", help=f"print {results} to standard output")
     sub.add_argument("--no-figures", action="store_true", help="skip the figures")
-    if command is not None:
+    if command is not None and command != "sweep":  # a sweep's points have their folders
         sub.add_argument(
             "--report",
             action="store_true",

@@ -96,3 +96,92 @@ def test_the_cli_refuses_a_folder_that_is_not_repiks(
     assert main(["sweep", str(sweep), "--out", str(out), "--quiet"]) == 2
     assert "not empty" in capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir()) == ["mine"]
+
+
+def test_a_changed_base_file_is_computed_again_not_kept(tmp_path: Path) -> None:
+    sweep = write_sweep(tmp_path, '[[point]]\n"margin.epsilon" = 0.05\n')
+    out = tmp_path / "out"
+    first = run_sweep(load_sweep(sweep), out, point_figures=False, figures=False)
+    base = tmp_path / "base.toml"
+    base.write_text(base.read_text().replace("degree = 3", "degree = 2"))
+    spec = load_sweep(sweep)
+    assert remaining(spec, out) == 1  # same overrides, another document
+    again = run_sweep(spec, out, point_figures=False, figures=False)
+    assert again.rows[0].status == "done"
+    stored = json.loads((point_folder(out, spec.points[0].id) / "design.json").read_text())
+    assert stored["design"]["basis"][1]["degree"] == 2
+    assert again.rows[0].headline["cost"] != first.rows[0].headline["cost"]
+
+
+def test_kept_numbers_come_from_the_verified_file_not_the_manifest(tmp_path: Path) -> None:
+    sweep = write_sweep(tmp_path, '[[point]]\n"margin.epsilon" = 0.05\n')
+    out = tmp_path / "out"
+    spec = load_sweep(sweep)
+    done = run_sweep(spec, out, point_figures=False, figures=False).rows[0]
+    manifest = point_folder(out, spec.points[0].id) / MANIFEST
+    data = json.loads(manifest.read_text())
+    data["headline"]["cost"] = 1e-30
+    manifest.write_text(json.dumps(data))
+    kept = run_sweep(spec, out, point_figures=False, figures=False).rows[0]
+    assert kept.status == "kept" and kept.headline == done.headline
+    stored = json.loads((point_folder(out, spec.points[0].id) / "design.json").read_text())
+    assert kept.headline["cost"] == stored["cost"]
+
+
+def test_a_named_pipe_as_manifest_is_not_read(tmp_path: Path) -> None:
+    import os
+
+    sweep = write_sweep(tmp_path, '[[point]]\n"margin.epsilon" = 0.05\n')
+    out = tmp_path / "out"
+    spec = load_sweep(sweep)
+    run_sweep(spec, out, point_figures=False, figures=False)
+    manifest = point_folder(out, spec.points[0].id) / MANIFEST
+    manifest.unlink()
+    os.mkfifo(manifest)  # reading it would block for ever
+    assert remaining(spec, out) == 1
+
+
+def test_a_sweep_begun_with_force_in_a_new_folder_resumes(tmp_path: Path) -> None:
+    sweep = write_sweep(tmp_path, '[[point]]\n"margin.epsilon" = 0.05\n')
+    out = tmp_path / "fresh"
+    args = ["sweep", str(sweep), "--out", str(out), "--quiet", "--no-figures"]
+    assert main([*args, "--force"]) == 0
+    assert main(args) == 0 and main([*args, "--force"]) == 0
+    rows = json.loads((out / "sweep.json").read_text())["points"]
+    assert [row["status"] for row in rows] == ["kept"]
+
+
+def test_an_experiment_point_whose_control_fails_is_a_failed_point(tmp_path: Path) -> None:
+    example = Path(__file__).resolve().parents[2] / "examples" / "three_link_circle.toml"
+    text = example.read_text(encoding="utf-8") + (
+        '\n[[control]]\nname = "undefined"\ninverse = "augmented"\n'
+        'h = "q2*sqrt(q1 - 0.19)**3 + q3"\n'
+    )
+    (tmp_path / "run.toml").write_text(text, encoding="utf-8")
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('base = "run.toml"\n[[point]]\n"path.cycles" = 1\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep), "--out", str(out), "--quiet", "--no-figures"]) == 3
+    row = json.loads((out / "sweep.json").read_text())["points"][0]
+    assert row["status"] == "failed" and "control(s) failed ('undefined')" in row["error"]
+    spec = load_sweep(sweep)
+    assert (point_folder(out, spec.points[0].id) / "results.json").is_file()  # says how
+    assert remaining(spec, out) == 1
+
+
+def test_an_unquoted_dotted_key_is_refused_not_taken_as_a_table(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    sweep = write_sweep(tmp_path, "[[point]]\nmargin.epsilon = 0.1\n")
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "point[1].margin: is a table" in err and '"margin.epsilon"' in err
+    assert err.count("\n") == 1 and not out.exists()
+
+
+def test_sweep_offers_no_report_page(tmp_path: Path) -> None:
+    sweep = write_sweep(tmp_path, '[[point]]\n"margin.epsilon" = 0.1\n')
+    with pytest.raises(SystemExit) as stop:  # argparse: an unknown option, exit 2
+        main(["sweep", str(sweep), "--out", str(tmp_path / "out"), "--report"])
+    assert stop.value.code == 2 and not (tmp_path / "out").exists()

@@ -83,7 +83,9 @@ def test_a_worker_killed_mid_sweep_gives_the_fault_free_sweep(client: Any, tmp_p
         a = json.loads((point_folder(tmp_path / "clean", point.id) / "design.json").read_text())
         b = json.loads((point_folder(tmp_path / "faulty", point.id) / "design.json").read_text())
         assert untimed(a) == untimed(b)
-        assert verified(point_folder(tmp_path / "faulty", point.id), point.overrides)
+        assert verified(
+            point_folder(tmp_path / "faulty", point.id), point.overrides, spec.kind, point.raw
+        )
 
 
 def test_a_worker_killed_mid_drift_map_gives_the_fault_free_map(
@@ -145,7 +147,9 @@ def test_ctrl_c_stops_the_cluster_and_leaves_the_finished_points_sealed(tmp_path
     _, alive = psutil.wait_procs(children, timeout=10)
     assert not alive, "worker processes outlived the interrupted sweep"
     spec = load_sweep(sweep)
-    sealed = [p for p in spec.points if verified(point_folder(out, p.id), p.overrides)]
+    sealed = [
+        p for p in spec.points if verified(point_folder(out, p.id), p.overrides, spec.kind, p.raw)
+    ]
     assert 1 <= len(sealed) < len(spec.points)
     assert remaining(spec, out) == len(spec.points) - len(sealed)
     rerun = run_sweep(spec, out, point_figures=False, figures=False)

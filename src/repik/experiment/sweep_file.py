@@ -142,6 +142,11 @@ def _listed(data: Mapping[str, Any], source: str) -> list[dict[str, Any]]:
         if not isinstance(grid, Mapping) or not grid:
             raise InputError(f"{source}: grid: is empty; give value lists like 'margin.epsilon'")
         for key, values in grid.items():
+            if isinstance(values, Mapping):
+                raise InputError(
+                    f'{source}: grid.{key}: is a table; quote a dotted key: "{key}.'
+                    f'{next(iter(values), "x")}" = [ … ]'
+                )
             if not isinstance(values, list) or not values:
                 raise InputError(f'{source}: grid."{key}": must be a non-empty list of values')
         count = 1
@@ -158,6 +163,13 @@ def _listed(data: Mapping[str, Any], source: str) -> list[dict[str, Any]]:
     for number, overrides in enumerate(table, start=1):
         if not overrides:
             raise InputError(f"{source}: point[{number}]: is empty; give at least one key")
+        for key, value in overrides.items():
+            if isinstance(value, Mapping):  # check.cycles = 1 is the table check = {cycles = 1}
+                raise InputError(
+                    f"{source}: point[{number}].{key}: is a table, which would replace the "
+                    f'base\'s whole [{key}]; quote a dotted key: "{key}.{next(iter(value), "x")}" '
+                    "= …"
+                )
     return [dict(overrides) for overrides in table]
 
 

@@ -65,13 +65,14 @@ def run_sweep(
     say = progress or (lambda message: None)
     folder = pathlib.Path(out)
     check_output_dir(folder, force=force)
+    ours = not folder.is_dir() or not any(folder.iterdir()) or (folder / MARKER).exists()
     folder.mkdir(parents=True, exist_ok=True)
-    if not (folder / MARKER).exists() and not force:
-        write_file(folder / MARKER, MARKER_TEXT)  # ours from now on, even if interrupted
+    if ours:  # a new or empty folder (--force or not) is ours, even if interrupted
+        write_file(folder / MARKER, MARKER_TEXT)
     outcomes: dict[str, PointOutcome] = {}
     tasks = []
     for point in spec.points:
-        kept = verified(point_folder(folder, point.id), point.overrides)
+        kept = verified(point_folder(folder, point.id), point.overrides, spec.kind, point.raw)
         if kept is not None:
             outcomes[point.id] = kept
             if on_point is not None:
@@ -115,7 +116,10 @@ def run_sweep(
 def remaining(spec: SweepSpec, out: str | pathlib.Path) -> int:
     """How many points of ``spec`` have no complete folder under ``out`` yet."""
     folder = pathlib.Path(out)
-    return sum(verified(point_folder(folder, p.id), p.overrides) is None for p in spec.points)
+    return sum(
+        verified(point_folder(folder, p.id), p.overrides, spec.kind, p.raw) is None
+        for p in spec.points
+    )
 
 
 def _here(tasks: list[PointTask]) -> Iterator[PointOutcome]:

@@ -25,6 +25,7 @@ from __future__ import annotations
 import hashlib
 import json
 import pathlib
+import shutil
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -34,11 +35,12 @@ from repik.experiment.design_document import design_document
 from repik.experiment.design_file import parse_design_spec, run_design
 from repik.experiment.run import run_experiment
 from repik.experiment.spec import parse_experiment
-from repik.files import write_file
+from repik.files import FileReadError, read_input, write_file
 from repik.report.output import MARKER, staged_output
 from repik.report.results import dumps
 
 MANIFEST = "manifest.json"
+OUTPUT = {"design": "design.json", "check": "results.json", "experiment": "results.json"}
 MESSAGE_CHARS = 400  # a longer error is cut, as on the command line
 
 
@@ -71,6 +73,13 @@ class PointOutcome:
     error: str | None = None
 
 
+def document_digest(kind: str, raw: dict[str, Any]) -> str:
+    """SHA-256 of a point's kind and overridden base document (canonical JSON): what its
+    folder was computed from, so that a changed base file is never taken as done."""
+    text = json.dumps([kind, raw], sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
 def run_point(task: PointTask) -> PointOutcome:
     """Compute one point and write its folder and manifest (see the module); never raises
     for a failing point, which is returned with its error."""
@@ -79,13 +88,16 @@ def run_point(task: PointTask) -> PointOutcome:
     try:
         (out / MANIFEST).unlink(missing_ok=True)  # an old point's seal: no longer valid
         name, data, figures = _compute(task)
+        if (out / MARKER).is_file():  # an earlier run's folder: no stale file is sealed
+            shutil.rmtree(out)
         with staged_output(out) as stage:
             write_file(stage / name, dumps(data))
             if task.figures:
                 figures(stage)
+        _refuse_failed_controls(task.kind, data)
         numbers = headline(task.kind, data)
         seconds = time.perf_counter() - began
-        seal(out, task.overrides, numbers, seconds)
+        seal(out, task.overrides, document_digest(task.kind, task.raw), numbers, seconds)
     except Exception as exc:  # one point's failure must not stop the others
         line = " ".join(f"{type(exc).__name__}: {exc}".split())
         return PointOutcome(
@@ -130,6 +142,21 @@ def _compute(task: PointTask) -> tuple[str, dict[str, Any], Any]:
         return experiment_figures(result, out)
 
     return "results.json", result.results_dict(), run_figures
+
+
+def _refuse_failed_controls(kind: str, data: dict[str, Any]) -> None:
+    """An experiment point whose controls failed is a failed point (``repik run`` exits
+    3 for it), though its ``results.json`` is written: it says how each failed."""
+    if kind != "experiment":
+        return
+    failed = [
+        name
+        for name, control in (data.get("controls") or {}).items()
+        if isinstance(control, dict) and control.get("error")
+    ]
+    if failed:
+        names = ", ".join(repr(name) for name in failed)
+        raise RuntimeError(f"{len(failed)} control(s) failed ({names}); see its results.json")
 
 
 def headline(kind: str, data: dict[str, Any]) -> dict[str, float | None]:
@@ -183,12 +210,15 @@ def digests(folder: pathlib.Path) -> dict[str, str]:
 def seal(
     folder: pathlib.Path,
     overrides: dict[str, Any],
+    document: str,
     numbers: dict[str, float | None],
     seconds: float,
 ) -> None:
-    """Write ``folder``'s manifest: its files' digests, the overrides, the numbers."""
+    """Write ``folder``'s manifest: its files' digests, the overrides, the
+    :func:`document_digest` it was computed from, the numbers."""
     manifest = {
         "overrides": overrides,
+        "document": document,
         "headline": numbers,
         "seconds": seconds,
         "files": digests(folder),
@@ -196,18 +226,26 @@ def seal(
     write_file(folder / MANIFEST, dumps(manifest))
 
 
-def verified(folder: pathlib.Path, overrides: dict[str, Any]) -> PointOutcome | None:
+def verified(
+    folder: pathlib.Path, overrides: dict[str, Any], kind: str, raw: dict[str, Any]
+) -> PointOutcome | None:
     """The kept outcome of a complete point folder, or ``None`` when its manifest is
-    missing, unreadable, of other overrides, or any file is missing, extra or changed."""
+    missing, unreadable (or not a regular file), of other overrides or of another base
+    document (:func:`document_digest` of ``kind`` and ``raw``), or any file is missing,
+    extra or changed. The numbers are read again from the verified output file, never
+    from the manifest."""
     try:
-        manifest = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+        manifest = json.loads(read_input(folder / MANIFEST, "design"))
         if manifest["overrides"] != json.loads(json.dumps(overrides)):
+            return None
+        if manifest["document"] != document_digest(kind, raw):
             return None
         if manifest["files"] != digests(folder):
             return None
-        numbers = {str(k): _number(v) for k, v in manifest["headline"].items()}
+        data = json.loads(read_input(folder / OUTPUT[kind], "design"))
+        numbers = headline(kind, data)
         seconds = _number(manifest["seconds"])
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+    except (FileReadError, OSError, ValueError, KeyError, TypeError, AttributeError):
         return None
     return PointOutcome(folder.name, overrides, "kept", numbers, seconds)
 
