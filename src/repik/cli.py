@@ -20,12 +20,10 @@ from typing import Any
 from repik._version import __version__
 from repik.errors import InputError, RepikError
 from repik.files import CAP_VARIABLE, INPUT_CAPS, MAX_CAP_MIB, cap_mib, raised_caps, write_file
-from repik.limits import MAX_CYCLES, MAX_DRIFT_WORK, MAX_STARTS, require_memory
+from repik.limits import MAX_CYCLES, MAX_DRIFT_WORK, MAX_STARTS
 
 EXIT_USAGE = 2
 EXIT_INTERNAL = 1
-DRIFT_BYTES_PER_VALUE = 8 * 4  # float64 ends, drifts, the npz copy and its compression
-MEASURES_PER_CYCLE = 5  # a drift map's effort, excess, cycle change, tracking, joint speed
 OUT_SUFFIXES = {
     "run": "-results",
     "drift": "-drift",
@@ -368,15 +366,22 @@ def _add_report(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -
         help="where the files the input names (a URDF) are (default: the working directory)",
     )
     sub.add_argument("--quiet", action="store_true", help="no progress or summary line")
+    _force_large(sub, "re-run a drift map beyond repik drift's bounds on its size")
     sub.set_defaults(handler=_report_folder)
 
 
 def _report_folder(args: argparse.Namespace) -> int:
     from repik.report.html_folder import folder_report
     from repik.report.html_report import REPORT_NAME
-    from repik.report.output import staged_output
+    from repik.report.output import MARKER, staged_output
 
-    page = folder_report(args.folder, args.inputs, _reporter(args))
+    folder = Path(args.folder)
+    if not (folder / MARKER).is_file():  # before any work: only repik's folders are written
+        raise InputError(
+            f"{folder}: not an output folder of repik (no {MARKER} there); repik report "
+            "writes report.html only into the folders repik run, drift, design and check made"
+        )
+    page = folder_report(args.folder, args.inputs, _reporter(args), force_large=args.force_large)
     with staged_output(args.folder) as stage:
         write_file(stage / REPORT_NAME, page)
     if not args.quiet:
@@ -605,10 +610,10 @@ def _drift(args: argparse.Namespace) -> int:
     from repik.experiment import load_experiment
     from repik.experiment.drift import (
         HALF_WIDTH,
+        check_drift_job,
         drift_map,
         load_starts,
         selected_controls,
-        trajectory_bytes,
     )
     from repik.experiment.drift_dask import check_cluster_options
     from repik.report.drift_store import STORE_NAME, STORE_STARTS, StoreSink
@@ -630,19 +635,8 @@ def _drift(args: argparse.Namespace) -> int:
         raise InputError("--box sets the box of drawn starts (--starts), not of --from-file")
     starts = None if args.from_file is None else load_starts(args.from_file, n)
     count = args.starts if starts is None else starts.shape[0]
-    work = count * experiment.cycles * experiment.integrator.steps_per_cycle
-    if work > MAX_DRIFT_WORK and not args.force_large:
-        raise InputError(
-            f"{count} starts × {experiment.cycles} cycles × "
-            f"{experiment.integrator.steps_per_cycle} steps = {work:.2g} steps per control, "
-            f"more than {MAX_DRIFT_WORK:.0e}; pass --force-large to run it anyway"
-        )
     chosen = [c.name for c in selected_controls(experiment, args.control)]
-    controls = len(chosen)
-    per_start = (experiment.cycles + 3) * n + MEASURES_PER_CYCLE * experiment.cycles
-    need = DRIFT_BYTES_PER_VALUE * count * per_start * controls
-    need += trajectory_bytes(experiment, count)
-    require_memory(need, f"the results of {count} starts", force=args.force_large)
+    check_drift_job(experiment, count, len(chosen), force_large=args.force_large)
     out_dir = _default_out(args, args.experiment, OUT_SUFFIXES["drift"])
     store = args.zarr or count > STORE_STARTS
     with contextlib.ExitStack() as stack:

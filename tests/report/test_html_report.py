@@ -17,6 +17,7 @@ from repik.report.html_arm import arm_animation, frame_times
 from repik.report.html_plots import line_styles
 from repik.report.html_report import run_report
 from repik.report.html_run import run_plots
+from repik.report.output import MARKER
 
 EXPERIMENT = {
     "robot": {"kind": "planar", "joints": "RRR", "lengths": [1.0, 1.0, 1.0]},
@@ -88,6 +89,12 @@ def test_controls_keep_the_figures_colours() -> None:
 
 
 def test_report_refuses_a_folder_without_results(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    (tmp_path / "notes.txt").write_text("a user's folder")
+    assert main(["report", str(tmp_path)]) == 2  # checked before any work
+    err = capsys.readouterr().err
+    assert "not an output folder of repik" in err and err.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+    (tmp_path / MARKER).write_text("")
     assert main(["report", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "no results.json" in err and err.count("\n") == 1
@@ -157,3 +164,41 @@ def test_the_scene_holds_every_frame_at_one_scale(result) -> None:  # type: igno
     aspect = [scene.aspectratio.x, scene.aspectratio.y, scene.aspectratio.z]
     np.testing.assert_allclose(aspect, spans / spans.max(), rtol=1e-12)  # one metre everywhere
     assert scene.aspectmode == "manual" and spans.min() >= 0.3 * spans.max() - 1e-12
+
+
+def test_a_drift_folder_is_checked_before_it_is_run_again(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import json
+
+    example = Path(__file__).resolve().parents[2] / "examples" / "three_link_circle.toml"
+    out = tmp_path / "drift"
+    args = ["drift", str(example), "--starts", "4", "--cycles", "1", "--out", str(out)]
+    assert main([*args, "--no-figures", "--quiet"]) == 0
+    capsys.readouterr()
+    results, arrays = out / "results.json", out / "drift.npz"
+    good_results, good_arrays = results.read_text(), arrays.read_bytes()
+    data = json.loads(good_results)
+
+    def refused(match: str) -> None:
+        assert main(["report", str(out), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert match in err and err.count("\n") == 1, err
+        assert not (out / "report.html").exists()
+        results.write_text(good_results)
+        arrays.write_bytes(good_arrays)
+
+    results.write_text(json.dumps({**data, "drift_map": 5}))
+    refused("drift_map.mode: must be one of project, relative")
+    with np.load(arrays) as npz:
+        stored = dict(npz)
+    np.savez(arrays, **{**stored, "samples": stored["samples"][:, :2]})
+    refused(f"{arrays}: samples must have shape (N, 3), got (4, 2)")
+    np.savez(arrays, **{**stored, "controls": np.array(["pinv", "nosuch"])})
+    refused("controls ['nosuch'] are not controls of the experiment; valid choices: pinv")
+    # 200 starts × 10⁴ cycles × 1000 steps: beyond repik drift's bound, refused at once
+    data["experiment"]["path"]["cycles"] = 10_000
+    results.write_text(json.dumps(data))
+    np.savez(arrays, **{**stored, "samples": np.repeat(stored["samples"], 50, axis=0)})
+    assert main(["report", str(out), "--quiet"]) == 2
+    assert "pass --force-large" in capsys.readouterr().err

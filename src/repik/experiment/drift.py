@@ -69,10 +69,14 @@ from repik.experiment.fields import plain
 from repik.experiment.robots import joint_limits
 from repik.experiment.spec import Experiment
 from repik.files import FileReadError, read_input
+from repik.limits import MAX_DRIFT_WORK, require_memory
 from repik.simulation.batch import integrate_batch
 from repik.simulation.measures import RESULT_KEYS, CycleMeasures
 from repik.simulation.starts import project_starts, sample_box
 from repik.simulation.tableaus import FIXED_METHODS
+
+DRIFT_BYTES_PER_VALUE = 8 * 4  # float64 ends, drifts, the npz copy and its compression
+MEASURES_PER_CYCLE = 5  # a drift map's effort, excess, cycle change, tracking, joint speed
 
 MODES = ("project", "relative")
 HALF_WIDTH = 0.2  # rad or m: the default half-width of the box of starts
@@ -215,6 +219,27 @@ def trajectory_bytes(experiment: Experiment, count: int) -> int:
     cycles, n = experiment.cycles, experiment.manipulator.n
     rows = min(count, trajectory_rows(CHUNK, cycles, steps, n))
     return 2 * rows * 8 * n * (cycles * steps + 1)
+
+
+def check_drift_job(
+    experiment: Experiment, count: int, controls: int, *, force_large: bool = False
+) -> None:
+    """Refuse (one :class:`InputError` line) a drift map of ``count`` starts and
+    ``controls`` controls whose integrator steps per control exceed
+    :data:`~repik.limits.MAX_DRIFT_WORK` or whose results would not fit in the free memory,
+    unless ``force_large``: the checks of ``repik drift`` and ``repik report``."""
+    work = count * experiment.cycles * experiment.integrator.steps_per_cycle
+    if work > MAX_DRIFT_WORK and not force_large:
+        raise InputError(
+            f"{count} starts × {experiment.cycles} cycles × "
+            f"{experiment.integrator.steps_per_cycle} steps = {work:.2g} steps per control, "
+            f"more than {MAX_DRIFT_WORK:.0e}; pass --force-large to run it anyway"
+        )
+    n = experiment.manipulator.n
+    per_start = (experiment.cycles + 3) * n + MEASURES_PER_CYCLE * experiment.cycles
+    need = DRIFT_BYTES_PER_VALUE * count * per_start * controls
+    need += trajectory_bytes(experiment, count)
+    require_memory(need, f"the results of {count} starts", force=force_large)
 
 
 def drift_map(

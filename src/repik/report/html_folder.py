@@ -14,6 +14,7 @@ file's folder.
 
 from __future__ import annotations
 
+import io
 import json
 import pathlib
 from collections.abc import Callable
@@ -22,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from repik.errors import InputError
+from repik.files import FileReadError, read_input
 
 RESULTS = "results.json"
 DESIGN = "design.json"
@@ -31,8 +33,11 @@ def folder_report(
     folder: str | pathlib.Path,
     inputs: str | pathlib.Path | None = None,
     progress: Callable[[str], None] | None = None,
+    *,
+    force_large: bool = False,
 ) -> str:
-    """The text of ``report.html`` for the output ``folder`` (see the module)."""
+    """The text of ``report.html`` for the output ``folder`` (see the module). A drift
+    map is held to ``repik drift``'s bounds on its size unless ``force_large``."""
     out = pathlib.Path(folder)
     results = out / RESULTS
     if not results.is_file():
@@ -47,7 +52,7 @@ def folder_report(
     if "check" in data:
         return _check(data["check"], source, inputs, progress)
     if "drift_map" in data and "experiment" in data:
-        return _drift(data, out, source, inputs, progress)
+        return _drift(data, out, source, inputs, progress, force_large)
     if "experiment" in data and "controls" in data:
         return _run(data["experiment"], source, inputs, progress)
     raise InputError(
@@ -57,8 +62,10 @@ def folder_report(
 
 def _read_json(path: pathlib.Path) -> dict[str, Any]:
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        data = json.loads(read_input(path, "design"))
+    except FileReadError as exc:
+        raise InputError(f"{path}: {exc.reason}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise InputError(f"{path}: cannot be read as JSON ({exc})") from None
     if not isinstance(data, dict):
         raise InputError(f"{path}: not a repik results file (a JSON object)")
@@ -94,27 +101,46 @@ def _check(raw: Any, source: str, inputs: Any, progress: Any) -> str:
 
 
 def _drift(
-    data: dict[str, Any], out: pathlib.Path, source: str, inputs: Any, progress: Any
+    data: dict[str, Any],
+    out: pathlib.Path,
+    source: str,
+    inputs: Any,
+    progress: Any,
+    force_large: bool,
 ) -> str:
     from repik.experiment import parse_experiment
-    from repik.experiment.drift import drift_map
+    from repik.experiment.drift import MODES, check_drift_job, drift_map
     from repik.report.html_report import drift_report
 
+    settings = data["drift_map"]
+    mode = settings.get("mode", "project") if isinstance(settings, dict) else None
+    if mode not in MODES:
+        raise InputError(
+            f"{source}: drift_map.mode: must be one of {', '.join(MODES)}, got {mode!r}"
+        )
     arrays = out / "drift.npz"
     if not arrays.is_file():
         raise InputError(f"{out}: no drift.npz there (a drift.zarr map is not re-run)")
     try:
-        with np.load(arrays, allow_pickle=False) as npz:
-            samples, names = np.asarray(npz["samples"]), [str(c) for c in npz["controls"]]
-    except (OSError, KeyError, ValueError) as exc:
+        raw = io.BytesIO(read_input(arrays, "starts"))
+        with np.load(raw, allow_pickle=False) as npz:
+            samples = np.asarray(npz["samples"], dtype=np.float64)
+            names = [str(c) for c in np.asarray(npz["controls"]).ravel()]
+    except FileReadError as exc:
+        raise InputError(f"{arrays}: {exc.reason}") from None
+    except (OSError, KeyError, ValueError, TypeError, EOFError) as exc:
         raise InputError(f"{arrays}: cannot read its samples and controls ({exc})") from None
-    settings = data["drift_map"]
     experiment = parse_experiment(data["experiment"], source, folder=inputs)
-    result = drift_map(
-        experiment,
-        samples,
-        mode=str(settings.get("mode", "project")),
-        controls=names,
-        progress=progress,
-    )
+    n = experiment.manipulator.n
+    if samples.ndim != 2 or samples.shape[1] != n or not samples.shape[0]:
+        raise InputError(f"{arrays}: samples must have shape (N, {n}), got {samples.shape}")
+    known = [c.name for c in experiment.controls]
+    unknown = [name for name in names if name not in known]
+    if unknown or not names:
+        raise InputError(
+            f"{arrays}: controls {unknown or names} are not controls of the experiment; "
+            f"valid choices: {', '.join(known)}"
+        )
+    check_drift_job(experiment, samples.shape[0], len(names), force_large=force_large)
+    result = drift_map(experiment, samples, mode=mode, controls=names, progress=progress)
     return drift_report(result)
