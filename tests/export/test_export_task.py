@@ -52,3 +52,34 @@ def test_other_paths_and_design_files_are_refused_in_one_line(
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "holds no task" in err
     assert not out.exists()
+
+
+def test_a_file_name_that_would_end_a_c_comment_still_compiles(tmp_path: Path) -> None:
+    import subprocess
+
+    from c_build import FLAGS, compiler
+
+    odd = tmp_path / "x*" / "arm*/ #error.toml"  # a comment end and a directive in the name
+    odd.parent.mkdir(parents=True)
+    odd.write_text(CIRCLE.read_text(encoding="utf-8"), encoding="utf-8")
+    out = tmp_path / "out"
+    args = ["export", str(odd), "--control", "pinv", "--task", "--prefix", "arm"]
+    assert main([*args, "--out", str(out), "--quiet"]) == 0
+    header = (out / "arm.h").read_text(encoding="utf-8")
+    assert "arm* / #error.toml" in header and "*/ #error" not in header
+    (out / "use.c").write_text(
+        '#include "arm.h"\n#include "arm_task.h"\nint main(void) { return 0; }\n'
+    )
+    done = subprocess.run(
+        [compiler(), *FLAGS, "use.c", "arm.c", "-o", "use", "-lm"],
+        cwd=out,
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr
+
+
+def test_a_refused_path_is_named_by_its_kind() -> None:
+    figure8 = load_experiment(ROOT / "examples" / "panda_figure8.toml")
+    with pytest.raises(InputError, match=r"\[path\] kind = 'expression'"):
+        task_header(figure8, "arm")

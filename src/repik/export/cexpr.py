@@ -18,6 +18,12 @@ _WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\[[0-9]+\])?$")
 
 
+def comment(text: str) -> str:
+    """``text`` safe inside a C block comment: no ``*/`` (which would end it) and no line
+    breaks (each line of a generated comment starts with `` * ``)."""
+    return " ".join(text.splitlines()).replace("*/", "* /")
+
+
 def literal(x: float) -> str:
     """``x`` as a C double literal that reads back exactly (shortest round trip)."""
     text = repr(float(x))
