@@ -32,7 +32,8 @@ def test_every_point_has_its_design_and_the_rows_its_numbers(swept: tuple[Path, 
     _, out = swept
     summary = json.loads((out / "sweep.json").read_text())
     assert summary["counts"] == {"done": 4, "kept": 0, "failed": 0}
-    assert summary["headline"] == ["cost", "margin", "lbc_residual", "drift_per_cycle"]
+    headline = ["cost", "margin", "margin_observed", "lbc_residual", "drift_per_cycle"]
+    assert summary["headline"] == headline
     for row in summary["points"]:
         design = json.loads((out / "points" / row["id"] / "design.json").read_text())
         assert design["basis"][1]["degree"] == row["overrides"]["basis[2].degree"]
@@ -41,6 +42,7 @@ def test_every_point_has_its_design_and_the_rows_its_numbers(swept: tuple[Path, 
         assert (
             row["margin"] == design["margins"]["certified"] >= row["overrides"]["margin.epsilon"]
         )
+        assert row["margin_observed"] == design["margins"]["observed_min"] >= row["margin"]
         assert row["drift_per_cycle"] == design["drift"][-1] / len(design["drift"])
     with (out / "sweep.csv").open() as handle:
         lines = list(csv.DictReader(handle))

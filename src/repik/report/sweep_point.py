@@ -12,12 +12,13 @@ when :func:`verified` finds its manifest and every file matching it. A point tha
 writes no manifest, so a rerun computes it again.
 
 :func:`headline` reads the numbers of one point from its document: for a design, the
-``cost``, the ``margin`` (certified where proven, else the observed minimum), the
-``lbc_residual`` and the verification's drift per cycle; for a check, the largest Lie
-bracket residual and the drift per cycle; for an experiment, each control's
-``<name>.drift_per_cycle``, ``<name>.lbc_residual`` and ``<name>.cycles_to_limit`` (the
-cycle of its first joint-limit violation). The drift per cycle is the drift after the
-last cycle over the number of cycles. ``seconds`` is the point's wall time.
+``cost``, the ``margin`` (certified: blank where not proven) and ``margin_observed``
+(the least observed), the ``lbc_residual`` and the verification's drift per cycle; for
+a check, the largest Lie bracket residual and the drift per cycle; for an experiment,
+each control's ``<name>.drift_per_cycle``, ``<name>.lbc_residual`` and
+``<name>.cycles_to_limit`` (the cycle of its first joint-limit violation). The drift per
+cycle is the drift after the last cycle over the number of cycles. ``seconds`` is the
+point's wall time.
 """
 
 from __future__ import annotations
@@ -164,10 +165,10 @@ def headline(kind: str, data: dict[str, Any]) -> dict[str, float | None]:
     number does not apply or is missing."""
     if kind == "design":
         margins = data.get("margins") or {}
-        certified = margins.get("certified")
         return {
             "cost": _number(data.get("cost")),
-            "margin": _number(certified if certified is not None else data.get("margin")),
+            "margin": _number(margins.get("certified")),
+            "margin_observed": _number(margins.get("observed_min")),
             "lbc_residual": _number(data.get("lbc_residual")),
             "drift_per_cycle": _per_cycle(data.get("drift")),
         }
