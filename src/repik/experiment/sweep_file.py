@@ -95,9 +95,14 @@ def parse_sweep(
     kind = base_kind(raw, base_source)
     listed = _listed(data, source)
     keys = tuple(dict.fromkeys(key for overrides in listed for key in overrides))
-    for key in keys:  # each key alone first, so that a bad key is named by itself
+    for key in keys:  # each key alone first (each value once), so a bad key is named alone
+        tried: set[str] = set()
         for overrides in listed:
-            if key in overrides:
+            if key not in overrides:
+                continue
+            value = json.dumps(plain(overrides[key]), sort_keys=True, default=repr)
+            if value not in tried:
+                tried.add(value)
                 _validated(kind, raw, {key: overrides[key]}, base_source, base_folder, source)
     points: list[SweepPoint] = []
     seen: dict[str, int] = {}
