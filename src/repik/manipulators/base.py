@@ -37,6 +37,10 @@ Kernel interface
     design code call them directly in their inner loops, which skips revalidating
     arrays they built themselves. They are protected: other code calls the public
     methods.
+
+    ``_jacobian_pair(q)`` is ``(_jacobian(q), _jacobian_derivative(q))``, the same
+    arrays; a subclass may override it to compute both from one evaluation of its
+    geometry (spatial and planar chains do).
 """
 
 from __future__ import annotations
@@ -174,6 +178,9 @@ class Manipulator(ABC):
 
     @abstractmethod
     def _jacobian_derivative(self, q: FloatArray) -> FloatArray: ...
+
+    def _jacobian_pair(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        return self._jacobian(q), self._jacobian_derivative(q)
 
     @abstractmethod
     def _symbolic_fk(self) -> sp.Matrix: ...

@@ -113,18 +113,31 @@ class PlanarChain(Manipulator):
 
     def _jacobian(self, q: FloatArray) -> FloatArray:
         _, seg, e = self._geometry(q)
+        return self._jacobian_of(seg, e)
+
+    def _jacobian_derivative(self, q: FloatArray) -> FloatArray:
+        _, seg, e = self._geometry(q)
+        return self._jacobian_derivative_of(seg, e)
+
+    def _jacobian_pair(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``J`` and ``∂J/∂q`` from one evaluation of the geometry."""
+        _, seg, e = self._geometry(q)
+        return self._jacobian_of(seg, e), self._jacobian_derivative_of(seg, e)
+
+    def _jacobian_of(self, seg: FloatArray, e: FloatArray) -> FloatArray:
+        """``J`` from the segment lengths and unit headings of :meth:`_geometry`."""
         e_perp = np.stack([-e[..., 1], e[..., 0]], axis=-1)
         # Column k of a revolute joint: Σ_{i≥k} s_i e⊥_i; of a prismatic joint: e_k.
         tail = _reverse_cumsum(seg[..., None] * e_perp)
         columns = np.where(self._revolute[:, None], tail, e)  # (..., n, 2)
         J = np.swapaxes(columns, -1, -2)
         if self.task == "pose":
-            row = np.broadcast_to(self._revolute.astype(np.float64), (*q.shape[:-1], 1, self.n))
+            row = np.broadcast_to(self._revolute.astype(np.float64), (*seg.shape[:-1], 1, self.n))
             J = np.concatenate([J, row], axis=-2)
         return J
 
-    def _jacobian_derivative(self, q: FloatArray) -> FloatArray:
-        _, seg, e = self._geometry(q)
+    def _jacobian_derivative_of(self, seg: FloatArray, e: FloatArray) -> FloatArray:
+        """``∂J/∂q`` from the segment lengths and unit headings of :meth:`_geometry`."""
         n = self.n
         e_perp = np.stack([-e[..., 1], e[..., 0]], axis=-1)
         tail_e = _reverse_cumsum(seg[..., None] * e)  # T_j = Σ_{i≥j} s_i e_i
@@ -139,7 +152,7 @@ class PlanarChain(Manipulator):
         d = np.where(self._revolute[k][..., None], d_rev, d_pri)  # (..., k, l, 2)
         dJ = np.moveaxis(d, -1, -3)  # (..., 2, n, n)
         if self.task == "pose":
-            dJ = np.concatenate([dJ, np.zeros((*q.shape[:-1], 1, n, n))], axis=-3)
+            dJ = np.concatenate([dJ, np.zeros((*seg.shape[:-1], 1, n, n))], axis=-3)
         return dJ
 
     def _symbolic_fk(self) -> sp.Matrix:

@@ -102,6 +102,11 @@ class SerialChain(Manipulator):
             c = self.coupling
             self.lower, self.upper, self._velocity = c.lower, c.upper, c.velocity
         self._revolute = np.array([j.kind == "R" for j in self.joints])
+        # Per-joint constants of M_i(q_i): the axis a, [a]× and a aᵀ, stacked (N, …).
+        self._axes = np.stack([j.axis for j in self.joints])
+        self._skews = np.stack([skew(j.axis) for j in self.joints])
+        self._outers = np.stack([np.outer(j.axis, j.axis) for j in self.joints])
+        self._rows = list(self.task.rows)
 
     def default_limits(self) -> JointLimits:
         """The joints' own position and speed limits (with mimics: intersected)."""
@@ -138,13 +143,25 @@ class SerialChain(Manipulator):
         """At every joint's coordinate ``q (..., N)``: world axes ``a`` (..., N, 3), joint
         origins ``o`` (..., N, 3), tip pose (..., 4, 4)."""
         T = np.broadcast_to(self.base, (*q.shape[:-1], 4, 4))
+        M = self._motions(q)
         axes, origins = [], []
         for i, joint in enumerate(self.joints):
             F = T @ joint.origin
             axes.append(F[..., :3, :3] @ joint.axis)
             origins.append(F[..., :3, 3])
-            T = F @ _motion(joint, q[..., i])
+            T = F @ M[..., i, :, :]
         return np.stack(axes, axis=-2), np.stack(origins, axis=-2), T @ self.tip
+
+    def _motions(self, q: FloatArray) -> FloatArray:
+        """Every joint's ``M_i(q_i)``: ``cos q I + sin q [a]× + (1 − cos q) a aᵀ`` (revolute)
+        or the translation ``q a`` (prismatic): ``(..., N) → (..., N, 4, 4)``."""
+        c, s = np.cos(q)[..., None, None], np.sin(q)[..., None, None]
+        R = c * np.eye(3) + s * self._skews + (1.0 - c) * self._outers
+        M = np.zeros((*q.shape, 4, 4))
+        M[..., :3, :3] = np.where(self._revolute[:, None, None], R, np.eye(3))
+        M[..., :3, 3] = np.where(self._revolute[:, None], 0.0, q[..., None] * self._axes)
+        M[..., 3, 3] = 1.0
+        return M
 
     def _columns(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Axes ``a``, twist columns ``v``, ``ω``, each ``(..., N, 3)``, at ``q (..., N)``."""
@@ -155,12 +172,20 @@ class SerialChain(Manipulator):
         return a, v, w
 
     def _full_jacobian(self, q: FloatArray) -> FloatArray:
-        _, v, w = self._columns(self._all(q))
+        return self._stack_jacobian(*self._columns(self._all(q)))
+
+    def _full_jacobian_derivative(self, q: FloatArray) -> FloatArray:
+        return self._stack_jacobian_derivative(*self._columns(self._all(q)))
+
+    def _stack_jacobian(self, a: FloatArray, v: FloatArray, w: FloatArray) -> FloatArray:
+        """The six twist rows from the columns of :meth:`_columns`: ``(..., 6, n)``."""
         J = np.swapaxes(np.concatenate([v, w], axis=-1), -1, -2)
         return J if self.coupling is None else self.coupling.jacobian(J)
 
-    def _full_jacobian_derivative(self, q: FloatArray) -> FloatArray:
-        a, v, w = self._columns(self._all(q))
+    def _stack_jacobian_derivative(
+        self, a: FloatArray, v: FloatArray, w: FloatArray
+    ) -> FloatArray:
+        """``∂J/∂q`` of the six rows from the columns of :meth:`_columns`: ``(..., 6, n, n)``."""
         n = len(self.joints)
         Cv = np.cross(a[..., :, None, :], v[..., None, :, :])  # [x, y] = a_x × v_y
         Cw = np.cross(a[..., :, None, :], w[..., None, :, :])
@@ -176,10 +201,16 @@ class SerialChain(Manipulator):
         return self.task.coordinates(self._frames(self._all(q))[2])
 
     def _jacobian(self, q: FloatArray) -> FloatArray:
-        return self._full_jacobian(q)[..., list(self.task.rows), :]
+        return self._full_jacobian(q)[..., self._rows, :]
 
     def _jacobian_derivative(self, q: FloatArray) -> FloatArray:
-        return self._full_jacobian_derivative(q)[..., list(self.task.rows), :, :]
+        return self._full_jacobian_derivative(q)[..., self._rows, :, :]
+
+    def _jacobian_pair(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``J`` and ``∂J/∂q`` from one evaluation of the frames."""
+        columns = self._columns(self._all(q))
+        J = self._stack_jacobian(*columns)[..., self._rows, :]
+        return J, self._stack_jacobian_derivative(*columns)[..., self._rows, :, :]
 
     def _task_error(self, q: FloatArray, x_desired: FloatArray) -> FloatArray:
         return self.task.error(self._frames(self._all(q))[2], x_desired)
@@ -234,20 +265,9 @@ class SerialChain(Manipulator):
         return f"<SerialChain {self.name!r}: {kinds}, task={task}, n={self.n}, m={self.m}>"
 
 
-def _motion(joint: JointSpec, q: FloatArray) -> FloatArray:
-    """``M(q)``, rotation about (R) or translation along (P) the axis: ``(...) → (..., 4, 4)``."""
-    M = np.broadcast_to(np.eye(4), (*q.shape, 4, 4)).copy()
-    if joint.kind == "P":
-        M[..., :3, 3] = q[..., None] * joint.axis
-        return M
-    c, s = np.cos(q)[..., None, None], np.sin(q)[..., None, None]
-    K = skew(joint.axis)
-    M[..., :3, :3] = c * np.eye(3) + s * K + (1.0 - c) * np.outer(joint.axis, joint.axis)
-    return M
-
-
 def _symbolic_motion(joint: JointSpec, q: sp.Expr) -> sp.Matrix:
-    """:func:`_motion` in SymPy, with the axis as exact constants where possible."""
+    """``M(q)`` of :meth:`SerialChain._motions` in SymPy, with the axis as exact constants
+    where possible."""
     a = _exact(joint.axis)
     M = sp.eye(4)
     if joint.kind == "P":
