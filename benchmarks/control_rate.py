@@ -3,7 +3,10 @@
 Compares ``repik.fast.compiled(inverse).velocity`` with Pinocchio + NumPy
 (``computeJointJacobians``, ``getFrameJacobian``, ``J.T @ solve(J Jᵀ, ẋ)``) and repik's
 NumPy ``inverse.apply``, and the compiled designed inverse of
-:mod:`benchmarks.drift_map`. Prints the median and range over repeated batches of calls.
+:mod:`benchmarks.drift_map`. Then ``apply`` on the NumPy path for each inverse class
+(pseudoinverse, weighted, augmented, posture, damped, extended Jacobian, designed), each
+against the same Pinocchio + NumPy peer. Prints the median and range over repeated
+batches of calls.
 """
 
 from __future__ import annotations
@@ -15,7 +18,14 @@ import numpy as np
 from benchmarks._common import START, machine, summary, timed
 from benchmarks.drift_map import designed_inverse, pinocchio_panda
 from repik.fast import compiled
-from repik.inverses import Pseudoinverse
+from repik.inverses import (
+    AugmentedInverse,
+    DampedPseudoinverse,
+    ExtendedJacobianInverse,
+    PostureInverse,
+    Pseudoinverse,
+    WeightedPseudoinverse,
+)
 from repik.manipulators import panda
 
 
@@ -63,6 +73,21 @@ def main(argv: list[str] | None = None) -> None:
     for label, t in rows.items():
         print(f"  {label}: {summary(t, 1e6, 'µs')}, {peer / np.median(t):.2f}× Pinocchio's rate")
     print(f"  max |compiled − Pinocchio| = {np.abs(c.velocity(q, x) - pinocchio()).max():.1e}")
+    arm = inverse.manipulator
+    numpy_path = {
+        "pseudoinverse": inverse,
+        "weighted pseudoinverse": WeightedPseudoinverse(arm, np.arange(1.0, 8.0)),
+        "augmented, nonlinear h": AugmentedInverse(arm, "sin(q1)*q3 + q5**2 + q2 + 0.3*q7"),
+        "posture (k = 2)": PostureInverse(arm, 2.0, START),
+        "damped (λ = 0.05)": DampedPseudoinverse(arm, 0.05),
+        "extended Jacobian": ExtendedJacobianInverse(arm, "cos(q1) + cos(q4)"),
+        "designed": designed_inverse(),
+    }
+    print("NumPy path, inverse.apply(q, ẋ), one configuration per call")
+    calls = max(args.calls // 20, 100)
+    for label, inv in numpy_path.items():
+        t = per_call(lambda inv=inv: inv.apply(q, x), calls, args.repeats)  # type: ignore[misc]
+        print(f"  {label}: {summary(t, 1e6, 'µs')}, {np.median(t) / peer:.1f}× Pinocchio's time")
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ from repik.errors import InputError
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.nullspace import null_space_basis
 from repik.manipulators.base import Manipulator
+from repik.manipulators.kinematics import Kinematics
 from repik.scalar import ScalarFunction
 
 HLike: TypeAlias = ScalarFunction | sp.Expr | str
@@ -42,6 +43,11 @@ class AugmentedInverse(GeneralizedInverse):
     """
 
     name: ClassVar[str] = "augmented"
+    _HOOKS: ClassVar[tuple[str, ...]] = (
+        *GeneralizedInverse._HOOKS,
+        "gradients",
+        "augmented_jacobian",
+    )
 
     def __init__(
         self,
@@ -68,28 +74,52 @@ class AugmentedInverse(GeneralizedInverse):
         """``V = [∇h₁ … ∇h_r]``: ``(..., n) → (..., n, r)``."""
         return np.stack([f.gradient(q) for f in self.functions], axis=-1)
 
+    def _gradients_at(self, k: Kinematics) -> FloatArray:
+        """``gradients(k.q)``, reading the kinematics it needs from ``k``."""
+        return self.gradients(k.q)
+
+    def _V(self, k: Kinematics) -> FloatArray:
+        """``V`` at ``k.q``, computed once per call and kept in ``k.memo``."""
+        V = k.memo.get("gradients")
+        if V is None:
+            own = "gradients" in self._uses_at
+            V = self._gradients_at(k) if own else self.gradients(k.q)
+            k.memo["gradients"] = V
+        return V
+
     def hessians(self, q: FloatArray) -> FloatArray:
         """``∇²h_j``: ``(..., n) → (..., r, n, n)``."""
         return np.stack([f.hessian(q) for f in self.functions], axis=-3)
 
     def augmented_jacobian(self, q: FloatArray) -> FloatArray:
         """``J_v = [J; Vᵀ]``: ``(..., n) → (..., n, n)``."""
-        J = self.manipulator._jacobian(q)
-        return np.concatenate([J, np.swapaxes(self.gradients(q), -1, -2)], axis=-2)
+        return self._augmented_jacobian_at(self._kinematics(q))
+
+    def _augmented_jacobian_at(self, k: Kinematics) -> FloatArray:
+        return np.concatenate([k.J, np.swapaxes(self._V(k), -1, -2)], axis=-2)
 
     def _evaluate(self, q: FloatArray) -> FloatArray:
-        J_v = self.augmented_jacobian(q)
+        return self._evaluate_at(self._kinematics(q))
+
+    def _evaluate_at(self, k: Kinematics) -> FloatArray:
+        if "augmented_jacobian" in self._uses_at:
+            J_v = self._augmented_jacobian_at(k)
+        else:
+            J_v = self.augmented_jacobian(k.q)
         rhs = np.broadcast_to(self._rhs, (*J_v.shape[:-1], self.m))
         return np.asarray(np.linalg.solve(J_v, rhs), dtype=np.float64)
 
     def algorithmic_margin(self, q: FloatArray) -> FloatArray:
-        V = self.gradients(q)
+        return self._algorithmic_margin_at(self._kinematics(q))
+
+    def _algorithmic_margin_at(self, k: Kinematics) -> FloatArray:
+        V = self._V(k)
         norms = np.linalg.norm(V, axis=-2, keepdims=True)
         # ∇h = 0 or not finite (e.g. sqrt at 0): J_v is singular or undefined there.
         vanishing = np.any((norms == 0.0) | ~np.isfinite(norms), axis=(-2, -1))
         V = np.where(np.isfinite(V), V, 0.0)
         V_hat = V / np.where((norms == 0.0) | ~np.isfinite(norms), 1.0, norms)
-        N = null_space_basis(self.manipulator._jacobian(q))
+        N = null_space_basis(k.J)
         sigma = np.linalg.svd(np.swapaxes(N, -1, -2) @ V_hat, compute_uv=False)
         return np.where(vanishing, 0.0, sigma[..., -1])
 

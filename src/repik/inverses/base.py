@@ -48,6 +48,19 @@ Kernel interface
     and ``xdot: (..., m)`` validated and broadcastable: ``(..., n)``. Repik's integrators
     and measures call it; a subclass may override it where the sum shares work (the
     posture task evaluates ``J`` and ``G_d`` once for both terms).
+
+Shared kinematics
+    One call (``apply``, ``G(q)``, ``margin``, ``_velocity``) evaluates the arm once: it
+    builds a :class:`~repik.manipulators.kinematics.Kinematics` ``k`` at ``q``
+    (:meth:`GeneralizedInverse._kinematics`) and hands it to the ``_at`` variants of the
+    hooks above, ``_evaluate_at(k)``, ``_rank_margin_at(k)``, ``_algorithmic_margin_at(k)``,
+    ``_bias_at(k, G)`` and ``_velocity_at(k, G, xdot)``, which read ``J`` from ``k``
+    instead of evaluating it again. Each ``_at`` variant returns what its ``q`` variant
+    does at ``k.q``; by default it calls it, and repik's inverses implement the ``_at``
+    variant with the ``q`` variant built on it. A subclass may override either: the
+    ``_at`` variant is used only where a class defines it at or below the class that
+    defines the ``q`` variant, so overriding ``_evaluate`` (or ``algorithmic_margin``, …)
+    alone keeps its effect everywhere.
 """
 
 from __future__ import annotations
@@ -70,6 +83,7 @@ from repik.errors import (
     SymbolicError,
 )
 from repik.manipulators.base import Manipulator
+from repik.manipulators.kinematics import Kinematics
 from repik.scalar import ScalarFunction
 
 FD_STEP = 1e-3
@@ -105,6 +119,11 @@ def _raise_below(
     )
 
 
+def _depth(cls: type, name: str) -> int:
+    """Position in ``cls``'s MRO of the first class that defines ``name``."""
+    return next(i for i, c in enumerate(cls.__mro__) if name in c.__dict__)
+
+
 class GeneralizedInverse(ABC):
     """A generalized inverse ``G(q)`` of a manipulator; see the module docstring."""
 
@@ -112,6 +131,24 @@ class GeneralizedInverse(ABC):
     exact: ClassVar[bool] = True  # J G = I (contract item 1)
     affine: ClassVar[bool] = False  # whether _bias may return a bias (contract item 6)
     singularity_tol: float = SINGULARITY_TOL
+    # The hooks with an ``_at(k, …)`` variant (module docstring, shared kinematics), and
+    # those whose ``_at`` variant this class uses (set per subclass).
+    _HOOKS: ClassVar[tuple[str, ...]] = (
+        "_evaluate",
+        "rank_margin",
+        "algorithmic_margin",
+        "_bias",
+        "_velocity",
+    )
+    _uses_at: ClassVar[frozenset[str]] = frozenset(_HOOKS)
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        cls._uses_at = frozenset(
+            hook
+            for hook in cls._HOOKS
+            if _depth(cls, "_" + hook.lstrip("_") + "_at") <= _depth(cls, hook)
+        )
 
     def __init__(self, manipulator: Manipulator) -> None:
         self.manipulator = manipulator
@@ -126,14 +163,15 @@ class GeneralizedInverse(ABC):
 
     def __call__(self, q: ArrayLike) -> FloatArray:
         """``G(q)``: ``(..., n) → (..., n, m)``, raising at singular configurations."""
-        q = self.manipulator.check_q(q)
-        self.check_regular(q)
-        return self._evaluate(q)
+        k = self._kinematics(self.manipulator.check_q(q))
+        self._check_regular_at(k)
+        return self._G(k)
 
     def apply(self, q: ArrayLike, xdot: ArrayLike) -> FloatArray:
         """Joint velocity ``q̇ = G(q) ẋ + b(q)``: ``(..., n), (..., m) → (..., n)``."""
-        q = self.manipulator.check_q(q)
-        G = self(q)
+        k = self._kinematics(self.manipulator.check_q(q))
+        self._check_regular_at(k)
+        G = self._G(k)
         xdot = as_batch(xdot, "xdot", (self.m,))
         try:
             np.broadcast_shapes(G.shape[:-2], xdot.shape[:-1])
@@ -141,64 +179,115 @@ class GeneralizedInverse(ABC):
             raise InputError(
                 f"q batch {G.shape[:-2]} and xdot batch {xdot.shape[:-1]} do not broadcast"
             ) from None
-        return self._velocity(q, xdot)
+        if "_velocity" not in self._uses_at:
+            return self._velocity(k.q, xdot)
+        return self._velocity_at(k, G, xdot)
 
     def bias(self, q: ArrayLike) -> FloatArray:
         """The affine term ``b(q)`` of ``q̇ = G(q) ẋ + b(q)`` (contract item 6):
         ``(..., n) → (..., n)``, zero for a linear control; raises where ``G`` does not
         exist."""
-        q = self.manipulator.check_q(q)
-        self.check_regular(q)
-        b = self._bias(q)
-        return np.zeros(q.shape) if b is None else b
+        k = self._kinematics(self.manipulator.check_q(q))
+        self._check_regular_at(k)
+        b = self._b(k, None)
+        return np.zeros(k.q.shape) if b is None else b
 
     def _bias(self, q: FloatArray) -> FloatArray | None:
         return None
 
+    def _bias_at(self, k: Kinematics, G: FloatArray | None) -> FloatArray | None:
+        """``_bias(k.q)``; ``G``, when given, is ``G(k.q)``, for subclasses that use it."""
+        return self._bias(k.q)
+
     def _velocity(self, q: FloatArray, xdot: FloatArray) -> FloatArray:
-        qdot = np.einsum("...am,...m->...a", self._evaluate(q), xdot)
-        b = self._bias(q)
+        k = self._kinematics(q)
+        return self._velocity_at(k, self._G(k), xdot)
+
+    def _velocity_at(self, k: Kinematics, G: FloatArray, xdot: FloatArray) -> FloatArray:
+        """``_velocity(k.q, xdot)`` given ``G = G(k.q)``."""
+        qdot = np.einsum("...am,...m->...a", G, xdot)
+        b = self._b(k, G)
         return np.asarray(qdot if b is None else qdot + b)
 
-    def check_regular(self, q: FloatArray) -> None:
-        """Raise a :class:`SingularityError` if any configuration of the batch is singular."""
-        kin = self.rank_margin(q)
+    # --- dispatch to the ``_at`` variants (module docstring, shared kinematics) -------
+
+    def _kinematics(self, q: FloatArray) -> Kinematics:
+        """The bundle one call shares, at a checked ``q`` (``J`` on first use)."""
+        return Kinematics(self.manipulator, q)
+
+    def _G(self, k: Kinematics) -> FloatArray:
+        """``_evaluate(k.q)``, from ``k``'s kinematics where the class allows it."""
+        return self._evaluate_at(k) if "_evaluate" in self._uses_at else self._evaluate(k.q)
+
+    def _b(self, k: Kinematics, G: FloatArray | None) -> FloatArray | None:
+        """``_bias(k.q)``, from ``k``'s kinematics where the class allows it."""
+        return self._bias_at(k, G) if "_bias" in self._uses_at else self._bias(k.q)
+
+    def _rank(self, k: Kinematics) -> FloatArray:
+        """``rank_margin(k.q)``, from ``k``'s kinematics where the class allows it."""
+        return self._rank_margin_at(k) if "rank_margin" in self._uses_at else self.rank_margin(k.q)
+
+    def _algorithmic(self, k: Kinematics) -> FloatArray | None:
+        """``algorithmic_margin(k.q)``, from ``k``'s kinematics where the class allows it."""
+        if "algorithmic_margin" in self._uses_at:
+            return self._algorithmic_margin_at(k)
+        return self.algorithmic_margin(k.q)
+
+    def _check_regular_at(self, k: Kinematics) -> None:
+        """:meth:`check_regular` at ``k.q``: the kinematic margin first, then the other."""
         _raise_below(
-            kin,
+            self._rank(k),
             self.singularity_tol,
-            q,
+            k.q,
             KinematicSingularityError,
             "kinematic singularity",
             "σ_min/σ_max",
             "J loses rank",
         )
-        alg = self.algorithmic_margin(q)
+        alg = self._algorithmic(k)
         if alg is not None:
             _raise_below(
                 alg,
                 self.singularity_tol,
-                q,
+                k.q,
                 AlgorithmicSingularityError,
                 "algorithmic singularity",
                 "|n_J·v|/‖v‖",
                 "the augmented Jacobian is singular",
             )
 
+    def _evaluate_at(self, k: Kinematics) -> FloatArray:
+        """``_evaluate(k.q)``, reading ``J`` from ``k`` (module docstring)."""
+        return self._evaluate(k.q)
+
+    def _rank_margin_at(self, k: Kinematics) -> FloatArray:
+        """``rank_margin(k.q)``, reading ``J`` from ``k``."""
+        return kinematic_margin(k.J)
+
+    def _algorithmic_margin_at(self, k: Kinematics) -> FloatArray | None:
+        """``algorithmic_margin(k.q)``, reading ``J`` from ``k``."""
+        return None
+
+    # --- margins ------------------------------------------------------------------------
+
+    def check_regular(self, q: FloatArray) -> None:
+        """Raise a :class:`SingularityError` if any configuration of the batch is singular."""
+        self._check_regular_at(self._kinematics(q))
+
     def margin(self, q: ArrayLike) -> FloatArray:
         """Distance-to-failure measure, see contract item 3: ``(..., n) → (...)``."""
-        q = self.manipulator.check_q(q)
-        kin = self.rank_margin(q)
-        alg = self.algorithmic_margin(q)
+        k = self._kinematics(self.manipulator.check_q(q))
+        kin, alg = self._rank(k), self._algorithmic(k)
         return kin if alg is None else np.minimum(kin, alg)
 
     def rank_margin(self, q: FloatArray) -> FloatArray:
         """``σ_min/σ_max`` of the matrix whose rank ``G`` needs, at a checked ``q``:
         ``J(q)`` unless overridden (contract item 3): ``(..., n) → (...)``."""
-        return kinematic_margin(self.manipulator._jacobian(q))
+        return self._rank_margin_at(self._kinematics(q))
 
     def algorithmic_margin(self, q: FloatArray) -> FloatArray | None:
         """``|n_J·v|/‖v‖`` style margin for inverses that have one; ``None`` otherwise."""
-        return None
+        return self._algorithmic_margin_at(self._kinematics(q))
 
     def stable_surface_functions(self) -> tuple[ScalarFunction, ...] | None:
         """Functions ``h`` whose level sets are the stable surfaces, where known."""

@@ -35,6 +35,7 @@ from repik.errors import InputError
 from repik.inverses.base import GeneralizedInverse, kinematic_margin
 from repik.inverses.pseudoinverse import pinv_derivative, pinv_full_row_rank
 from repik.manipulators.base import Manipulator
+from repik.manipulators.kinematics import Kinematics
 
 DAMPING_RANGE = (1e-6, 1e2)  # λ, in the units of the task rows (m, rad)
 
@@ -61,11 +62,17 @@ class DampedPseudoinverse(GeneralizedInverse):
         return np.concatenate([J, scaled], axis=-1)
 
     def _evaluate(self, q: FloatArray) -> FloatArray:
-        return pinv_full_row_rank(self._wide(self.manipulator._jacobian(q)))[..., : self.n, :]
+        return self._evaluate_at(self._kinematics(q))
+
+    def _evaluate_at(self, k: Kinematics) -> FloatArray:
+        return pinv_full_row_rank(self._wide(k.J))[..., : self.n, :]
 
     def rank_margin(self, q: FloatArray) -> FloatArray:
         """``σ_min(J_λ)/σ_max(J_λ)``, positive everywhere (module docstring)."""
-        return kinematic_margin(self._wide(self.manipulator._jacobian(q)))
+        return self._rank_margin_at(self._kinematics(q))
+
+    def _rank_margin_at(self, k: Kinematics) -> FloatArray:
+        return kinematic_margin(self._wide(k.J))
 
     def derivative(self, q: ArrayLike) -> FloatArray:
         q = self.manipulator.check_q(q)

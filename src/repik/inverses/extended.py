@@ -70,6 +70,7 @@ from repik.inverses.base import GeneralizedInverse
 from repik.inverses.nullspace import null_space_basis
 from repik.inverses.pseudoinverse import pinv_full_row_rank
 from repik.manipulators.base import Manipulator
+from repik.manipulators.kinematics import Kinematics
 from repik.scalar import ScalarFunction
 
 HESSIAN_STEP = 1e-3  # rad or m: central differences of the analytic ∇h
@@ -122,18 +123,20 @@ class ExtendedJacobianInverse(AugmentedInverse):
         """``h(q) = N_J(q)ᵀ ∇φ(q)``: ``(..., n) → (..., r)``, constant along the motion."""
         return self._constraint(self.manipulator.check_q(q))
 
+    def _kinematics(self, q: FloatArray) -> Kinematics:
+        """``J`` and ``∂J/∂q`` from one evaluation of the arm: ``∇h`` needs both."""
+        return Kinematics(self.manipulator, q, pair=True)
+
     def gradients(self, q: FloatArray) -> FloatArray:
         """``V = [∇h₁ … ∇h_r]`` (module docstring): ``(..., n) → (..., n, r)``."""
-        return np.swapaxes(self._gradients_T(q, self.manipulator._jacobian(q)), -1, -2)
+        return self._gradients_at(self._kinematics(q))
 
-    def augmented_jacobian(self, q: FloatArray) -> FloatArray:
-        """``J_v = [J; ∇hᵀ]``: ``(..., n) → (..., n, n)``, ``J`` evaluated once."""
-        J = self.manipulator._jacobian(q)
-        return np.concatenate([J, self._gradients_T(q, J)], axis=-2)
+    def _gradients_at(self, k: Kinematics) -> FloatArray:
+        return np.swapaxes(self._gradients_T(k.q, k.J, k.dJ), -1, -2)
 
-    def _gradients_T(self, q: FloatArray, J: FloatArray) -> FloatArray:
-        """``∇hᵀ``: ``(..., r, n)``, given ``J = J(q)``."""
-        dJ = self.manipulator._jacobian_derivative(q)  # (..., m, n, n_q)
+    def _gradients_T(self, q: FloatArray, J: FloatArray, dJ: FloatArray) -> FloatArray:
+        """``∇hᵀ``: ``(..., r, n)``, given ``J = J(q)`` and ``dJ = ∂J/∂q``
+        (``(..., m, n, n_q)``)."""
         J_pinv = pinv_full_row_rank(J)
         N = self._basis(J)
         g = self.objective.gradient(q)
@@ -159,10 +162,13 @@ class ExtendedJacobianInverse(AugmentedInverse):
     def algorithmic_margin(self, q: FloatArray) -> FloatArray:
         """``σ_min(N_Jᵀ V̂)`` as for any augmented inverse; for ``r > 1`` also at most
         ``σ_min(P E)``, where the Löwdin basis ``N_J`` stops being defined."""
-        margin = super().algorithmic_margin(q)
+        return self._algorithmic_margin_at(self._kinematics(q))
+
+    def _algorithmic_margin_at(self, k: Kinematics) -> FloatArray:
+        margin = super()._algorithmic_margin_at(k)
         if self._E is None:
             return margin
-        J = self.manipulator._jacobian(q)
+        J = k.J
         PE = self._E - pinv_full_row_rank(J) @ (J @ self._E)
         sigma = np.linalg.svd(PE, compute_uv=False)
         return np.asarray(np.minimum(margin, sigma[..., -1]))

@@ -22,6 +22,7 @@ from repik.inverses.base import GeneralizedInverse
 from repik.inverses.nullspace import null_space_basis, null_vector
 from repik.inverses.pseudoinverse import Pseudoinverse, pinv_full_row_rank
 from repik.manipulators.base import Manipulator
+from repik.manipulators.kinematics import Kinematics
 from repik.scalar import ScalarFunction
 
 
@@ -90,9 +91,12 @@ class NullSpaceInverse(GeneralizedInverse):
         return null_space_basis(self.manipulator._jacobian(q), self._reference)
 
     def algorithmic_margin(self, q: FloatArray) -> FloatArray | None:
+        return self._algorithmic_margin_at(self._kinematics(q))
+
+    def _algorithmic_margin_at(self, k: Kinematics) -> FloatArray | None:
         if self._reference is None:
             return None
-        J = self.manipulator._jacobian(q)
+        J = k.J
         PE = self._reference - pinv_full_row_rank(J) @ (J @ self._reference)
         sigma = np.linalg.svd(PE, compute_uv=False)
         return np.asarray(sigma[..., -1] / np.linalg.norm(self._reference, 2), dtype=np.float64)
@@ -106,7 +110,10 @@ class NullSpaceInverse(GeneralizedInverse):
         return self._w(self.manipulator.check_q(q))
 
     def _evaluate(self, q: FloatArray) -> FloatArray:
-        J = self.manipulator._jacobian(q)
+        return self._evaluate_at(self._kinematics(q))
+
+    def _evaluate_at(self, k: Kinematics) -> FloatArray:
+        J, q = k.J, k.q
         W = self._w(q)
         if self.manipulator.r == 1:
             return pinv_full_row_rank(J) + null_vector(J)[..., :, None] * W[..., None, :]

@@ -32,6 +32,7 @@ from repik.errors import InputError
 from repik.inverses.base import GeneralizedInverse
 from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
 from repik.manipulators.base import Manipulator
+from repik.manipulators.kinematics import Kinematics
 
 GAIN_RANGE = (1e-6, 1e6)  # k, 1/s: above 1e6 the null-space pull is stiffer than any path
 
@@ -79,21 +80,30 @@ class PostureInverse(GeneralizedInverse):
         return desired.W if isinstance(desired, WeightedPseudoinverse) else None
 
     def _evaluate(self, q: FloatArray) -> FloatArray:
-        return self.desired._evaluate(q)
+        return self._evaluate_at(self._kinematics(q))
+
+    def _evaluate_at(self, k: Kinematics) -> FloatArray:
+        return self.desired._evaluate_at(k)
 
     def _bias(self, q: FloatArray) -> FloatArray:
         """``k (I − G_d J)(q_rest − q) = k (e − G_d (J e))``, ``e = q_rest − q``: ``(..., n)``."""
-        J = self.manipulator._jacobian(q)
-        e = self.rest - q
-        Je = np.einsum("...ia,...a->...i", J, e)
-        return np.asarray(self.gain * (e - np.einsum("...ai,...i->...a", self._evaluate(q), Je)))
+        return self._bias_at(self._kinematics(q), None)
+
+    def _bias_at(self, k: Kinematics, G: FloatArray | None) -> FloatArray:
+        e = self.rest - k.q
+        Je = np.einsum("...ia,...a->...i", k.J, e)
+        G_d = self._G(k) if G is None else G
+        return np.asarray(self.gain * (e - np.einsum("...ai,...i->...a", G_d, Je)))
 
     def _velocity(self, q: FloatArray, xdot: FloatArray) -> FloatArray:
         """``G_d (ẋ − k J e) + k e``, ``e = q_rest − q``: the same ``q̇`` with ``G_d`` once."""
-        J = self.manipulator._jacobian(q)
-        e = self.rest - q
-        y = xdot - self.gain * np.einsum("...ia,...a->...i", J, e)
-        return np.asarray(np.einsum("...ai,...i->...a", self._evaluate(q), y) + self.gain * e)
+        k = self._kinematics(q)
+        return self._velocity_at(k, self._G(k), xdot)
+
+    def _velocity_at(self, k: Kinematics, G: FloatArray, xdot: FloatArray) -> FloatArray:
+        e = self.rest - k.q
+        y = xdot - self.gain * np.einsum("...ia,...a->...i", k.J, e)
+        return np.asarray(np.einsum("...ai,...i->...a", G, y) + self.gain * e)
 
     def derivative(self, q: ArrayLike) -> FloatArray:
         return self.desired.derivative(q)

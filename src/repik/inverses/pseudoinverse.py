@@ -21,6 +21,7 @@ from repik._validation import FloatArray, as_float_array
 from repik.errors import InputError
 from repik.inverses.base import GeneralizedInverse
 from repik.manipulators.base import Manipulator
+from repik.manipulators.kinematics import Kinematics
 
 WEIGHT_RANGE = (1e-100, 1e100)  # W's eigenvalues: far from under- and overflow
 MAX_WEIGHT_RATIO = 1e14  # W's condition number
@@ -52,7 +53,10 @@ class Pseudoinverse(GeneralizedInverse):
     name: ClassVar[str] = "pseudoinverse"
 
     def _evaluate(self, q: FloatArray) -> FloatArray:
-        return pinv_full_row_rank(self.manipulator._jacobian(q))
+        return self._evaluate_at(self._kinematics(q))
+
+    def _evaluate_at(self, k: Kinematics) -> FloatArray:
+        return pinv_full_row_rank(k.J)
 
     def derivative(self, q: ArrayLike) -> FloatArray:
         q = self.manipulator.check_q(q)
@@ -109,7 +113,10 @@ class WeightedPseudoinverse(GeneralizedInverse):
         self._L_inv_T = np.linalg.inv(L).T
 
     def _evaluate(self, q: FloatArray) -> FloatArray:
-        A = self.manipulator._jacobian(q) @ self._L_inv_T
+        return self._evaluate_at(self._kinematics(q))
+
+    def _evaluate_at(self, k: Kinematics) -> FloatArray:
+        A = k.J @ self._L_inv_T
         return self._L_inv_T @ pinv_full_row_rank(A)
 
     def derivative(self, q: ArrayLike) -> FloatArray:
