@@ -44,7 +44,11 @@ class AugmentedInverse(GeneralizedInverse):
 
     name: ClassVar[str] = "augmented"
     _HOOKS: ClassVar[tuple[str, ...]] = (
-        *GeneralizedInverse._HOOKS,
+        "_evaluate",
+        "rank_margin",
+        "algorithmic_margin",
+        "_bias",
+        "_velocity",
         "gradients",
         "augmented_jacobian",
     )

@@ -49,18 +49,17 @@ Kernel interface
     and measures call it; a subclass may override it where the sum shares work (the
     posture task evaluates ``J`` and ``G_d`` once for both terms).
 
-Shared kinematics
-    One call (``apply``, ``G(q)``, ``margin``, ``_velocity``) evaluates the arm once: it
-    builds a :class:`~repik.manipulators.kinematics.Kinematics` ``k`` at ``q``
-    (:meth:`GeneralizedInverse._kinematics`) and hands it to the ``_at`` variants of the
-    hooks above, ``_evaluate_at(k)``, ``_rank_margin_at(k)``, ``_algorithmic_margin_at(k)``,
+    Shared kinematics. One call (``apply``, ``G(q)``, ``margin``, ``_velocity``)
+    evaluates the arm once: it builds a :class:`~repik.manipulators.kinematics.Kinematics`
+    ``k`` at ``q`` (``_kinematics(q)``) and hands it to the at-variants of the hooks
+    above, ``_evaluate_at(k)``, ``_rank_margin_at(k)``, ``_algorithmic_margin_at(k)``,
     ``_bias_at(k, G)`` and ``_velocity_at(k, G, xdot)``, which read ``J`` from ``k``
-    instead of evaluating it again. Each ``_at`` variant returns what its ``q`` variant
-    does at ``k.q``; by default it calls it, and repik's inverses implement the ``_at``
-    variant with the ``q`` variant built on it. A subclass may override either: the
-    ``_at`` variant is used only where a class defines it at or below the class that
-    defines the ``q`` variant, so overriding ``_evaluate`` (or ``algorithmic_margin``, …)
-    alone keeps its effect everywhere.
+    instead of evaluating it again. Each at-variant returns what its ``q`` variant
+    does at ``k.q``; by default it calls it, and repik's inverses implement the at-variant
+    with the ``q`` variant built on it. A subclass may override either: the at-variant
+    is used only where a class defines it at or below the class that defines the ``q``
+    variant, so overriding ``_evaluate`` (or ``algorithmic_margin``, …) alone keeps its
+    effect everywhere.
 """
 
 from __future__ import annotations
