@@ -278,3 +278,18 @@ def test_bad_chains() -> None:
         SerialChain(four_joints(), base=2 * np.eye(4), task="position")
     with pytest.raises(InputError, match=r"q must have shape \(\.\.\., 4\)"):
         SerialChain(four_joints(), task="position").pose([0.0, 1.0])
+
+
+def test_tip_pose_is_the_frames_tip_to_the_bit() -> None:
+    """``pose`` and the task error take the tip from a products-only chain; it must be
+    the tip of the full frames (axes and origins too) exactly, and the pose of the
+    joint transforms composed by hand."""
+    arm = panda()
+    q = np.random.default_rng(4).uniform(-1.0, 1.0, (3, 4, arm.n))
+    tip = arm.pose(q)
+    assert tip.tobytes() == arm._frames(q)[2].tobytes()
+    T = arm.base
+    for joint, value in zip(arm.joints, q[1, 2], strict=True):
+        assert joint.kind == "R" and np.array_equal(joint.axis, [0.0, 0.0, 1.0])
+        T = T @ joint.origin @ transform(rpy=(0.0, 0.0, value))  # a turn about z
+    np.testing.assert_allclose(tip[1, 2], T @ arm.tip, atol=1e-14)

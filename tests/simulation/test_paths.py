@@ -229,3 +229,22 @@ def test_messages_are_one_line() -> None:
         with pytest.raises(PathError) as info:
             call()
         assert "\n" not in str(info.value)
+
+
+def test_task_values_equal_task_value_per_hold_to_the_bit() -> None:
+    """One held orientation per row: each row is ``task_value`` with that hold, exactly:
+    the circle's position and the hold."""
+    rng = np.random.default_rng(3)
+    holds = rng.uniform(-1.0, 1.0, (5, 3))
+    circle = Circle([0.3, 0.0, 0.5], [0.4, 0.0, 0.5], "ccw", normal=[0.0, 0.0, 1.0])
+    s = np.linspace(0.0, circle.length, 37)
+    piece = np.zeros(37, dtype=np.intp)
+    got = circle.task_values(s, holds, piece)
+    assert got.shape == (5, 37, 6)
+    for b, hold in enumerate(holds):
+        expected = circle.task_value(s, hold, piece)
+        assert got[b].tobytes() == expected.tobytes()
+        assert np.array_equal(got[b, :, :3], circle.position(s, piece))
+        assert np.all(got[b, :, 3:] == hold)
+    with pytest.raises(PathError, match="holds must have shape"):
+        circle.task_values(s, holds[0], piece)

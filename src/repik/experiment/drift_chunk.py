@@ -16,6 +16,7 @@ on a Dask cluster instead).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -23,14 +24,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from repik._validation import FloatArray
-from repik.experiment.controls import ControlSpec
 from repik.experiment.spec import Experiment
-from repik.simulation.batch import integrate_batch
+from repik.simulation.batch import BatchResult, integrate_batch
 from repik.simulation.measures import RESULT_KEYS, batch_measures
 
 SINGULAR_KINDS = ("kinematic", "algorithmic", "lost")  # as in BatchResult.kinds
 TRACK_STRIDE = 10  # steps between the samples of the tracking error (and piece ends)
 MEASURE_KEYS = (*RESULT_KEYS, "max_joint_speed")
+AHEAD_NAME = "repik-drift-ahead"  # the thread integrating the next block in process
 
 
 @dataclass(frozen=True)
@@ -77,7 +78,41 @@ def drift_chunk(
     experiment: Experiment, job: ChunkJob, q: FloatArray, valid: NDArray[np.bool_]
 ) -> DriftChunk:
     """The block of starts ``q: (b, n)``, integrating the rows where ``valid: (b,)``."""
-    control = experiment.control(job.control)
+    return measure_chunk(experiment, job, q, valid, integrate_chunk(experiment, job, q, valid))
+
+
+def integrate_chunk(
+    experiment: Experiment, job: ChunkJob, q: FloatArray, valid: NDArray[np.bool_]
+) -> BatchResult | None:
+    """The first half of :func:`drift_chunk`: the valid rows of ``q`` integrated (with
+    their steps recorded), ``None`` where no row is valid."""
+    rows = np.flatnonzero(valid)
+    if not rows.size:
+        return None
+    return integrate_batch(
+        experiment.control(job.control).inverse,
+        experiment.path,
+        q[rows],
+        cycles=experiment.cycles,
+        speed=experiment.speed,
+        steps_per_cycle=job.steps,
+        method=job.method,
+        backend=job.backend,
+        relative=job.mode == "relative",
+        record_steps=True,
+        force_large=job.force_large,
+    )
+
+
+def measure_chunk(
+    experiment: Experiment,
+    job: ChunkJob,
+    q: FloatArray,
+    valid: NDArray[np.bool_],
+    batch: BatchResult | None,
+) -> DriftChunk:
+    """The second half of :func:`drift_chunk`: the block's arrays from ``batch``, the
+    :func:`integrate_chunk` of the same ``q`` and ``valid``."""
     b, K, n = len(q), experiment.cycles, experiment.manipulator.n
     out: dict[str, NDArray[Any]] = {
         "end_of_cycle": np.full((b, K, n), np.nan),
@@ -88,36 +123,21 @@ def drift_chunk(
         **{key: np.full((b, K), np.nan) for key in MEASURE_KEYS},
     }
     rows, first, used = np.flatnonzero(valid), None, "numpy"
-    if rows.size:
-        first, used = _integrate(experiment, control, job, q[rows], rows, out)
+    if batch is not None:
+        first, used = _measure(experiment, batch, rows, out)
     out["drift"] = np.linalg.norm(out["end_of_cycle"] - q[:, None], axis=-1)
     ends = np.concatenate([q[:, None], out["end_of_cycle"]], axis=1)
     out["cycle_change"] = np.linalg.norm(np.diff(ends, axis=1), axis=-1)
     return DriftChunk(out, first, used, int(rows.size))
 
 
-def _integrate(
+def _measure(
     experiment: Experiment,
-    control: ControlSpec,
-    job: ChunkJob,
-    q: FloatArray,
+    batch: BatchResult,
     rows: NDArray[np.intp],
     out: dict[str, NDArray[Any]],
 ) -> tuple[str | None, str]:
-    """Integrate and measure ``q`` (the valid rows ``rows`` of the block) into ``out``."""
-    batch = integrate_batch(
-        control.inverse,
-        experiment.path,
-        q,
-        cycles=experiment.cycles,
-        speed=experiment.speed,
-        steps_per_cycle=job.steps,
-        method=job.method,
-        backend=job.backend,
-        relative=job.mode == "relative",
-        record_steps=True,
-        force_large=job.force_large,
-    )
+    """Measure ``batch`` (the valid rows ``rows`` of the block) into ``out``."""
     measures = batch_measures(batch, experiment.desired, track_stride=TRACK_STRIDE)
     for key in MEASURE_KEYS:
         out[key][rows] = getattr(measures, key)
@@ -137,9 +157,22 @@ def run_in_process(
     valid: NDArray[np.bool_],
     spans: Sequence[tuple[int, int]],
 ) -> Iterator[tuple[int, DriftChunk]]:
-    """The :data:`Dispatch` of an in-process map: each block here, in order."""
-    for begin, end in spans:
-        yield begin, drift_chunk(experiment, job, q[begin:end], valid[begin:end])
+    """The :data:`Dispatch` of an in-process map: each block here, in order, the next
+    block integrating (on the compiled kernels' threads, which release the GIL) while
+    this thread measures the one before, so that no core waits on the NumPy measures.
+    Each block's numbers are those of :func:`drift_chunk`."""
+    with ThreadPoolExecutor(1, AHEAD_NAME) as ahead:
+
+        def start(index: int) -> Future[BatchResult | None]:
+            begin, end = spans[index]
+            return ahead.submit(integrate_chunk, experiment, job, q[begin:end], valid[begin:end])
+
+        pending = start(0) if spans else None
+        for index, (begin, end) in enumerate(spans):
+            assert pending is not None
+            batch = pending.result()
+            pending = start(index + 1) if index + 1 < len(spans) else None
+            yield begin, measure_chunk(experiment, job, q[begin:end], valid[begin:end], batch)
 
 
 class Sink(Protocol):

@@ -111,7 +111,7 @@ class SerialChain(Manipulator):
 
     def pose(self, q: ArrayLike) -> FloatArray:
         """Tip pose ``base ∏ origin_i M_i(q_i) tip``: ``(..., n) → (..., 4, 4)``."""
-        return self._frames(self._all(self.check_q(q)))[2]
+        return self._tip(self._all(self.check_q(q)))
 
     def skeleton(self, q: ArrayLike) -> FloatArray:
         """The arm as a polyline, for drawing: the base origin, the joint origins ``o_1 … o_n``
@@ -146,6 +146,15 @@ class SerialChain(Manipulator):
             T = F @ _motion(joint, q[..., i])
         return np.stack(axes, axis=-2), np.stack(origins, axis=-2), T @ self.tip
 
+    def _tip(self, q: FloatArray) -> FloatArray:
+        """The tip pose alone at every joint's coordinate ``q (..., N)``: ``(..., 4, 4)``,
+        the same products in the same order as :meth:`_frames`' (so the same bits),
+        without its axes and origins."""
+        T = np.broadcast_to(self.base, (*q.shape[:-1], 4, 4))
+        for i, joint in enumerate(self.joints):
+            T = (T @ joint.origin) @ _motion(joint, q[..., i])
+        return np.asarray(T @ self.tip)
+
     def _columns(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Axes ``a``, twist columns ``v``, ``ω``, each ``(..., N, 3)``, at ``q (..., N)``."""
         a, o, T = self._frames(q)
@@ -173,7 +182,7 @@ class SerialChain(Manipulator):
         return H if self.coupling is None else self.coupling.jacobian_derivative(H)
 
     def _fk(self, q: FloatArray) -> FloatArray:
-        return self.task.coordinates(self._frames(self._all(q))[2])
+        return self.task.coordinates(self._tip(self._all(q)))
 
     def _jacobian(self, q: FloatArray) -> FloatArray:
         return self._full_jacobian(q)[..., list(self.task.rows), :]
@@ -182,7 +191,7 @@ class SerialChain(Manipulator):
         return self._full_jacobian_derivative(q)[..., list(self.task.rows), :, :]
 
     def _task_error(self, q: FloatArray, x_desired: FloatArray) -> FloatArray:
-        return self.task.error(self._frames(self._all(q))[2], x_desired)
+        return self.task.error(self._tip(self._all(q)), x_desired)
 
     # --- symbolic kinematics ---------------------------------------------------------
 

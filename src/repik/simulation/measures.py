@@ -202,7 +202,7 @@ def _start_tasks(batch: BatchResult, s: FloatArray, piece: NDArray[np.intp]) -> 
     if path.dim == arm.m or np.ptp(x0[:, path.dim :], axis=0).max() == 0.0:
         x_d = np.repeat(path.task_value(s, x0[0, path.dim :], piece)[None], len(x0), axis=0)
     else:
-        x_d = np.stack([path.task_value(s, x[path.dim :], piece) for x in x0])
+        x_d = path.task_values(s, x0[:, path.dim :], piece)
     x_d[..., : path.dim] += (x0[:, : path.dim] - path.start)[:, None]
     return np.asarray(x_d)
 

@@ -133,6 +133,25 @@ class Path(ABC):
         pieces, s_arr = self._resolve(s, piece)
         return self._task_value(pieces, s_arr, as_float_array(hold, "hold").reshape(-1))
 
+    def task_values(
+        self, s: ArrayLike, holds: ArrayLike, piece: ArrayLike | None = None
+    ) -> FloatArray:
+        """:meth:`task_value` for each of ``B`` held orientations ``holds: (B, m − d)``:
+        ``(B, ...) + (m,)``, row ``b`` equal to ``task_value(s, holds[b], piece)`` to the
+        bit (the position is computed once where the path holds the orientation as it
+        is given)."""
+        rows = as_float_array(holds, "holds")
+        if rows.ndim != 2:
+            raise PathError(f"holds must have shape (B, m - d), got {rows.shape}")
+        if type(self)._task_value is not Path._task_value:
+            return np.stack([self.task_value(s, hold, piece) for hold in rows])
+        pieces, s_arr = self._resolve(s, piece)
+        position = self._position(pieces, s_arr)
+        out = np.empty((len(rows), *position.shape[:-1], position.shape[-1] + rows.shape[1]))
+        out[..., : position.shape[-1]] = position
+        out[..., position.shape[-1] :] = rows.reshape(len(rows), *(1,) * (position.ndim - 1), -1)
+        return out
+
     def task_velocity(
         self, s: ArrayLike, speed: float, m: int, piece: ArrayLike | None = None
     ) -> FloatArray:
