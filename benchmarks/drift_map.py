@@ -6,6 +6,12 @@ Python loop over Pinocchio doing the same RK4 on a subset, for the pseudoinverse
 designed repeatable inverse (``repik.design_inverse``: linear + cubic polynomial basis on
 the ±0.3 rad box about the start; its coefficients are cached in ``benchmarks/`` as
 ``designed-<hash of the inputs>.npz``, the design itself takes about 30 s).
+
+Then the command a user runs, as a whole process: ``repik drift
+examples/panda_circle.toml --starts N --cycles 1 --control pinv`` (with its integrator
+set to the same fixed RK4 steps, its start projection, measures, ``results.json``,
+``drift.npz`` and figures), its wall and CPU time (the child's user + system) against the
+Pinocchio loop's time for the same ``N`` starts (its per-start time × ``N``).
 """
 
 from __future__ import annotations
@@ -14,6 +20,13 @@ import argparse
 import hashlib
 import importlib.metadata
 import json
+import os
+import re
+import resource
+import subprocess
+import sys
+import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -99,6 +112,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=1000)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--pinocchio-starts", type=int, default=20)
+    parser.add_argument(
+        "--whole-only", action="store_true", help="only the Pinocchio loop and the command"
+    )
+    parser.add_argument("--command-repeats", type=int, default=3)
     args = parser.parse_args(argv)
     print(machine())
     rng = np.random.default_rng(0)
@@ -111,6 +128,9 @@ def main(argv: list[str] | None = None) -> None:
     t_pin = timed(lambda: [pinocchio_rk4(q, xdot, h, pin_setup) for q in sub], 1)
     per_pin = np.median(t_pin) / sub.shape[0]
     print(f"  Pinocchio loop, pinv: {per_pin * 1e3:.1f} ms per start ({sub.shape[0]} starts)")
+    whole_process(args.starts, args.steps, args.command_repeats, per_pin)
+    if args.whole_only:
+        return
     reference = np.array([pinocchio_rk4(q, xdot, h, pin_setup) for q in sub[:3]])
     arm = panda()
     designed = designed_inverse()
@@ -136,6 +156,44 @@ def main(argv: list[str] | None = None) -> None:
             f"    integrate_batch(backend='compiled'): {summary(t_user)}, "
             f"{np.median(t_user) / np.median(times):.2f}× explicit_rk"
         )
+
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "panda_circle.toml"
+
+
+def whole_process(starts: int, steps: int, repeats: int, per_pin: float) -> None:
+    """Time ``repik drift`` (see the module) ``repeats`` times in child processes."""
+    text = EXAMPLE.read_text(encoding="utf-8")
+    fixed = f'[integrator]\nmethod = "rk4"\nsteps_per_cycle = {steps}\n\n'
+    text, count = re.subn(r"\[integrator\][^\[]*", fixed, text, count=1)
+    assert count == 1, "examples/panda_circle.toml has no [integrator] section"
+    walls, cpus = [], []
+    with tempfile.TemporaryDirectory(prefix="repik-bench-") as tmp:
+        experiment = Path(tmp) / "panda_circle_rk4.toml"
+        experiment.write_text(text, encoding="utf-8")
+        src = str(Path(__file__).resolve().parents[1] / "src")
+        env = {
+            **os.environ,
+            "PYTHONPATH": os.pathsep.join([src, os.environ.get("PYTHONPATH", "")]),
+        }
+        for repeat in range(repeats):
+            out = Path(tmp) / f"out{repeat}"
+            command = [sys.executable, "-m", "repik", "drift", str(experiment), "--starts",
+                       str(starts), "--cycles", "1", "--control", "pinv", "--out", str(out),
+                       "--quiet"]  # fmt: skip
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            clock = time.perf_counter()
+            subprocess.run(command, check=True, env=env)
+            walls.append(time.perf_counter() - clock)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+    wall, cpu = np.array(walls), np.array(cpus)
+    pin_total = per_pin * starts
+    print(
+        f"  repik drift, whole process ({starts} starts, pinv, with figures): {summary(wall)} "
+        f"wall, CPU {summary(cpu)}; the Pinocchio loop for {starts} starts ≈ {pin_total:.0f} s: "
+        f"{pin_total / np.median(wall):.0f}× faster"
+    )
 
 
 def user_facing(inverse: object, q0: np.ndarray, steps: int) -> object:

@@ -575,3 +575,23 @@ def test_the_first_compiled_inverse_of_a_process_announces_the_wait_once(
     assert said == [module.LOADING] and "once" in said[0]
     assert compiled(Pseudoinverse(arm), progress=said.append) is not None
     assert said == [module.LOADING]  # loaded: no second announcement
+
+
+def test_same_kernel_only_for_the_same_map() -> None:
+    """Two pseudoinverses of one arm share a kernel (and give the same bits); another
+    inverse, weights, or tolerance does not."""
+    arm = panda()
+    a, b = compiled(Pseudoinverse(arm)), compiled(Pseudoinverse(arm))
+    strict = Pseudoinverse(arm)
+    strict.singularity_tol = 1e-3
+    others = [
+        compiled(WeightedPseudoinverse(arm, np.arange(1.0, arm.n + 1))),
+        compiled(AugmentedInverse(arm, gradient=np.eye(arm.n)[arm.m :])),
+        compiled(strict),
+    ]
+    assert a is not None and b is not None and all(c is not None for c in others)
+    assert a.same_kernel(b)
+    assert not any(a.same_kernel(c) for c in others if c is not None)
+    q = START + np.random.default_rng(5).uniform(-0.2, 0.2, (9, arm.n))
+    xdot = np.random.default_rng(6).standard_normal((9, arm.m))
+    assert a.velocities(q, xdot).tobytes() == b.velocities(q, xdot).tobytes()

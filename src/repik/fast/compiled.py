@@ -198,6 +198,15 @@ class CompiledInverse:
             raise SingularityError(f"G does not exist at q = {q.tolist()}", q=q)
         return out
 
+    def same_kernel(self, other: CompiledInverse) -> bool:
+        """Whether ``other`` runs the same kernels on the same packed model arrays, so
+        that every method gives the same bits for the same input."""
+        return bool(
+            self._F.shape == other._F.shape
+            and self._F.tobytes() == other._F.tobytes()
+            and np.array_equal(self._I, other._I)
+        )
+
     @functools.cached_property
     def _kernel(self) -> Any:
         return single_velocity()

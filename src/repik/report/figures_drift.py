@@ -8,7 +8,8 @@ PNG and SVG:
 - ``drift_map``: the starts over two chosen joints, coloured by their first-cycle
   drift (one panel per control, one log colour scale shared by all, in the joints'
   unit), singular starts as crosses, starts whose projection failed as grey pluses,
-  the experiment's start as a star;
+  the experiment's start as a star (above :data:`RASTER_POINTS` starts, the SVG holds
+  the coloured starts as an image, the rest as vectors);
 - ``drift_per_cycle``: the median and the 95 % quantile over the completed starts of
   ``‖q_end(k) − q₀‖`` after every cycle ``k`` of the map, per control, on a log axis
   (the band between them shaded).
@@ -47,6 +48,7 @@ if TYPE_CHECKING:
     from repik.experiment.drift import DriftMap
 
 BINS_PER_DECADE = 4
+RASTER_POINTS = 2000  # more starts than this are drawn as an image in the SVG (small, quick)
 
 
 def drift_figures(
@@ -151,6 +153,7 @@ def map_figure(result: DriftMap, pair: tuple[int, int]) -> Figure:
             cmap="viridis",
             norm=norm,
             label="sampled start (colour: its drift)",
+            rasterized=bool(np.count_nonzero(done) > RASTER_POINTS),
         )
         if control.singular.any():
             ax.scatter(

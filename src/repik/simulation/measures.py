@@ -145,6 +145,7 @@ def batch_measures(
     B, cycles, N = len(batch.q0), batch.cycles, len(rows)
     out = {key: np.full((B, cycles), np.nan) for key in ("E", "X", "track", "speed")}
     fast = _fast(batch, batch.inverse), _fast(batch, G_d)
+    same = fast[0] is not None and fast[1] is not None and fast[0].same_kernel(fast[1])
     for k in range(cycles):
         q = batch.q_steps[:, k * batch.steps_per_cycle + rows]  # (B, N, n)
         live = np.flatnonzero(np.all(np.isfinite(q), axis=(1, 2)))
@@ -152,7 +153,10 @@ def batch_measures(
             break
         Q, X = q[live].reshape(-1, arm.n), np.tile(xdot, (live.size, 1))
         qdot = _velocities(batch.inverse, fast[0], Q, X).reshape(live.size, N, arm.n)
-        wanted = _velocities(G_d, fast[1], Q, X).reshape(live.size, N, arm.n)
+        if same:  # G_d is the control's own kernel (the pseudoinverse's map): the same bits
+            wanted = qdot
+        else:
+            wanted = _velocities(G_d, fast[1], Q, X).reshape(live.size, N, arm.n)
         # Row by row, not ``@ w``: BLAS blocks a matrix product by the batch size, and
         # a start's numbers must not depend on the batch around it.
         out["E"][live, k] = np.sum(np.sum(qdot**2, axis=-1) * w, axis=-1)
