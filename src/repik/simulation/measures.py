@@ -146,24 +146,29 @@ def batch_measures(
     out = {key: np.full((B, cycles), np.nan) for key in ("E", "X", "track", "speed")}
     fast = _fast(batch, batch.inverse), _fast(batch, G_d)
     same = fast[0] is not None and fast[1] is not None and fast[0].same_kernel(fast[1])
+    span = N > 0 and bool(np.array_equal(rows, np.arange(rows[0], rows[0] + N)))
     for k in range(cycles):
-        q = batch.q_steps[:, k * batch.steps_per_cycle + rows]  # (B, N, n)
+        first = k * batch.steps_per_cycle
+        if span:  # one run of rows (a single piece): a view, not a copy
+            q = batch.q_steps[:, first + rows[0] : first + rows[0] + N]  # (B, N, n)
+        else:
+            q = batch.q_steps[:, first + rows]
         live = np.flatnonzero(np.all(np.isfinite(q), axis=(1, 2)))
         if not live.size:
             break
-        Q, X = q[live].reshape(-1, arm.n), np.tile(xdot, (live.size, 1))
+        every = live.size == B
+        q_live, x_live = (q, x_d) if every else (q[live], x_d[live])
+        Q, X = q_live.reshape(-1, arm.n), np.tile(xdot, (live.size, 1))
         qdot = _velocities(batch.inverse, fast[0], Q, X).reshape(live.size, N, arm.n)
-        if same:  # G_d is the control's own kernel (the pseudoinverse's map): the same bits
-            wanted = qdot
-        else:
-            wanted = _velocities(G_d, fast[1], Q, X).reshape(live.size, N, arm.n)
+        # Where G_d is the control's own kernel (the pseudoinverse's map), the same bits.
+        wanted = qdot if same else _velocities(G_d, fast[1], Q, X).reshape(live.size, N, arm.n)
         # Row by row, not ``@ w``: BLAS blocks a matrix product by the batch size, and
         # a start's numbers must not depend on the batch around it.
-        out["E"][live, k] = np.sum(np.sum(qdot**2, axis=-1) * w, axis=-1)
+        squared = np.sum(qdot**2, axis=-1)  # ‖q̇‖², whose root is np.linalg.norm's
+        out["E"][live, k] = np.sum(squared * w, axis=-1)
         out["X"][live, k] = np.sum(np.sum((qdot - wanted) ** 2, axis=-1) * w, axis=-1)
-        out["speed"][live, k] = np.linalg.norm(qdot, axis=-1).max(axis=-1)
-        error = arm._task_error(q[live][:, tracked], x_d[live])
-        out["track"][live, k] = error.max(axis=-1)
+        out["speed"][live, k] = np.sqrt(squared).max(axis=-1)
+        out["track"][live, k] = arm._task_error(q_live[:, tracked], x_live).max(axis=-1)
     ends = np.concatenate([batch.q0[:, None], batch.end_of_cycle], axis=1)
     return CycleMeasures(
         desired=G_d.name,
