@@ -198,14 +198,17 @@ class CompiledInverse:
             raise SingularityError(f"G does not exist at q = {q.tolist()}", q=q)
         return out
 
+    @functools.cached_property
+    def packed(self) -> bytes:
+        """The packed model arrays (floats, then integers, with their lengths) as bytes:
+        every method is a function of these and its input alone."""
+        sizes = np.array([self._F.size, self._I.size], dtype=np.int64)
+        return sizes.tobytes() + self._F.tobytes() + self._I.tobytes()
+
     def same_kernel(self, other: CompiledInverse) -> bool:
         """Whether ``other`` runs the same kernels on the same packed model arrays, so
         that every method gives the same bits for the same input."""
-        return bool(
-            self._F.shape == other._F.shape
-            and self._F.tobytes() == other._F.tobytes()
-            and np.array_equal(self._I, other._I)
-        )
+        return self.packed == other.packed
 
     @functools.cached_property
     def _kernel(self) -> Any:
