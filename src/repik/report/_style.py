@@ -126,7 +126,8 @@ def new_figure(width: float, height: float) -> Figure:
 
 
 def save(fig: Figure, out_dir: pathlib.Path, name: str) -> list[pathlib.Path]:
-    """Write ``name.png`` (``DPI``) and ``name.svg``; reproducible (no timestamps)."""
+    """Write ``name.png`` (``DPI``) and ``name.svg``; reproducible (no timestamps). The
+    SVG keeps the layout the PNG's draw solved, and ``fig``'s layout stays fixed after."""
     import matplotlib
 
     png, svg = io.BytesIO(), io.BytesIO()
