@@ -126,13 +126,17 @@ def new_figure(width: float, height: float) -> Figure:
 
 
 def save(fig: Figure, out_dir: pathlib.Path, name: str) -> list[pathlib.Path]:
-    """Write ``name.png`` (``DPI``) and ``name.svg``; reproducible (no timestamps)."""
+    """Write ``name.png`` (``DPI``) and ``name.svg``; reproducible (no timestamps). The
+    SVG keeps the layout the PNG's draw solved, and ``fig``'s layout stays fixed after."""
     import matplotlib
 
     png, svg = io.BytesIO(), io.BytesIO()
     fig.savefig(png, format="png", dpi=DPI, metadata={"Software": None})
+    # The layout the PNG's draw placed (in inches, so the same at any dpi) is kept for
+    # the SVG instead of being solved again.
+    fig.set_layout_engine("none")
     with matplotlib.rc_context({"svg.hashsalt": "repik"}):  # stable element ids in the SVG
-        fig.savefig(svg, format="svg", metadata={"Date": None})
+        fig.savefig(svg, format="svg", dpi=DPI, metadata={"Date": None})
     return [
         write_file(out_dir / f"{name}.png", png.getvalue()),
         write_file(out_dir / f"{name}.svg", svg.getvalue()),
