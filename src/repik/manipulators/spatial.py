@@ -41,6 +41,7 @@ from repik.manipulators.base import Manipulator, SymbolicKinematics
 from repik.manipulators.coupling import Coupling, Mimic
 from repik.manipulators.joint_limits import JointLimits
 from repik.manipulators.joints import JointSpec, as_transform
+from repik.manipulators.links import LinkFrame
 from repik.manipulators.tasks import TaskSelection, skew, symbolic_rotation_vector
 
 _Frames = tuple[FloatArray, FloatArray, FloatArray]
@@ -61,6 +62,9 @@ class SerialChain(Manipulator):
     mimics:
         Joints of ``joints`` that follow another one, ``q_j = a q_i + b``; ``coupling``
         is then their :class:`~repik.manipulators.coupling.Coupling` (else ``None``).
+    links:
+        The links that ride on the chain (:class:`~repik.manipulators.links.LinkFrame`,
+        from a URDF), for drawing: :meth:`link_poses`.
     """
 
     def __init__(
@@ -72,6 +76,7 @@ class SerialChain(Manipulator):
         task: str | Sequence[str] = "pose",
         name: str = "chain",
         mimics: Sequence[Mimic] = (),
+        links: Sequence[LinkFrame] = (),
     ) -> None:
         if isinstance(joints, JointSpec) or not all(isinstance(j, JointSpec) for j in joints):
             raise InputError("joints must be a sequence of JointSpec")
@@ -83,6 +88,14 @@ class SerialChain(Manipulator):
         self.base = as_transform(np.eye(4) if base is None else base, "base")
         self.task = TaskSelection.parse(task)
         self.name = name
+        self.links = tuple(links)
+        frames = len(self.joints) + 1
+        for link in self.links:
+            if not 0 <= link.frame < frames:
+                raise InputError(
+                    f"{name}: link {link.link!r} rides on frame {link.frame}; the chain has "
+                    f"frames 0 … {frames - 1}"
+                )
         self.coupling = Coupling.build(self.joints, mimics) if len(mimics) else None
         free = range(len(names)) if self.coupling is None else self.coupling.actuated
         self.joint_names = tuple(names[i] for i in free)
@@ -121,6 +134,28 @@ class SerialChain(Manipulator):
         _, origins, tip = self._frames(self._all(q))
         base = np.broadcast_to(self.base[:3, 3], (*q.shape[:-1], 1, 3))
         return np.concatenate([base, origins, tip[..., None, :3, 3]], axis=-2)
+
+    def frames(self, q: ArrayLike) -> FloatArray:
+        """The world pose of every chain frame: ``T_0 = base`` and ``T_i = F_i M_i(q_i)``
+        after each moving joint ``i`` (mimic joints included): ``(..., n) → (..., N + 1,
+        4, 4)``; the child link of moving joint ``i`` has the pose ``T_i``."""
+        q_all = self._all(self.check_q(q))
+        T = np.broadcast_to(self.base, (*q_all.shape[:-1], 4, 4))
+        poses = [T]
+        for i, joint in enumerate(self.joints):
+            T = T @ joint.origin @ _motion(joint, q_all[..., i])
+            poses.append(T)
+        return np.stack(poses, axis=-3)
+
+    def link_poses(self, q: ArrayLike) -> FloatArray:
+        """The world pose of each of :attr:`links`, ``frames(q)[..., frame] @ offset``:
+        ``(..., n) → (..., L, 4, 4)``."""
+        T = self.frames(q)
+        if not self.links:
+            return np.zeros((*T.shape[:-3], 0, 4, 4))
+        index = [link.frame for link in self.links]
+        offsets = np.stack([link.offset for link in self.links])
+        return T[..., index, :, :] @ offsets
 
     def geometric_jacobian(self, q: ArrayLike) -> FloatArray:
         """All six twist rows ``[v; ω]``: ``(..., n) → (..., 6, n)``."""

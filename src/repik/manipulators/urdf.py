@@ -39,6 +39,16 @@ the name must exist and the value must lie within the joint's limits, so one loc
 serves every choice of tip and a misspelt name is never silently ignored.
 
 The chain's world frame is the ``base`` link's frame.
+
+Links, for drawing. The chain's :attr:`~repik.manipulators.spatial.SerialChain.links`
+are the links on the path (the base and every path joint's child) and the links fixed to
+them by ``fixed`` or locked joints off the path (the Panda's hand, its locked fingers),
+each with the chain frame it rides on and its offset there
+(:class:`~repik.manipulators.links.LinkFrame`), and its ``<visual>`` and ``<collision>``
+meshes. A mesh's ``package://PKG/REST`` is the file ``REST`` under the nearest folder
+named ``PKG`` above the URDF file (or under ``PKG`` in one of those folders); other names
+are relative to the URDF's folder (``file://`` stripped); for URDF text, only absolute
+names. The file is not opened here; ``path`` is ``None`` where it does not exist.
 """
 
 from __future__ import annotations
@@ -47,6 +57,7 @@ import collections
 import io
 import logging
 import os
+import pathlib
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -62,6 +73,7 @@ from repik.limits import MAX_JOINTS
 from repik.manipulators.base import JointKind
 from repik.manipulators.coupling import Coupling, Mimic
 from repik.manipulators.joints import JointSpec
+from repik.manipulators.links import LinkFrame, MeshFile
 from repik.manipulators.spatial import SerialChain
 
 __all__ = ["MAX_BYTES", "RobotDescriptionError", "load_urdf"]
@@ -142,7 +154,10 @@ def load_urdf(
     specs, tip_transform = _fold(path, locks, label)
     with _context(label):
         Coupling.build(specs, mimics)  # the file's limits: its error, not the task's
-    return SerialChain(specs, tip=tip_transform, task=task, name=name or robot.name, mimics=mimics)
+    carried = _links(robot, joints, path, locks, base, label)
+    return SerialChain(
+        specs, tip=tip_transform, task=task, name=name or robot.name, mimics=mimics, links=carried
+    )
 
 
 # --- reading and parsing -------------------------------------------------------------------------
@@ -471,6 +486,77 @@ def _fold(
             )
         pending = np.eye(4)
     return specs, pending
+
+
+def _links(
+    robot: Any,
+    joints: Sequence[_Joint],
+    path: Sequence[_Joint],
+    locks: Mapping[str, float],
+    base: str,
+    label: str,
+) -> list[LinkFrame]:
+    """The links that ride on the chain (the module docstring), in the file's order."""
+    placed: dict[str, tuple[int, FloatArray]] = {base: (0, np.eye(4))}
+    frame, pending = 0, np.eye(4)
+    for joint in path:  # the same folding as _fold
+        if joint.type == "fixed" or joint.name in locks:
+            pending = pending @ joint.origin @ _motion(joint, locks.get(joint.name, 0.0), label)
+        else:
+            frame, pending = frame + 1, np.eye(4)
+        placed[joint.child] = (frame, pending)
+    grown = True
+    while grown:  # links rigidly fixed to placed ones, off the path
+        grown = False
+        for joint in joints:
+            rigid = joint.type == "fixed" or joint.name in locks
+            if rigid and joint.parent in placed and joint.child not in placed:
+                at, offset = placed[joint.parent]
+                motion = _motion(joint, locks.get(joint.name, 0.0), label)
+                placed[joint.child] = (at, offset @ joint.origin @ motion)
+                grown = True
+    folder = None if label == "<urdf text>" else pathlib.Path(label).parent
+    links = []
+    for link in robot.links:
+        if link.name not in placed:
+            continue
+        at, offset = placed[link.name]
+        visual = _meshes(link.visuals, folder)
+        collision = _meshes(link.collisions, folder)
+        if visual or collision:
+            links.append(LinkFrame(str(link.name), at, offset, visual, collision))
+    return links
+
+
+def _meshes(elements: Sequence[Any], folder: pathlib.Path | None) -> tuple[MeshFile, ...]:
+    found = []
+    for element in elements:
+        mesh = None if element.geometry is None else element.geometry.mesh
+        if mesh is None or not mesh.filename:
+            continue
+        origin = np.eye(4) if element.origin is None else np.asarray(element.origin, float)
+        scale = np.ones(3) if mesh.scale is None else np.broadcast_to(mesh.scale, 3)
+        name = str(mesh.filename)
+        found.append(MeshFile(name, _mesh_path(name, folder), origin, np.array(scale, float)))
+    return tuple(found)
+
+
+def _mesh_path(name: str, folder: pathlib.Path | None) -> str | None:
+    """The existing file a mesh names (module docstring), else ``None``."""
+    candidates: list[pathlib.Path] = []
+    if name.startswith("package://"):
+        package, _, rest = name.removeprefix("package://").partition("/")
+        for above in () if folder is None else (folder.resolve(), *folder.resolve().parents):
+            if above.name == package:
+                candidates.append(above / rest)
+            candidates.append(above / package / rest)
+    else:
+        plain = pathlib.Path(name.removeprefix("file://"))
+        if plain.is_absolute():
+            candidates.append(plain)
+        elif folder is not None:
+            candidates.append(folder / plain)
+    return next((str(c) for c in candidates if c.is_file()), None)
 
 
 def _motion(joint: _Joint, value: float, label: str) -> FloatArray:
