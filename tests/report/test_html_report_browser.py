@@ -9,12 +9,15 @@ start draws its stored ``q_end(k)``; the design page's tables and sweep are
 residuals and drift are ``results.json``'s. The run report of a URDF Panda
 (one short cycle): play advances the animation, pause stops it, the slider seeks, and the
 arm drawn at each frame reached is Pinocchio's joint origins of the ``q`` it carries (a
-recorded sample). The planar arm's frames are checked without a browser
+recorded sample), and each link's mesh drawn there (the page's own Mesh3d vertices, posed
+by its script) is the mesh's link-frame vertices moved by Pinocchio's placement of that
+link at the same ``q``. The planar arm's frames are checked without a browser
 (``test_html_report.py``).
 """
 
 from __future__ import annotations
 
+import functools
 import time
 from pathlib import Path
 from typing import Any
@@ -47,18 +50,40 @@ def panda_experiment() -> dict[str, Any]:
     }  # fmt: skip
 
 
-def pinocchio_points(q: np.ndarray) -> np.ndarray:
-    """Base, joint origins and flange of the URDF Panda at ``q`` (7,), by Pinocchio."""
+@functools.cache
+def pinocchio_panda() -> Any:
+    """The URDF Panda with its fingers locked closed, by Pinocchio."""
     import pinocchio as pin
 
     full = pin.buildModelFromUrdf(str(panda_urdf()))
     locked = [full.getJointId(name) for name in FINGERS]
-    model = pin.buildReducedModel(full, locked, pin.neutral(full))
+    return pin.buildReducedModel(full, locked, pin.neutral(full))
+
+
+def pinocchio_data(q: np.ndarray) -> Any:
+    import pinocchio as pin
+
+    model = pinocchio_panda()
     data = model.createData()
     pin.framesForwardKinematics(model, data, q)
+    return data
+
+
+def pinocchio_points(q: np.ndarray) -> np.ndarray:
+    """Base, joint origins and flange of the URDF Panda at ``q`` (7,), by Pinocchio."""
+    model, data = pinocchio_panda(), pinocchio_data(q)
     origins = [data.oMi[j].translation for j in range(1, model.njoints)]
     flange = data.oMf[model.getFrameId("panda_link8")].translation
     return np.array([np.zeros(3), *origins, flange])
+
+
+def pinocchio_link(q: np.ndarray, link: str) -> np.ndarray:
+    """The world pose (4×4) of the Panda's ``link`` at ``q`` (7,), by Pinocchio."""
+    import pinocchio as pin
+
+    model = pinocchio_panda()
+    frame = model.getFrameId(link, pin.BODY)
+    return np.asarray(pinocchio_data(q).oMf[frame].homogeneous)
 
 
 @pytest.fixture(scope="module")
@@ -141,6 +166,18 @@ def assert_arms_match(state: dict[str, Any], result: Any) -> None:
         np.testing.assert_allclose(drawn, pinocchio_points(q), rtol=0, atol=1e-9)
 
 
+def assert_meshes_match(driver: Any, state: dict[str, Any]) -> None:
+    """The page's meshes are posed at the first control's ``q`` of the frame shown."""
+    q = np.array(state["arms"][0]["q"])  # the first control's arm carries the meshes
+    meshes = [t for t in plot_data(driver, "arm") if t["type"] == "mesh3d"]
+    assert len(meshes) >= 9, "the Panda's links 0-7 and hand have meshes that load"
+    for mesh in meshes:
+        T = pinocchio_link(q, mesh["meta"]["link"])
+        expected = np.array(mesh["meta"]["vertices"]) @ T[:3, :3].T + T[:3, 3]
+        drawn = np.c_[mesh["x"], mesh["y"], mesh["z"]]
+        np.testing.assert_allclose(drawn, expected, rtol=0, atol=1e-9)
+
+
 def test_the_run_report_loads_plays_seeks(driver: Any, panda_page: Any) -> None:
     page, result = panda_page
     drawn = load(driver, page)
@@ -161,6 +198,7 @@ def test_the_run_report_loads_plays_seeks(driver: Any, panda_page: Any) -> None:
     assert played["active"] == paused > 0, "pause stops the animation"
     assert played["arms"][0]["q"] != start["arms"][0]["q"]
     assert_arms_match(played, result)
+    assert_meshes_match(driver, played)
     from selenium.webdriver.common.action_chains import ActionChains
 
     rail = driver.find_element("css selector", "#plot-arm .slider-rail-rect")
@@ -171,6 +209,7 @@ def test_the_run_report_loads_plays_seeks(driver: Any, panda_page: Any) -> None:
     target = round(0.8 * (start["frames"] - 1))  # the offset is from the rail's centre
     assert abs(sought["active"] - target) <= max(1, 0.05 * start["frames"])
     assert_arms_match(sought, result)
+    assert_meshes_match(driver, sought)
     assert_not_blank(driver)
 
 

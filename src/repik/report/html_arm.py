@@ -14,6 +14,11 @@ nearest in time (no interpolation: the drawn points are ``skeleton`` of a record
 against an independent forward kinematics. Frame ``k`` is named ``str(k)``; its title
 carries the cycle counter. A slider seeks and play/pause buttons run the animation
 (:data:`SCRIPT`, which the page must carry).
+
+URDF meshes: where the first control's arm carries links whose meshes load
+(:mod:`repik.report.html_meshes`), that arm is also drawn with them, one ``Mesh3d``
+trace per link after every other trace, posed at each frame by :data:`SCRIPT` from the
+links' poses ``link_poses(q)`` at that frame's ``q``; the link sketch stays.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from repik.report.html_meshes import POSE_SCRIPT, link_meshes, mesh_traces, posed_points
 from repik.report.html_plots import PATH_COLOUR, line_styles, new_plot
 from repik.simulation.simulate import SimulationResult
 
@@ -89,11 +95,17 @@ def arm_animation(controls: Mapping[str, SimulationResult], title: str) -> go.Fi
             hoverinfo="skip",
         )
     )
-    drawn = np.concatenate([desired, *(b.reshape(-1, 3) for b in bones.values())])
+    meshes = link_meshes(first.inverse.manipulator)
+    poses = _link_poses(first, picks[keys[0]]) if meshes else np.zeros((0, 0, 4, 4))
+    drawn = np.concatenate(
+        [desired, *(b.reshape(-1, 3) for b in bones.values()), posed_points(meshes, poses)]
+    )
     ranges, aspect = scene_box(drawn, TOOL_FRAME * reach)  # the tool frames fit in the pad
     for key in keys:
         for trace in _control_traces(key, controls[key], picks[key], bones[key], 0, styles, reach):
             fig.add_trace(trace)
+    for trace in mesh_traces(meshes, poses, keys[0]):
+        fig.add_trace(trace)
     moving = list(range(1, 1 + TRACES_PER_CONTROL * len(keys)))
     frames = []
     for k, t in enumerate(times):
@@ -143,6 +155,11 @@ def scene_box(
 def _skeleton(sim: SimulationResult, picks: NDArray[np.intp]) -> NDArray[np.float64]:
     arm: Any = sim.inverse.manipulator
     return np.asarray(arm.skeleton(sim.q[picks]), dtype=np.float64)  # (F, N + 2, 3)
+
+
+def _link_poses(sim: SimulationResult, picks: NDArray[np.intp]) -> NDArray[np.float64]:
+    arm: Any = sim.inverse.manipulator
+    return np.asarray(arm.link_poses(sim.q[picks]), dtype=np.float64)  # (F, L, 4, 4)
 
 
 def _control_traces(
@@ -236,7 +253,8 @@ PAUSE = {
 # The buttons are run by this script rather than by Plotly's own "animate" method, so that
 # the promise of an animation that pause (or the slider) interrupts is caught: Plotly
 # rejects it, and an unhandled rejection would be an error in the console.
-SCRIPT = f"""
+SCRIPT = (
+    f"""
 (function () {{
   const gd = document.getElementById('plot-arm');
   if (!gd) return;
@@ -248,6 +266,8 @@ SCRIPT = f"""
   }});
 }})();
 """
+    + POSE_SCRIPT
+)
 
 
 def _buttons() -> dict[str, Any]:
