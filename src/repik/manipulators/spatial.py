@@ -146,9 +146,10 @@ class SerialChain(Manipulator):
         4, 4)``; the child link of moving joint ``i`` has the pose ``T_i``."""
         q_all = self._all(self.check_q(q))
         T = np.broadcast_to(self.base, (*q_all.shape[:-1], 4, 4))
+        M = self._motions(q_all)
         poses = [T]
         for i, joint in enumerate(self.joints):
-            T = T @ joint.origin @ _motion(joint, q_all[..., i])
+            T = (T @ joint.origin) @ M[..., i, :, :]
             poses.append(T)
         return np.stack(poses, axis=-3)
 
