@@ -851,7 +851,6 @@ def _sweep(args: argparse.Namespace) -> int:
     from repik.report.sweep_summary import summary_csv, summary_document
 
     check_cluster_options(args.workers, args.scheduler)
-    _reporter(args)("checking every point of the sweep against its base file's loader")
     spec = load_sweep(args.sweep)  # the whole sweep is checked before any task runs
     out_dir = _default_out(args, args.sweep, OUT_SUFFIXES["sweep"])
     workers = args.workers or min(os.cpu_count() or 1, max(1, len(spec.points)))
