@@ -149,6 +149,15 @@ def main(argv: list[str] | None = None) -> None:
             f"singular starts: {int(np.sum(singular >= 0))}"
         )
         if label == "pinv":
+            work = FLOPS_PER_EVALUATION * 4 * args.steps * args.starts
+            achieved = work / float(np.median(times)) / 1e9
+            peak = dgemm_gflops()
+            print(
+                f"    ≈ {achieved:.1f} GFLOP/s at ~{FLOPS_PER_EVALUATION} flops per G(q)ẋ "
+                f"(an estimate of the arithmetic, not a count of the kernel's instructions); "
+                f"DGEMM on this machine, same run: {peak:.1f} GFLOP/s, so {achieved / peak:.0%} "
+                "of it"
+            )
             err = np.abs(states[:3, -1] - reference).max()
             print(f"    max |compiled − Pinocchio| after one cycle (3 starts): {err:.1e} rad")
         t_user = timed(lambda inverse=inverse: user_facing(inverse, q0, args.steps), args.repeats)
@@ -159,6 +168,16 @@ def main(argv: list[str] | None = None) -> None:
 
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "panda_circle.toml"
+FLOPS_PER_EVALUATION = 850  # kinematics, J, J Jᵀ, its LDLᵀ, two solves (issue 19's estimate)
+
+
+def dgemm_gflops(size: int = 2048, repeats: int = 3) -> float:
+    """The machine's measured floating-point rate: NumPy's BLAS DGEMM of two ``size``²
+    float64 matrices on every core, ``2 size³`` flops, best of ``repeats``."""
+    rng = np.random.default_rng(1)
+    a, b = rng.standard_normal((size, size)), rng.standard_normal((size, size))
+    best = float(timed(lambda: a @ b, repeats).min())  # timed warms the BLAS threads first
+    return 2.0 * size**3 / best / 1e9
 
 
 def whole_process(starts: int, steps: int, repeats: int, per_pin: float) -> None:
