@@ -91,3 +91,16 @@ def test_overriding_a_q_hook_alone_keeps_its_effect() -> None:
     assert float(inverse.margin(Q + 0.95 * np.eye(7)[0])) == pytest.approx(0.05)
     with pytest.raises(AlgorithmicSingularityError, match="algorithmic singularity at q"):
         inverse.apply(Q + 1.5 * np.eye(7)[0], XDOT)
+
+
+def test_a_subclass_that_overrides_check_regular_alone_keeps_its_check() -> None:
+    from repik.errors import SingularityError
+
+    class Strict(Pseudoinverse):
+        def check_regular(self, q):  # type: ignore[no-untyped-def]
+            raise SingularityError("strict: refused", q=q)
+
+    inverse = Strict(panda())
+    for call in (lambda: inverse(Q), lambda: inverse.apply(Q, XDOT), lambda: inverse.bias(Q)):
+        with pytest.raises(SingularityError, match="strict: refused"):
+            call()

@@ -66,3 +66,26 @@ def test_urdf_text_resolves_no_relative_mesh_and_a_bad_frame_is_refused() -> Non
     bad = LinkFrame("x", 4, np.eye(4), (), ())
     with pytest.raises(InputError, match="frames 0 … 3"):
         SerialChain(arm.joints, task=["x", "y"], links=[bad])
+
+
+@pytest.mark.parametrize("scale", ["1 2", "1 2 3 4", "nan 1 1", "0 1 1", "-1 1 1", "a b c"])
+def test_a_malformed_mesh_is_left_out_and_the_urdf_still_loads(scale: str) -> None:
+    """Meshes are for drawing only: a bad scale never stops the arm from loading."""
+    text = f"""<robot name="r"><link name="a"><visual><geometry>
+      <mesh filename="m.stl" scale="{scale}"/></geometry></visual>
+      <visual><geometry><mesh filename="n.stl" scale="2 2 2"/></geometry></visual></link>
+      <link name="b"/><link name="c"/><link name="d"/>
+      <joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
+      <limit lower="-1" upper="1"/></joint>
+      <joint name="j2" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 1 0"/>
+      <limit lower="-1" upper="1"/></joint>
+      <joint name="j3" type="revolute"><parent link="c"/><child link="d"/><axis xyz="0 1 0"/>
+      <limit lower="-1" upper="1"/></joint></robot>"""
+    try:
+        arm = load_urdf(text, tip="d", task=["x", "y"])
+    except InputError as exc:  # the parser itself may refuse the attribute: one line then
+        assert "\n" not in str(exc)
+        return
+    meshes = arm.links[0].visual
+    assert [m.filename for m in meshes] == ["n.stl"]
+    np.testing.assert_array_equal(meshes[0].scale, [2.0, 2.0, 2.0])

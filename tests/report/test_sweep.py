@@ -187,3 +187,18 @@ def test_sweep_offers_no_report_page(tmp_path: Path) -> None:
     with pytest.raises(SystemExit) as stop:  # argparse: an unknown option, exit 2
         main(["sweep", str(sweep), "--out", str(tmp_path / "out"), "--report"])
     assert stop.value.code == 2 and not (tmp_path / "out").exists()
+
+
+def test_a_point_folder_replaced_by_a_link_fails_in_one_line(tmp_path: Path) -> None:
+    sweep = write_sweep(tmp_path, '[[point]]\n"margin.epsilon" = 0.05\n')
+    out = tmp_path / "out"
+    spec = load_sweep(sweep)
+    run_sweep(spec, out, point_figures=False, figures=False)
+    folder = point_folder(out, spec.points[0].id)
+    elsewhere = tmp_path / "elsewhere"
+    folder.rename(elsewhere)
+    (elsewhere / MANIFEST).unlink()  # so that the point is computed again
+    folder.symlink_to(elsewhere, target_is_directory=True)
+    row = run_sweep(spec, out, point_figures=False, figures=False).rows[0]
+    assert row.status == "failed" and "is a symbolic link" in (row.error or "")
+    assert (elsewhere / "design.json").is_file()  # nothing behind the link was touched

@@ -161,7 +161,12 @@ def run_in_process(
     block integrating (on the compiled kernels' threads, which release the GIL) while
     this thread measures the one before, so that no core waits on the NumPy measures.
     Each block's numbers are those of :func:`drift_chunk`."""
-    with ThreadPoolExecutor(1, AHEAD_NAME) as ahead:
+    import numba
+
+    threads = numba.get_num_threads()  # numba's setting is per thread: the caller's holds
+    with ThreadPoolExecutor(
+        1, AHEAD_NAME, initializer=numba.set_num_threads, initargs=(threads,)
+    ) as ahead:
 
         def start(index: int) -> Future[BatchResult | None]:
             begin, end = spans[index]

@@ -44,11 +44,7 @@ class AugmentedInverse(GeneralizedInverse):
 
     name: ClassVar[str] = "augmented"
     _HOOKS: ClassVar[tuple[str, ...]] = (
-        "_evaluate",
-        "rank_margin",
-        "algorithmic_margin",
-        "_bias",
-        "_velocity",
+        *GeneralizedInverse._HOOKS,
         "gradients",
         "augmented_jacobian",
     )

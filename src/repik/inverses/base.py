@@ -133,6 +133,7 @@ class GeneralizedInverse(ABC):
     # The hooks with an ``_at(k, …)`` variant (module docstring, shared kinematics), and
     # those whose ``_at`` variant this class uses (set per subclass).
     _HOOKS: ClassVar[tuple[str, ...]] = (
+        "check_regular",
         "_evaluate",
         "rank_margin",
         "algorithmic_margin",
@@ -163,13 +164,13 @@ class GeneralizedInverse(ABC):
     def __call__(self, q: ArrayLike) -> FloatArray:
         """``G(q)``: ``(..., n) → (..., n, m)``, raising at singular configurations."""
         k = self._kinematics(self.manipulator.check_q(q))
-        self._check_regular_at(k)
+        self._regular(k)
         return self._G(k)
 
     def apply(self, q: ArrayLike, xdot: ArrayLike) -> FloatArray:
         """Joint velocity ``q̇ = G(q) ẋ + b(q)``: ``(..., n), (..., m) → (..., n)``."""
         k = self._kinematics(self.manipulator.check_q(q))
-        self._check_regular_at(k)
+        self._regular(k)
         G = self._G(k)
         xdot = as_batch(xdot, "xdot", (self.m,))
         try:
@@ -187,7 +188,7 @@ class GeneralizedInverse(ABC):
         ``(..., n) → (..., n)``, zero for a linear control; raises where ``G`` does not
         exist."""
         k = self._kinematics(self.manipulator.check_q(q))
-        self._check_regular_at(k)
+        self._regular(k)
         b = self._b(k, None)
         return np.zeros(k.q.shape) if b is None else b
 
@@ -231,6 +232,14 @@ class GeneralizedInverse(ABC):
         if "algorithmic_margin" in self._uses_at:
             return self._algorithmic_margin_at(k)
         return self.algorithmic_margin(k.q)
+
+    def _regular(self, k: Kinematics) -> None:
+        """:meth:`check_regular` at ``k.q``, from ``k``'s kinematics where the class allows
+        it (a subclass that overrides ``check_regular`` alone keeps its check)."""
+        if "check_regular" in self._uses_at:
+            self._check_regular_at(k)
+        else:
+            self.check_regular(k.q)
 
     def _check_regular_at(self, k: Kinematics) -> None:
         """:meth:`check_regular` at ``k.q``: the kinematic margin first, then the other."""

@@ -83,7 +83,7 @@ class PostureInverse(GeneralizedInverse):
         return self._evaluate_at(self._kinematics(q))
 
     def _evaluate_at(self, k: Kinematics) -> FloatArray:
-        return self.desired._evaluate_at(k)
+        return self.desired._G(k)
 
     def _bias(self, q: FloatArray) -> FloatArray:
         """``k (I − G_d J)(q_rest − q) = k (e − G_d (J e))``, ``e = q_rest − q``: ``(..., n)``."""

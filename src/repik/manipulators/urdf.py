@@ -534,10 +534,17 @@ def _meshes(elements: Sequence[Any], folder: pathlib.Path | None) -> tuple[MeshF
         mesh = None if element.geometry is None else element.geometry.mesh
         if mesh is None or not mesh.filename:
             continue
-        origin = np.eye(4) if element.origin is None else np.asarray(element.origin, float)
-        scale = np.ones(3) if mesh.scale is None else np.broadcast_to(mesh.scale, 3)
+        try:  # a mesh is for drawing only: a malformed one is left out, never an error
+            origin = np.eye(4) if element.origin is None else np.asarray(element.origin, float)
+            scale = np.ones(3) if mesh.scale is None else np.asarray(mesh.scale, float)
+            scale = np.array(np.broadcast_to(scale, 3))
+        except (TypeError, ValueError):
+            continue
+        usable = origin.shape == (4, 4) and np.all(np.isfinite(origin))
+        if not (usable and np.all(np.isfinite(scale)) and np.all(scale > 0)):
+            continue
         name = str(mesh.filename)
-        found.append(MeshFile(name, _mesh_path(name, folder), origin, np.array(scale, float)))
+        found.append(MeshFile(name, _mesh_path(name, folder), origin, scale))
     return tuple(found)
 
 

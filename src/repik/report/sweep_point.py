@@ -31,6 +31,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+from repik.errors import InputError
 from repik.experiment.check import parse_check, run_check
 from repik.experiment.design_document import design_document
 from repik.experiment.design_file import parse_design_spec, run_design
@@ -87,6 +88,8 @@ def run_point(task: PointTask) -> PointOutcome:
     began = time.perf_counter()
     out = pathlib.Path(task.out)
     try:
+        if out.is_symlink():  # its files would land elsewhere, and it could not be emptied
+            raise InputError(f"{out} is a symbolic link; a sweep's point folders are its own")
         (out / MANIFEST).unlink(missing_ok=True)  # an old point's seal: no longer valid
         name, data, figures = _compute(task)
         if (out / MARKER).is_file():  # an earlier run's folder: no stale file is sealed
