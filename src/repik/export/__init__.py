@@ -7,6 +7,7 @@ tables that :mod:`repik.fast` compiles. :func:`refusal` says in one line why an
 inverse cannot be exported. Modules: :mod:`~repik.export.cexpr` (folded C
 expressions), :mod:`~repik.export.kinematics`, :mod:`~repik.export.field`,
 :mod:`~repik.export.linalg`, :mod:`~repik.export.inverse` (the C),
+:mod:`~repik.export.region` (a design's box or tube test),
 :mod:`~repik.export.plan` (which C), :mod:`~repik.export.header`,
 :mod:`~repik.export.source` (the two files), :mod:`~repik.export.command` (the CLI's
 loading).

@@ -2,7 +2,8 @@
 
 Its comment documents the arm (joint order, kinds, units, position and speed limits),
 the task coordinates, the inverse and its numbers, the singularity threshold and, for a
-design, the box it was certified on and its certified margin; then the macros
+design, the box or tube it was certified on (a tube: its lines, segments, radius and
+metric) and its certified margin; then the macros
 ``P_N``, ``P_M``, ``P_R``, the status codes and the four declarations, inside
 ``extern "C"`` guards.
 """
@@ -14,9 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from repik._version import __version__
+from repik.design.tube import Tube
 from repik.export.cexpr import comment as comment_safe
 from repik.export.plan import Plan
+from repik.export.region import RTOL, segments
 from repik.inverses.base import GeneralizedInverse
+from repik.region import Box
 
 ANGULAR = ("wx", "wy", "wz")
 
@@ -59,10 +63,7 @@ def header_text(inverse: GeneralizedInverse, plan: Plan, prefix: str, origin: Pr
     doc += _inverse_lines(inverse, plan)
     doc.append(f"Singular where the margin is below {plan.tol:g} (repik's singularity_tol).")
     if plan.region is not None:
-        box = plan.region
-        doc.append("Certified region (box; status 3 outside, widened by 1e-9 of each width):")
-        for j in range(n):
-            doc.append(f"  q[{j}] in [{box.lower[j]:.17g}, {box.upper[j]:.17g}]")
+        doc += _region_lines(plan.region)
         if origin.sha256 is None:
             margin = "see the design file this control loads"
         else:
@@ -140,3 +141,21 @@ def _inverse_lines(inverse: GeneralizedInverse, plan: Plan) -> list[str]:
             f"  r = {plan.r} gradient(s); {terms} field entries, {plan.field.nmon} monomials"
         )
     return lines
+
+
+def _region_lines(region: Box | Tube) -> list[str]:
+    """The comment lines on a design's certified box or tube."""
+    if isinstance(region, Box):
+        lines = ["Certified region (box; status 3 outside, widened by 1e-9 of each width):"]
+        for j in range(region.n):
+            lines.append(f"  q[{j}] in [{region.lower[j]:.17g}, {region.upper[j]:.17g}]")
+        return lines
+    S = segments(region)[0].shape[0]
+    rho = ", ".join(repr(float(x)) for x in region.radius)
+    return [
+        f"Certified region (tube): {len(region.lines)} closed centre line(s), {S} segments",
+        f"  in all, radius rho = [{rho}] (rad, or m for prismatic joints);",
+        "  metric: the scaled max-norm distance",
+        "  d(q) = min over the segments c(s), s in [0, 1], of max_j |q_j - c(s)_j| / rho_j;",
+        f"  status 3 where d(q) > 1 + {RTOL:g} (repik's Tube.first_exit).",
+    ]

@@ -10,8 +10,8 @@ elsewhere the exact margins decide, as in Python: status 1 if ``σ_min/σ_max`` 
 is below ``tol`` (or not finite), else 2 if the algorithmic margin is. Then
 ``q̇ = B A⁻¹ ẋ`` (the posture task solves with ``ẋ − k J (q_rest − q)`` and adds
 ``k (q_rest − q)``), plus ``P V̂ c`` with ``Γ c = −V̂ᵀ q₀``; a non-finite ``q̇`` is status
-1, and a design's ``q`` outside its box (widened as :meth:`repik.region.Box.first_exit`
-does) status 3, ``q̇`` still written. On status 1 or 2 ``q̇`` is NaN.
+1, and a design's ``q`` outside its box or tube (``{P}outside``,
+:mod:`repik.export.region`) status 3, ``q̇`` still written. On status 1 or 2 ``q̇`` is NaN.
 """
 
 from __future__ import annotations
@@ -112,14 +112,7 @@ def velocity_source(plan: Plan, P: str) -> str:
     b.put("    }")
     b.put("}")
     if plan.region is not None:
-        box = plan.region
-        tests = []
-        for j in range(n):
-            width = float(box.upper[j] - box.lower[j])
-            widen = 1e-9 * max(width, 1.0)
-            lo, hi = float(box.lower[j]) - widen, float(box.upper[j]) + widen
-            tests.append(f"q[{j}] < {literal(lo)} || q[{j}] > {literal(hi)}")
-        b.put(f"if ({' || '.join(tests)}) {{")
+        b.put(f"if ({P}outside(q)) {{")
         b.put("    return 3;")
         b.put("}")
     head = [

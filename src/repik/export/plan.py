@@ -40,7 +40,8 @@ class Plan:
     """``kind`` one of :data:`KINDS`; ``winv (n, n)`` or ``None`` (``W = I``); ``lam_w``
     ``λ_min(W)``; ``damping`` ``λ``; ``gain`` ``k`` (1/s) and ``rest (n,)``; ``field`` the
     gradient field of a design or of linear ``h``; ``gradients (n, r)`` the SymPy
-    ``[∇h₁ … ∇h_r]`` of nonlinear ``h`` (in ``q1 … qn``); ``region`` a design's box."""
+    ``[∇h₁ … ∇h_r]`` of nonlinear ``h`` (in ``q1 … qn``); ``region`` a design's box or
+    tube."""
 
     kind: str
     model: ChainModel
@@ -52,7 +53,7 @@ class Plan:
     rest: FloatArray | None = None
     field: Field | None = None
     gradients: sp.ImmutableMatrix | None = None
-    region: Box | None = None
+    region: Box | Tube | None = None
 
     @property
     def r(self) -> int:
@@ -129,10 +130,6 @@ def _design(inverse: DesignedInverse, model: ChainModel, tol: float) -> Plan:
         raise _Refused(
             "C export of a design needs a basis of product terms only "
             "(polynomial and trigonometric families), not expressions"
-        )
-    if isinstance(inverse.region, Tube):
-        raise _Refused(
-            "C export of a design on a tube region is not supported yet (box regions only)"
         )
     terms, coefficients = inverse.gradient_field
     field = product_field(terms, np.asarray(coefficients, dtype=np.float64))

@@ -1,7 +1,8 @@
 """The source ``P.c`` of an export: the static kinematics, field and margin helpers
 (:mod:`repik.export.kinematics`, :mod:`repik.export.field`: product tables or SymPy-printed
-gradients, :mod:`repik.export.linalg`)
-and the four public functions (:mod:`repik.export.inverse`), C99 on ``<math.h>`` only.
+gradients, :mod:`repik.export.linalg`), a design's region test
+(:mod:`repik.export.region`) and the four public functions (:mod:`repik.export.inverse`),
+C99 on ``<math.h>`` only.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from repik.export.inverse import margin_source, velocity_source
 from repik.export.kinematics import chain_body
 from repik.export.linalg import jacobi_source
 from repik.export.plan import Plan
+from repik.export.region import outside_source
 from repik.manipulators.base import Manipulator
 from repik.manipulators.planar import PlanarChain
 
@@ -83,6 +85,8 @@ def c_source(plan: Plan, arm: Manipulator, prefix: str) -> str:
     parts.append(jacobi_source(P, plan.r, plan.damping))
     if spatial_angular:
         parts.append(ROTATION_VECTOR.format(P=P))
+    if plan.region is not None:
+        parts.append(outside_source(plan.region, P))
     parts.append(velocity_source(plan, P))
     parts.append(_fk_source(plan, arm, P, spatial_angular))
     parts.append(
