@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike
 from repik._symbolic import simplify_expr
 from repik._validation import FloatArray, as_float_array
 from repik.errors import InputError
-from repik.inverses.base import GeneralizedInverse
+from repik.inverses.base import HOOKS, GeneralizedInverse
 from repik.inverses.nullspace import null_space_basis
 from repik.manipulators.base import Manipulator
 from repik.manipulators.kinematics import Kinematics
@@ -44,7 +44,7 @@ class AugmentedInverse(GeneralizedInverse):
 
     name: ClassVar[str] = "augmented"
     _HOOKS: ClassVar[tuple[str, ...]] = (
-        *GeneralizedInverse._HOOKS,
+        *HOOKS,
         "gradients",
         "augmented_jacobian",
     )

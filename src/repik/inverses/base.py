@@ -58,8 +58,9 @@ Kernel interface
     does at ``k.q``; by default it calls it, and repik's inverses implement the at-variant
     with the ``q`` variant built on it. A subclass may override either: the at-variant
     is used only where a class defines it at or below the class that defines the ``q``
-    variant, so overriding ``_evaluate`` (or ``algorithmic_margin``, …) alone keeps its
-    effect everywhere.
+    variant, so overriding ``_evaluate`` (or ``algorithmic_margin``, ``check_regular``,
+    …) alone keeps its effect everywhere. ``_G(k)`` is ``G`` at the bundle by that rule,
+    for an inverse built on another one (the posture task's desired inverse).
 """
 
 from __future__ import annotations
@@ -118,6 +119,10 @@ def _raise_below(
     )
 
 
+HOOKS = ("check_regular", "_evaluate", "rank_margin", "algorithmic_margin", "_bias", "_velocity")
+"""The hooks with an ``_at(k, …)`` variant (module docstring, shared kinematics)."""
+
+
 def _depth(cls: type, name: str) -> int:
     """Position in ``cls``'s MRO of the first class that defines ``name``."""
     return next(i for i, c in enumerate(cls.__mro__) if name in c.__dict__)
@@ -132,14 +137,7 @@ class GeneralizedInverse(ABC):
     singularity_tol: float = SINGULARITY_TOL
     # The hooks with an ``_at(k, …)`` variant (module docstring, shared kinematics), and
     # those whose ``_at`` variant this class uses (set per subclass).
-    _HOOKS: ClassVar[tuple[str, ...]] = (
-        "check_regular",
-        "_evaluate",
-        "rank_margin",
-        "algorithmic_margin",
-        "_bias",
-        "_velocity",
-    )
+    _HOOKS: ClassVar[tuple[str, ...]] = HOOKS
     _uses_at: ClassVar[frozenset[str]] = frozenset(_HOOKS)
 
     def __init_subclass__(cls, **kwargs: object) -> None:
