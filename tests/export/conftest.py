@@ -64,7 +64,8 @@ def small_design(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 # The 3R tube design of tests/experiment/test_design_tube_file.py with a 64-sample centre
-# line (the augmented control's own circle) and a 2 s proof: about 4 s.
+# line (the augmented control's own circle); the proof takes about a second, and its 60 s
+# budget only keeps a loaded machine from leaving the margin unproven.
 TUBE_ARM = """\
 [robot]
 kind = "planar"
@@ -109,7 +110,7 @@ degree = 3
 
 [margin]
 epsilon = 0.05
-proof_seconds = 2.0
+proof_seconds = 60.0
 
 [quadrature]
 along = 32
