@@ -9,6 +9,13 @@ kernel) in the same process. The augmented inverse with nonlinear ``h`` (:data:`
 ``∇h`` printed by SymPy's C printer), which :mod:`repik.fast` does not compile, is
 timed against its NumPy ``inverse.apply(q, ẋ)`` instead. Prints the median and range
 over the repeats and the ratio.
+
+The region test of a design adds to the call: a box is ``2 n`` comparisons, a tube
+(:class:`repik.design.tube.Tube`) a fixed ``2 + n²`` candidate distances per segment of
+its centre line. The last section times the same design certified on a tube of radius
+0.05 rad around its own cycle of ``examples/panda_circle.toml`` (RK4 with ``K`` steps,
+so ``K`` segments), once at configurations within half the radius of the centre line,
+between its samples (status 0), and once 0.2 rad off it (status 3).
 """
 
 from __future__ import annotations
@@ -23,11 +30,16 @@ import numpy as np
 
 from benchmarks._common import START, machine, summary, timed
 from benchmarks.drift_map import designed_inverse
+from repik.design.designed import DesignedInverse
+from repik.design.tube import Tube
+from repik.experiment import load_experiment
 from repik.export import export_c
 from repik.fast import compiled
 from repik.inverses import AugmentedInverse, Pseudoinverse
 from repik.manipulators import panda
+from repik.simulation import integrate_batch
 
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 H = "q3 + 0.2*sin(q1)*q5 + 0.1*q2**2 - 0.05*exp(q4)*cos(q6 - pi/4) + sqrt(q7)"
 
 LOOP = """\
@@ -63,6 +75,50 @@ def c_loop(inverse: object, prefix: str, folder: Path) -> ctypes.CDLL:
     lib = ctypes.CDLL(str(folder / f"lib{prefix}.so"))
     lib.loop.restype = ctypes.c_double
     return lib
+
+
+def c_ns(lib: ctypes.CDLL, Q: np.ndarray, x: np.ndarray, calls: int, repeats: int) -> np.ndarray:
+    """ns per call of the library's loop over the rows of ``Q``, one figure a repeat."""
+    Q = np.ascontiguousarray(Q)
+    sink = ctypes.c_double()
+    return np.array(
+        [
+            lib.loop(
+                ctypes.c_void_p(Q.ctypes.data),
+                ctypes.c_int(Q.shape[0]),
+                ctypes.c_void_p(x.ctypes.data),
+                ctypes.c_long(calls),
+                ctypes.byref(sink),
+            )
+            for _ in range(repeats)
+        ]
+    )
+
+
+def tube_section(design: DesignedInverse, folder: Path, x: np.ndarray, args: object) -> None:
+    """The tube's cost per call (module docstring)."""
+    e = load_experiment(EXAMPLES / "panda_circle.toml")
+    calls, repeats = args.calls // 20, args.repeats  # type: ignore[attr-defined]
+    print("  designed inverse (119 terms) certified on a tube of radius 0.05 rad:")
+    for K in (100, 1000):
+        run = integrate_batch(
+            design, e.path, e.q0[None], speed=e.speed, steps_per_cycle=K, record_steps=True
+        )
+        assert run.q_steps is not None
+        line = run.q_steps[0, :-1]
+        tube = Tube.around([line], 0.05)
+        inverse = DesignedInverse(design.manipulator, design.basis, design.coefficients, tube)
+        sub = folder / f"tube{K}"
+        sub.mkdir()
+        lib = c_loop(inverse, "bench", sub)
+        k = np.linspace(0, K - 2, 64).astype(int)
+        rng = np.random.default_rng(1)
+        on = 0.5 * (line[k] + line[k + 1]) + rng.uniform(-0.025, 0.025, (64, 7))
+        off = on + 0.2
+        assert not np.any(tube.distance(on) > 1.0) and np.all(tube.distance(off) > 1.0)
+        for where, rows in (("within ρ/2 of the line", on), ("0.2 rad off it", off)):
+            ns = c_ns(lib, rows, x, calls, repeats)
+            print(f"    {K} segments, {where}:".ljust(44) + summary(ns, 1.0, "ns"))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -112,6 +168,7 @@ def main(argv: list[str] | None = None) -> None:
             print(f"    exported C, C loop:            {summary(c_ns, 1.0, 'ns')}")
             print(f"    {peer}:  {summary(py_ns, 1.0, 'ns')}")
             print(f"    ratio: C is {np.median(py_ns) / np.median(c_ns):.1f}× faster per call")
+        tube_section(designed_inverse(), Path(tmp), x, args)  # type: ignore[arg-type]
 
 
 if __name__ == "__main__":

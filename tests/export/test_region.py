@@ -15,10 +15,12 @@ import pytest
 
 from c_build import batch, build
 from repik.cli import main
+from repik.design.designed import DesignedInverse
 from repik.design.tube import Tube
 from repik.experiment.design_store import load_design
 from repik.export import export_c
 from repik.export.command import load_control
+from repik.export.region import blocks, segments
 
 B = 10_000
 WELL = 0.1  # margin above which the C agrees with NumPy to 1e-12 relative
@@ -129,6 +131,57 @@ def test_points_at_the_boundary_get_pythons_decision(exported) -> None:  # type:
     clear = np.abs(distance - OUT) > 1e-11
     assert clear.sum() > Q.shape[0] // 3
     assert np.array_equal(mine[clear] > OUT, outside[clear])
+
+
+def test_a_dense_tube_of_two_lines_is_decided_as_python_decides(exported, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """The design's line cut 4-fold (512 segments in all, 23 blocks of 23) and a second line
+    shifted 3ρ from it: points near either line, far from both, and bisected onto the
+    boundary get Python's decision; the block boxes hold their segments."""
+    design, _, _ = exported
+    line = design.region.lines[0]
+    ends = np.roll(line, -1, axis=0)
+    s = np.arange(4)[:, None, None] / 4.0
+    dense = (line[None] + s * (ends - line)[None]).transpose(1, 0, 2).reshape(-1, 3)
+    tube = Tube.around([dense, dense[::-1] + 3 * design.region.radius], design.region.radius)
+    inverse = design.inverse
+    lib = build(
+        export_c(
+            DesignedInverse(inverse.manipulator, inverse.basis, inverse.coefficients, tube), "dt"
+        ),
+        tmp_path,
+    )
+    a, d = segments(tube)
+    size, lo, hi = blocks(a, d)
+    assert a.shape[0] == 2 * dense.shape[0] and size == 23 and lo.shape[0] == 23
+    for b in range(lo.shape[0]):  # each box holds its segments' sample points
+        k = slice(b * size, (b + 1) * size)
+        for t in np.linspace(0.0, 1.0, 5):
+            p = a[k] + t * d[k]
+            assert np.all(p >= lo[b] - 1e-12) and np.all(p <= hi[b] + 1e-12)
+    near = near_tube(tube, 3000, 5)
+    rng = np.random.default_rng(7)
+    sign = rng.choice([-1.0, 1.0], (300, 3))  # ≥ 8ρ per joint: ≥ 3.5ρ from both lines
+    far = near[:300] + tube.radius * sign * rng.uniform(8.0, 40.0, (300, 3))
+    starts, stops = segment_points(tube)
+    k = rng.integers(0, starts.shape[0], 80)
+    centre = starts[k] + rng.uniform(0.0, 1.0, (80, 1)) * (stops[k] - starts[k])
+    v = rng.uniform(-1.0, 1.0, (80, 3))
+    u = tube.radius * v / np.abs(v).max(axis=1, keepdims=True)
+    lo_t, hi_t = np.zeros(80), np.full(80, 6.0)
+    for _ in range(56):
+        mid = (lo_t + hi_t) / 2
+        out = tube.distance(centre + mid[:, None] * u) > OUT
+        hi_t, lo_t = np.where(out, mid, hi_t), np.where(out, lo_t, mid)
+    t = (hi_t[:, None] * (1 + np.array([-1e-13, -1e-15, 0.0, 1e-15, 1e-13]))).reshape(-1)
+    edge = np.repeat(centre, 5, axis=0) + t[:, None] * np.repeat(u, 5, axis=0)
+    Q = np.concatenate([near, far, edge])
+    outside = tube.distance(Q) > OUT
+    assert 0.2 < outside[:3000].mean() < 0.8 and outside[3000:3300].all()
+    assert 0.2 < outside[3300:].mean() < 0.8
+    got = batch(lib, 3, 2, Q, np.ones((Q.shape[0], 2)))
+    decided = (got["status"] == 0) | (got["status"] == 3)
+    assert decided.mean() > 0.9
+    assert got["status"][decided].tolist() == np.where(outside, 3, 0)[decided].tolist()
 
 
 def test_the_header_documents_the_tube_and_its_margin(exported, tube_design: Path) -> None:  # type: ignore[no-untyped-def]

@@ -8,15 +8,31 @@ joint's width (at least 1), as :meth:`repik.region.Box.first_exit` decides. For 
 ``1 + 10⁻⁹``, as :meth:`~repik.design.tube.Tube.first_exit` decides, by the same
 arithmetic as :meth:`~repik.design.tube.Tube.distance`: ``q/ρ`` (a division), the
 scaled segments ``a_k = c_k/ρ`` and ``d_k = a_{k+1} − a_k`` as NumPy computes them
-(round-trip literals in two ``static const`` tables), and per segment the minimum of
+(round-trip literals in ``static const`` tables), and per segment the minimum of
 ``max_j |e_j − s d_j|`` (``e = q/ρ − a_k``) over the candidates ``s = 0, 1`` and every
 crossing ``s = (e_i ± e_j)/(d_i ± d_j)``, a quotient that is not finite (or has a zero
 denominator) read as 0, then clipped to ``[0, 1]``. The pairs ``(i, j)`` and ``(j, i)``
 give the same quotient to the bit, and ``i = j`` with the minus sign gives 0, so each
-unordered pair is tried once: ``2 + n²`` candidates per segment, a fixed count.
+unordered pair is tried once: ``2 + n²`` candidates per segment.
+
+``q`` is inside as soon as one candidate of one segment gives at most
+``T = 1 + 10⁻⁹`` (the minimum is then at most ``T`` too), and a segment whose distance
+is certainly above ``T`` is never evaluated: the segments come in blocks of ``⌈√S⌉``
+consecutive ones, each with the box ``[lo, hi]`` holding its segments (the
+component-wise minimum and maximum of ``a_k`` and ``a_k + d_k``), and a block, then a
+segment (``e_j`` against ``[min(0, d_j), max(0, d_j)]``), is skipped where its box is farther
+than ``T + 10⁻¹² (1 + R + max_j |q_j/ρ_j|)`` from ``q/ρ`` in the max-norm, ``R`` the
+largest ``|a_kj| + |d_kj|``. The distance of a segment is at least its box's, and the
+computed one differs from the exact one by a few units of round-off in
+``|q/ρ| + |a| + |d|``, far below the slack, so every skipped segment's computed
+distance is above ``T`` and the decision is the one of the full minimum, to the bit.
+The worst case (every box within the slack) is the full ``S (2 + n²)`` candidates; a
+point near the centre line costs the block tests and a few candidates.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -25,6 +41,7 @@ from repik.export.cexpr import literal
 from repik.region import Box
 
 RTOL = 1e-9  # as Box.first_exit and Tube.first_exit
+SLACK = 1e-12  # relative room of the skip tests (module docstring), ≫ the round-off
 
 
 def segments(tube: Tube) -> tuple[np.ndarray, np.ndarray]:
@@ -39,9 +56,20 @@ def segments(tube: Tube) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(starts), np.concatenate(steps)
 
 
+def blocks(a: np.ndarray, d: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """The block size ``B = ⌈√S⌉`` and each block's box ``lo, hi (⌈S/B⌉, n)`` holding
+    its segments' ends ``a_k`` and ``a_k + d_k``."""
+    S = a.shape[0]
+    size = max(1, math.isqrt(S - 1) + 1) if S > 1 else 1
+    ends = np.stack([a, a + d])  # (2, S, n)
+    lo = [ends[:, k : k + size].min(axis=(0, 1)) for k in range(0, S, size)]
+    hi = [ends[:, k : k + size].max(axis=(0, 1)) for k in range(0, S, size)]
+    return size, np.array(lo), np.array(hi)
+
+
 def outside_source(region: Box | Tube, P: str) -> str:
     """The static C function ``int {P}outside(const double q[{P}N])``: 1 outside the
-    region (module docstring), else 0; for a tube also ``{P}tube_distance``."""
+    region (module docstring), else 0; for a tube also its helpers and tables."""
     if isinstance(region, Tube):
         return _tube(region, P)
     n = region.n
@@ -64,11 +92,16 @@ def _table(name: str, rows: np.ndarray, P: str) -> str:
 def _tube(tube: Tube, P: str) -> str:
     a, d = segments(tube)
     S = a.shape[0]
+    size, lo, hi = blocks(a, d)
+    reach = float(np.max(np.abs(a) + np.abs(d)))
     rho = ", ".join(literal(float(x)) for x in tube.radius)
+    T = literal(1.0 + RTOL)
     return f"""\
-/* The tube: {len(tube.lines)} closed line(s), {S} segments a + s d (s in [0, 1]) in q / rho. */
+/* The tube: {len(tube.lines)} closed line(s), {S} segments a + s d (s in [0, 1]) in q / rho,
+   in {lo.shape[0]} blocks of {size} with the boxes [lo, hi] holding them. */
 static const double {P}tube_rho[{P}N] = {{{rho}}};
-{_table(f"{P}tube_a", a, P)}{_table(f"{P}tube_d", d, P)}
+{_table(f"{P}tube_a", a, P)}{_table(f"{P}tube_d", d, P)}{_table(f"{P}tube_lo", lo, P)}\
+{_table(f"{P}tube_hi", hi, P)}
 /* max_j |e_j - s d_j| */
 static double {P}tube_at(const double e[{P}N], const double d[{P}N], double s)
 {{
@@ -95,39 +128,66 @@ static double {P}tube_s(double num, double den)
     return s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
 }}
 
-/* min over the segments of min_s max_j |q_j / rho_j - a_j - s d_j| (Tube.distance) */
-static double {P}tube_distance(const double q[{P}N])
+/* max_j of the distance from x_j to [lo_j, hi_j] */
+static double {P}tube_gap(const double x[{P}N], const double lo[{P}N], const double hi[{P}N])
 {{
-    double x[{P}N], e[{P}N], best = HUGE_VAL, g, t;
-    int k, i, j;
+    double g = 0.0, t;
+    int j;
     for (j = 0; j < {P}N; ++j) {{
-        x[j] = q[j] / {P}tube_rho[j];
+        t = x[j] < lo[j] ? lo[j] - x[j] : (x[j] > hi[j] ? x[j] - hi[j] : 0.0);
+        g = t > g ? t : g;
     }}
-    for (k = 0; k < {S}; ++k) {{
-        const double *a = {P}tube_a[k], *d = {P}tube_d[k];
-        for (j = 0; j < {P}N; ++j) {{
-            e[j] = x[j] - a[j];
-        }}
-        g = {P}tube_at(e, d, 0.0);
-        t = {P}tube_at(e, d, 1.0);
-        g = t < g ? t : g;
-        for (i = 0; i < {P}N; ++i) {{
-            for (j = i; j < {P}N; ++j) {{
-                t = {P}tube_at(e, d, {P}tube_s(e[i] + e[j], d[i] + d[j]));
-                g = t < g ? t : g;
-                if (j > i) {{
-                    t = {P}tube_at(e, d, {P}tube_s(e[i] - e[j], d[i] - d[j]));
-                    g = t < g ? t : g;
-                }}
-            }}
-        }}
-        best = g < best ? g : best;
-    }}
-    return best;
+    return g;
 }}
 
+/* 1 where min_s max_j |e_j - s d_j| of one segment is at most 1 + 1e-9, over
+   Tube.distance's candidates s (any one at most that decides it) */
+static int {P}tube_within(const double e[{P}N], const double d[{P}N])
+{{
+    int i, j;
+    if ({P}tube_at(e, d, 0.0) <= {T} || {P}tube_at(e, d, 1.0) <= {T}) {{
+        return 1;
+    }}
+    for (i = 0; i < {P}N; ++i) {{
+        for (j = i; j < {P}N; ++j) {{
+            if ({P}tube_at(e, d, {P}tube_s(e[i] + e[j], d[i] + d[j])) <= {T}) {{
+                return 1;
+            }}
+            if (j > i && {P}tube_at(e, d, {P}tube_s(e[i] - e[j], d[i] - d[j])) <= {T}) {{
+                return 1;
+            }}
+        }}
+    }}
+    return 0;
+}}
+
+/* 1 where the distance min over the segments exceeds 1 + 1e-9 (Tube.first_exit): a
+   segment within it ends the search, boxes beyond it with room to spare are skipped */
 static int {P}outside(const double q[{P}N])
 {{
-    return {P}tube_distance(q) > {literal(1.0 + RTOL)};
+    double x[{P}N], e[{P}N], lo[{P}N], hi[{P}N], far = 0.0;
+    int b, k, j;
+    for (j = 0; j < {P}N; ++j) {{
+        x[j] = q[j] / {P}tube_rho[j];
+        far = fabs(x[j]) > far ? fabs(x[j]) : far;
+    }}
+    far = {T} + {literal(SLACK)} * ({literal(1.0 + reach)} + far);
+    for (b = 0; b < {lo.shape[0]}; ++b) {{
+        if (!({P}tube_gap(x, {P}tube_lo[b], {P}tube_hi[b]) <= far)) {{
+            continue;
+        }}
+        for (k = b * {size}; k < {S} && k < (b + 1) * {size}; ++k) {{
+            const double *a = {P}tube_a[k], *d = {P}tube_d[k];
+            for (j = 0; j < {P}N; ++j) {{
+                e[j] = x[j] - a[j];
+                lo[j] = d[j] < 0.0 ? d[j] : 0.0;
+                hi[j] = d[j] > 0.0 ? d[j] : 0.0;
+            }}
+            if ({P}tube_gap(e, lo, hi) <= far && {P}tube_within(e, d)) {{
+                return 0;
+            }}
+        }}
+    }}
+    return 1;
 }}
 """
