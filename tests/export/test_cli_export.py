@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from c_build import FLAGS, compiler
+from c_build import FLAGS, compiler, cplusplus
 from repik.cli import main
 from repik.experiment import load_experiment
 
@@ -18,12 +18,58 @@ CIRCLE = ROOT / "examples" / "three_link_circle.toml"
 EXTENDED = ROOT / "examples" / "panda_extended.toml"
 
 
-def readme_c() -> str:
+def readme_block(language: str) -> str:
+    """The one ``language`` code block of the README's C export section."""
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     section = text.split("## Into your controller: C export\n", 1)[1].split("\n## ", 1)[0]
-    blocks = re.findall(r"```c\n(.*?)```", section, flags=re.S)
+    blocks = re.findall(rf"```{language}\n(.*?)```", section, flags=re.S)
     assert len(blocks) == 1
     return blocks[0]
+
+
+def readme_c() -> str:
+    return readme_block("c")
+
+
+# Stand-ins for the few ros2_control and rclcpp names the README's update() uses (no ROS
+# here): enough to compile the snippet as it is written and to call it.
+ROS_STANDIN = """\
+#include <cstdio>
+#include <cstdlib>
+#include <vector>
+#include "pinv.h"
+namespace rclcpp { struct Time {}; struct Duration {}; }
+namespace controller_interface { enum class return_type { OK, ERROR }; }
+struct Handle {
+    double value;
+    double get_value() const { return value; }
+    void set_value(double v) { value = v; }
+};
+static double task[pinv_M];
+static void task_velocity(double *xdot) { for (int i = 0; i < pinv_M; ++i) xdot[i] = task[i]; }
+struct ArmController {
+    std::vector<Handle> state_interfaces_, command_interfaces_;
+    controller_interface::return_type update(const rclcpp::Time &, const rclcpp::Duration &);
+};
+"""
+ROS_MAIN = """
+int main(int argc, char **argv)
+{
+    ArmController arm;
+    (void)argc;
+    for (int j = 0; j < pinv_N; ++j) {
+        arm.state_interfaces_.push_back(Handle{std::atof(argv[1 + j])});
+        arm.command_interfaces_.push_back(Handle{0.0});
+    }
+    for (int i = 0; i < pinv_M; ++i) task[i] = std::atof(argv[1 + pinv_N + i]);
+    const bool ok = arm.update(rclcpp::Time{}, rclcpp::Duration{}) ==
+                    controller_interface::return_type::OK;
+    std::printf("%d", ok ? 1 : 0);
+    for (int j = 0; j < pinv_N; ++j) std::printf(" %.17g", arm.command_interfaces_[j].get_value());
+    std::printf("\\n");
+    return 0;
+}
+"""
 
 
 def test_the_readme_example_compiles_and_prints_the_python_velocity(tmp_path: Path) -> None:
@@ -46,6 +92,33 @@ def test_the_readme_example_compiles_and_prints_the_python_velocity(tmp_path: Pa
     q = np.array([0.2, 1.0, 0.8])
     np.testing.assert_allclose(values[:3], inverse.apply(q, [0.1, 0.0]), rtol=1e-12)
     np.testing.assert_allclose(values[3], inverse.margin(q), rtol=1e-12)
+
+
+def test_the_readme_update_snippet_compiles_and_commands_the_python_velocity(
+    tmp_path: Path,
+) -> None:
+    """The README's ``update()`` as written, as C++17 under the C flags, between stand-ins
+    for the ros2_control types: it commands ``G(q) ẋ`` at a regular configuration and
+    returns ERROR with the commands untouched at a singular one."""
+    out = tmp_path / "pinv"
+    args = ["export", str(CIRCLE), "--control", "pinv", "--prefix", "pinv", "--out", str(out)]
+    assert main(args) == 0
+    (tmp_path / "main.cpp").write_text(ROS_STANDIN + readme_block("cpp") + ROS_MAIN, "utf-8")
+    flags = ["-std=c++17", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+    objects = [compiler(), *FLAGS, "-c", "pinv/pinv.c", "-o", "pinv.o"]
+    subprocess.run(objects, cwd=tmp_path, check=True, capture_output=True)
+    link = [cplusplus(), *flags, "-Ipinv", "main.cpp", "pinv.o", "-o", "main", "-lm"]
+    done = subprocess.run(link, cwd=tmp_path, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    inverse = load_experiment(CIRCLE).control("pinv").inverse
+    for q, ok in (([0.2, 1.0, 0.8], True), ([0.2, 0.0, 0.0], False)):  # straight: singular
+        xdot = [0.1, -0.05]
+        run = ["./main", *map(repr, q), *map(repr, xdot)]
+        printed = subprocess.run(run, cwd=tmp_path, capture_output=True, text=True, check=True)
+        flag, *values = printed.stdout.split()
+        assert flag == ("1" if ok else "0")
+        expected = inverse.apply(np.array(q), xdot) if ok else np.zeros(3)
+        np.testing.assert_allclose([float(v) for v in values], expected, rtol=1e-12, atol=0)
 
 
 @pytest.mark.parametrize(
