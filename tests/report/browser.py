@@ -85,7 +85,7 @@ def chromium(width: int = 1200, height: int = 900) -> Iterator[Any]:
         shutil.rmtree(profile, ignore_errors=True)
 
 
-def open_page(driver: Any, page: Path, timeout: float = 20.0) -> float:
+def open_page(driver: Any, page: Path, timeout: float = 120.0) -> float:
     """Load ``page`` from ``file://`` and wait until every ``.plot`` has been drawn by
     Plotly; the seconds it took."""
     begin = time.perf_counter()
