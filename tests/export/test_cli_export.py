@@ -15,7 +15,6 @@ from repik.experiment import load_experiment
 
 ROOT = Path(__file__).parents[2]
 CIRCLE = ROOT / "examples" / "three_link_circle.toml"
-EXTENDED = ROOT / "examples" / "panda_extended.toml"
 
 
 def readme_c() -> str:
@@ -53,7 +52,6 @@ def test_the_readme_example_compiles_and_prints_the_python_velocity(tmp_path: Pa
     [
         ([str(CIRCLE), "--control", "nope"], "valid choices: pinv, wpinv, keep-orientation"),
         ([str(CIRCLE)], "choose one with --control (pinv, wpinv, keep-orientation)"),
-        ([str(EXTENDED), "--control", "centering"], "C export does not support"),
         ([str(CIRCLE), "--control", "pinv", "--prefix", "9x"], "C identifier"),
     ],
 )

@@ -174,9 +174,15 @@ def test_the_object_allocates_nothing_and_has_no_writable_data(tmp_path: Path) -
 
 
 def test_refusals_say_why_in_one_line() -> None:
-    extended = ExtendedJacobianInverse(PLANAR, "q1**2 + q2**2 + q3**2")
-    why = refusal(extended)
-    assert why is not None and "\n" not in why and "supported" in why
+    class Custom(Pseudoinverse):
+        name = "custom"
+
+    why = refusal(Custom(PLANAR))
+    assert why is not None and "\n" not in why and "does not support the custom" in why
+    assert "supported: pseudoinverse" in why and "extended_jacobian" in why
+    four = PlanarChain("RRRR", [1.0, 1.0, 1.0, 1.0], task="position")
+    extended = ExtendedJacobianInverse(four, "q1**2 + q2**2", reference=[0.1, 0.2, 0.3, 0.4])
+    assert "r = 1 only" in str(refusal(extended))  # r = 1: tests/export/test_export_extended.py
     with pytest.raises(InputError, match="C identifier"):
         export_c(Pseudoinverse(PLANAR), "1bad")
     # nonlinear h is exported (tests/export/test_export_augmented.py)

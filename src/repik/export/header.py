@@ -122,7 +122,7 @@ def _task_names(inverse: GeneralizedInverse, plan: Plan) -> list[str]:
 
 
 def _inverse_lines(inverse: GeneralizedInverse, plan: Plan) -> list[str]:
-    lines = [f"Inverse: {plan.kind} ({inverse!r})"]
+    lines = [comment_safe(f"Inverse: {plan.kind} ({inverse!r})")]
     if plan.winv is not None:
         W = np.linalg.inv(plan.winv)
         lines.append(f"  weights W = {np.array2string(W, precision=6, max_line_width=70)}")
@@ -135,6 +135,16 @@ def _inverse_lines(inverse: GeneralizedInverse, plan: Plan) -> list[str]:
             f"  r = {plan.r} gradient(s) grad h, printed from SymPy by its C99 code printer "
             "(common subexpressions by sympy.cse)"
         )
+    if plan.objective is not None:
+        phi = getattr(inverse, "objective", None)
+        lines += [
+            comment_safe(f"  objective phi = {phi}"),
+            "  extended Jacobian (r = 1): G = first m columns of [J; grad h^T]^-1 with",
+            "  h = n_J . grad phi (n_J the unit null vector of J), held at its start value;",
+            "  grad h = (hess phi) n_J - y^T (dJ/dq_k) n_J, y = (J J^T)^-1 J grad phi, from",
+            "  the twist columns; grad phi and hess phi printed from SymPy by its C99 code",
+            "  printer (common subexpressions by sympy.cse)",
+        ]
     if plan.field is not None:
         terms = plan.field.coef.shape[0]
         lines.append(

@@ -12,6 +12,8 @@ is below ``tol`` (or not finite), else 2 if the algorithmic margin is. Then
 ``k (q_rest − q)``), plus ``P V̂ c`` with ``Γ c = −V̂ᵀ q₀``; a non-finite ``q̇`` is status
 1, and a design's ``q`` outside its box or tube (``{P}outside``,
 :mod:`repik.export.region`) status 3, ``q̇`` still written. On status 1 or 2 ``q̇`` is NaN.
+The extended Jacobian is the same arithmetic with ``V = ∇h`` (``r = 1``) from the twist
+columns ``T`` (:func:`repik.export.field.stationarity_body`).
 """
 
 from __future__ import annotations
@@ -118,13 +120,13 @@ def velocity_source(plan: Plan, P: str) -> str:
     head = [
         f"int {P}velocity(const double q[{P}N], const double xdot[{P}M], double qdot[{P}N])",
         "{",
-        f"    double p[3], R[9], J[{P}M * {P}N];",
+        f"    double p[3], R[9], J[{P}M * {P}N]{_twists(plan, P)};",
     ]
     if r:
         head.append(f"    double V[{P}R * {P}N], Vh[{P}R * {P}N];")
-    head += ["    int status = 0, j;", f"    {P}chain(q, p, R, J);"]
+    head += ["    int status = 0, j;", f"    {chain_call(plan, P)};"]
     if r:
-        head.append(f"    {P}field(q, V);")
+        head.append(f"    {field_call(plan, P)};")
     return "\n".join(head) + "\n" + b.text() + "    return status;\n}\n"
 
 
@@ -134,14 +136,14 @@ def margin_source(plan: Plan, P: str) -> str:
     lines = [
         f"double {P}margin(const double q[{P}N])",
         "{",
-        f"    double p[3], R[9], J[{P}M * {P}N], kin, alg;",
+        f"    double p[3], R[9], J[{P}M * {P}N]{_twists(plan, P)}, kin, alg;",
     ]
     if plan.r:
         lines += [
             f"    double V[{P}R * {P}N];",
             "    int c, j;",
-            f"    {P}chain(q, p, R, J);",
-            f"    {P}field(q, V);",
+            f"    {chain_call(plan, P)};",
+            f"    {field_call(plan, P)};",
             f"    for (c = 0; c < {P}R; ++c) {{",
             "        double norm = 0.0;",
             f"        for (j = 0; j < {P}N; ++j) {{ norm += V[c * {P}N + j] * V[c * {P}N + j]; }}",
@@ -153,9 +155,23 @@ def margin_source(plan: Plan, P: str) -> str:
             f"    {P}margins(J, V, &kin, &alg);",
         ]
     else:
-        lines += [f"    {P}chain(q, p, R, J);", f"    {P}margins(J, 0, &kin, &alg);"]
+        lines += [f"    {chain_call(plan, P)};", f"    {P}margins(J, 0, &kin, &alg);"]
     lines += ["    return kin < alg ? kin : alg;", "}"]
     return "\n".join(lines) + "\n"
+
+
+def chain_call(plan: Plan, P: str) -> str:
+    """The call of ``{P}chain`` (with the twist columns ``T`` where the plan needs them)."""
+    return f"{P}chain(q, p, R, J{', T' if plan.twists else ''})"
+
+
+def field_call(plan: Plan, P: str) -> str:
+    """The call of ``{P}field`` (``V(q)``, or the extended Jacobian's ``∇h(q, T)``)."""
+    return f"{P}field(q, {'T, ' if plan.twists else ''}V)"
+
+
+def _twists(plan: Plan, P: str) -> str:
+    return f", T[6 * {P}N]" if plan.twists else ""
 
 
 def _times_winv(b: Block, plan: Plan, X: list[list[Value]]) -> list[list[Value]]:

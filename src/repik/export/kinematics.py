@@ -16,10 +16,11 @@ from repik.export.cexpr import Block, Value, add, literal, mul, sub
 from repik.fast.model import ChainModel
 
 
-def chain_body(model: ChainModel, *, rotation: bool) -> Block:
+def chain_body(model: ChainModel, *, rotation: bool, twists: bool = False) -> Block:
     """Statements that set ``p[3]`` (tip position, m), ``J[m n]`` (row-major, task rows of
-    ``[v; ω]``) and, with ``rotation``, ``R[9]`` (tip rotation, row-major) from
-    ``q[n]``."""
+    ``[v; ω]``), with ``rotation`` ``R[9]`` (tip rotation, row-major) and, with
+    ``twists``, ``T[6 n]``: all six rows of each column, ``T[6 j + i]`` (``[v_j; ω_j]``,
+    as the compiled kernels hold ``J``), from ``q[n]``."""
     n = model.n
     block = Block("k")
     T: list[list[Value]] = [[1.0 if r == k else 0.0 for k in range(4)] for r in range(3)]
@@ -59,6 +60,9 @@ def chain_body(model: ChainModel, *, rotation: bool) -> Block:
         column = _twist(block, axes[j], origins[j], p, model.prismatic[j] == 1)
         for i, row in enumerate(model.rows):
             block.put(f"J[{i * n + j}] = {_text(column[int(row)])};")
+        if twists:
+            for i in range(6):
+                block.put(f"T[{6 * j + i}] = {_text(column[i])};")
     return block
 
 
