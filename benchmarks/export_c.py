@@ -7,8 +7,10 @@ flags of the tests (``cc -std=c99 -O2``) together with a C timing loop
 start), and times ``compiled(inverse).velocity(q, ẋ)`` (the Python call of the Numba
 kernel) in the same process. The augmented inverse with nonlinear ``h`` (:data:`H`,
 ``∇h`` printed by SymPy's C printer), which :mod:`repik.fast` does not compile, is
-timed against its NumPy ``inverse.apply(q, ẋ)`` instead. Prints the median and range
-over the repeats and the ratio.
+timed against its NumPy ``inverse.apply(q, ẋ)`` instead. The extended Jacobian with
+joint centering about the start (:data:`CENTERING`, ``∇h`` from the twist columns) is
+timed against ``compiled(inverse).velocity``. Prints the median and range over the
+repeats and the ratio.
 """
 
 from __future__ import annotations
@@ -26,9 +28,12 @@ from benchmarks.drift_map import designed_inverse
 from repik.export import export_c
 from repik.fast import compiled
 from repik.inverses import AugmentedInverse, Pseudoinverse
+from repik.inverses.extended import ExtendedJacobianInverse
 from repik.manipulators import panda
 
 H = "q3 + 0.2*sin(q1)*q5 + 0.1*q2**2 - 0.05*exp(q4)*cos(q6 - pi/4) + sqrt(q7)"
+CENTERING = "-0.5*(" + " + ".join(f"(q{j + 1} - ({float(c)!r}))**2" for j, c in enumerate(START))
+CENTERING += ")"  # φ = −½‖q − q0‖², joint centering about the start
 
 LOOP = """\
 #define _POSIX_C_SOURCE 199309L
@@ -81,6 +86,7 @@ def main(argv: list[str] | None = None) -> None:
             ("pseudoinverse", Pseudoinverse(panda())),
             ("designed inverse (119 terms)", designed_inverse()),
             ("augmented, nonlinear h", AugmentedInverse(panda(), h=H)),
+            ("extended Jacobian, centering", ExtendedJacobianInverse(panda(), CENTERING)),
         ):
             folder = Path(tmp) / label.split()[0]
             folder.mkdir()
