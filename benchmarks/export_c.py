@@ -7,15 +7,18 @@ flags of the tests (``cc -std=c99 -O2``) together with a C timing loop
 start), and times ``compiled(inverse).velocity(q, ẋ)`` (the Python call of the Numba
 kernel) in the same process. The augmented inverse with nonlinear ``h`` (:data:`H`,
 ``∇h`` printed by SymPy's C printer), which :mod:`repik.fast` does not compile, is
-timed against its NumPy ``inverse.apply(q, ẋ)`` instead. Prints the median and range
-over the repeats and the ratio.
+timed against its NumPy ``inverse.apply(q, ẋ)`` instead. The extended Jacobian with
+joint centering about the start (:data:`CENTERING`, ``∇h`` from the twist columns) is
+timed against ``compiled(inverse).velocity``. Prints the median and range over the
+repeats and the ratio.
 
 The region test of a design adds to the call: a box is ``2 n`` comparisons, a tube
-(:class:`repik.design.tube.Tube`) a fixed ``2 + n²`` candidate distances per segment of
-its centre line. The last section times the same design certified on a tube of radius
-0.05 rad around its own cycle of ``examples/panda_circle.toml`` (RK4 with ``K`` steps,
-so ``K`` segments), once at configurations within half the radius of the centre line,
-between its samples (status 0), and once 0.2 rad off it (status 3).
+(:class:`repik.design.tube.Tube`) at most ``2 + n²`` candidate distances per segment of
+its centre line (:mod:`repik.export.region` skips the segments that are certainly far).
+The last section times the same design certified on a tube of radius 0.05 rad around
+its own cycle of ``examples/panda_circle.toml`` (RK4 with ``K`` steps, so ``K``
+segments), once at configurations within half the radius of the centre line, between
+its samples (status 0), and once 0.2 rad off it (status 3).
 """
 
 from __future__ import annotations
@@ -36,11 +39,14 @@ from repik.experiment import load_experiment
 from repik.export import export_c
 from repik.fast import compiled
 from repik.inverses import AugmentedInverse, Pseudoinverse
+from repik.inverses.extended import ExtendedJacobianInverse
 from repik.manipulators import panda
 from repik.simulation import integrate_batch
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 H = "q3 + 0.2*sin(q1)*q5 + 0.1*q2**2 - 0.05*exp(q4)*cos(q6 - pi/4) + sqrt(q7)"
+CENTERING = "-0.5*(" + " + ".join(f"(q{j + 1} - ({float(c)!r}))**2" for j, c in enumerate(START))
+CENTERING += ")"  # φ = −½‖q − q0‖², joint centering about the start
 
 LOOP = """\
 #define _POSIX_C_SOURCE 199309L
@@ -137,6 +143,7 @@ def main(argv: list[str] | None = None) -> None:
             ("pseudoinverse", Pseudoinverse(panda())),
             ("designed inverse (119 terms)", designed_inverse()),
             ("augmented, nonlinear h", AugmentedInverse(panda(), h=H)),
+            ("extended Jacobian, centering", ExtendedJacobianInverse(panda(), CENTERING)),
         ):
             folder = Path(tmp) / label.split()[0]
             folder.mkdir()

@@ -15,7 +15,6 @@ from repik.experiment import load_experiment
 
 ROOT = Path(__file__).parents[2]
 CIRCLE = ROOT / "examples" / "three_link_circle.toml"
-EXTENDED = ROOT / "examples" / "panda_extended.toml"
 
 
 def readme_block(language: str) -> str:
@@ -126,7 +125,6 @@ def test_the_readme_update_snippet_compiles_and_commands_the_python_velocity(
     [
         ([str(CIRCLE), "--control", "nope"], "valid choices: pinv, wpinv, keep-orientation"),
         ([str(CIRCLE)], "choose one with --control (pinv, wpinv, keep-orientation)"),
-        ([str(EXTENDED), "--control", "centering"], "C export does not support"),
         ([str(CIRCLE), "--control", "pinv", "--prefix", "9x"], "C identifier"),
     ],
 )
