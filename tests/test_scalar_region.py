@@ -41,6 +41,20 @@ def test_bad_functions() -> None:
         ScalarFunction.linear([0, 0, 0])
 
 
+def test_a_hessian_with_a_dirac_delta_is_refused_in_one_line() -> None:
+    """``abs`` has a gradient (``sign``) but no Hessian as written: NumPy cannot evaluate
+    ``DiracDelta``, so the Hessian is refused with the reason, not a NameError."""
+    h = ScalarFunction("abs(q1 - 0.5) + q2**2", 2)
+    q = np.array([[0.2, 0.3], [0.9, -0.1]])
+    np.testing.assert_array_equal(h.gradient(q), [[-1.0, 0.6], [1.0, -0.2]])
+    assert "DiracDelta(q1 - 1/2)" in h.not_twice_differentiable
+    with pytest.raises(InputError, match=r"not twice differentiable \(its second derivatives"):
+        h.hessian(q)
+    smooth = ScalarFunction("sqrt(1 + q1**2) + q2**2", 2)
+    assert smooth.not_twice_differentiable == ""
+    np.testing.assert_allclose(smooth.hessian(q)[:, 0, 0], (1 + q[:, 0] ** 2) ** -1.5)
+
+
 def test_gauss_legendre_integrates_exactly_and_skips_fixed_joints() -> None:
     box = Box.around([0.5, -1.0, 0.0], {2: (-np.pi / 12, np.pi / 12), 0: (0.0, 2.0)})
     nodes, weights = box.gauss_legendre(12)

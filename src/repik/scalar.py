@@ -105,8 +105,22 @@ class ScalarFunction:
         return g[..., 0]
 
     def hessian(self, q: ArrayLike) -> FloatArray:
-        """``∇²h(q)``: ``(..., n) → (..., n, n)``."""
+        """``∇²h(q)``: ``(..., n) → (..., n, n)``; :class:`InputError` where ``h`` is not
+        twice differentiable as written (``abs``: its Hessian holds a ``DiracDelta``)."""
+        if self.hessian_expr.has(sp.DiracDelta):
+            raise InputError(f"{self}: {self.not_twice_differentiable}")
         return self._fn("hessian", self.hessian_expr)(as_batch(q, "q", (self.n,)))
+
+    @cached_property
+    def not_twice_differentiable(self) -> str:
+        """Why ``∇²h`` cannot be evaluated (one line), or ``""`` where it can."""
+        deltas = sorted({str(d) for d in self.hessian_expr.atoms(sp.DiracDelta)})
+        if not deltas:
+            return ""
+        return (
+            f"not twice differentiable (its second derivatives hold {', '.join(deltas)}, "
+            "from abs or sign); write a smooth expression"
+        )
 
     def _fn(self, key: str, expr: sp.Expr | sp.Matrix) -> Callable[[FloatArray], FloatArray]:
         if key not in self._compiled:

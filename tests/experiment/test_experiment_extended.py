@@ -93,6 +93,7 @@ BAD = [
     (PLANAR, CENTERING, "q1 + q5", "control[2].objective", "name 'q5' is not allowed"),
     (PLANAR, CENTERING, "2.0", "control[2].objective", "must depend on q1..q3"),
     (PLANAR, CENTERING, "q1 +", "control[2].objective", "cannot parse"),
+    (PLANAR, CENTERING, "abs(q1) + q2**2", "control[2].objective", "not twice differentiable"),
     (PLANAR, f'"{CENTERING}"', "3.0", "control[2].objective", "must be an expression"),
     (PLANAR, f'"{CENTERING}"\n', '"q1"\nreference = [0, 0, 0]\n', "reference", "only for r > 1"),
     (FOUR, f'"{CENTERING}"\n', '"q1*q2"\nreference = [0, 0]\n', "reference", "list of 4"),

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import sympy as sp
 from tests.fast.test_compiled import ARMS, RK4_A, RK4_B, START, configurations
 
 from repik.errors import InputError
@@ -127,8 +128,11 @@ def test_r_above_one_and_bad_input_are_refused() -> None:
     assert auto.backend == "numpy"
     with pytest.raises(InputError, match=r"no compiled kernel .*\(repik.fast compiles the "):
         integrate_batch(inverse, circle, q0[None], steps_per_cycle=40, backend="compiled")
-    odd = ExtendedJacobianInverse(panda(), "abs(q1 - 0.1) + q2**2")  # ∇²φ has a DiracDelta
+    q1, q2 = sp.symbols("q1 q2", real=True)
+    odd = ExtendedJacobianInverse(panda(), sp.besselj(0, q1) + q2**2)  # nor has the tape
     assert compiled(odd) is None and "unsupported function" in str(unsupported(odd))
+    with pytest.raises(InputError, match=r"not twice differentiable .*DiracDelta"):
+        ExtendedJacobianInverse(panda(), "abs(q1 - 0.1) + q2**2")  # ∇²φ has a DiracDelta
     c = compiled(ExtendedJacobianInverse(panda(), centering(START)))
     assert c is not None
     for q, x in [(np.zeros(6), np.zeros(6)), (START, np.zeros(5)), (START[None], np.zeros(6))]:

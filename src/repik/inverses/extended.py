@@ -244,6 +244,8 @@ def _objective(objective: ScalarFunction | sp.Expr | str, n: int) -> ScalarFunct
         )
     if not phi.expr.free_symbols:
         raise InputError(f"objective must depend on q1..q{n}, got the constant {phi.expr}")
+    if phi.not_twice_differentiable:  # ∇h needs ∇²φ
+        raise InputError(f"objective {phi}: {phi.not_twice_differentiable}")
     return phi
 
 
