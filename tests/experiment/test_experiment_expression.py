@@ -56,6 +56,9 @@ def test_drift_map_takes_expression_paths(tmp_path: Path) -> None:
     text = FIGURE8.read_text()
     cut = text.index('[[control]]\nname = "pinv-feedback"')
     text = text[:cut] + '[[control]]\nname = "hold-q3"\ninverse = "augmented"\nh = "q3"\n'
+    adaptive = 'method = "DOP853"\nrtol = 1e-12\natol = 1e-12\n'
+    assert adaptive in text  # fixed RK4 steps here; adaptive runs: tests/simulation
+    text = text.replace(adaptive, 'method = "rk4"\nsteps_per_cycle = 400\n')
     experiment = load_experiment(short(tmp_path, text))
     result = drift_map(experiment, count=3, seed=1, backend="numpy")
     pinv, hold = result.controls

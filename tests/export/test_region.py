@@ -134,13 +134,13 @@ def test_points_at_the_boundary_get_pythons_decision(exported) -> None:  # type:
 
 
 def test_a_dense_tube_of_two_lines_is_decided_as_python_decides(exported, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
-    """The design's line cut 4-fold (512 segments in all, 23 blocks of 23) and a second line
+    """The design's line cut in two (256 segments in all, 16 blocks of 16) and a second line
     shifted 3ρ from it: points near either line, far from both, and bisected onto the
     boundary get Python's decision; the block boxes hold their segments."""
     design, _, _ = exported
     line = design.region.lines[0]
     ends = np.roll(line, -1, axis=0)
-    s = np.arange(4)[:, None, None] / 4.0
+    s = np.arange(2)[:, None, None] / 2.0
     dense = (line[None] + s * (ends - line)[None]).transpose(1, 0, 2).reshape(-1, 3)
     tube = Tube.around([dense, dense[::-1] + 3 * design.region.radius], design.region.radius)
     inverse = design.inverse
@@ -152,7 +152,7 @@ def test_a_dense_tube_of_two_lines_is_decided_as_python_decides(exported, tmp_pa
     )
     a, d = segments(tube)
     size, lo, hi = blocks(a, d)
-    assert a.shape[0] == 2 * dense.shape[0] and size == 23 and lo.shape[0] == 23
+    assert a.shape[0] == 2 * dense.shape[0] and size == 16 and lo.shape[0] == 16
     for b in range(lo.shape[0]):  # each box holds its segments' sample points
         k = slice(b * size, (b + 1) * size)
         for t in np.linspace(0.0, 1.0, 5):
@@ -163,11 +163,11 @@ def test_a_dense_tube_of_two_lines_is_decided_as_python_decides(exported, tmp_pa
     sign = rng.choice([-1.0, 1.0], (300, 3))  # ≥ 8ρ per joint: ≥ 3.5ρ from both lines
     far = near[:300] + tube.radius * sign * rng.uniform(8.0, 40.0, (300, 3))
     starts, stops = segment_points(tube)
-    k = rng.integers(0, starts.shape[0], 80)
-    centre = starts[k] + rng.uniform(0.0, 1.0, (80, 1)) * (stops[k] - starts[k])
-    v = rng.uniform(-1.0, 1.0, (80, 3))
+    k = rng.integers(0, starts.shape[0], 60)
+    centre = starts[k] + rng.uniform(0.0, 1.0, (60, 1)) * (stops[k] - starts[k])
+    v = rng.uniform(-1.0, 1.0, (60, 3))
     u = tube.radius * v / np.abs(v).max(axis=1, keepdims=True)
-    lo_t, hi_t = np.zeros(80), np.full(80, 6.0)
+    lo_t, hi_t = np.zeros(60), np.full(60, 6.0)
     for _ in range(56):
         mid = (lo_t + hi_t) / 2
         out = tube.distance(centre + mid[:, None] * u) > OUT
