@@ -193,3 +193,51 @@ def test_batched_measures_equal_single_fixed_step_runs() -> None:
     assert np.all(sparse.max_tracking_error <= measures.max_tracking_error)
     with pytest.raises(InputError, match="record_steps"):
         batch_measures(integrate_batch(inverse, square, starts[:1], backend="numpy"))
+
+
+def test_compiled_tracking_of_a_panda_batch_matches_the_error_written_out() -> None:
+    """The compiled tracking error (:mod:`repik.fast.task_error`) of a compiled batch
+    against ``x_d`` written out here: the circle ``c + r(cos(s/r) u + sin(s/r) v)``
+    moved to each start's tip, each start's orientation held; SciPy's angle."""
+    from scipy.spatial.transform import Rotation
+
+    from repik.manipulators import panda
+
+    arm = panda()
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+    starts = q0 + np.array([[0.0] * 7, [0.1, -0.05, 0.08, 0.1, -0.1, 0.05, 0.2]])
+    tip = arm.fk(q0)[:3]
+    center = tip - np.array([0.1, 0.0, 0.0])
+    circle = Circle(center, tip, "ccw", normal=[0.0, 0.0, 1.0])
+    steps, stride = 120, 10
+    batch = integrate_batch(
+        Pseudoinverse(arm),
+        circle,
+        starts,
+        cycles=2,
+        speed=0.1,
+        steps_per_cycle=steps,
+        backend="compiled",
+        relative=True,
+        record_steps=True,
+    )
+    assert batch.backend == "compiled" and batch.q_steps is not None
+    measured = batch_measures(batch, track_stride=stride).max_tracking_error
+    rows = np.arange(0, steps + 1, stride)  # the samples of a cycle (steps + 1 of them)
+    s = rows * (circle.length / steps)
+    x0 = arm.fk(starts)
+    for b in range(len(starts)):
+        p_d = center + 0.1 * (
+            np.cos(s / 0.1)[:, None] * circle.u + np.sin(s / 0.1)[:, None] * circle.v
+        )
+        p_d = p_d + x0[b, :3] - tip
+        for k in range(2):
+            T = arm.pose(batch.q_steps[b, k * steps + rows])
+            angle = (
+                Rotation.from_rotvec(x0[b, 3:]).inv() * Rotation.from_matrix(T[:, :3, :3])
+            ).magnitude()
+            error = np.sqrt(np.sum((T[:, :3, 3] - p_d) ** 2, axis=-1) + angle**2)
+            np.testing.assert_allclose(
+                measured[b, k], error.max(), rtol=0, atol=1e-13
+            )  # round-off
+            assert error.max() > 1e-9  # an error the comparison resolves

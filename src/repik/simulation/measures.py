@@ -168,7 +168,7 @@ def batch_measures(
         out["E"][live, k] = np.sum(squared * w, axis=-1)
         out["X"][live, k] = np.sum(np.sum((qdot - wanted) ** 2, axis=-1) * w, axis=-1)
         out["speed"][live, k] = np.sqrt(squared).max(axis=-1)
-        out["track"][live, k] = arm._task_error(q_live[:, tracked], x_live).max(axis=-1)
+        out["track"][live, k] = _max_tracking(batch, x_live, first + rows[tracked], live)
     ends = np.concatenate([batch.q0[:, None], batch.end_of_cycle], axis=1)
     return CycleMeasures(
         desired=G_d.name,
@@ -242,6 +242,24 @@ def _fast(batch: BatchResult, inverse: GeneralizedInverse) -> CompiledInverse | 
     from repik.fast import compiled  # here, not at the top: importing repik.fast loads numba
 
     return compiled(inverse)
+
+
+def _max_tracking(
+    batch: BatchResult, x_d: FloatArray, samples: NDArray[np.intp], live: NDArray[np.intp]
+) -> FloatArray:
+    """The largest task error of each start ``live`` over the recorded steps ``samples``
+    (``x_d: (len(live), len(samples), m)``): compiled where the batch ran compiled and
+    the arm is a serial chain (:mod:`repik.fast.task_error`), else the arm's own."""
+    arm = batch.inverse.manipulator
+    assert batch.q_steps is not None
+    if batch.backend == "compiled":
+        from repik.fast.task_error import max_task_errors  # here: repik.fast loads numba
+
+        worst = max_task_errors(arm, batch.q_steps, x_d, samples, live)
+        if worst is not None:
+            return worst
+    q = batch.q_steps[live[:, None], samples]
+    return np.asarray(arm._task_error(q, x_d).max(axis=-1))
 
 
 def _velocities(
