@@ -662,24 +662,34 @@ def _drift(args: argparse.Namespace) -> int:
         )
         data = result.results_dict()
 
+        def npz() -> bytes:
+            buffer = io.BytesIO()
+            np.savez_compressed(buffer, allow_pickle=False, **result.arrays())
+            return buffer.getvalue()
+
         def files(out: Path) -> list[Path]:
-            if isinstance(sink, StoreSink):
-                sink.finish(result)
-                written = [out / STORE_NAME]
-            else:
-                buffer = io.BytesIO()
-                np.savez_compressed(buffer, allow_pickle=False, **result.arrays())
-                written = [write_file(out / "drift.npz", buffer.getvalue())]
-            if args.report:
-                from repik.report.html_report import REPORT_NAME, drift_report
+            from concurrent.futures import ThreadPoolExecutor
 
-                written.append(write_file(out / REPORT_NAME, drift_report(result)))
-            if not args.no_figures:
-                from repik.report.figures_drift import drift_figures
+            # drift.npz compresses (zlib, without the GIL) on a thread while the figures draw
+            with ThreadPoolExecutor(1) as pool:
+                packed = None
+                if isinstance(sink, StoreSink):
+                    sink.finish(result)
+                else:
+                    packed = pool.submit(npz)
+                others: list[Path] = []
+                if args.report:
+                    from repik.report.html_report import REPORT_NAME, drift_report
 
-                _reporter(args)("drawing figures")
-                written += drift_figures(result, out, joints=[j - 1 for j in args.joints])
-            return written
+                    others.append(write_file(out / REPORT_NAME, drift_report(result)))
+                if not args.no_figures:
+                    from repik.report.figures_drift import drift_figures
+
+                    _reporter(args)("drawing figures")
+                    others += drift_figures(result, out, joints=[j - 1 for j in args.joints])
+                if packed is None:
+                    return [out / STORE_NAME, *others]
+                return [write_file(out / "drift.npz", packed.result()), *others]
 
         if stage is None:
             _write(args, out_dir, data, files, drift_table(result), always=True)
