@@ -78,83 +78,81 @@ def _max_errors(
     orientation: bool,
     out: FloatArray,
 ) -> None:
-    """The kernel of :func:`max_task_errors` (``T`` a 3×4 affine transform)."""
-    T, F = np.empty((3, 4)), np.empty((3, 4))
-    Rd, P = np.empty((3, 3)), np.empty((3, 3))
+    """The kernel of :func:`max_task_errors`, one function (a small compile): ``T`` the
+    running 3×4 transform, ``F = T · A`` for each fixed 4×4 affine ``A`` (origins, tip),
+    then ``T = F · M(q)``; ``R_d`` by Rodrigues, ``P = R_dᵀ R``."""
+    T, F, R = np.empty((3, 4)), np.empty((3, 4)), np.empty((3, 3))
+    d = position.shape[0]
+    joints = origins.shape[0]
     for b in range(starts.shape[0]):
         worst = -np.inf
         for s in range(rows.shape[0]):
-            q = Q[starts[b], rows[s]]
-            T[:, :] = base[:3, :]
-            for i in range(q.shape[0]):
-                _times(T, origins[i], F)
-                if revolute[i] == 1:
-                    _turn(F, axes[i], q[i], T)
-                else:
+            for r in range(3):
+                for c in range(4):
+                    T[r, c] = base[r, c]
+            for i in range(joints + 1):
+                A = tip if i == joints else origins[i]
+                for r in range(3):
+                    for c in range(4):
+                        F[r, c] = T[r, 0] * A[0, c] + T[r, 1] * A[1, c] + T[r, 2] * A[2, c]
+                    F[r, 3] += T[r, 3]
+                if i == joints:
+                    break
+                a, qi = axes[i], Q[starts[b], rows[s], i]
+                if revolute[i] == 1:  # M = cos q I + sin q [a]× + (1 − cos q) a aᵀ
+                    co, si = math.cos(qi), math.sin(qi)
+                    v = 1.0 - co
                     for r in range(3):
-                        T[r, :3] = F[r, :3]
-                        T[r, 3] = F[r, 3] + q[i] * (
-                            F[r, 0] * axes[i, 0] + F[r, 1] * axes[i, 1] + F[r, 2] * axes[i, 2]
-                        )
-            _times(T, tip, F)
-            x = XD[b, s]
+                        for c in range(3):
+                            R[r, c] = v * a[r] * a[c] + (co if r == c else 0.0)
+                    R[0, 1] -= si * a[2]
+                    R[1, 0] += si * a[2]
+                    R[0, 2] += si * a[1]
+                    R[2, 0] -= si * a[1]
+                    R[1, 2] -= si * a[0]
+                    R[2, 1] += si * a[0]
+                    for r in range(3):
+                        for c in range(3):
+                            T[r, c] = F[r, 0] * R[0, c] + F[r, 1] * R[1, c] + F[r, 2] * R[2, c]
+                        T[r, 3] = F[r, 3]
+                else:  # the translation q a
+                    for r in range(3):
+                        for c in range(3):
+                            T[r, c] = F[r, c]
+                        T[r, 3] = F[r, 3] + qi * (F[r, 0] * a[0] + F[r, 1] * a[1] + F[r, 2] * a[2])
             squared = 0.0
-            for k in range(position.shape[0]):
-                e = F[position[k], 3] - x[k]
+            for k in range(d):
+                e = F[position[k], 3] - XD[b, s, k]
                 squared += e * e
-            if orientation:
-                angle = _angle(x[position.shape[0] :], F, Rd, P)
+            if orientation:  # R_d = I + (sin θ/θ) K + ((1 − cos θ)/θ²) K², K = [w]×
+                x, y, z = XD[b, s, d], XD[b, s, d + 1], XD[b, s, d + 2]
+                theta = math.sqrt(x * x + y * y + z * z)
+                half = 0.5 * theta
+                one = 1.0 if theta == 0.0 else math.sin(theta) / theta
+                two = 0.5 if theta == 0.0 else 0.5 * (math.sin(half) / half) ** 2
+                for r in range(3):
+                    for c in range(3):
+                        R[r, c] = two * XD[b, s, d + r] * XD[b, s, d + c]
+                R[0, 0] += 1.0 - two * theta * theta
+                R[1, 1] += 1.0 - two * theta * theta
+                R[2, 2] += 1.0 - two * theta * theta
+                R[0, 1], R[1, 0] = R[0, 1] - one * z, R[1, 0] + one * z
+                R[0, 2], R[2, 0] = R[0, 2] + one * y, R[2, 0] - one * y
+                R[1, 2], R[2, 1] = R[1, 2] - one * x, R[2, 1] + one * x
+                trace, v0, v1, v2 = 0.0, 0.0, 0.0, 0.0
+                for c in range(3):  # P[c, c'] = Σ_r R_d[r, c] R[r, c']
+                    trace += R[0, c] * F[0, c] + R[1, c] * F[1, c] + R[2, c] * F[2, c]
+                P21 = R[0, 2] * F[0, 1] + R[1, 2] * F[1, 1] + R[2, 2] * F[2, 1]
+                P12 = R[0, 1] * F[0, 2] + R[1, 1] * F[1, 2] + R[2, 1] * F[2, 2]
+                P02 = R[0, 0] * F[0, 2] + R[1, 0] * F[1, 2] + R[2, 0] * F[2, 2]
+                P20 = R[0, 2] * F[0, 0] + R[1, 2] * F[1, 0] + R[2, 2] * F[2, 0]
+                P10 = R[0, 1] * F[0, 0] + R[1, 1] * F[1, 0] + R[2, 1] * F[2, 0]
+                P01 = R[0, 0] * F[0, 1] + R[1, 0] * F[1, 1] + R[2, 0] * F[2, 1]
+                v0, v1, v2 = P21 - P12, P02 - P20, P10 - P01
+                sine = 0.5 * math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+                angle = math.atan2(sine, 0.5 * (trace - 1.0))
                 squared += angle * angle
             error = math.sqrt(squared)
             if worst == worst and not error <= worst:  # a NaN stays, as in np.max
                 worst = error
         out[b] = worst
-
-
-@numba.njit(cache=True)
-def _times(T: FloatArray, A: FloatArray, out: FloatArray) -> None:
-    """``out = T · A`` for a 3×4 ``T`` and a 4×4 affine ``A`` (last row 0 0 0 1)."""
-    for r in range(3):
-        for c in range(4):
-            out[r, c] = T[r, 0] * A[0, c] + T[r, 1] * A[1, c] + T[r, 2] * A[2, c]
-        out[r, 3] += T[r, 3]
-
-
-@numba.njit(cache=True)
-def _turn(F: FloatArray, a: FloatArray, q: float, out: FloatArray) -> None:
-    """``out = F · M(q)`` for the rotation ``M`` by ``q`` about the unit axis ``a``."""
-    c, s = math.cos(q), math.sin(q)
-    v = 1.0 - c
-    R00, R01, R02 = c + v * a[0] * a[0], v * a[0] * a[1] - s * a[2], v * a[0] * a[2] + s * a[1]
-    R10, R11, R12 = v * a[1] * a[0] + s * a[2], c + v * a[1] * a[1], v * a[1] * a[2] - s * a[0]
-    R20, R21, R22 = v * a[2] * a[0] - s * a[1], v * a[2] * a[1] + s * a[0], c + v * a[2] * a[2]
-    for r in range(3):
-        f0, f1, f2 = F[r, 0], F[r, 1], F[r, 2]
-        out[r, 0] = f0 * R00 + f1 * R10 + f2 * R20
-        out[r, 1] = f0 * R01 + f1 * R11 + f2 * R21
-        out[r, 2] = f0 * R02 + f1 * R12 + f2 * R22
-        out[r, 3] = F[r, 3]
-
-
-@numba.njit(cache=True)
-def _angle(w: FloatArray, T: FloatArray, Rd: FloatArray, P: FloatArray) -> float:
-    """The angle between ``R_d = exp([w]×)`` (Rodrigues, into ``Rd``) and ``T``'s
-    rotation ``R`` (``P = R_dᵀ R`` scratch)."""
-    theta = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-    first = 1.0 if theta == 0.0 else math.sin(theta) / theta  # sin θ/θ
-    half = 0.5 * theta
-    second = 0.5 if theta == 0.0 else 0.5 * (math.sin(half) / half) ** 2  # (1 − cos θ)/θ²
-    x, y, z = w[0], w[1], w[2]
-    Rd[0, 0] = 1.0 - second * (y * y + z * z)
-    Rd[1, 1] = 1.0 - second * (x * x + z * z)
-    Rd[2, 2] = 1.0 - second * (x * x + y * y)
-    Rd[0, 1], Rd[1, 0] = second * x * y - first * z, second * x * y + first * z
-    Rd[0, 2], Rd[2, 0] = second * x * z + first * y, second * x * z - first * y
-    Rd[1, 2], Rd[2, 1] = second * y * z - first * x, second * y * z + first * x
-    for r in range(3):
-        for c in range(3):
-            P[r, c] = Rd[0, r] * T[0, c] + Rd[1, r] * T[1, c] + Rd[2, r] * T[2, c]
-    trace = P[0, 0] + P[1, 1] + P[2, 2]
-    v0, v1, v2 = P[2, 1] - P[1, 2], P[0, 2] - P[2, 0], P[1, 0] - P[0, 1]
-    sine = 0.5 * math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-    return math.atan2(sine, 0.5 * (trace - 1.0))
