@@ -105,9 +105,10 @@ def project_starts(
         residual[active] = np.linalg.norm(e, axis=-1)
         done = residual[active] <= tol
         converged[active[done]] = True
+        active, e = active[~done], e[~done]  # J only where a step may follow
         J = arm._jacobian(current[active])
         regular = kinematic_margin(J) >= SINGULARITY_TOL
-        active, e, J = active[~done & regular], e[~done & regular], J[~done & regular]
+        active, e, J = active[regular], e[regular], J[regular]
         if not active.size or iteration == last:
             break
         step = np.einsum("bnm,bm->bn", pinv_full_row_rank(J), e)
