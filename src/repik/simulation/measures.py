@@ -31,7 +31,8 @@ accurate as the integration.
 :class:`~repik.simulation.batch.BatchResult` recorded with ``record_steps``, from its
 step boundaries: for each start they equal those of
 :func:`~repik.simulation.fixed.simulate_fixed` from that start (the same samples), with
-the compiled kernels evaluating ``G`` and ``G_d`` where the batch ran compiled.
+the compiled kernels evaluating ``G`` and ``G_d``, and the tracking error
+(:mod:`repik.fast.task_error`, serial chains), where the batch ran compiled.
 """
 
 from __future__ import annotations
