@@ -30,12 +30,12 @@ The pipeline, one front door per workflow:
   :func:`drift_map`.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from repik._lazy import exports
 from repik._version import __version__
-from repik.design.certificate import MarginCertificate
-from repik.design.designed import DesignedInverse
-from repik.design.direct import DirectResult, design_direct, paper_direct_design, region_cost
-from repik.design.engine import DesignResult, design_inverse
-from repik.design.method1 import Method1Result, design_method1
 from repik.errors import (
     AlgorithmicSingularityError,
     DesignError,
@@ -45,49 +45,56 @@ from repik.errors import (
     RepikError,
     SingularityError,
 )
-from repik.experiment import ExperimentResult, load_experiment, run_experiment
-from repik.experiment.drift import DriftMap, drift_map
-from repik.inverses import (
-    AugmentedInverse,
-    DampedPseudoinverse,
-    ExtendedJacobianInverse,
-    GeneralizedInverse,
-    NullSpaceInverse,
-    PostureInverse,
-    Pseudoinverse,
-    WeightedPseudoinverse,
-    make_inverse,
-    null_vector,
-)
-from repik.manipulators import (
-    Manipulator,
-    PlanarChain,
-    SerialChain,
-    dh_chain,
-    iiwa14,
-    panda,
-    ppr_arm,
-)
-from repik.manipulators.urdf import load_urdf
-from repik.paper import PaperReproduction, reproduce_paper
-from repik.region import Box
-from repik.repeatability.lie_bracket import LieBracketReport, check_lie_bracket
-from repik.repeatability.symbolic import SymbolicReport, check_symbolic
-from repik.scalar import ScalarFunction
-from repik.simulation import (
-    BatchResult,
-    Circle,
-    CycleMeasures,
-    ExpressionPath,
-    Polygon,
-    SimulationResult,
-    WaypointPath,
-    cycle_measures,
-    integrate_batch,
-    paper_square,
-    simulate,
-    simulate_fixed,
-)
+
+if TYPE_CHECKING:
+    from repik.design.certificate import MarginCertificate
+    from repik.design.designed import DesignedInverse
+    from repik.design.direct import DirectResult, design_direct, paper_direct_design, region_cost
+    from repik.design.engine import DesignResult, design_inverse
+    from repik.design.method1 import Method1Result, design_method1
+    from repik.experiment import ExperimentResult, load_experiment, run_experiment
+    from repik.experiment.drift import DriftMap, drift_map
+    from repik.inverses import (
+        AugmentedInverse,
+        DampedPseudoinverse,
+        ExtendedJacobianInverse,
+        GeneralizedInverse,
+        NullSpaceInverse,
+        PostureInverse,
+        Pseudoinverse,
+        WeightedPseudoinverse,
+        make_inverse,
+        null_vector,
+    )
+    from repik.manipulators import (
+        Manipulator,
+        PlanarChain,
+        SerialChain,
+        dh_chain,
+        iiwa14,
+        panda,
+        ppr_arm,
+    )
+    from repik.manipulators.urdf import load_urdf
+    from repik.paper import PaperReproduction, reproduce_paper
+    from repik.region import Box
+    from repik.repeatability.lie_bracket import LieBracketReport, check_lie_bracket
+    from repik.repeatability.symbolic import SymbolicReport, check_symbolic
+    from repik.scalar import ScalarFunction
+    from repik.simulation import (
+        BatchResult,
+        Circle,
+        CycleMeasures,
+        ExpressionPath,
+        Polygon,
+        SimulationResult,
+        WaypointPath,
+        cycle_measures,
+        integrate_batch,
+        paper_square,
+        simulate,
+        simulate_fixed,
+    )
 
 __all__ = [
     "AlgorithmicSingularityError",
@@ -152,3 +159,63 @@ __all__ = [
     "simulate",
     "simulate_fixed",
 ]
+
+# Each public name's module, imported on first use (repik._lazy).
+__getattr__, __dir__ = exports(
+    __name__,
+    {
+        "MarginCertificate": "repik.design.certificate",
+        "DesignedInverse": "repik.design.designed",
+        "DirectResult": "repik.design.direct",
+        "design_direct": "repik.design.direct",
+        "paper_direct_design": "repik.design.direct",
+        "region_cost": "repik.design.direct",
+        "DesignResult": "repik.design.engine",
+        "design_inverse": "repik.design.engine",
+        "Method1Result": "repik.design.method1",
+        "design_method1": "repik.design.method1",
+        "ExperimentResult": "repik.experiment",
+        "load_experiment": "repik.experiment",
+        "run_experiment": "repik.experiment",
+        "DriftMap": "repik.experiment.drift",
+        "drift_map": "repik.experiment.drift",
+        "AugmentedInverse": "repik.inverses",
+        "DampedPseudoinverse": "repik.inverses",
+        "ExtendedJacobianInverse": "repik.inverses",
+        "GeneralizedInverse": "repik.inverses",
+        "NullSpaceInverse": "repik.inverses",
+        "PostureInverse": "repik.inverses",
+        "Pseudoinverse": "repik.inverses",
+        "WeightedPseudoinverse": "repik.inverses",
+        "make_inverse": "repik.inverses",
+        "null_vector": "repik.inverses",
+        "Manipulator": "repik.manipulators",
+        "PlanarChain": "repik.manipulators",
+        "SerialChain": "repik.manipulators",
+        "dh_chain": "repik.manipulators",
+        "iiwa14": "repik.manipulators",
+        "panda": "repik.manipulators",
+        "ppr_arm": "repik.manipulators",
+        "load_urdf": "repik.manipulators.urdf",
+        "PaperReproduction": "repik.paper",
+        "reproduce_paper": "repik.paper",
+        "Box": "repik.region",
+        "LieBracketReport": "repik.repeatability.lie_bracket",
+        "check_lie_bracket": "repik.repeatability.lie_bracket",
+        "SymbolicReport": "repik.repeatability.symbolic",
+        "check_symbolic": "repik.repeatability.symbolic",
+        "ScalarFunction": "repik.scalar",
+        "BatchResult": "repik.simulation",
+        "Circle": "repik.simulation",
+        "CycleMeasures": "repik.simulation",
+        "ExpressionPath": "repik.simulation",
+        "Polygon": "repik.simulation",
+        "SimulationResult": "repik.simulation",
+        "WaypointPath": "repik.simulation",
+        "cycle_measures": "repik.simulation",
+        "integrate_batch": "repik.simulation",
+        "paper_square": "repik.simulation",
+        "simulate": "repik.simulation",
+        "simulate_fixed": "repik.simulation",
+    },
+)

@@ -102,7 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"raise the cap on every input file to N MiB (1…{MAX_CAP_MIB}) for this run, as "
         f"{CAP_VARIABLE}=N does; the caps are {caps}",
     )
-    commands = parser.add_subparsers(title="commands", required=True, metavar="COMMAND")
+    commands = parser.add_subparsers(
+        title="commands", required=True, metavar="COMMAND", parser_class=_Command
+    )
     _add_reproduce(commands)
     _add_run(commands)
     _add_drift(commands)
@@ -114,6 +116,35 @@ def build_parser() -> argparse.ArgumentParser:
     _add_schema(commands)
     _add_export(commands)
     return parser
+
+
+class _Command(argparse.ArgumentParser):
+    """A subcommand's parser that can add its options on first use (when it parses or
+    prints help): ``repik drift`` and ``repik sweep`` name constants of the Dask and
+    drift-map modules in their help, which every other command need not import."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.deferred: list[Callable[[argparse.ArgumentParser], None]] = []
+
+    def complete(self) -> None:
+        """Add the deferred options (once)."""
+        while self.deferred:
+            self.deferred.pop(0)(self)
+
+    def parse_known_args(  # type: ignore[override]
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> tuple[argparse.Namespace, list[str]]:
+        self.complete()
+        return super().parse_known_args(args, namespace)
+
+    def format_usage(self) -> str:
+        self.complete()
+        return super().format_usage()
+
+    def format_help(self) -> str:
+        self.complete()
+        return super().format_help()
 
 
 class _Help(argparse.HelpFormatter):
@@ -136,7 +167,7 @@ def _example(command: str) -> str:
     )
 
 
-def _add_export(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_export(commands: argparse._SubParsersAction[_Command]) -> None:
     sub = commands.add_parser(
         "export",
         help="export a control as dependency-free C99 (P.h and P.c) for a controller loop",
@@ -186,7 +217,7 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_schema(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_schema(commands: argparse._SubParsersAction[_Command]) -> None:
     from repik.experiment.schema import KINDS
 
     sub = commands.add_parser(
@@ -245,7 +276,7 @@ def _common(
         )
 
 
-def _add_reproduce(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_reproduce(commands: argparse._SubParsersAction[_Command]) -> None:
     sub = commands.add_parser(
         "reproduce",
         help="reproduce the paper's example: designs, simulations, table, figures",
@@ -283,7 +314,7 @@ def _add_reproduce(commands: argparse._SubParsersAction[argparse.ArgumentParser]
 
 
 def _add_file_command(
-    commands: argparse._SubParsersAction[argparse.ArgumentParser],
+    commands: argparse._SubParsersAction[_Command],
     name: str,
     dest: str,
     metavar: str,
@@ -327,7 +358,7 @@ def _default_out(args: argparse.Namespace, file: str, suffix: str) -> str:
     return out_dir
 
 
-def _add_run(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_run(commands: argparse._SubParsersAction[_Command]) -> None:
     _add_file_command(
         commands,
         "run",
@@ -346,7 +377,7 @@ def _add_run(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     )
 
 
-def _add_report(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_report(commands: argparse._SubParsersAction[_Command]) -> None:
     sub = commands.add_parser(
         "report",
         help="write DIR/report.html, the interactive report of a run/drift/design/check folder",
@@ -389,7 +420,7 @@ def _report_folder(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_inspect(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_inspect(commands: argparse._SubParsersAction[_Command]) -> None:
     sub = commands.add_parser(
         "inspect",
         help="what an experiment file builds, without simulating (writes nothing)",
@@ -411,7 +442,7 @@ def _inspect(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_drift(commands: argparse._SubParsersAction[_Command]) -> None:
     sub = commands.add_parser(
         "drift",
         help="drift map: every control of an experiment file from many starts",
@@ -422,9 +453,13 @@ def _add_drift(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
             "excess effort, cycle change and tracking error per cycle), results.json "
             "(their quantiles, worst starts, singular counts) and figures."
         ),
-        epilog=_example("drift"),
         formatter_class=_Help,
     )
+    sub.deferred.append(_drift_options)
+
+
+def _drift_options(sub: argparse.ArgumentParser) -> None:
+    sub.epilog = _example("drift")
     sub.add_argument("experiment", metavar="EXPERIMENT.toml", help="experiment file")
     source = sub.add_mutually_exclusive_group(required=True)
     source.add_argument("--starts", type=int, metavar="N", help="draw N starts in the box")
@@ -714,7 +749,7 @@ def _client(args: argparse.Namespace, workers: int | None, stack: contextlib.Exi
     )
 
 
-def _add_design(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_design(commands: argparse._SubParsersAction[_Command]) -> None:
     _add_file_command(
         commands,
         "design",
@@ -763,7 +798,7 @@ def _design(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_check(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_check(commands: argparse._SubParsersAction[_Command]) -> None:
     _add_file_command(
         commands,
         "check",
@@ -807,7 +842,7 @@ def _check(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_sweep(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_sweep(commands: argparse._SubParsersAction[_Command]) -> None:
     sub = commands.add_parser(
         "sweep",
         help="a design, experiment or check file over a grid of overrides, on Dask",
@@ -821,6 +856,10 @@ def _add_sweep(commands: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         epilog=SWEEP_EXAMPLE,
         formatter_class=_Help,
     )
+    sub.deferred.append(_sweep_options)
+
+
+def _sweep_options(sub: argparse.ArgumentParser) -> None:
     sub.add_argument("sweep", metavar="SWEEP.toml", help="sweep file")
     _add_workers(sub, "the points", "one per CPU of this machine")
     _common(sub, None, command="sweep", results="sweep.json")

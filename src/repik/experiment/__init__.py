@@ -189,20 +189,27 @@ distance to a position limit over the run (negative beyond one)
 without speed limits).
 """
 
-from repik.experiment.controls import ControlSpec
-from repik.experiment.fields import ExperimentError
-from repik.experiment.inverse_keys import PARAMETERS
-from repik.experiment.run import (
-    LBC_HALF_WIDTH,
-    LBC_SAMPLES,
-    LBC_SEED,
-    ControlResult,
-    ExperimentResult,
-    lbc_region,
-    run_experiment,
-)
-from repik.experiment.sections import Integrator
-from repik.experiment.spec import Experiment, load_experiment, parse_experiment
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from repik._lazy import exports
+
+if TYPE_CHECKING:
+    from repik.experiment.controls import ControlSpec
+    from repik.experiment.fields import ExperimentError
+    from repik.experiment.inverse_keys import PARAMETERS
+    from repik.experiment.run import (
+        LBC_HALF_WIDTH,
+        LBC_SAMPLES,
+        LBC_SEED,
+        ControlResult,
+        ExperimentResult,
+        lbc_region,
+        run_experiment,
+    )
+    from repik.experiment.sections import Integrator
+    from repik.experiment.spec import Experiment, load_experiment, parse_experiment
 
 __all__ = [
     "LBC_HALF_WIDTH",
@@ -220,3 +227,24 @@ __all__ = [
     "parse_experiment",
     "run_experiment",
 ]
+
+# Each public name's module, imported on first use (repik._lazy).
+__getattr__, __dir__ = exports(
+    __name__,
+    {
+        "ControlSpec": "repik.experiment.controls",
+        "ExperimentError": "repik.experiment.fields",
+        "PARAMETERS": "repik.experiment.inverse_keys",
+        "LBC_HALF_WIDTH": "repik.experiment.run",
+        "LBC_SAMPLES": "repik.experiment.run",
+        "LBC_SEED": "repik.experiment.run",
+        "ControlResult": "repik.experiment.run",
+        "ExperimentResult": "repik.experiment.run",
+        "lbc_region": "repik.experiment.run",
+        "run_experiment": "repik.experiment.run",
+        "Integrator": "repik.experiment.sections",
+        "Experiment": "repik.experiment.spec",
+        "load_experiment": "repik.experiment.spec",
+        "parse_experiment": "repik.experiment.spec",
+    },
+)

@@ -133,9 +133,17 @@ def save(fig: Figure, out_dir: pathlib.Path, name: str) -> list[pathlib.Path]:
     png, svg = io.BytesIO(), io.BytesIO()
     fig.savefig(png, format="png", dpi=DPI, metadata={"Software": None})
     # The layout the PNG's draw placed (in inches, so the same at any dpi) is kept for
-    # the SVG instead of being solved again.
-    fig.set_layout_engine("none")
-    with matplotlib.rc_context({"svg.hashsalt": "repik"}):  # stable element ids in the SVG
+    # the SVG instead of being solved again: with no layout engine at all (not even the
+    # "none" placeholder, whatever a matplotlibrc says) savefig also skips its extra
+    # layout-only draw. The hash salt gives stable element ids in the SVG.
+    with matplotlib.rc_context(
+        {
+            "svg.hashsalt": "repik",
+            "figure.autolayout": False,
+            "figure.constrained_layout.use": False,
+        }
+    ):
+        fig.set_layout_engine(None)
         fig.savefig(svg, format="svg", dpi=DPI, metadata={"Date": None})
     return [
         write_file(out_dir / f"{name}.png", png.getvalue()),

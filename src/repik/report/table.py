@@ -8,17 +8,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from repik.experiment.check import METHOD, RTOL, SPEED, format_q
-from repik.experiment.design_task_file import TaskDesignRun
-from repik.experiment.design_tube_file import TubeDesignRun
-from repik.experiment.drift import BELOW_ERROR
-from repik.report.table_task import task_design_table, tube_design_table
-
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # the tables import their commands' modules when called: each is heavy
     from repik.design.certificate import MarginCertificate
     from repik.experiment import ExperimentResult
     from repik.experiment.check import CheckReport
     from repik.experiment.design_file import DesignRun
+    from repik.experiment.design_task_file import TaskDesignRun
+    from repik.experiment.design_tube_file import TubeDesignRun
     from repik.experiment.drift import DriftMap
     from repik.paper import PaperReproduction
     from repik.simulation.watch import LimitReport, Violation
@@ -206,6 +202,10 @@ def _certified(margin: MarginCertificate) -> str:
 def design_table(run: DesignRun | TaskDesignRun | TubeDesignRun) -> str:
     """The design, its certificate and verification, the sweep and the PDE, as text
     (a task-aware design's: :func:`~repik.report.table_task.task_design_table`)."""
+    from repik.experiment.design_task_file import TaskDesignRun
+    from repik.experiment.design_tube_file import TubeDesignRun
+    from repik.report.table_task import task_design_table, tube_design_table
+
     if isinstance(run, TaskDesignRun):
         return task_design_table(run)
     if isinstance(run, TubeDesignRun):
@@ -277,6 +277,8 @@ def drift_table(result: DriftMap) -> str:
     last five), a note where the drift is below the integration error, how many
     starts cross a position limit and in which cycle, and the median effort, excess
     effort and cycle change, as text."""
+    from repik.experiment.drift import BELOW_ERROR
+
     widths = [20, 10, 9, 13, 11, 11]
     head = ["control", "completed", "singular", "median drift", "q95", "max"]
     lines = [
@@ -357,6 +359,8 @@ def _first(values: list[float] | None) -> str:
 
 def check_table(report: CheckReport) -> str:
     """The report as text: residual statistics, worst points, drift per cycle."""
+    from repik.experiment.check import METHOD, RTOL, SPEED, format_q
+
     spec, b, arm = report.spec, report.bracket, report.spec.manipulator
     box = ", ".join(
         f"{name} ∈ [{lo:.4g}, {hi:.4g}]"
