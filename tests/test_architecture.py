@@ -24,6 +24,7 @@ FACADE = "repik"  # repik/__init__.py gathers the public API from every layer
 # Private names of other libraries that have no public spelling.
 FOREIGN_PRIVATE = {
     "_SubParsersAction": "argparse: the type add_subparsers() returns",
+    "_exit": "os: how a forked child ends without running the parent's cleanup (repik._fork)",
 }
 
 

@@ -117,3 +117,16 @@ def test_infinite_k_star_is_null_in_json() -> None:
 def test_bad_arguments(kwargs: dict[str, object], error: type[Exception], match: str) -> None:
     with pytest.raises(error, match=match):
         reproduce_paper(**kwargs)  # type: ignore[arg-type]
+
+
+def test_the_worker_process_changes_no_number() -> None:
+    """The direct simulation runs in a forked worker; the sequential run is the reference."""
+    both = [reproduce_paper(cycles=1, parallel=p) for p in (True, False)]
+    worker, here = (paper_results(r) for r in both)
+    for r in (worker, here):
+        r.pop("timings_s")
+    assert dumps(worker) == dumps(here)
+    for key in both[1].controls:
+        a, b = both[0].controls[key].simulation, both[1].controls[key].simulation
+        assert a.inverse is both[0].controls[key].inverse
+        assert all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("q", "t", "x", "s"))

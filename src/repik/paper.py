@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
 
+from repik._fork import forked
 from repik._validation import count
 from repik.design.direct import PaperDirectResult, paper_direct_design, region_cost
 from repik.design.method1 import PAPER_REGION, Method1Result, design_method1
@@ -32,6 +34,7 @@ from repik.simulation.paths import paper_square
 from repik.simulation.simulate import SAMPLES_PER_SEGMENT, SimulationResult, simulate
 
 COST_POINTS = 64  # Gauss–Legendre nodes in θ₃: the integrands are smooth, error ~1e-16
+IN_WORKER = "direct"  # the longest simulation; this process does the other two
 LABELS = {
     "pseudoinverse": "Pseudoinverse",
     "optimal_repeatable": "Optimal repeatable (method 1)",
@@ -72,8 +75,13 @@ def reproduce_paper(
     r_max: float = 0.9,
     progress: Callable[[str], None] | None = None,
     force_large: bool = False,
+    parallel: bool = True,
 ) -> PaperReproduction:
-    """Designs and simulations of the paper's Sections III–IV (see the module docstring)."""
+    """Designs and simulations of the paper's Sections III–IV (see the module docstring).
+
+    With ``parallel`` (on Linux) a forked worker process simulates :data:`IN_WORKER`
+    while this one simulates the others (:func:`repik._fork.forked`); the results are
+    the same."""
     a, b = _check(region, cycles, r_max)
     say = progress or (lambda message: None)
     path = paper_square(orientation)  # validates the orientation name
@@ -97,13 +105,31 @@ def reproduce_paper(
         "direct": direct.inverse,
     }
     box = Box.around(np.zeros(3), {2: (a, b)})
-    controls: dict[str, ControlRun] = {}
-    for key, inverse in inverses.items():
-        say(f"simulating {LABELS[key].lower()} for {cycles} cycle(s)")
+
+    def run(key: str) -> tuple[dict[str, Any], float, float]:
+        """The simulation of ``key`` without its inverse (it need not pickle), its cost
+        and its seconds."""
+        began = time.perf_counter()
+        inverse = inverses[key]
         sim = simulate(inverse, path, np.zeros(3), cycles=cycles, speed=1.0, force_large=True)
         cost = region_cost(inverse, pinv, box, COST_POINTS)
+        parts = {f.name: getattr(sim, f.name) for f in fields(sim) if f.name != "inverse"}
+        return parts, cost, time.perf_counter() - began
+
+    runs: dict[str, tuple[dict[str, Any], float, float]] = {}
+    with forked(lambda: run(IN_WORKER), parallel=parallel) as worker:
+        for key in inverses:
+            if key != IN_WORKER:
+                say(f"simulating {LABELS[key].lower()} for {cycles} cycle(s)")
+                runs[key] = run(key)
+        say(f"waiting for {LABELS[IN_WORKER].lower()} ({cycles} cycle(s), worker process)")
+        runs[IN_WORKER] = worker.result()
+    controls: dict[str, ControlRun] = {}
+    for key, inverse in inverses.items():
+        parts, cost, seconds = runs[key]
+        sim = SimulationResult(inverse=inverse, **parts)
         controls[key] = ControlRun(key, LABELS[key], inverse, sim, cost)
-        timings[f"simulate {key}"], clock = _lap(clock)
+        timings[f"simulate {key}"] = seconds
     return PaperReproduction(
         (a, b), cycles, orientation, r_max, method1, direct, controls, timings
     )

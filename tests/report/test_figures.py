@@ -105,6 +105,16 @@ class TestPaperFigures:
         files = paper_figures(paper_controls, tmp_path / "new" / "dir")
         check_written(files, tmp_path / "new" / "dir", PAPER_NAMES)
 
+    def test_the_worker_process_draws_the_same_bytes(
+        self, paper_controls: Controls, tmp_path: Path
+    ) -> None:
+        """Half the figures come from a forked worker: each file is the one drawn here."""
+        worker = paper_figures(paper_controls, tmp_path / "worker")
+        here = paper_figures(paper_controls, tmp_path / "here", parallel=False)
+        assert [f.name for f in worker] == [f.name for f in here]
+        for a, b in zip(worker, here, strict=True):
+            assert a.read_bytes() == b.read_bytes(), a.name
+
     def test_without_region_and_a_subset_of_controls(
         self, paper_controls: Controls, tmp_path: Path
     ) -> None:

@@ -118,6 +118,15 @@ def output_dir(out_dir: str | pathlib.Path) -> pathlib.Path:
     return path
 
 
+def load_matplotlib() -> None:
+    """Import the parts of matplotlib that drawing and saving figures use (a process
+    about to fork a figure worker loads them once for both)."""
+    import matplotlib.backends.backend_agg
+    import matplotlib.backends.backend_svg
+    import matplotlib.figure  # noqa: F401
+    import mpl_toolkits.mplot3d  # noqa: F401
+
+
 def new_figure(width: float, height: float) -> Figure:
     """A blank figure (inches) with constrained layout, attached to no GUI."""
     from matplotlib.figure import Figure

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from repik._fork import forked
 from repik.errors import InputError
 from repik.manipulators.planar import ppr_arm
 from repik.report._joint_space_3d import joint_space_3d
@@ -40,6 +41,7 @@ from repik.report._style import (
     format_angle,
     joint_labels,
     joint_units,
+    load_matplotlib,
     mixed_unit,
     new_figure,
     output_dir,
@@ -63,8 +65,12 @@ def paper_figures(
     out_dir: str | pathlib.Path,
     *,
     region: Region = PAPER_REGION,
+    parallel: bool = True,
 ) -> list[pathlib.Path]:
     """Write the paper's figures (see the module) to ``out_dir``; the files, PNG then SVG each.
+
+    With ``parallel`` (on Linux) a forked worker process draws :data:`IN_WORKER` while
+    this one draws the others (:func:`repik._fork.forked`); the files are the same.
 
     ``region = (a, b)`` is the design interval of ``θ₃`` (rad) shaded in Figs. 5–6;
     ``None`` shades nothing. Raises :class:`~repik.errors.InputError` for empty or
@@ -75,10 +81,15 @@ def paper_figures(
     _check_paper(entries)
     bounds = _check_region(region)
     out = output_dir(out_dir)
-    files: list[pathlib.Path] = []
-    for name, draw in FIGURES.items():
-        files += save(draw(entries, bounds), out, name)
-    return files
+    load_matplotlib()  # once, before the fork: both processes share it
+
+    def draw(names: Sequence[str]) -> dict[str, list[pathlib.Path]]:
+        return {name: save(FIGURES[name](entries, bounds), out, name) for name in names}
+
+    with forked(lambda: draw(IN_WORKER), parallel=parallel) as worker:
+        files = draw([name for name in FIGURES if name not in IN_WORKER])
+        files.update(worker.result())
+    return [file for name in FIGURES for file in files[name]]
 
 
 _PAPER_ARM = ppr_arm()
@@ -247,6 +258,7 @@ def _fig7(controls: Sequence[Control], region: Region) -> Figure:
     return fig
 
 
+IN_WORKER = ("fig3_joint_space_3d", "fig4_orthogonal_views", "fig2_path")  # about half the work
 FIGURES: dict[str, Callable[[Sequence[Control], Region], Figure]] = {
     "fig2_path": _fig2,
     "fig3_joint_space_3d": joint_space_3d,
