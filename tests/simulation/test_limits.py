@@ -56,6 +56,23 @@ def reference(cycles: int):  # type: ignore[no-untyped-def]
     return sol.sol, qdot, period
 
 
+def sampled_speeds(t: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """``q̇ = Jᵀ (J Jᵀ)⁻¹ ẋ(t)`` of :func:`reference` at many samples at once."""
+    p0 = tip(Q0)
+    radius = float(np.linalg.norm(p0 - CENTER))
+    u = (p0 - CENTER) / radius
+    v = np.array([-u[1], u[0]])
+    xdot = -np.sin(t / radius)[:, None] * u + np.cos(t / radius)[:, None] * v
+    angles = np.cumsum(Q, axis=1)
+    xs, ys = LENGTHS * np.cos(angles), LENGTHS * np.sin(angles)
+    J = np.stack(
+        [-np.cumsum(ys[:, ::-1], axis=1)[:, ::-1], np.cumsum(xs[:, ::-1], axis=1)[:, ::-1]],
+        axis=1,
+    )
+    y = np.linalg.solve(J @ np.swapaxes(J, 1, 2), xdot[..., None])
+    return np.asarray((np.swapaxes(J, 1, 2) @ y)[..., 0])
+
+
 def arm() -> PlanarChain:
     return PlanarChain("RRR", LENGTHS.tolist()).with_limits(POSITION, VELOCITY)
 
@@ -99,7 +116,10 @@ def test_velocity_crossing_matches_dense_sampling_of_a_reference() -> None:
     assert (hit.joint, hit.kind, hit.cycle) == ("q3", "velocity", 1)
     trajectory, qdot, period = reference(1)
     t = np.arange(0.0, period, STEP)
-    speeds = np.array([qdot(s, q) for s, q in zip(t, trajectory(t).T, strict=True)])
+    speeds = sampled_speeds(t, trajectory(t).T)
+    some = slice(None, None, 5000)
+    looped = [qdot(s, q) for s, q in zip(t[some], trajectory(t[some]).T, strict=True)]
+    np.testing.assert_allclose(speeds[some], looped, rtol=0, atol=1e-12)
     k = first_sample(np.abs(speeds[:, 2]) > 0.65)
     assert t[k - 1] <= hit.time_s <= t[k]
     assert hit.bound == ("upper" if speeds[k, 2] > 0 else "lower")
