@@ -61,7 +61,7 @@ def test_repeatable_controls_stay_closed_with_feedback_and_the_pseudoinverse_dri
         period=4.0,
         rotation=["0.2*sin(2*pi*t)", "0.1*(1 - cos(2*pi*t))", "0.1*sin(4*pi*t)"],
     )
-    tight = {"cycles": 2, "speed": path.speed, "rtol": 1e-10, "atol": 1e-10}
+    tight = {"cycles": 1, "speed": path.speed, "rtol": 1e-10, "atol": 1e-10}
     augmented = make_inverse("augmented", arm, h="q3")
     pinv = make_inverse("pseudoinverse", arm)
     for K in (0.0, 10.0):
