@@ -16,6 +16,9 @@ LANES = 128  # starts per chunk: long lane loops amortise their setup
 FASTMATH = {"contract"}  # FMA contraction only: no reassociation, results stay per-lane exact
 L = np.uint64(LANES)
 U = numba.uint64
+# False as numba types a run-time flag (bool, not Literal[bool]): a kernel called with it
+# and with a computed flag compiles once, not once per literal value
+UNWEIGHTED = np.bool_(False)
 Array = NDArray[np.float64]  # a kernel's flat float64 scratch or input array
 Ints = NDArray[np.int64]  # a kernel's int64 array (packed model, steps, statuses)
 
@@ -28,9 +31,15 @@ class JitOptions(TypedDict, total=False):
     error_model: Literal["python", "numpy"]
     nogil: bool
     boundscheck: bool
+    no_cpython_wrapper: bool
+    no_cfunc_wrapper: bool
 
 
 JIT: JitOptions = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
+# for a kernel that only other kernels call: numba makes no Python entry point for it
+# (the wrapper that boxes and unboxes a Params or Workspace of 20-odd arrays compiles
+# for about half a second per function)
+INNER: JitOptions = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
 
 
 @numba.njit(inline="always", cache=True)

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from repik.fast._lanes import JIT, Array, Ints, L, at, fill
+from repik.fast._lanes import JIT, UNWEIGHTED, Array, Ints, L, U, at, fill
 from repik.fast._unrolled import ldlt6, solve6
 
 FIXED = 6  # the pose task: its LDLᵀ is straight-line code (:mod:`._unrolled`)
@@ -110,7 +110,7 @@ def factor_pinv(
             ii = at(i * m + i)
             for lane in range(L):
                 LB[L + lane] += A[ii + lane]
-    _ldlt(A, D, LI, m, LB, 0)
+    _ldlt(A, D, LI, m, LB, U(0))  # U(…): a run-time slot, one specialisation of _ldlt
     for lane in range(L):
         LB[lane] = lam_w / (LB[L + lane] * LB[lane])
         LB[L + lane] = np.inf
@@ -279,7 +279,7 @@ def factor_augmented(
         y = W[at(1 + m) : at(1 + 2 * m)]
         times_J(JF, rows, n, v, x)
         solve_spd(LI, D, m, x, y, p)  # p as workspace, overwritten next
-        times_B(JF, rows, n, JF, False, y, p)
+        times_B(JF, rows, n, JF, UNWEIGHTED, y, p)
         for j in range(n):
             vj = at(j)
             for lane in range(L):
@@ -292,7 +292,7 @@ def factor_augmented(
                 a, b = at(c * n + j), at(d * n + j)
                 for lane in range(L):
                     G[g + lane] += V[a + lane] * PV[b + lane]  # V̂ᵀ P V̂, see below
-    _ldlt(G, DG, LG, r, LB, 1)
+    _ldlt(G, DG, LG, r, LB, U(1))
     o = at(1)
     for lane in range(L):
         LB[o + lane] = 1.0 / LB[o + lane]

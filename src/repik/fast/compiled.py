@@ -34,7 +34,7 @@ from repik.fast._drivers import explicit_rk as batch_explicit_rk
 from repik.fast._drivers import matrices as batch_matrices
 from repik.fast._drivers import velocities as batch_velocities
 from repik.fast._drivers import velocity as chunk_velocity
-from repik.fast._engine import unpack, workspace_size
+from repik.fast._drivers import workspace_floats
 from repik.fast._pack import Field, pack
 from repik.fast._single import size as single_size
 from repik.fast._single import velocity as single_velocity
@@ -190,7 +190,7 @@ class CompiledInverse:
                 f"got {q.shape} and {xdot.shape}"
             )
         if self._buf is None:  # near-singular or not finite: the chunk kernel decides exactly
-            self._buf = np.zeros(int(workspace_size(unpack(self._F, self._I))))  # JF padding: 0
+            self._buf = np.zeros(workspace_floats(self._F, self._I))  # JF padding: 0
         q, xdot = _vector(q, "q"), _vector(xdot, "xdot")  # one layout: no kernel variants
         for value, name in ((q, "q"), (xdot, "xdot")):
             as_float_array(value, name)  # the fast path's NaN test also sends NaN input here
