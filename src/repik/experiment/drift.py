@@ -68,6 +68,7 @@ from repik.experiment.drift_chunk import (
 from repik.experiment.fields import plain
 from repik.experiment.robots import joint_limits
 from repik.experiment.spec import Experiment
+from repik.fast import BATCH_KERNELS, compiled, load_batch_kernels
 from repik.files import FileReadError, read_input
 from repik.limits import MAX_DRIFT_WORK, require_memory
 from repik.simulation.batch import integrate_batch
@@ -291,11 +292,8 @@ def drift_map(
     else:
         q, valid, residual = samples, np.ones(len(samples), bool), np.zeros(len(samples))
     method, steps = _method(experiment)
-    if backend != "numpy":
-        say(
-            "integrating with the compiled kernels: the first drift map after installing "
-            "repik compiles them (about a minute, once); later runs load them from the cache"
-        )
+    if backend != "numpy" and dispatch is None:  # (a cluster's workers load their own)
+        _load_kernels(chosen, say)
     for control in chosen:
         if control.feedback:
             say(
@@ -330,6 +328,17 @@ def drift_map(
         time.perf_counter() - clock,
         sink.location,
     )
+
+
+def _load_kernels(controls: Sequence[ControlSpec], say: Callable[[str], None]) -> None:
+    """Load (on first use, compile) the batch kernels before the first control's blocks,
+    saying so: the wait is then reported as what it is."""
+    for control in controls:
+        if compiled(control.inverse) is not None:
+            say(BATCH_KERNELS)
+            seconds = load_batch_kernels(control.inverse)
+            say(f"compiled batch kernels ready ({seconds:.1f} s)")
+            return
 
 
 def load_starts(file: str | os.PathLike[str], n: int) -> FloatArray:

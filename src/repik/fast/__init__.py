@@ -14,6 +14,11 @@ from repik.fast._cache import drop_stale_caches
 
 drop_stale_caches(Path(__file__).parent)  # before any kernel is loaded from the cache
 
-from repik.fast.compiled import CompiledInverse, compiled  # noqa: E402
+from repik.fast.compiled import (  # noqa: E402
+    BATCH_KERNELS,
+    CompiledInverse,
+    compiled,
+    load_batch_kernels,
+)
 
-__all__ = ["CompiledInverse", "compiled"]
+__all__ = ["BATCH_KERNELS", "CompiledInverse", "compiled", "load_batch_kernels"]

@@ -25,7 +25,7 @@ import numpy as np
 
 from repik.fast._engine import Params, Workspace, apply, carve, evaluate, unpack, workspace_size
 from repik.fast._kinematics import shifted_angles
-from repik.fast._lanes import INNER, LANES, Array, Ints, JitOptions, at, fill
+from repik.fast._lanes import LANES, Array, Ints, JitOptions, at, fill, inner
 
 GRAIN_V, GRAIN_M = 8, 4  # chunks per block of velocities and matrices (see spread)
 CHUNK: JitOptions = {"cache": True, "error_model": "numpy", "nogil": True}
@@ -93,7 +93,7 @@ def spread(kernel: Callable[..., object], batch: int, *args: object, grain: int 
         future.result()  # a worker's exception, after all have stopped
 
 
-@numba.njit(cache=True, error_model="numpy", **INNER)
+@inner(cache=True, error_model="numpy")
 def _load(ws: Workspace, Q: Array, lo: int, count: int, n: int) -> None:
     """Lanes ``0 … count−1`` from rows ``lo …`` of ``Q (B, n)``; padding lanes are dead."""
     for lane in range(LANES):
@@ -103,7 +103,7 @@ def _load(ws: Workspace, Q: Array, lo: int, count: int, n: int) -> None:
         ws.AL[lane] = 1.0 if lane < count else 0.0
 
 
-@numba.njit(cache=True, **INNER)
+@inner(cache=True)
 def _chunk_workspace(P: Params) -> Workspace:
     return carve(P, np.zeros(workspace_size(P)))  # zeros: JF's padding joints
 
@@ -111,8 +111,7 @@ def _chunk_workspace(P: Params) -> Workspace:
 @numba.njit(cache=True)
 def workspace_floats(F: Array, I: Ints) -> int:
     """Floats of the chunk workspace of the packed model ``F, I`` (:func:`velocity`'s ``buf``)."""
-    size: int = workspace_size(unpack(F, I))
-    return size
+    return int(workspace_size(unpack(F, I)))
 
 
 def velocities(Q: Array, X: Array, out: Array, F: Array, I: Ints) -> None:

@@ -26,14 +26,13 @@ from __future__ import annotations
 
 from collections import namedtuple
 
-import numba
 import numpy as np
 
 from repik.fast._exact import margin as jacobi_margin
 from repik.fast._exact import solve as jacobi_solve
 from repik.fast._extended import run_tape, stationarity_gradient
 from repik.fast._kinematics import angles, forward, jacobian
-from repik.fast._lanes import INNER, JIT, LANES, Array, Ints, JitOptions, L, at
+from repik.fast._lanes import JIT, LANES, Array, Ints, L, at, inner
 from repik.fast._linalg import (
     GRAM_JOINTS,
     apply_augmented,
@@ -50,8 +49,6 @@ SLACK = 1e3
 EPS = 2.220446049250313e-16
 UNSURE = 3.0  # status of a lane the screen leaves to the exact margin
 
-PART: JitOptions = {**JIT, **INNER}
-SCALAR: JitOptions = {"cache": True, **INNER}
 
 Params = namedtuple(
     "Params",
@@ -63,7 +60,7 @@ Workspace = namedtuple(
 )
 
 
-@numba.njit(**SCALAR)
+@inner(cache=True)
 def unpack(F: Array, I: Ints) -> Params:
     """The :class:`Params` views of the arrays from :func:`repik.fast._pack.pack`."""
     n, m, r = I[0], I[1], I[2]
@@ -111,7 +108,7 @@ def unpack(F: Array, I: Ints) -> Params:
     )
 
 
-@numba.njit(**SCALAR)
+@inner(cache=True)
 def workspace_slots(P: Params) -> tuple[int, ...]:
     """Slots of each :class:`Workspace` array, in order."""
     n, m, r = P.n, P.m, P.r
@@ -143,7 +140,7 @@ def workspace_slots(P: Params) -> tuple[int, ...]:
     )
 
 
-@numba.njit(**SCALAR)
+@inner(cache=True)
 def workspace_size(P: Params) -> np.uint64:
     total = 0
     for s in workspace_slots(P):
@@ -151,7 +148,7 @@ def workspace_size(P: Params) -> np.uint64:
     return total * L
 
 
-@numba.njit(**SCALAR)
+@inner(cache=True)
 def carve(P: Params, buf: Array) -> Workspace:
     """The :class:`Workspace` as consecutive views of the flat ``buf``."""
     s = workspace_slots(P)
@@ -186,7 +183,7 @@ def carve(P: Params, buf: Array) -> Workspace:
     )
 
 
-@numba.njit(inline="always", **PART)
+@inner(inline="always", **JIT)
 def evaluate(P: Params, ws: Workspace, given: bool) -> None:
     """Factor ``G`` at the configurations ``ws.Y`` of the lanes alive in ``ws.AL``;
     set the status ``ws.ST``. ``given``: ``ws.SC`` already holds the sines and cosines
@@ -243,7 +240,7 @@ def evaluate(P: Params, ws: Workspace, given: bool) -> None:
             ws.ST[lane] = 2.0 if exact_margin(P, ws, lane) >= P.tol else 1.0
 
 
-@numba.njit(inline="always", **PART)
+@inner(inline="always", **JIT)
 def apply(P: Params, ws: Workspace, bias: bool) -> None:
     """``ws.QD = G ws.X`` per lane after :func:`evaluate` (NaN where singular), plus with
     ``bias`` the posture task's ``k (I − G_d J)(q_rest − q)``: ``q̇ = G_d (ẋ − k J e) + k e``
@@ -285,7 +282,7 @@ def apply(P: Params, ws: Workspace, bias: bool) -> None:
                 ws.QD[o + lane] += rest - P.gain * ws.Y[o + lane]
 
 
-@numba.njit(**PART)
+@inner(**JIT)
 def _extended_field(P: Params, ws: Workspace) -> None:
     """``ws.V = ∇h`` of the extended Jacobian (:mod:`._extended`) in the live lanes (0 in
     the dead ones, which are never solved): the tape over the lanes in ``ws.FT``, then the
@@ -308,7 +305,7 @@ def _extended_field(P: Params, ws: Workspace) -> None:
         )  # fmt: skip
 
 
-@numba.njit(**PART)
+@inner(**JIT)
 def _rest_offset(P: Params, ws: Workspace, out: Array) -> None:
     """``out (n slots) = q_rest − q`` for the lanes' ``q = ws.Y``."""
     for j in range(P.n):
@@ -317,7 +314,7 @@ def _rest_offset(P: Params, ws: Workspace, out: Array) -> None:
             out[o + lane] = rest - ws.Y[o + lane]
 
 
-@numba.njit(**SCALAR)
+@inner(cache=True)
 def _lane_jacobian(P: Params, ws: Workspace, lane: int) -> Array:
     """``J`` of one lane, or for damped least squares ``J_λ = [J  λI]`` (m × (n + m))."""
     damped = P.damping2 > 0.0
@@ -330,7 +327,7 @@ def _lane_jacobian(P: Params, ws: Workspace, lane: int) -> Array:
     return J
 
 
-@numba.njit(**SCALAR)
+@inner(cache=True)
 def _lane_gradients(P: Params, ws: Workspace, lane: int) -> Array:
     Vh = np.empty((P.n, P.r))
     for c in range(P.r):
@@ -339,7 +336,7 @@ def _lane_gradients(P: Params, ws: Workspace, lane: int) -> Array:
     return Vh
 
 
-@numba.njit(**SCALAR)
+@inner(cache=True)
 def exact_margin(P: Params, ws: Workspace, lane: int) -> float:
     """repik's margin at one lane (:func:`._exact.margin`); −1 when a value is not finite."""
     J = _lane_jacobian(P, ws, lane)
@@ -353,7 +350,7 @@ def exact_margin(P: Params, ws: Workspace, lane: int) -> float:
     return jacobi_margin(J, Vh)
 
 
-@numba.njit(**SCALAR)
+@inner(cache=True)
 def _exact_solve(P: Params, ws: Workspace, lane: int) -> None:
     """``q̇`` at one lane by :func:`._exact.solve`."""
     x = np.empty(P.m)

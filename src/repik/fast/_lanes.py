@@ -6,7 +6,8 @@ the affine addresses from LLVM and stop the lane loops from vectorising).
 
 from __future__ import annotations
 
-from typing import Literal, TypedDict
+from collections.abc import Callable
+from typing import Any, Literal, TypedDict, TypeVar, cast
 
 import numba
 import numpy as np
@@ -18,7 +19,7 @@ L = np.uint64(LANES)
 U = numba.uint64
 # False as numba types a run-time flag (bool, not Literal[bool]): a kernel called with it
 # and with a computed flag compiles once, not once per literal value
-UNWEIGHTED = np.bool_(False)
+UNWEIGHTED = cast(bool, np.bool_(False))
 Array = NDArray[np.float64]  # a kernel's flat float64 scratch or input array
 Ints = NDArray[np.int64]  # a kernel's int64 array (packed model, steps, statuses)
 
@@ -31,15 +32,26 @@ class JitOptions(TypedDict, total=False):
     error_model: Literal["python", "numpy"]
     nogil: bool
     boundscheck: bool
-    no_cpython_wrapper: bool
-    no_cfunc_wrapper: bool
 
 
 JIT: JitOptions = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
 # for a kernel that only other kernels call: numba makes no Python entry point for it
 # (the wrapper that boxes and unboxes a Params or Workspace of 20-odd arrays compiles
 # for about half a second per function)
-INNER: JitOptions = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
+INNER: dict[str, bool] = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
+_F = TypeVar("_F", bound=Callable[..., object])
+
+
+def inner(**options: Any) -> Callable[[_F], _F]:
+    """``numba.njit(**options)`` for a kernel that only other kernels call (:data:`INNER`;
+    numba's type stubs do not declare these options)."""
+
+    def decorate(function: _F) -> _F:
+        jit: Any = numba.njit  # (untyped here: its stubs lack the two options)
+        made: _F = jit(**INNER, **options)(function)
+        return made
+
+    return decorate
 
 
 @numba.njit(inline="always", cache=True)

@@ -110,7 +110,7 @@ def factor_pinv(
             ii = at(i * m + i)
             for lane in range(L):
                 LB[L + lane] += A[ii + lane]
-    _ldlt(A, D, LI, m, LB, U(0))  # U(…): a run-time slot, one specialisation of _ldlt
+    _ldlt(A, D, LI, m, LB, int(U(0)))  # a run-time slot: one specialisation of _ldlt
     for lane in range(L):
         LB[lane] = lam_w / (LB[L + lane] * LB[lane])
         LB[L + lane] = np.inf
@@ -292,7 +292,7 @@ def factor_augmented(
                 a, b = at(c * n + j), at(d * n + j)
                 for lane in range(L):
                     G[g + lane] += V[a + lane] * PV[b + lane]  # V̂ᵀ P V̂, see below
-    _ldlt(G, DG, LG, r, LB, U(1))
+    _ldlt(G, DG, LG, r, LB, int(U(1)))
     o = at(1)
     for lane in range(L):
         LB[o + lane] = 1.0 / LB[o + lane]

@@ -22,6 +22,7 @@ the batched methods and a :class:`~repik.errors.SingularityError` in :meth:`velo
 from __future__ import annotations
 
 import functools
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -50,9 +51,15 @@ from repik.inverses.posture import PostureInverse
 from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
 
 F64 = np.dtype(np.float64)
+FIRST_COMPILE = "about 40 s of CPU"  # benchmarks/first_use.py, a 2-core machine: see the README
 LOADING = (
-    "loading the compiled kernels: once per process, a few seconds; the first use after "
-    "installing or upgrading repik compiles them into the cache instead (about a minute, once)"
+    "loading the compiled kernels: once per process, about a second; the first use after "
+    f"installing or upgrading repik compiles them into numba's cache instead ({FIRST_COMPILE})"
+)
+BATCH_KERNELS = (
+    "loading the compiled batch kernels (Runge–Kutta steps and velocities); the first run "
+    f"after installing or upgrading repik compiles them into numba's cache ({FIRST_COMPILE}, "
+    "once), later runs load them in about a second"
 )
 _loaded = [False]  # whether this process has built a CompiledInverse (its kernels loaded)
 
@@ -75,6 +82,23 @@ def compiled(
     made = _compiled(inverse, model)
     _loaded[0] = _loaded[0] or made is not None
     return made
+
+
+def load_batch_kernels(inverse: GeneralizedInverse) -> float | None:
+    """Load into this process the kernel that :meth:`CompiledInverse.explicit_rk` and
+    :meth:`CompiledInverse.velocities` run for ``inverse``, compiling it first where
+    numba's cache does not hold it (one call of each on no starts); the seconds it took,
+    or ``None`` where ``inverse`` has no compiled form. Later calls in the process cost
+    nothing. :data:`BATCH_KERNELS` says it in a line."""
+    made = compiled(inverse)
+    if made is None:
+        return None
+    clock = time.perf_counter()
+    none = np.empty((0, made.n))
+    step = np.zeros((1, 1))
+    made.explicit_rk(none, np.zeros((1, 1, made.m)), np.ones(1), step, np.ones(1), [0])
+    made.velocities(none, np.zeros(made.m))
+    return time.perf_counter() - clock
 
 
 def _compiled(inverse: GeneralizedInverse, model: ChainModel) -> CompiledInverse | None:
