@@ -128,7 +128,8 @@ def main(argv: list[str] | None = None) -> None:
     t_pin = timed(lambda: [pinocchio_rk4(q, xdot, h, pin_setup) for q in sub], 1)
     per_pin = np.median(t_pin) / sub.shape[0]
     print(f"  Pinocchio loop, pinv: {per_pin * 1e3:.1f} ms per start ({sub.shape[0]} starts)")
-    whole_process(args.starts, args.steps, args.command_repeats, per_pin)
+    if args.command_repeats > 0:  # 0: the kernels alone
+        whole_process(args.starts, args.steps, args.command_repeats, per_pin)
     if args.whole_only:
         return
     reference = np.array([pinocchio_rk4(q, xdot, h, pin_setup) for q in sub[:3]])

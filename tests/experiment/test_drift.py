@@ -4,6 +4,7 @@ pose, relative paths, the results and arrays, the figures, and their input check
 from __future__ import annotations
 
 import json
+import re
 import tomllib
 from pathlib import Path
 
@@ -251,3 +252,18 @@ def test_the_drift_per_cycle_shows_every_cycle(projected) -> None:  # type: igno
         ends, starts = control.end_of_cycle[done], projected.starts[done]  # (N, 3, n), (N, n)
         drift = np.linalg.norm(ends - starts[:, None], axis=-1)
         np.testing.assert_allclose(line.get_ydata(), np.maximum(np.median(drift, 0), 1e-16))
+
+
+def test_a_compiled_drift_map_says_it_loads_the_kernels_before_the_first_control() -> None:
+    """The wait for the batch kernels (their compile on first use) is said as what it is,
+    before the first control's blocks; the NumPy backend has no such wait."""
+    from repik.fast import BATCH_KERNELS
+
+    said: list[str] = []
+    drift_map(three_link(), count=3, seed=1, half_width=0.1, progress=said.append)
+    first = next(i for i, line in enumerate(said) if line.startswith("pinv: integrating"))
+    assert said.index(BATCH_KERNELS) == first - 2
+    assert re.fullmatch(r"compiled batch kernels ready \(\d+\.\d s\)", said[first - 1])
+    said.clear()
+    drift_map(three_link(), count=3, seed=1, half_width=0.1, backend="numpy", progress=said.append)
+    assert BATCH_KERNELS not in said and not any("kernels ready" in line for line in said)

@@ -595,3 +595,27 @@ def test_same_kernel_only_for_the_same_map() -> None:
     q = START + np.random.default_rng(5).uniform(-0.2, 0.2, (9, arm.n))
     xdot = np.random.default_rng(6).standard_normal((9, arm.m))
     assert a.velocities(q, xdot).tobytes() == b.velocities(q, xdot).tobytes()
+
+
+def test_load_batch_kernels_leaves_the_batch_methods_nothing_to_compile() -> None:
+    """``load_batch_kernels`` loads (or compiles) what ``explicit_rk`` and ``velocities``
+    run, on no starts: afterwards neither call compiles anything (numba reports no
+    compile event), bounds or not; an inverse without a compiled form gives ``None``."""
+    from numba.core import event
+
+    from repik.fast import load_batch_kernels
+
+    arm = PlanarChain("RRR", [1.0, 0.8, 0.6])
+    seconds = load_batch_kernels(Pseudoinverse(arm))
+    assert seconds is not None and seconds >= 0.0
+    c = compiled(AugmentedInverse(arm, gradient=np.eye(3)[2:] + 0.1))
+    assert c is not None
+    q = np.array([[0.3, 0.5, -0.4], [0.1, -0.2, 0.7]])
+    xdot, h = np.zeros((2, 4, 2)), np.full(2, 1e-3)
+    xdot[..., 0] = 0.1
+    with event.install_recorder("numba:compile") as recorder:
+        c.explicit_rk(q, xdot, h, RK4_A, RK4_B, np.array([1]), bounds=np.array([[-3.0, 3.0]] * 3))
+        c.explicit_rk(q, xdot, h, RK4_A, RK4_B, np.array([0, 1]))
+        assert np.isfinite(c.velocities(q, np.ones(2))).all()
+    assert recorder.buffer == []
+    assert load_batch_kernels(AugmentedInverse(arm, h="q3**2")) is None

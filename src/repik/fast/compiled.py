@@ -51,15 +51,15 @@ from repik.inverses.posture import PostureInverse
 from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
 
 F64 = np.dtype(np.float64)
-FIRST_COMPILE = "about 40 s of CPU"  # benchmarks/first_use.py, a 2-core machine: see the README
+FIRST_COMPILE = "about 55 s on a loaded 2-core machine"  # benchmarks/README.md, first use
 LOADING = (
-    "loading the compiled kernels: once per process, about a second; the first use after "
+    "loading the compiled kernels: once per process, a second or two; the first use after "
     f"installing or upgrading repik compiles them into numba's cache instead ({FIRST_COMPILE})"
 )
 BATCH_KERNELS = (
-    "loading the compiled batch kernels (Runge–Kutta steps and velocities); the first run "
-    f"after installing or upgrading repik compiles them into numba's cache ({FIRST_COMPILE}, "
-    "once), later runs load them in about a second"
+    "loading the compiled batch kernels (Runge–Kutta steps and velocities, about 40 "
+    "functions); on the first run after installing or upgrading repik, numba compiles them "
+    f"into its cache first ({FIRST_COMPILE})"
 )
 _loaded = [False]  # whether this process has built a CompiledInverse (its kernels loaded)
 
