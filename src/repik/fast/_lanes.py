@@ -36,8 +36,8 @@ class JitOptions(TypedDict, total=False):
 
 JIT: JitOptions = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
 # for a kernel that only other kernels call: numba makes no Python entry point for it
-# (the wrapper that boxes and unboxes a Params or Workspace of 20-odd arrays compiles
-# for about half a second per function)
+# (the wrapper that boxes and unboxes a Params or Workspace of 20-odd arrays is a large
+# part of such a kernel's compile: benchmarks/README.md, "First use after installing")
 INNER: dict[str, bool] = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
 _F = TypeVar("_F", bound=Callable[..., object])
 
