@@ -22,6 +22,7 @@ the batched methods and a :class:`~repik.errors.SingularityError` in :meth:`velo
 from __future__ import annotations
 
 import functools
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -34,7 +35,7 @@ from repik.fast._drivers import explicit_rk as batch_explicit_rk
 from repik.fast._drivers import matrices as batch_matrices
 from repik.fast._drivers import velocities as batch_velocities
 from repik.fast._drivers import velocity as chunk_velocity
-from repik.fast._engine import unpack, workspace_size
+from repik.fast._drivers import workspace_floats
 from repik.fast._pack import Field, pack
 from repik.fast._single import size as single_size
 from repik.fast._single import velocity as single_velocity
@@ -50,9 +51,15 @@ from repik.inverses.posture import PostureInverse
 from repik.inverses.pseudoinverse import Pseudoinverse, WeightedPseudoinverse
 
 F64 = np.dtype(np.float64)
+FIRST_COMPILE = "about 55 s on a loaded 2-core machine"  # benchmarks/README.md, first use
 LOADING = (
-    "loading the compiled kernels: once per process, a few seconds; the first use after "
-    "installing or upgrading repik compiles them into the cache instead (about a minute, once)"
+    "loading the compiled kernels: once per process, a second or two; the first use after "
+    f"installing or upgrading repik compiles them into numba's cache instead ({FIRST_COMPILE})"
+)
+BATCH_KERNELS = (
+    "loading the compiled batch kernels (Runge–Kutta steps and velocities, about 40 "
+    "functions); on the first run after installing or upgrading repik, numba compiles them "
+    f"into its cache first ({FIRST_COMPILE})"
 )
 _loaded = [False]  # whether this process has built a CompiledInverse (its kernels loaded)
 
@@ -75,6 +82,23 @@ def compiled(
     made = _compiled(inverse, model)
     _loaded[0] = _loaded[0] or made is not None
     return made
+
+
+def load_batch_kernels(inverse: GeneralizedInverse) -> float | None:
+    """Load into this process the kernel that :meth:`CompiledInverse.explicit_rk` and
+    :meth:`CompiledInverse.velocities` run for ``inverse``, compiling it first where
+    numba's cache does not hold it (one call of each on no starts); the seconds it took,
+    or ``None`` where ``inverse`` has no compiled form. Later calls in the process cost
+    nothing. :data:`BATCH_KERNELS` says it in a line."""
+    made = compiled(inverse)
+    if made is None:
+        return None
+    clock = time.perf_counter()
+    none = np.empty((0, made.n))
+    step = np.zeros((1, 1))
+    made.explicit_rk(none, np.zeros((1, 1, made.m)), np.ones(1), step, np.ones(1), [0])
+    made.velocities(none, np.zeros(made.m))
+    return time.perf_counter() - clock
 
 
 def _compiled(inverse: GeneralizedInverse, model: ChainModel) -> CompiledInverse | None:
@@ -190,7 +214,7 @@ class CompiledInverse:
                 f"got {q.shape} and {xdot.shape}"
             )
         if self._buf is None:  # near-singular or not finite: the chunk kernel decides exactly
-            self._buf = np.zeros(int(workspace_size(unpack(self._F, self._I))))  # JF padding: 0
+            self._buf = np.zeros(workspace_floats(self._F, self._I))  # JF padding: 0
         q, xdot = _vector(q, "q"), _vector(xdot, "xdot")  # one layout: no kernel variants
         for value, name in ((q, "q"), (xdot, "xdot")):
             as_float_array(value, name)  # the fast path's NaN test also sends NaN input here
