@@ -24,7 +24,7 @@ from scipy.optimize import brentq
 
 from c_build import FLAGS, batch, build, compiler, cplusplus, write
 from repik.cli import main
-from repik.errors import AlgorithmicSingularityError, KinematicSingularityError
+from repik.errors import AlgorithmicSingularityError, InputError, KinematicSingularityError
 from repik.experiment import load_experiment
 from repik.export import ExportedC, Provenance, export_c, refusal
 from repik.fast.compiled import unsupported
@@ -301,9 +301,9 @@ def test_an_unprintable_objective_is_refused_in_one_line(
     assert why is not None and "\n" not in why
     assert why.startswith("C export of the extended Jacobian with the objective ")
     assert "C99 printer cannot print" in why and "besselj" in why
-    # |q1|: its Hessian holds DiracDelta(q1), which has no C99 form either
-    absolute = refusal(ExtendedJacobianInverse(PLANAR, "abs(q1) + q2**2"))
-    assert absolute is not None and "cannot print 2*DiracDelta(q1)" in absolute
+    # |q1|: its Hessian holds DiracDelta(q1); the inverse itself refuses such an objective
+    with pytest.raises(InputError, match=r"not twice differentiable .*DiracDelta\(q1\)"):
+        ExtendedJacobianInverse(PLANAR, "abs(q1) + q2**2")
     # the CLI's handling of it: one line, exit 2, nothing written. (The experiment
     # grammar's functions all print; an objective with abs() fails earlier, at load.)
     monkeypatch.setattr(
