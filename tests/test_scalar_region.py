@@ -50,6 +50,18 @@ def test_a_hessian_with_a_dirac_delta_is_refused_in_one_line() -> None:
     assert "DiracDelta(q1 - 1/2)" in h.not_twice_differentiable
     with pytest.raises(InputError, match=r"not twice differentiable \(its second derivatives"):
         h.hessian(q)
+    for text in ("abs(q1*q2)", "abs(2*q1 + q2)*q2", "abs(sin(q1))"):  # a delta that stays
+        assert "DiracDelta" in ScalarFunction(text, 2).not_twice_differentiable, text
+    # |q1|³ and |q1 − q2|³ are twice differentiable: their deltas' factors vanish where
+    # the deltas sit, and the Hessian is the gradient's central difference
+    for text in ("abs(q1)**3 + q2**2", "abs(q1 - q2)**3"):
+        f = ScalarFunction(text, 2)
+        assert f.not_twice_differentiable == "", text
+        h = 1e-6
+        fd = np.stack(
+            [(f.gradient(q + h * e) - f.gradient(q - h * e)) / (2 * h) for e in np.eye(2)], axis=-1
+        )
+        np.testing.assert_allclose(f.hessian(q), fd, rtol=0, atol=1e-8)
     smooth = ScalarFunction("sqrt(1 + q1**2) + q2**2", 2)
     assert smooth.not_twice_differentiable == ""
     np.testing.assert_allclose(smooth.hessian(q)[:, 0, 0], (1 + q[:, 0] ** 2) ** -1.5)

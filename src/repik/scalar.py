@@ -87,8 +87,11 @@ class ScalarFunction:
 
     @cached_property
     def hessian_expr(self) -> sp.Matrix:
-        """``∇²h`` as an n×n SymPy matrix."""
-        return sp.hessian(self.expr, self.symbols)
+        """``∇²h`` as an n×n SymPy matrix, without the ``DiracDelta`` terms that vanish
+        (``c(q) δ(a(q))`` with ``c = 0`` wherever ``a = 0``, as ``2 q1² δ(q1)`` in the
+        Hessian of ``|q1|³``)."""
+        hessian = sp.hessian(self.expr, self.symbols)
+        return hessian.applyfunc(_without_null_deltas) if hessian.has(sp.DiracDelta) else hessian
 
     @cached_property
     def is_linear(self) -> bool:
@@ -119,7 +122,7 @@ class ScalarFunction:
             return ""
         return (
             f"not twice differentiable (its second derivatives hold {', '.join(deltas)}, "
-            "from abs or sign); write a smooth expression"
+            "from abs or sign, where its argument is 0); write a smooth expression"
         )
 
     def _fn(self, key: str, expr: sp.Expr | sp.Matrix) -> Callable[[FloatArray], FloatArray]:
@@ -129,3 +132,30 @@ class ScalarFunction:
 
     def __str__(self) -> str:
         return str(self.expr)
+
+
+def _without_null_deltas(entry: sp.Expr) -> sp.Expr:
+    """``entry`` less each term ``c(q) δ(a)`` whose ``c`` is 0 on the zero set of ``a``,
+    for ``a = a₁ q_k + a₀`` with a constant ``a₁ ≠ 0`` (``a₀`` free of ``q_k``: the zero
+    set is ``q_k = −a₀/a₁``): the distribution ``c δ(a)`` is then 0. Any other delta
+    stays."""
+    for delta in entry.atoms(sp.DiracDelta):
+        if len(delta.args) != 1:
+            continue  # a derivative of δ
+        slot = sp.Dummy("delta")
+        linear = sp.expand(entry.subs(delta, slot))
+        coefficient = sp.diff(linear, slot)
+        if coefficient.has(slot):
+            continue
+        (argument,) = delta.args
+        for joint in sorted(argument.free_symbols, key=str):
+            if not argument.is_polynomial(joint) or sp.degree(argument, joint) != 1:
+                continue
+            a1 = sp.diff(argument, joint)
+            if not (a1.is_number and a1 != 0):
+                continue  # (q1 q2 is 0 on q2 = 0 too)
+            root = sp.simplify(-(argument - a1 * joint) / a1)
+            if sp.simplify(coefficient.subs(joint, root)) == 0:
+                entry = linear.subs(slot, 0)
+            break
+    return entry
