@@ -167,5 +167,8 @@ def _region_lines(region: Box | Tube) -> list[str]:
         f"  in all, radius rho = [{rho}] (rad, or m for prismatic joints);",
         "  metric: the scaled max-norm distance",
         "  d(q) = min over the segments c(s), s in [0, 1], of max_j |q_j - c(s)_j| / rho_j;",
-        f"  status 3 where d(q) > 1 + {RTOL:g} (repik's Tube.first_exit).",
+        f"  status 3 where d(q) > 1 + {RTOL:g} (repik's Tube.first_exit), decided as repik",
+        "  decides it to the bit when compiled without floating-point contraction",
+        "  (-ffp-contract=off, which gcc's -std=c99 implies); with a*b+c fused into FMA",
+        "  (GNU modes on FMA hardware) points within a rounding of the boundary may differ.",
     ]

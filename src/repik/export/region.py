@@ -25,7 +25,9 @@ than ``T + 10⁻¹² (1 + R + max_j |q_j/ρ_j|)`` from ``q/ρ`` in the max-norm,
 largest ``|a_kj| + |d_kj|``. The distance of a segment is at least its box's, and the
 computed one differs from the exact one by a few units of round-off in
 ``|q/ρ| + |a| + |d|``, far below the slack, so every skipped segment's computed
-distance is above ``T`` and the decision is the one of the full minimum, to the bit.
+distance is above ``T`` and the decision is the one of the full minimum, to the bit,
+where the C compiler does not contract ``e_j − s d_j`` into a fused multiply-add
+(``-ffp-contract=off``, implied by gcc's ``-std=c99``; the header says so).
 The worst case (every box within the slack) is the full ``S (2 + n²)`` candidates; a
 point near the centre line costs the block tests and a few candidates.
 """
