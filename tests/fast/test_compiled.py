@@ -220,6 +220,41 @@ def test_explicit_rk_equals_numpy_rk4(kind: str) -> None:
     assert np.all(singular == -1)
 
 
+@pytest.mark.parametrize("kind", ["pinv", "augmented", "designed"])
+def test_explicit_rk_records_the_first_stages_bit_for_bit(kind: str) -> None:
+    """``first_stage[:, k]`` is ``velocities(q_k, ẋ_k,0)`` to the bit at every step's start
+    state (37 starts: several chunks and a padded one; a singular start's rows from its
+    singular step on are not compared), and the inverse's own ``G ẋ`` to round-off; the
+    states are those of a run that records nothing."""
+    arm = panda()
+    inverse = {
+        "pinv": Pseudoinverse(arm),
+        "augmented": AugmentedInverse(arm, gradient=np.eye(7)[6:] + 0.1),
+        "designed": designed(arm),
+    }[kind]
+    c = compiled(inverse)
+    assert c is not None
+    q0 = START + np.random.default_rng(8).uniform(-0.2, 0.2, (37, 7))
+    q0[5] = 0.0  # the stretched arm: singular at its first step
+    xdot, h = schedule(12)
+    save = np.arange(12)
+    first = np.full((37, 12, 7), -1.0)
+    states, singular = c.explicit_rk(q0, xdot, h, RK4_A, RK4_B, save, first_stage=first)
+    plain, _ = c.explicit_rk(q0, xdot, h, RK4_A, RK4_B, save)
+    np.testing.assert_array_equal(states, plain)
+    assert singular[5] == 0 and np.all(np.delete(singular, 5) == -1)
+    q_k = np.concatenate([q0[:, None], states[:, :-1]], axis=1)  # the state before step k
+    regular = np.delete(np.arange(37), 5)
+    for k in range(12):
+        again = c.velocities(q_k[regular, k], xdot[k, 0])
+        assert np.array_equal(first[regular, k], again)  # bits, not a tolerance
+        reference = inverse.apply(q_k[regular, k], xdot[k, 0])
+        np.testing.assert_allclose(first[regular, k], reference, rtol=TOL, atol=1e-12)
+    assert np.all(np.isnan(first[5, 0]))  # G does not exist there, as velocities says
+    with pytest.raises(InputError, match="first_stage"):
+        c.explicit_rk(q0, xdot, h, RK4_A, RK4_B, save, first_stage=np.zeros((37, 11, 7)))
+
+
 def test_explicit_rk_with_coarse_steps_equals_numpy_rk4() -> None:
     """Steps so long that the stages move the joints past ``SHIFT_MAX`` (the angle-shift
     series gives way to sin/cos for those lanes)."""

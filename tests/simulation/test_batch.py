@@ -304,6 +304,35 @@ def test_the_compiled_kernel_agrees_with_numpy(control: int) -> None:
     np.testing.assert_array_equal(fast.singular, slow.singular)
 
 
+@pytest.mark.parametrize("control", [0, 1])
+def test_a_recorded_compiled_batch_keeps_each_steps_first_stage(control: int) -> None:
+    """``qdot_steps[:, k]`` is ``G(q_steps[:, k]) ẋ + b`` at ``xdot_steps[k]``, the path's
+    ``ẋ`` at the start of step ``k`` (``s`` of the step grid), to the bit of the compiled
+    velocities; the NumPy backend records none; a singular start's rows are NaN."""
+    e = example("panda_circle")
+    inverse = e.controls[control].inverse
+    q = np.concatenate([panda_starts(5), np.zeros((1, 7))])  # the last one stretched
+    kwargs = {"speed": e.speed, "steps_per_cycle": 30, "relative": True, "cycles": 2}
+    batch = integrate_batch(inverse, e.path, q, backend="compiled", record_steps=True, **kwargs)
+    assert batch.qdot_steps is not None and batch.xdot_steps is not None
+    assert batch.q_steps is not None and batch.qdot_steps.shape == (6, 60, 7)
+    grid = step_grid(e.path, 30)
+    xdot = e.path.task_velocity(np.tile(grid.s, 2), e.speed, 6, np.tile(grid.piece, 2))
+    np.testing.assert_array_equal(batch.xdot_steps, xdot)
+    c = compiled(inverse)
+    assert c is not None
+    for k in range(60):
+        again = c.velocities(batch.q_steps[:5, k], batch.xdot_steps[k])
+        assert np.array_equal(batch.qdot_steps[:5, k], again)
+    assert batch.singular.tolist() == [False] * 5 + [True]
+    assert np.all(np.isnan(batch.qdot_steps[5]))
+    slow = integrate_batch(inverse, e.path, q, backend="numpy", record_steps=True, **kwargs)
+    assert slow.qdot_steps is None and slow.xdot_steps is None
+    plain = integrate_batch(inverse, e.path, q, backend="compiled", **kwargs)
+    assert plain.qdot_steps is None
+    np.testing.assert_array_equal(plain.end_of_cycle, batch.end_of_cycle)
+
+
 def test_auto_falls_back_to_numpy_where_repik_fast_has_no_kernel() -> None:
     """A null-space inverse with a callable ``w`` has no compiled form: ``"auto"`` runs it
     in NumPy, ``"compiled"`` refuses it."""

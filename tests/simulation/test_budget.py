@@ -117,9 +117,10 @@ def test_a_run_beyond_the_free_memory_is_refused_before_it_starts(
         "integrate_batch": (
             integrate_batch,
             {"q0s": e.q0[None], "cycles": 10_000, "steps_per_cycle": 1000, "record_steps": True},
-            # 8 B × 10⁷ steps × (2 × 4 stages × 2 + 4) + 10⁷ states × (2 × 8 B × 3 + 3) = 2.1 GB
+            # 8 B × 10⁷ steps × (2 × 4 stages × 2 + 4) + 10⁷ states × (2 × 8 B × 3 + 3)
+            # + 10⁷ first stages × 8 B × 3 = 2.35 GB
             r"integrate_batch: 1 start\(s\) × 10000 cycle\(s\) × 1000 steps_per_cycle with "
-            r"record_steps would need about 2\.0 GiB",
+            r"record_steps would need about 2\.2 GiB",
         ),
     }
     function, kwargs, pattern = calls[front_door]

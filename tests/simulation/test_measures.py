@@ -195,6 +195,42 @@ def test_batched_measures_equal_single_fixed_step_runs() -> None:
         batch_measures(integrate_batch(inverse, square, starts[:1], backend="numpy"))
 
 
+@pytest.mark.parametrize("desired", [None, "weighted"])
+def test_recorded_first_stages_give_the_measures_of_the_evaluated_velocities(
+    desired: str | None,
+) -> None:
+    """A compiled batch's measures from its recorded first stages (``qdot_steps``) equal,
+    bit for bit, those that evaluate every sample's ``G(q) ẋ`` (the batch without them):
+    on the square (piece ends, whose ``ẋ`` is not the next step's), two cycles, a
+    singular start; and they do use the recorded values (altered ones change them)."""
+    import dataclasses
+
+    arm, _, square = rrr()
+    inverse = Pseudoinverse(arm)
+    G_d = None if desired is None else WeightedPseudoinverse(arm, W)
+    starts = Q0_3R + np.array([[0.0, 0.0, 0.0], [0.05, -0.1, 0.07], [0.02, 0.03, -0.04]])
+    starts = np.concatenate([starts, [[0.3, 0.0, 0.0]]])  # stretched: singular
+    batch = integrate_batch(
+        inverse,
+        square,
+        starts,
+        cycles=2,
+        steps_per_cycle=50,
+        backend="compiled",
+        relative=True,
+        record_steps=True,
+    )
+    assert batch.backend == "compiled" and batch.qdot_steps is not None
+    assert batch.singular.tolist() == [False, False, False, True]
+    evaluated = dataclasses.replace(batch, qdot_steps=None, xdot_steps=None)
+    got, want = batch_measures(batch, G_d), batch_measures(evaluated, G_d)
+    for key in ("effort", "excess_effort", "max_joint_speed", "max_tracking_error"):
+        assert np.array_equal(getattr(got, key), getattr(want, key), equal_nan=True), key
+    assert np.isnan(got.effort[3]).all() and np.isfinite(got.effort[:3]).all()
+    altered = dataclasses.replace(batch, qdot_steps=batch.qdot_steps * 1.5)
+    assert np.all(batch_measures(altered, G_d).effort[:3] > 1.5 * got.effort[:3])
+
+
 def test_compiled_tracking_of_a_panda_batch_matches_the_error_written_out() -> None:
     """The compiled tracking error (:mod:`repik.fast.task_error`) of a compiled batch
     against ``x_d`` written out here: the circle ``c + r(cos(s/r) u + sin(s/r) v)``

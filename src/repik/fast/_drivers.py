@@ -199,6 +199,7 @@ def explicit_rk(
     lower: Array,
     upper: Array,
     crossed: Ints,
+    first: Array,
 ) -> None:
     """Explicit Runge–Kutta for ``q̇ = G(q) ẋ + b(q)`` from every row of ``Q0 (B, n)``.
 
@@ -211,9 +212,30 @@ def explicit_rk(
     ``crossed = k`` (rows already ``≥ 0`` are kept; the start runs on). The stages
     after the first take the joints' sines and cosines from the step's start
     (:func:`._kinematics.shifted_angles`).
+
+    Where ``first`` is ``(B, S, n)`` (not size 0), ``first[:, k]`` is the first stage of
+    step ``k``, ``K_0 = G(q_k) XD[k, 0] + b(q_k)`` at the state ``q_k`` before it: the
+    arithmetic of :func:`velocities` on the same bits (NaN lanes where singular; rows of
+    a start after its singular step are left as they are). A size-0 ``first`` records
+    nothing (one run-time test, one compiled kernel for both).
     """
     spread(
-        _rk_chunks, Q0.shape[0], Q0, XD, h, a, b, save, out, singular, F, I, lower, upper, crossed
+        _rk_chunks,
+        Q0.shape[0],
+        Q0,
+        XD,
+        h,
+        a,
+        b,
+        save,
+        out,
+        singular,
+        F,
+        I,
+        lower,
+        upper,
+        crossed,
+        first,
     )
 
 
@@ -232,6 +254,7 @@ def _rk_chunks(
     lower: Array,
     upper: Array,
     crossed: Ints,
+    first: Array,
     start: int,
     stop: int,
 ) -> None:
@@ -242,6 +265,7 @@ def _rk_chunks(
     ws = _chunk_workspace(P)  # one per call: the kernels overwrite all they read
     K = np.empty((stages, n * LANES))
     SCq = np.empty(2 * n * LANES)
+    record = first.size > 0
     for lo in range(start * LANES, min(stop * LANES, Q0.shape[0]), LANES):
         count = min(LANES, Q0.shape[0] - lo)
         _load(ws, Q0, lo, count, n)
@@ -268,6 +292,10 @@ def _rk_chunks(
                 Ki = K[i]
                 for e in range(n * LANES):
                     Ki[e] = ws.QD[e]
+                if record and not later:
+                    for lane in range(count):
+                        for j in range(n):
+                            first[lo + lane, k, j] = ws.QD[at(j) + lane]
                 for lane in range(LANES):  # branch-free: a lane found singular now dies
                     dies = (alive[lane] == 1.0) & (ws.ST[lane] == 1.0)
                     flag[lane] = k if dies else flag[lane]

@@ -272,6 +272,7 @@ class CompiledInverse:
         *,
         bounds: ArrayLike | None = None,
         crossed: NDArray[np.int64] | None = None,
+        first_stage: FloatArray | None = None,
     ) -> tuple[FloatArray, NDArray[np.int64]]:
         """Integrate ``q̇ = G(q) ẋ(t) + b(q)`` by an explicit Runge–Kutta tableau from every start.
 
@@ -282,7 +283,11 @@ class CompiledInverse:
         stage (−1 if none); that start's states from that step on are NaN. With position
         ``bounds (n, 2)`` and ``crossed (B,)`` (int64, ``−1`` where not yet crossed), every
         step is checked, and a live start first beyond a bound after step ``k`` gets
-        ``crossed = k``, as the NumPy kernel does.
+        ``crossed = k``, as the NumPy kernel does. With ``first_stage`` (a C-contiguous
+        float64 ``(B, S, n)`` array), ``first_stage[:, k]`` receives each start's first
+        stage of step ``k``, ``G(q_k) xdot[k, 0] + b(q_k)`` at its state before the step:
+        bit for bit what :meth:`velocities` gives for those ``q_k`` and ``ẋ`` (NaN rows
+        where singular; a start's rows after its singular step are left as they are).
         """
         Q0 = self._batch(q0, "q0", self.n, ndim=2)
         XD = _array(xdot, "xdot", 3)
@@ -314,9 +319,34 @@ class CompiledInverse:
             crossed = np.full(Q0.shape[0], -1, dtype=np.int64)
         elif crossed.shape != (Q0.shape[0],) or crossed.dtype != np.int64:
             raise InputError(f"crossed must be an int64 array of shape ({Q0.shape[0]},)")
+        if first_stage is None:
+            first_stage = np.empty((0, 0, self.n))  # records nothing (the same kernel)
+        elif (
+            first_stage.shape != (Q0.shape[0], S, self.n)
+            or first_stage.dtype != np.float64
+            or not first_stage.flags.c_contiguous
+            or not first_stage.flags.writeable
+        ):
+            raise InputError(
+                f"first_stage must be a writeable C-contiguous float64 array of shape "
+                f"({Q0.shape[0]}, {S}, {self.n})"
+            )
         Q0, XD, H, A, B_, K, lower, upper = map(_input, (Q0, XD, H, A, B_, K, lower, upper))
         batch_explicit_rk(
-            Q0, XD, H, A, B_, K, states, singular, self._F, self._I, lower, upper, crossed
+            Q0,
+            XD,
+            H,
+            A,
+            B_,
+            K,
+            states,
+            singular,
+            self._F,
+            self._I,
+            lower,
+            upper,
+            crossed,
+            first_stage,
         )
         return states, singular
 

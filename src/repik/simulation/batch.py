@@ -95,6 +95,12 @@ class BatchResult:
     q_steps: FloatArray | None  # (B, cycles·steps_per_cycle + 1, n) with record_steps
     limit_step: NDArray[np.int64] | None = None  # (B,) first step beyond a position limit,
     # counted from 0 over all cycles, −1 if none; None for an arm without position limits
+    qdot_steps: FloatArray | None = None  # (B, S, n) with record_steps on the compiled
+    # backend (S = cycles·steps_per_cycle): the kernel's first stage of step k,
+    # G(q_steps[:, k]) xdot_steps[k] + b, the bits of CompiledInverse.velocities there;
+    # NaN for a start's rows from its stop on and for every row of a start the NumPy
+    # kernel reran (a singular one). None otherwise.
+    xdot_steps: FloatArray | None = None  # (S, m) the ẋ of qdot_steps' first stages
 
     @property
     def limit_cycle(self) -> NDArray[np.int64] | None:
@@ -194,12 +200,14 @@ def integrate_batch(
     else a :class:`~repik.errors.PathError` naming it; with ``relative`` each start
     follows the path translated to its own tip instead (``ẋ`` is the same, so only
     the check differs). ``record_steps`` keeps the state after every step in
-    ``q_steps``. Singular starts are flagged, not raised (see :class:`BatchResult`);
-    so is a start whose state at the end of a cycle is more than ``track_tol`` off its
-    task value ``f(q0)``, where the path closes (its fixed steps have lost the path:
-    they jumped a singularity between two margin checks, or are far too coarse). An
-    inexact inverse (``exact = False``, damped least squares) lags the path by design
-    and has no singularity to jump, so it is never flagged for that.
+    ``q_steps`` and, on the compiled backend, the first stage of every step in
+    ``qdot_steps`` (see :class:`BatchResult`). Singular starts are flagged, not raised
+    (see :class:`BatchResult`); so is a start whose state at the end of a cycle is more
+    than ``track_tol`` off its task value ``f(q0)``, where the path closes (its fixed
+    steps have lost the path: they jumped a singularity between two margin checks, or
+    are far too coarse). An inexact inverse (``exact = False``, damped least squares)
+    lags the path by design and has no singularity to jump, so it is never flagged for
+    that.
 
     ``B`` ≤ :data:`~repik.limits.MAX_STARTS`, ``cycles`` ≤ :data:`~repik.limits.MAX_CYCLES`,
     ``steps_per_cycle`` ≤ :data:`~repik.limits.MAX_STEPS_PER_CYCLE`; a batch whose arrays
@@ -225,11 +233,13 @@ def integrate_batch(
     limits = arm.limits
     bounds = limits.position if limits.has_position else None
     crossed = np.full(len(q0), -1, dtype=np.int64)
-    name, kernel = _kernel(inverse, backend, bounds, crossed)
     xdot, h = _task_velocities(inverse, path, grid, tableau, speed, n_cycles)
+    name, kernel = _kernel(inverse, backend, bounds, crossed)
+    record_rates = record_steps and name == "compiled"
+    rates = np.empty((len(q0), len(h), arm.n)) if record_rates else None
     ends = np.arange(1, n_cycles + 1) * per - 1  # the last step of each cycle
     save = np.arange(len(h)) if record_steps else ends
-    states, stop = kernel(q0, xdot, h, tableau.a, tableau.b, save.astype(np.int64))
+    states, stop = kernel(q0, xdot, h, tableau.a, tableau.b, save.astype(np.int64), rates=rates)
     states = np.array(states, dtype=np.float64)
     stop = np.array(stop, dtype=np.int64)
     if name == "compiled" and np.any(stop >= 0):
@@ -241,6 +251,8 @@ def integrate_batch(
             inverse, q0[redo], xdot, h, tableau.a, tableau.b, save.astype(np.int64)
         )
         states[redo], stop[redo] = again[0], again[1]
+        if rates is not None:
+            rates[redo] = np.nan  # the NumPy kernel's states, not the recorded ones
     q_final = states[:, -1].copy()
     at_ends = np.flatnonzero(np.isin(save, ends))  # the saved entries at the cycle ends
     lost, gap = _lost_track(
@@ -250,6 +262,8 @@ def integrate_batch(
         stop[i] = lost[i] * per
         q_final[i] = q0[i] if lost[i] == 0 else states[i, at_ends[lost[i] - 1]]
     states[(stop[:, None] >= 0) & (save[None, :] >= stop[:, None])] = np.nan
+    if rates is not None:
+        rates[(stop[:, None] >= 0) & (np.arange(len(h))[None, :] >= stop[:, None])] = np.nan
     s_steps = (np.arange(n_cycles)[:, None] * path.length + grid.s[None, :]).ravel()
     s_stop = np.where(stop >= 0, s_steps[np.maximum(stop, 0)], np.nan)
     errors = tuple(
@@ -277,6 +291,8 @@ def integrate_batch(
         errors,
         q_steps,
         None if bounds is None else crossed,
+        rates,
+        None if rates is None else np.ascontiguousarray(xdot[:, 0]),
     )
 
 
@@ -353,16 +369,22 @@ def _kernel(
     bounds: FloatArray | None = None,
     crossed: NDArray[np.int64] | None = None,
 ) -> tuple[str, Kernel]:
-    """The backend that will run and its ``explicit_rk(q0, xdot, h, a, b, save)``; both
-    kernels flag position-limit crossings in ``crossed`` where ``bounds`` are given."""
+    """The backend that will run and its ``explicit_rk(q0, xdot, h, a, b, save, rates)``;
+    both kernels flag position-limit crossings in ``crossed`` where ``bounds`` are
+    given; the compiled one records each step's first stage into ``rates`` where it is
+    not ``None`` (the NumPy one takes only ``None``)."""
     if backend not in BACKENDS:
         raise UnknownNameError("backend", backend, BACKENDS)
     if backend != "numpy":
         compiled = _compiled(inverse)
         if compiled is not None:
 
-            def compiled_kernel(*args: Any) -> tuple[FloatArray, NDArray[np.int64]]:
-                return compiled.explicit_rk(*args, bounds=bounds, crossed=crossed)
+            def compiled_kernel(
+                *args: Any, rates: FloatArray | None
+            ) -> tuple[FloatArray, NDArray[np.int64]]:
+                return compiled.explicit_rk(
+                    *args, bounds=bounds, crossed=crossed, first_stage=rates
+                )
 
             return "compiled", compiled_kernel
         if backend == "compiled":
@@ -373,7 +395,7 @@ def _kernel(
                 f"({unsupported(inverse)}); use backend 'auto' or 'numpy'"
             )
 
-    def numpy_kernel(*args: Any) -> tuple[FloatArray, NDArray[np.int64]]:
+    def numpy_kernel(*args: Any, rates: None) -> tuple[FloatArray, NDArray[np.int64]]:
         return explicit_rk_numpy(inverse, *args, bounds=bounds, crossed=crossed)
 
     return "numpy", numpy_kernel

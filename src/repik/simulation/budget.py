@@ -11,8 +11,9 @@ memory unless ``force_large``.
   (``S · s · m``, built once per cycle and then tiled, so twice), and the saved states
   ``B · S_saved · n`` (``S_saved = S + 1`` with ``record_steps``, else ``cycles``), held
   twice (the kernel's and the copy the result keeps), with their mask of stopped
-  entries; and one step's workspace per start (``G``, ``J`` and their products,
-  ``12 n m``, and the ``s`` stages).
+  entries, and with ``record_steps`` the first stage of every step ``B · S · n`` (the
+  compiled backend's ``qdot_steps``); and one step's workspace per start (``G``,
+  ``J`` and their products, ``12 n m``, and the ``s`` stages).
 - :func:`sample_bytes`: one sample of a :class:`~repik.simulation.result.SimulationResult`,
   its arrays and the temporaries that build them (``q`` twice, ``q̇``, ``f(q)``, the
   desired task value and velocity, ``h``, four scalars, and ``G(q)`` with ``J(q)`` while
@@ -36,7 +37,8 @@ def batch_bytes(
     saved = steps + 1 if record else cycles
     task = FLOAT * steps * (2 * stages * m + 4)  # ẋ tiled, h, s and the saved indices
     work = FLOAT * starts * (12 * n * m + 2 * stages * n)  # one step's G, J and stages
-    return task + work + starts * saved * (2 * FLOAT * n + 3)  # two copies and a bool mask
+    rates = FLOAT * starts * steps * n if record else 0  # qdot_steps
+    return task + work + rates + starts * saved * (2 * FLOAT * n + 3)  # two copies, a mask
 
 
 def sample_bytes(n: int, m: int, r: int) -> int:

@@ -38,7 +38,7 @@ the compiled kernels evaluating ``G`` and ``G_d``, and the tracking error
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -148,6 +148,7 @@ def batch_measures(
     fast = _fast(batch, batch.inverse), _fast(batch, G_d)
     same = fast[0] is not None and fast[1] is not None and fast[0].same_kernel(fast[1])
     span = N > 0 and bool(np.array_equal(rows, np.arange(rows[0], rows[0] + N)))
+    recorded = _recorded(batch, fast[0], rows, xdot)
     for k in range(cycles):
         first = k * batch.steps_per_cycle
         if span:  # one run of rows (a single piece): a view, not a copy
@@ -160,7 +161,10 @@ def batch_measures(
         every = live.size == B
         q_live, x_live = (q, x_d) if every else (q[live], x_d[live])
         Q, X = q_live.reshape(-1, arm.n), np.tile(xdot, (live.size, 1))
-        qdot = _velocities(batch.inverse, fast[0], Q, X).reshape(live.size, N, arm.n)
+        if recorded is None:
+            qdot = _velocities(batch.inverse, fast[0], Q, X).reshape(live.size, N, arm.n)
+        else:
+            qdot = _reuse(batch.inverse, fast[0], Q, X, recorded, first, live, every)
         # Where G_d is the control's own kernel (the pseudoinverse's map), the same bits.
         wanted = qdot if same else _velocities(G_d, fast[1], Q, X).reshape(live.size, N, arm.n)
         # Row by row, not ``@ w``: BLAS blocks a matrix product by the batch size, and
@@ -261,6 +265,61 @@ def _max_tracking(
             return worst
     q = batch.q_steps[live[:, None], samples]
     return np.asarray(arm._task_error(q, x_d).max(axis=-1))
+
+
+class _Recorded(NamedTuple):
+    """The kernel's first stages that :func:`batch_measures` may take for its samples."""
+
+    rates: FloatArray  # (B, S, n) the batch's qdot_steps
+    rows: NDArray[np.intp]  # (N,) the samples' rows of a cycle
+    usable: NDArray[np.bool_]  # (N,) the samples whose ẋ bits are the first stage's
+
+
+def _recorded(
+    batch: BatchResult, fast: CompiledInverse | None, rows: NDArray[np.intp], xdot: FloatArray
+) -> _Recorded | None:
+    """The recorded first stages where they are the measures' ``G(q) ẋ + b``, ``None``
+    where none is: the batch must have run the same compiled kernel (``fast``) and
+    recorded them, and a sample is usable only where its ``ẋ`` is the first stage's bit
+    for bit (not at a piece's end, whose ``ẋ`` is its own piece's tangent at the
+    breakpoint while the step there starts the next piece) and its row is a step's start
+    (not the batch's last state). The state bits are the same (``q_steps`` is the
+    kernel's), and so is the arithmetic (:meth:`CompiledInverse.explicit_rk`'s
+    ``first_stage``)."""
+    rates, xs = batch.qdot_steps, batch.xdot_steps
+    if fast is None or rates is None or xs is None or not rows.size:
+        return None
+    inside = rows < batch.steps_per_cycle  # a step of the cycle starts there
+    step = np.where(inside, rows, 0)
+    bits = np.ascontiguousarray(xdot).view(np.uint64) == np.ascontiguousarray(xs[step]).view(
+        np.uint64
+    )
+    usable = inside & np.all(bits, axis=-1)
+    return _Recorded(rates, rows, usable) if usable.any() else None
+
+
+def _reuse(
+    inverse: GeneralizedInverse,
+    fast: CompiledInverse | None,
+    Q: FloatArray,
+    X: FloatArray,
+    recorded: _Recorded,
+    first: int,
+    live: NDArray[np.intp],
+    every: bool,
+) -> FloatArray:
+    """``_velocities(inverse, fast, Q, X)`` shaped ``(live, N, n)`` for the cycle whose
+    first step is ``first``: the recorded first stages where usable and finite (a NaN
+    one, a stopped or rerun start's, is evaluated), the others evaluated."""
+    N = len(recorded.rows)
+    rates = recorded.rates[:, first + np.where(recorded.usable, recorded.rows, 0)]
+    qdot = np.ascontiguousarray(rates if every else rates[live])  # (live, N, n), a copy
+    redo = ~(recorded.usable[None, :] & np.all(np.isfinite(qdot), axis=-1))
+    flat = np.flatnonzero(redo.ravel())
+    if flat.size:
+        n = Q.shape[-1]
+        qdot.reshape(-1, n)[flat] = _velocities(inverse, fast, Q[flat], X[flat])
+    return np.asarray(qdot.reshape(len(live), N, -1))
 
 
 def _velocities(
