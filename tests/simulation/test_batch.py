@@ -333,6 +333,30 @@ def test_a_recorded_compiled_batch_keeps_each_steps_first_stage(control: int) ->
     np.testing.assert_array_equal(plain.end_of_cycle, batch.end_of_cycle)
 
 
+def test_a_start_stopped_midway_keeps_its_first_stages_before_the_stop() -> None:
+    """A start the compiled kernel flags midway (its states rerun in NumPy): its first
+    stages before the stop are ``velocities`` of its recorded states, bit for bit; NaN
+    from the stop on."""
+    arm, circle, q0 = three_link()
+    inverse = Pseudoinverse(arm)
+    inverse.singularity_tol = 0.2  # the start below comes within it in its first cycle
+    starts = np.array([q0, [-0.157, 0.514, 0.734]])
+    batch = integrate_batch(
+        inverse, circle, starts, cycles=2, steps_per_cycle=60, relative=True, record_steps=True
+    )
+    assert batch.kinds == (None, "kinematic") and batch.s_stop[1] > 0.0
+    assert batch.q_steps is not None and batch.qdot_steps is not None
+    assert batch.xdot_steps is not None
+    stop = int(np.flatnonzero(np.isnan(batch.q_steps[1]).any(axis=-1))[0]) - 1
+    assert 0 < stop < 60
+    c = compiled(inverse)
+    assert c is not None
+    for b, rows in [(0, 120), (1, stop)]:
+        again = c.velocities(batch.q_steps[b, :rows], batch.xdot_steps[:rows])
+        assert np.array_equal(batch.qdot_steps[b, :rows], again)
+    assert np.all(np.isnan(batch.qdot_steps[1, stop:]))
+
+
 def test_auto_falls_back_to_numpy_where_repik_fast_has_no_kernel() -> None:
     """A null-space inverse with a callable ``w`` has no compiled form: ``"auto"`` runs it
     in NumPy, ``"compiled"`` refuses it."""

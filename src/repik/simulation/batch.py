@@ -97,9 +97,9 @@ class BatchResult:
     # counted from 0 over all cycles, −1 if none; None for an arm without position limits
     qdot_steps: FloatArray | None = None  # (B, S, n) with record_steps on the compiled
     # backend (S = cycles·steps_per_cycle): the kernel's first stage of step k,
-    # G(q_steps[:, k]) xdot_steps[k] + b, the bits of CompiledInverse.velocities there;
-    # NaN for a start's rows from its stop on and for every row of a start the NumPy
-    # kernel reran (a singular one). None otherwise.
+    # G(q_steps[:, k]) xdot_steps[k] + b, the bits of CompiledInverse.velocities at every
+    # row before a start's stop (evaluated again for a start the NumPy kernel reran, a
+    # singular one), NaN from its stop on. None otherwise.
     xdot_steps: FloatArray | None = None  # (S, m) the ẋ of qdot_steps' first stages
 
     @property
@@ -251,8 +251,6 @@ def integrate_batch(
             inverse, q0[redo], xdot, h, tableau.a, tableau.b, save.astype(np.int64)
         )
         states[redo], stop[redo] = again[0], again[1]
-        if rates is not None:
-            rates[redo] = np.nan  # the NumPy kernel's states, not the recorded ones
     q_final = states[:, -1].copy()
     at_ends = np.flatnonzero(np.isin(save, ends))  # the saved entries at the cycle ends
     lost, gap = _lost_track(
@@ -262,8 +260,6 @@ def integrate_batch(
         stop[i] = lost[i] * per
         q_final[i] = q0[i] if lost[i] == 0 else states[i, at_ends[lost[i] - 1]]
     states[(stop[:, None] >= 0) & (save[None, :] >= stop[:, None])] = np.nan
-    if rates is not None:
-        rates[(stop[:, None] >= 0) & (np.arange(len(h))[None, :] >= stop[:, None])] = np.nan
     s_steps = (np.arange(n_cycles)[:, None] * path.length + grid.s[None, :]).ravel()
     s_stop = np.where(stop >= 0, s_steps[np.maximum(stop, 0)], np.nan)
     errors = tuple(
@@ -275,6 +271,8 @@ def integrate_batch(
         for i, j in enumerate(stop)
     )
     q_steps = np.concatenate([q0[:, None], states], axis=1) if record_steps else None
+    if rates is not None and q_steps is not None and np.any(stop >= 0):
+        _first_stages_again(inverse, q_steps, xdot[:, 0], rates, stop)
     return BatchResult(
         inverse,
         path,
@@ -294,6 +292,29 @@ def integrate_batch(
         rates,
         None if rates is None else np.ascontiguousarray(xdot[:, 0]),
     )
+
+
+def _first_stages_again(
+    inverse: GeneralizedInverse,
+    q_steps: FloatArray,
+    xdot: FloatArray,
+    rates: FloatArray,
+    stop: NDArray[np.int64],
+) -> None:
+    """The recorded first stages ``rates`` of the stopped starts: NaN from each one's
+    stop on, and evaluated again (:meth:`CompiledInverse.velocities`, the kernel's
+    arithmetic) before it for the starts whose states the NumPy kernel reran."""
+    steps = rates.shape[1]
+    after = np.arange(steps)[None, :] >= stop[:, None]
+    rates[(stop[:, None] >= 0) & after] = np.nan
+    flagged = np.flatnonzero(stop >= 0)
+    before = ~after[flagged] & np.all(np.isfinite(q_steps[flagged, :steps]), axis=-1)
+    starts, rows = np.nonzero(before)
+    if rows.size:
+        compiled = _compiled(inverse)
+        assert compiled is not None  # it ran the batch
+        again = compiled.velocities(q_steps[flagged[starts], rows], xdot[rows])
+        rates[flagged[starts], rows] = again
 
 
 def _lost_track(

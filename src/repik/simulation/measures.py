@@ -160,11 +160,12 @@ def batch_measures(
             break
         every = live.size == B
         q_live, x_live = (q, x_d) if every else (q[live], x_d[live])
-        Q, X = q_live.reshape(-1, arm.n), np.tile(xdot, (live.size, 1))
+        if recorded is None or not same:
+            Q, X = q_live.reshape(-1, arm.n), np.tile(xdot, (live.size, 1))
         if recorded is None:
             qdot = _velocities(batch.inverse, fast[0], Q, X).reshape(live.size, N, arm.n)
         else:
-            qdot = _reuse(batch.inverse, fast[0], Q, X, recorded, first, live, every)
+            qdot = _reuse(batch.inverse, fast[0], q_live, xdot, recorded, first, live, every)
         # Where G_d is the control's own kernel (the pseudoinverse's map), the same bits.
         wanted = qdot if same else _velocities(G_d, fast[1], Q, X).reshape(live.size, N, arm.n)
         # Row by row, not ``@ w``: BLAS blocks a matrix product by the batch size, and
@@ -283,17 +284,18 @@ def _recorded(
     recorded them, and a sample is usable only where its ``ẋ`` is the first stage's bit
     for bit (not at a piece's end, whose ``ẋ`` is its own piece's tangent at the
     breakpoint while the step there starts the next piece) and its row is a step's start
-    (not the batch's last state). The state bits are the same (``q_steps`` is the
-    kernel's), and so is the arithmetic (:meth:`CompiledInverse.explicit_rk`'s
-    ``first_stage``)."""
+    (not a cycle's last state), in every cycle. The state bits are the same
+    (``q_steps`` is the kernel's), and so is the arithmetic
+    (:meth:`CompiledInverse.explicit_rk`'s ``first_stage``)."""
     rates, xs = batch.qdot_steps, batch.xdot_steps
     if fast is None or rates is None or xs is None or not rows.size:
         return None
-    inside = rows < batch.steps_per_cycle  # a step of the cycle starts there
-    step = np.where(inside, rows, 0)
-    bits = np.ascontiguousarray(xdot).view(np.uint64) == np.ascontiguousarray(xs[step]).view(
-        np.uint64
-    )
+    per, m = batch.steps_per_cycle, xs.shape[-1]
+    cycle_bits = np.ascontiguousarray(xs).view(np.uint64).reshape(batch.cycles, per, m)
+    if not np.array_equal(cycle_bits, np.broadcast_to(cycle_bits[0], cycle_bits.shape)):
+        return None  # (each cycle's schedule is the first's: the measures take one)
+    inside = rows < per  # a step of the cycle starts there
+    bits = np.ascontiguousarray(xdot).view(np.uint64) == cycle_bits[0][np.where(inside, rows, 0)]
     usable = inside & np.all(bits, axis=-1)
     return _Recorded(rates, rows, usable) if usable.any() else None
 
@@ -301,25 +303,27 @@ def _recorded(
 def _reuse(
     inverse: GeneralizedInverse,
     fast: CompiledInverse | None,
-    Q: FloatArray,
-    X: FloatArray,
+    q: FloatArray,
+    xdot: FloatArray,
     recorded: _Recorded,
     first: int,
     live: NDArray[np.intp],
     every: bool,
 ) -> FloatArray:
-    """``_velocities(inverse, fast, Q, X)`` shaped ``(live, N, n)`` for the cycle whose
-    first step is ``first``: the recorded first stages where usable and finite (a NaN
-    one, a stopped or rerun start's, is evaluated), the others evaluated."""
-    N = len(recorded.rows)
-    rates = recorded.rates[:, first + np.where(recorded.usable, recorded.rows, 0)]
-    qdot = np.ascontiguousarray(rates if every else rates[live])  # (live, N, n), a copy
-    redo = ~(recorded.usable[None, :] & np.all(np.isfinite(qdot), axis=-1))
-    flat = np.flatnonzero(redo.ravel())
-    if flat.size:
-        n = Q.shape[-1]
-        qdot.reshape(-1, n)[flat] = _velocities(inverse, fast, Q[flat], X[flat])
-    return np.asarray(qdot.reshape(len(live), N, -1))
+    """``_velocities`` of the states ``q: (live, N, n)`` at the samples' ``ẋ``
+    (``xdot: (N, m)``), ``(live, N, n)``, for the cycle whose first step is ``first``:
+    the recorded first stages at the usable samples (a live start's cycle lies before
+    its stop, where they are :meth:`CompiledInverse.velocities`' bits at its
+    ``q_steps``), the other samples evaluated."""
+    N, n = len(recorded.rows), q.shape[-1]
+    rows = first + np.where(recorded.usable, recorded.rows, 0)
+    rates = recorded.rates[:, rows] if every else recorded.rates[live[:, None], rows]
+    qdot = np.ascontiguousarray(rates)  # (live, N, n), a copy
+    redo = np.flatnonzero(~recorded.usable)
+    if redo.size:  # (the rows of each start in turn, as the flat order of q)
+        Q, X = q[:, redo].reshape(-1, n), np.tile(xdot[redo], (len(live), 1))
+        qdot[:, redo] = _velocities(inverse, fast, Q, X).reshape(len(live), redo.size, n)
+    return np.asarray(qdot.reshape(len(live), N, n))
 
 
 def _velocities(
