@@ -302,8 +302,9 @@ def _first_stages_again(
     stop: NDArray[np.int64],
 ) -> None:
     """The recorded first stages ``rates`` of the stopped starts: NaN from each one's
-    stop on, and evaluated again (:meth:`CompiledInverse.velocities`, the kernel's
-    arithmetic) before it for the starts whose states the NumPy kernel reran."""
+    stop on, and evaluated again before it (:meth:`CompiledInverse.velocities`, the
+    kernel's arithmetic, at ``q_steps``): the NumPy kernel reran the states of the
+    singular ones (a lost one's are the kernel's, so its values do not change)."""
     steps = rates.shape[1]
     after = np.arange(steps)[None, :] >= stop[:, None]
     rates[(stop[:, None] >= 0) & after] = np.nan
