@@ -42,11 +42,11 @@ def run_once(out: Path, label: str = "") -> dict[str, float]:
 
     imported = time.perf_counter()
     with Heartbeat(say) as heard:  # a silent stage is said again every 10 s
-        repro = reproduce_paper(progress=heard)
+        repro = reproduce_paper(progress=heard, parallel=True)
         computed = time.perf_counter()
         heard("drawing figures")
         controls = {k: (run.label, run.simulation) for k, run in repro.controls.items()}
-        paper_figures(controls, out, region=repro.region)
+        paper_figures(controls, out, region=repro.region, parallel=True)
     done = time.perf_counter()
     return {
         "imports": imported - began,

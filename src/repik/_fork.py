@@ -44,7 +44,7 @@ class Job(Generic[T]):
             data = reader.read()
         _, status = os.waitpid(self.pid, 0)
         self.pid = None
-        if not data:
+        if not data or not (os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0):
             raise RuntimeError(f"the worker process died (wait status {status})")
         ok, value = pickle.loads(data)
         if not ok:

@@ -598,13 +598,14 @@ def _reproduce(args: argparse.Namespace) -> int:
         r_max=args.r_max,
         progress=_reporter(args),
         force_large=args.force_large,
+        parallel=True,
     )
 
     def figures(out: Path) -> list[Path]:
         from repik.report.figures_paper import paper_figures
 
         controls = {k: (run.label, run.simulation) for k, run in repro.controls.items()}
-        return paper_figures(controls, out, region=repro.region)
+        return paper_figures(controls, out, region=repro.region, parallel=True)
 
     _write(args, args.out, paper_results(repro), figures, paper_table(repro))
     return 0

@@ -75,11 +75,12 @@ def reproduce_paper(
     r_max: float = 0.9,
     progress: Callable[[str], None] | None = None,
     force_large: bool = False,
-    parallel: bool = True,
+    parallel: bool = False,
 ) -> PaperReproduction:
     """Designs and simulations of the paper's Sections III–IV (see the module docstring).
 
-    With ``parallel`` (on Linux) a forked worker process simulates :data:`IN_WORKER`
+    With ``parallel`` (on Linux; ``repik reproduce`` sets it, a host process such as a
+    notebook need not fork) a forked worker process simulates :data:`IN_WORKER`
     while this one simulates the others (:func:`repik._fork.forked`); the results are
     the same."""
     a, b = _check(region, cycles, r_max)

@@ -109,7 +109,7 @@ class TestPaperFigures:
         self, paper_controls: Controls, tmp_path: Path
     ) -> None:
         """Half the figures come from a forked worker: each file is the one drawn here."""
-        worker = paper_figures(paper_controls, tmp_path / "worker")
+        worker = paper_figures(paper_controls, tmp_path / "worker", parallel=True)
         here = paper_figures(paper_controls, tmp_path / "here", parallel=False)
         assert [f.name for f in worker] == [f.name for f in here]
         for a, b in zip(worker, here, strict=True):

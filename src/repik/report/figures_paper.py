@@ -65,12 +65,13 @@ def paper_figures(
     out_dir: str | pathlib.Path,
     *,
     region: Region = PAPER_REGION,
-    parallel: bool = True,
+    parallel: bool = False,
 ) -> list[pathlib.Path]:
     """Write the paper's figures (see the module) to ``out_dir``; the files, PNG then SVG each.
 
-    With ``parallel`` (on Linux) a forked worker process draws :data:`IN_WORKER` while
-    this one draws the others (:func:`repik._fork.forked`); the files are the same.
+    With ``parallel`` (on Linux; ``repik reproduce`` sets it) a forked worker process
+    draws :data:`IN_WORKER` while this one draws the others (:func:`repik._fork.forked`);
+    the files are the same.
 
     ``region = (a, b)`` is the design interval of ``θ₃`` (rad) shaded in Figs. 5–6;
     ``None`` shades nothing. Raises :class:`~repik.errors.InputError` for empty or
@@ -81,7 +82,8 @@ def paper_figures(
     _check_paper(entries)
     bounds = _check_region(region)
     out = output_dir(out_dir)
-    load_matplotlib()  # once, before the fork: both processes share it
+    if parallel:
+        load_matplotlib()  # once, before the fork: both processes share it
 
     def draw(names: Sequence[str]) -> dict[str, list[pathlib.Path]]:
         return {name: save(FIGURES[name](entries, bounds), out, name) for name in names}
