@@ -8,12 +8,14 @@ through ctypes (``c_build``).
 
 from __future__ import annotations
 
+import ctypes
+import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from c_build import batch, build
+from c_build import FLAGS, batch, build, compiler, write
 from repik.cli import main
 from repik.design.designed import DesignedInverse
 from repik.design.tube import Tube
@@ -182,6 +184,33 @@ def test_a_dense_tube_of_two_lines_is_decided_as_python_decides(exported, tmp_pa
     decided = (got["status"] == 0) | (got["status"] == 3)
     assert decided.mean() > 0.9
     assert got["status"][decided].tolist() == np.where(outside, 3, 0)[decided].tolist()
+
+
+def test_the_region_test_itself_agrees_at_nan_and_infinite_configurations(
+    exported, tmp_path: Path
+) -> None:  # type: ignore[no-untyped-def]
+    """``tb_outside`` (static; reached by including the source) against ``Tube.distance``
+    where a joint is NaN (Python: not outside) or ±inf (outside), which ``P_velocity``
+    reports as singular before it asks."""
+    design, code, _ = exported
+    tube = design.region
+    write(code, tmp_path)
+    (tmp_path / "probe.c").write_text(
+        '#include "tb.c"\nint probe(const double *q) { return tb_outside(q); }\n', "utf-8"
+    )
+    command = [compiler(), *FLAGS, "-shared", "-fPIC", "probe.c", "-o", "libprobe.so", "-lm"]
+    done = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    probe = ctypes.CDLL(str(tmp_path / "libprobe.so")).probe
+    base = near_tube(tube, 40, 8)
+    for j in range(3):
+        for value in (np.nan, np.inf, -np.inf):
+            Q = base.copy()
+            Q[:, j] = value
+            with np.errstate(invalid="ignore"):
+                expected = (tube.distance(Q) > OUT).astype(int).tolist()
+            got = [probe(ctypes.c_void_p(np.ascontiguousarray(q).ctypes.data)) for q in Q]
+            assert got == expected, (j, value)
 
 
 def test_the_header_documents_the_tube_and_its_margin(exported, tube_design: Path) -> None:  # type: ignore[no-untyped-def]

@@ -171,6 +171,9 @@ static int {P}outside(const double q[{P}N])
     int b, k, j;
     for (j = 0; j < {P}N; ++j) {{
         x[j] = q[j] / {P}tube_rho[j];
+        if (x[j] != x[j]) {{
+            return 0; /* NaN: Python's distance is NaN, which is not above 1 + 1e-9 */
+        }}
         far = fabs(x[j]) > far ? fabs(x[j]) : far;
     }}
     far = {T} + {literal(SLACK)} * ({literal(1.0 + reach)} + far);
