@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import repik.simulation.batch as batch_module
 from repik.errors import (
     AlgorithmicSingularityError,
     InputError,
@@ -355,6 +356,43 @@ def test_a_start_stopped_midway_keeps_its_first_stages_before_the_stop() -> None
         again = c.velocities(batch.q_steps[b, :rows], batch.xdot_steps[:rows])
         assert np.array_equal(batch.qdot_steps[b, :rows], again)
     assert np.all(np.isnan(batch.qdot_steps[1, stop:]))
+
+
+def test_a_start_flagged_but_regular_in_numpy_gets_every_first_stage_again(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The compiled kernel flags a start (here forced, as a threshold case near the
+    singularity tolerance would) that the NumPy rerun finds regular: its states are
+    NumPy's, so all its first stages are ``velocities`` of them, none NaN."""
+    arm, circle, q0 = three_link()
+    inverse = Pseudoinverse(arm)
+    real = batch_module._kernel
+
+    def flagging(*args, **kwargs):  # type: ignore[no-untyped-def]
+        name, kernel = real(*args, **kwargs)
+
+        def flagged(*a, rates):  # type: ignore[no-untyped-def]
+            states, stop = kernel(*a, rates=rates)
+            stop = np.array(stop)
+            stop[1] = 10  # as a flagged lane: NaN rates from its stop on
+            if rates is not None:
+                rates[1, 10:] = np.nan
+            return states, stop
+
+        return name, flagged
+
+    monkeypatch.setattr(batch_module, "_kernel", flagging)
+    starts = np.array([q0, q0 + 0.05])
+    batch = integrate_batch(
+        inverse, circle, starts, cycles=1, steps_per_cycle=40, relative=True, record_steps=True
+    )
+    assert batch.backend == "compiled" and not batch.singular.any()
+    assert batch.q_steps is not None and batch.qdot_steps is not None
+    assert batch.xdot_steps is not None
+    c = compiled(inverse)
+    assert c is not None
+    again = c.velocities(batch.q_steps[1, :40], batch.xdot_steps)
+    assert np.array_equal(batch.qdot_steps[1], again)
 
 
 def test_auto_falls_back_to_numpy_where_repik_fast_has_no_kernel() -> None:

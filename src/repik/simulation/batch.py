@@ -242,11 +242,11 @@ def integrate_batch(
     states, stop = kernel(q0, xdot, h, tableau.a, tableau.b, save.astype(np.int64), rates=rates)
     states = np.array(states, dtype=np.float64)
     stop = np.array(stop, dtype=np.int64)
-    if name == "compiled" and np.any(stop >= 0):
+    redo = np.flatnonzero(stop >= 0) if name == "compiled" else np.empty(0, dtype=np.intp)
+    if redo.size:
         # The compiled kernel only flags; rerun the flagged starts in NumPy for the last
         # regular state and the kind of singularity (rows are independent: the others
         # are unchanged).
-        redo = np.flatnonzero(stop >= 0)
         again = explicit_rk_numpy(
             inverse, q0[redo], xdot, h, tableau.a, tableau.b, save.astype(np.int64)
         )
@@ -271,8 +271,8 @@ def integrate_batch(
         for i, j in enumerate(stop)
     )
     q_steps = np.concatenate([q0[:, None], states], axis=1) if record_steps else None
-    if rates is not None and q_steps is not None and np.any(stop >= 0):
-        _first_stages_again(inverse, q_steps, xdot[:, 0], rates, stop)
+    if rates is not None and q_steps is not None and (redo.size or np.any(stop >= 0)):
+        _first_stages_again(inverse, q_steps, xdot[:, 0], rates, stop, redo)
     return BatchResult(
         inverse,
         path,
@@ -300,22 +300,26 @@ def _first_stages_again(
     xdot: FloatArray,
     rates: FloatArray,
     stop: NDArray[np.int64],
+    redo: NDArray[np.intp],
 ) -> None:
-    """The recorded first stages ``rates`` of the stopped starts: NaN from each one's
-    stop on, and evaluated again before it (:meth:`CompiledInverse.velocities`, the
-    kernel's arithmetic, at ``q_steps``): the NumPy kernel reran the states of the
-    singular ones (a lost one's are the kernel's, so its values do not change)."""
+    """The recorded first stages ``rates`` after the stops: NaN from each stopped start's
+    stop on; and for the starts ``redo`` whose states the NumPy kernel reran (the ones
+    the compiled kernel flagged), evaluated again before their stop, or at every step
+    where the rerun found none (:meth:`CompiledInverse.velocities`, the kernel's
+    arithmetic, at ``q_steps``). A start stopped for losing track keeps the kernel's
+    states, so its values before the stop stand."""
     steps = rates.shape[1]
     after = np.arange(steps)[None, :] >= stop[:, None]
     rates[(stop[:, None] >= 0) & after] = np.nan
-    flagged = np.flatnonzero(stop >= 0)
-    before = ~after[flagged] & np.all(np.isfinite(q_steps[flagged, :steps]), axis=-1)
+    limit = np.where(stop[redo] >= 0, stop[redo], steps)
+    before = np.arange(steps)[None, :] < limit[:, None]
+    before &= np.all(np.isfinite(q_steps[redo, :steps]), axis=-1)
     starts, rows = np.nonzero(before)
     if rows.size:
         compiled = _compiled(inverse)
         assert compiled is not None  # it ran the batch
-        again = compiled.velocities(q_steps[flagged[starts], rows], xdot[rows])
-        rates[flagged[starts], rows] = again
+        again = compiled.velocities(q_steps[redo[starts], rows], xdot[rows])
+        rates[redo[starts], rows] = again
 
 
 def _lost_track(
