@@ -82,6 +82,8 @@ def header_text(inverse: GeneralizedInverse, plan: Plan, prefix: str, origin: Pr
         f"double {P}margin(q): min(sigma_min/sigma_max of J, algorithmic margin), as",
         "  repik's inverse.margin(q); -1 where J is not finite.",
         "C99, libm only: no allocation, no mutable globals, no recursion, bounded loops.",
+        "Do not compile it with -ffast-math or -ffinite-math-only: the singularity and",
+        "region tests rely on IEEE NaN and infinity.",
     ]
     comment = "/*\n" + "".join(f" * {line}".rstrip() + "\n" for line in doc) + " */\n"
     decls = f"""#ifndef {guard}
