@@ -12,6 +12,12 @@ import numpy as np
 from repik.export import ExportedC
 
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+CXX_FLAGS = ["-std=c++17", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+# what an export may take from outside: libm (and the stack protector's hook)
+LIBM = {
+    "sin", "cos", "sincos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh",
+    "tanh", "exp", "log", "sqrt", "pow", "fabs", "__stack_chk_fail",
+}  # fmt: skip
 
 DRIVER = """\
 #include "{P}.h"
@@ -127,3 +133,26 @@ def cycle(lib: ctypes.CDLL, q0: np.ndarray, a: float, T: float, S: int) -> tuple
     lib.cycle.restype = ctypes.c_int
     status = lib.cycle(_ptr(q0), ctypes.c_double(a), ctypes.c_double(T), ctypes.c_int(S), _ptr(Q))
     return Q, int(status)
+
+
+def check_standalone(exported: ExportedC, folder: Path) -> None:
+    """``exported`` written to ``folder`` compiles under :data:`FLAGS` to an object that
+    takes nothing but :data:`LIBM` and holds no writable data, and compiles as C++17."""
+    write(exported, folder)
+    P = exported.prefix
+    assert "M_" not in exported.source and "malloc" not in exported.source
+    subprocess.run([compiler(), *FLAGS, "-c", f"{P}.c"], cwd=folder, check=True)
+    symbols = subprocess.run(
+        ["nm", f"{P}.o"], cwd=folder, check=True, capture_output=True, text=True
+    ).stdout.split("\n")
+    undefined = {line.split()[-1] for line in symbols if line.strip().startswith("U ")}
+    assert undefined <= LIBM, undefined
+    kinds = {line.split()[-2] for line in symbols if len(line.split()) == 3}
+    assert not kinds & set("BbDdGgSsCV"), symbols  # no .data, .bss or common symbols
+    done = subprocess.run(
+        [cplusplus(), *CXX_FLAGS, "-x", "c++", "-c", f"{P}.c", "-o", f"{P}_cc.o"],
+        cwd=folder,
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr

@@ -12,7 +12,6 @@ hand-written 3R Jacobian whose augmented determinant is solved for its root.
 from __future__ import annotations
 
 import ctypes
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +19,7 @@ import pytest
 import sympy as sp
 from scipy.optimize import brentq
 
-from c_build import FLAGS, batch, build, compiler, cplusplus, write
+from c_build import batch, build, check_standalone
 from repik.errors import AlgorithmicSingularityError
 from repik.export import export_c, refusal
 from repik.export.field import Unprintable, expression_body
@@ -36,10 +35,6 @@ REGULAR = 0.02
 H_PLANAR = "q1 + q2*q3"
 H_PANDA = "q3 + 0.2*sin(q1)*q5 + 0.1*q2**2 - 0.05*exp(q4)*cos(q6 - pi/4) + sqrt(q7)"
 H_ROOT = "q1 + sqrt(q2)"  # ∇h = (1, 1/(2√q2), 0): infinite at q2 = 0, NaN below
-LIBM = {
-    "sin", "cos", "sincos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh",
-    "tanh", "exp", "log", "sqrt", "pow", "fabs", "__stack_chk_fail",
-}  # fmt: skip
 
 
 def h_planar(q: np.ndarray) -> np.ndarray:
@@ -171,25 +166,8 @@ def test_the_source_is_libm_only_without_macros_and_compiles_as_cplusplus(
     tmp_path: Path,
 ) -> None:
     exported = export_c(AugmentedInverse(PANDA, h=H_PANDA + " + atan(q1*q2) + abs(q4)"), "nl")
-    write(exported, tmp_path)
-    assert "M_" not in exported.source and "malloc" not in exported.source
     assert "pow(" in exported.source and "exp(" in exported.source  # SymPy's printing
-    subprocess.run([compiler(), *FLAGS, "-c", "nl.c"], cwd=tmp_path, check=True)
-    symbols = subprocess.run(
-        ["nm", "nl.o"], cwd=tmp_path, check=True, capture_output=True, text=True
-    ).stdout.split("\n")
-    undefined = {line.split()[-1] for line in symbols if line.strip().startswith("U ")}
-    assert undefined <= LIBM, undefined
-    kinds = {line.split()[-2] for line in symbols if len(line.split()) == 3}
-    assert not kinds & set("BbDdGgSsCV"), symbols  # no .data, .bss or common symbols
-    flags = ["-std=c++17", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-x", "c++"]
-    done = subprocess.run(
-        [cplusplus(), *flags, "-c", "nl.c", "-o", "nl_cc.o"],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-    )
-    assert done.returncode == 0, done.stderr
+    check_standalone(exported, tmp_path)
 
 
 def test_what_the_printer_cannot_print_is_refused_in_one_line() -> None:

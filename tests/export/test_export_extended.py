@@ -14,7 +14,6 @@ algorithmic singularity, a hand-written 3R Jacobian and ``h``.
 from __future__ import annotations
 
 import ctypes
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +21,7 @@ import pytest
 import sympy as sp
 from scipy.optimize import brentq
 
-from c_build import FLAGS, batch, build, compiler, cplusplus, write
+from c_build import batch, build, check_standalone
 from repik.cli import main
 from repik.errors import AlgorithmicSingularityError, InputError, KinematicSingularityError
 from repik.experiment import load_experiment
@@ -44,10 +43,6 @@ REST = 0.3
 TRANSCENDENTAL = (
     "sin(q1)*cos(q2) + sqrt(2 + q3**2) + exp(0.3*q1)/(1 + q2**2) + log(3 + q3)*atan(q1)"
 )
-LIBM = {
-    "sin", "cos", "sincos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh",
-    "tanh", "exp", "log", "sqrt", "pow", "fabs", "__stack_chk_fail",
-}  # fmt: skip
 
 
 def centering(n: int) -> str:
@@ -202,25 +197,8 @@ def test_a_kinematic_singularity_gives_status_1(libraries: Built, key: str, q: l
 
 def test_the_source_is_libm_only_and_compiles_as_cplusplus(tmp_path: Path) -> None:
     exported = export_c(ExtendedJacobianInverse(PANDA, TRANSCENDENTAL), "ej")
-    write(exported, tmp_path)
-    assert "M_" not in exported.source and "malloc" not in exported.source
     assert "log(" in exported.source and "atan(" in exported.source  # SymPy's printing
-    subprocess.run([compiler(), *FLAGS, "-c", "ej.c"], cwd=tmp_path, check=True)
-    symbols = subprocess.run(
-        ["nm", "ej.o"], cwd=tmp_path, check=True, capture_output=True, text=True
-    ).stdout.split("\n")
-    undefined = {line.split()[-1] for line in symbols if line.strip().startswith("U ")}
-    assert undefined <= LIBM, undefined
-    kinds = {line.split()[-2] for line in symbols if len(line.split()) == 3}
-    assert not kinds & set("BbDdGgSsCV"), symbols  # no .data, .bss or common symbols
-    flags = ["-std=c++17", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-x", "c++"]
-    done = subprocess.run(
-        [cplusplus(), *flags, "-c", "ej.c", "-o", "ej_cc.o"],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-    )
-    assert done.returncode == 0, done.stderr
+    check_standalone(exported, tmp_path)
 
 
 def test_the_header_documents_the_objective_and_h() -> None:
