@@ -108,15 +108,18 @@ class ScalarFunction:
         return g[..., 0]
 
     def hessian(self, q: ArrayLike) -> FloatArray:
-        """``∇²h(q)``: ``(..., n) → (..., n, n)``; :class:`InputError` where ``h`` is not
-        twice differentiable as written (``abs``: its Hessian holds a ``DiracDelta``)."""
+        """``∇²h(q)``: ``(..., n) → (..., n, n)``; :class:`InputError` where the Hessian
+        holds a ``DiracDelta`` that does not vanish (``|q1|``, at a kink of ``abs``). A
+        Hessian that is only unbounded (``|q1|^1.5`` at ``q1 = 0``) is evaluated: inf or
+        NaN there."""
         if self.hessian_expr.has(sp.DiracDelta):
             raise InputError(f"{self}: {self.not_twice_differentiable}")
         return self._fn("hessian", self.hessian_expr)(as_batch(q, "q", (self.n,)))
 
     @cached_property
     def not_twice_differentiable(self) -> str:
-        """Why ``∇²h`` cannot be evaluated (one line), or ``""`` where it can."""
+        """Why ``∇²h`` cannot be evaluated (one line: the ``DiracDelta`` terms left in
+        :attr:`hessian_expr`), or ``""`` where it can."""
         deltas = sorted({str(d) for d in self.hessian_expr.atoms(sp.DiracDelta)})
         if not deltas:
             return ""
