@@ -156,3 +156,37 @@ def check_standalone(exported: ExportedC, folder: Path) -> None:
         text=True,
     )
     assert done.returncode == 0, done.stderr
+
+
+def central_gradient(h, q: np.ndarray, step: float = 1e-6) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """``∇h`` at the rows of ``q`` by central differences of ``h: (..., n) → (...)``."""
+    E = step * np.eye(q.shape[-1])
+    return np.stack([(h(q + e) - h(q - e)) / (2 * step) for e in E], axis=-1)
+
+
+def check_augmented(inverse, lib: ctypes.CDLL, Q: np.ndarray, X: np.ndarray, h) -> int:  # type: ignore[no-untyped-def]
+    """The C of an augmented inverse (``h: (..., n) → (...)`` its function, written
+    independently) against ``inverse`` at ``Q, X``: the margin; status 0 and ``q̇`` to
+    1e-10 relative where the margin exceeds 0.02 (``G`` carries round-off of
+    ``ε κ² / margin²``: NumPy solves ``[J; ∇hᵀ]`` by LU, the C projects with LDLᵀ of
+    ``J Jᵀ``), to 1e-12 above 0.1; and, independently of both, ``J q̇ = ẋ`` and ``q̇``
+    tangent to the level set of ``h`` by central differences. The regular count."""
+    arm = inverse.manipulator
+    got = batch(lib, arm.n, arm.m, Q, X)
+    margin = inverse.margin(Q)
+    np.testing.assert_allclose(got["margin"], margin, rtol=1e-10, atol=1e-13)
+    regular = margin > 0.02
+    assert np.all(got["status"][regular] == 0)
+    qdot = got["qdot"][regular]
+    expected = inverse.apply(Q[regular], X[regular])
+    scale = np.linalg.norm(expected, axis=-1, keepdims=True)
+    assert np.all(np.abs(qdot - expected) <= 1e-10 * scale)
+    well = margin[regular] > 0.1
+    assert well.sum() > Q.shape[0] // 20
+    assert np.all(np.abs(qdot - expected)[well] <= 1e-12 * scale[well])
+    task = np.einsum("bij,bj->bi", arm.jacobian(Q[regular]), qdot)
+    assert np.all(np.abs(task - X[regular]) <= 1e-9 * scale)
+    grad = central_gradient(h, Q[regular])
+    along = np.einsum("bj,bj->b", grad, qdot) / np.linalg.norm(grad, axis=-1)
+    assert np.all(np.abs(along) <= 1e-7 * scale[:, 0])
+    return int(regular.sum())

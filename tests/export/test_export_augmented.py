@@ -19,7 +19,7 @@ import pytest
 import sympy as sp
 from scipy.optimize import brentq
 
-from c_build import batch, build, check_standalone
+from c_build import batch, build, check_augmented, check_standalone
 from repik.errors import AlgorithmicSingularityError
 from repik.export import export_c, refusal
 from repik.export.field import Unprintable, expression_body
@@ -30,7 +30,6 @@ from repik.manipulators.planar import PlanarChain
 PANDA = panda()
 PLANAR = PlanarChain("RRR", [1.0, 1.0, 1.0], task="position")
 B = 10_000
-WELL = 0.1  # margin above which the C agrees with NumPy to 1e-12 relative
 REGULAR = 0.02
 H_PLANAR = "q1 + q2*q3"
 H_PANDA = "q3 + 0.2*sin(q1)*q5 + 0.1*q2**2 - 0.05*exp(q4)*cos(q6 - pi/4) + sqrt(q7)"
@@ -50,11 +49,6 @@ def h_panda(q: np.ndarray) -> np.ndarray:
         - 0.05 * np.exp(q4) * np.cos(q6 - np.pi / 4)
         + np.sqrt(q7)
     )
-
-
-def central_gradient(h, q: np.ndarray, step: float = 1e-6) -> np.ndarray:  # type: ignore[no-untyped-def]
-    E = step * np.eye(q.shape[-1])
-    return np.stack([(h(q + e) - h(q - e)) / (2 * step) for e in E], axis=-1)
 
 
 def planar_jacobian(q: np.ndarray) -> np.ndarray:
@@ -95,26 +89,7 @@ def test_the_c_matches_numpy_on_random_regular_configurations(
     inverse, lib = libraries[key]
     assert isinstance(inverse, AugmentedInverse)
     Q, X = sample(arm, 3)
-    got = batch(lib, arm.n, arm.m, Q, X)
-    margin = inverse.margin(Q)
-    np.testing.assert_allclose(got["margin"], margin, rtol=1e-10, atol=1e-13)
-    regular = margin > REGULAR
-    assert regular.sum() > B // 4
-    assert np.all(got["status"][regular] == 0)
-    qdot = got["qdot"][regular]
-    expected = inverse.apply(Q[regular], X[regular])
-    scale = np.linalg.norm(expected, axis=-1, keepdims=True)
-    # NumPy solves [J; ∇hᵀ] by LU, the C projects with LDLᵀ of J Jᵀ: ε κ² / margin² apart
-    assert np.all(np.abs(qdot - expected) <= 1e-10 * scale)
-    well = margin[regular] > WELL
-    assert well.sum() > B // 20
-    assert np.all(np.abs(qdot - expected)[well] <= 1e-12 * scale[well])
-    # independently of SymPy: J q̇ = ẋ and ∇h·q̇ = 0 with ∇h by central differences
-    task = np.einsum("bij,bj->bi", arm.jacobian(Q[regular]), qdot)
-    assert np.all(np.abs(task - X[regular]) <= 1e-9 * scale)
-    grad = central_gradient(h, Q[regular])
-    along = np.einsum("bj,bj->b", grad, qdot) / np.linalg.norm(grad, axis=-1)
-    assert np.all(np.abs(along) <= 1e-7 * scale[:, 0])
+    assert check_augmented(inverse, lib, Q, X, h) > B // 4  # independently of SymPy: h
 
 
 def test_an_algorithmic_singularity_found_by_hand_gives_status_2(

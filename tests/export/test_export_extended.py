@@ -21,7 +21,7 @@ import pytest
 import sympy as sp
 from scipy.optimize import brentq
 
-from c_build import batch, build, check_standalone
+from c_build import batch, build, central_gradient, check_augmented, check_standalone
 from repik.cli import main
 from repik.errors import AlgorithmicSingularityError, InputError, KinematicSingularityError
 from repik.experiment import load_experiment
@@ -76,38 +76,15 @@ def sample(arm, seed: int) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-
     return Q, rng.normal(size=(B, arm.m))
 
 
-def central_gradient(h, q: np.ndarray, step: float = 1e-6) -> np.ndarray:  # type: ignore[no-untyped-def]
-    E = step * np.eye(q.shape[-1])
-    return np.stack([(h(q + e) - h(q - e)) / (2 * step) for e in E], axis=-1)
-
-
 @pytest.mark.parametrize("key", [key for key, _, _ in CASES])
 def test_the_c_matches_numpy_on_random_regular_configurations(libraries: Built, key: str) -> None:
     inverse, lib = libraries[key]
     arm = inverse.manipulator
     Q, X = sample(arm, 7)
     got = batch(lib, arm.n, arm.m, Q, X)
-    margin = inverse.margin(Q)
-    np.testing.assert_allclose(got["margin"], margin, rtol=1e-10, atol=1e-13)
     np.testing.assert_allclose(got["J"], arm.jacobian(Q), rtol=0, atol=1e-13)
-    regular = margin > REGULAR
-    assert regular.sum() > B // 2
-    assert np.all(got["status"][regular] == 0)
-    qdot = got["qdot"][regular]
-    expected = inverse.apply(Q[regular], X[regular])
-    scale = np.linalg.norm(expected, axis=-1, keepdims=True)
-    # n_J by Householder and y by LDLᵀ (the C) against cofactors and LU (NumPy): both
-    # carry round-off of ε κ² / margin², so 1e-12 holds where the margin is not small
-    assert np.all(np.abs(qdot - expected) <= 1e-10 * scale)
-    well = margin[regular] > WELL
-    assert well.sum() > B // 20
-    assert np.all(np.abs(qdot - expected)[well] <= 1e-12 * scale[well])
-    # independently of the C's ∇h: J q̇ = ẋ, and q̇ is tangent to the level set of h
-    task = np.einsum("bij,bj->bi", arm.jacobian(Q[regular]), qdot)
-    assert np.all(np.abs(task - X[regular]) <= 1e-9 * scale)
-    grad = central_gradient(lambda q: inverse.constraint(q)[..., 0], Q[regular])
-    along = np.einsum("bj,bj->b", grad, qdot) / np.linalg.norm(grad, axis=-1)
-    assert np.all(np.abs(along) <= 1e-7 * scale[:, 0])
+    # n_J by Householder and y by LDLᵀ (the C) against cofactors and LU (NumPy)
+    assert check_augmented(inverse, lib, Q, X, lambda q: inverse.constraint(q)[..., 0]) > B // 2
 
 
 @pytest.mark.parametrize("joints", ["RRRR", "RPRR"])
